@@ -1,0 +1,57 @@
+"""Functional JAX environments: ``make(name)`` for the paper's four tasks.
+
+``make("gymnasium:ID")`` wraps any gymnasium id with a discrete action space that has no
+JAX port; its episodes run on the host (see ``gymnasium_adapter``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .acrobot import Acrobot, AcrobotState
+from .base import Environment
+from .cartpole import CartPole, CartPoleState
+from .grids import GridState, GridWorld, cliff, gridworld
+from .gymnasium_adapter import GymnasiumEnv
+
+_REGISTRY = {
+    "cartpole": CartPole,
+    "acrobot": Acrobot,
+    "cliff": cliff,
+    "gridworld": gridworld,
+}
+NAMES = tuple(_REGISTRY)
+GYMNASIUM_PREFIX = "gymnasium:"
+
+
+def make(name: str, **kwargs: Any) -> Environment:
+    """Build an environment by name: one of ``NAMES`` or ``"gymnasium:<id>"``.
+
+    Keyword arguments go to the environment (e.g. ``make("cliff", rewards="gymnasium")``,
+    ``make("gridworld", obs="coords")``, ``make("cartpole", max_steps=200)``).
+    """
+    if not isinstance(name, str):
+        raise ValueError(f"name must be a string, one of {NAMES}, got {name!r}")
+    if "max_steps" in kwargs and not (isinstance(kwargs["max_steps"], int) and kwargs["max_steps"] >= 1):
+        raise ValueError(f"max_steps must be an integer >= 1, got {kwargs['max_steps']!r}")
+    if name.startswith(GYMNASIUM_PREFIX):
+        max_steps = int(kwargs.pop("max_steps", 0))
+        return GymnasiumEnv(
+            name[len(GYMNASIUM_PREFIX):], max_steps=max_steps,
+            make_kwargs=tuple(sorted(kwargs.items())),
+        )
+    if name not in _REGISTRY:
+        raise ValueError(
+            f"name must be one of {NAMES} (or 'gymnasium:<id>' for a host-side gymnasium "
+            f"env), got {name!r}"
+        )
+    try:
+        return _REGISTRY[name](**kwargs)
+    except TypeError as e:
+        raise ValueError(f"bad keyword for environment {name!r}: {e}") from None
+
+
+__all__ = [
+    "Acrobot", "AcrobotState", "CartPole", "CartPoleState", "Environment", "GridState",
+    "GridWorld", "GymnasiumEnv", "NAMES", "cliff", "gridworld", "make",
+]

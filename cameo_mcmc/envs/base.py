@@ -1,0 +1,73 @@
+"""The functional environment interface shared by every JAX environment.
+
+Modelled on gymnax: an environment is an immutable (hashable) object whose fields are its
+parameters; ``reset`` and ``step`` are pure functions of a key, a state pytree and an
+action, so a whole episode is one ``lax.scan`` and a batch of episodes one ``vmap``.
+There is no auto-reset: a rollout masks what follows the end of an episode.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+Array = jax.Array
+
+
+def is_concrete(x: Any) -> bool:
+    """True when ``x`` holds a value now (not a tracer inside jit/vmap/grad)."""
+    return not isinstance(x, jax.core.Tracer)
+
+
+class Environment:
+    """Base class: subclasses are frozen dataclasses and define the methods below.
+
+    Attributes every environment has: ``name``, ``obs_size``, ``num_actions``,
+    ``max_steps`` (truncation horizon) and ``stochastic`` (whether ``step`` uses its key;
+    rollouts skip per-step key splitting for deterministic environments).
+    """
+
+    name: ClassVar[str] = "environment"
+    stochastic: ClassVar[bool] = False
+    obs_size: int
+    num_actions: int
+    max_steps: int
+
+    def reset(self, key: Array) -> tuple[Array, Any]:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def step(self, key: Array, state: Any, action: Array):  # pragma: no cover
+        """Return ``obs, state, reward, terminated, truncated`` for one transition."""
+        raise NotImplementedError
+
+    def observe(self, state: Any) -> Array:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def check_action(self, action: Any) -> None:
+        """Raise ``ValueError`` for a concrete action outside ``{0, ..., num_actions-1}``.
+
+        Traced actions cannot be checked without a device round trip; the JAX path
+        clips them instead (policies only ever produce valid actions).
+        """
+        if not is_concrete(action):
+            return
+        a = np.asarray(action)
+        if a.dtype.kind not in "iub":
+            raise ValueError(
+                f"action must be an integer in [0, {self.num_actions - 1}], got dtype {a.dtype}"
+            )
+        if a.size and (a.min() < 0 or a.max() >= self.num_actions):
+            raise ValueError(
+                f"action must be in [0, {self.num_actions - 1}] for {self.name}, got {a.tolist()}"
+            )
+
+    def _truncated(self, time: Array) -> Array:
+        """Gymnasium's TimeLimit: truncated once ``max_steps`` steps have been taken."""
+        return time >= self.max_steps
+
+
+def as_f32(x: Any) -> Array:
+    return jnp.asarray(x, dtype=jnp.float32)

@@ -1,0 +1,141 @@
+"""Deterministic grid worlds: the cliff (CliffWalking-v1's layout) and the paper's gridworld.
+
+Cells use gymnasium's numbering, ``index = row * ncols + col``; actions are
+0 up, 1 right, 2 down, 3 left, and a move off the grid stays in place.
+
+Rewards (DESIGN section 4, the paper's Table I):
+- ``rewards="paper"``: -1 per move; the move entering the goal gets +10 (not -1 + 10),
+  the move entering a hazard (cliff or pit) -10; goal and hazard terminate.
+- ``rewards="gymnasium"`` (cliff only): CliffWalking-v1 exactly: -1 per move, -100 and
+  back to the start on the cliff without terminating, termination on the goal.
+
+Observations: ``obs="onehot"`` (a one-hot vector of the cell) or ``obs="coords"``
+(row and column scaled to [-1, 1]).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import jax.numpy as jnp
+
+from .base import Array, Environment
+
+# (d_row, d_col) for up, right, down, left.
+MOVES = ((-1, 0), (0, 1), (1, 0), (0, -1))
+OBS_MODES = ("onehot", "coords")
+REWARD_MODES = ("paper", "gymnasium")
+
+
+class GridState(NamedTuple):
+    index: Array  # int32 cell, row * ncols + col
+    time: Array  # int32
+
+
+@dataclass(frozen=True)
+class GridWorld(Environment):
+    name: str = "grid"
+    nrows: int = 4
+    ncols: int = 4
+    start: int = 0
+    goal: int = 15
+    hazards: tuple[int, ...] = (5,)
+    rewards: str = "paper"
+    obs: str = "onehot"
+    max_steps: int = 50
+    num_actions: int = 4
+    move_reward: float = -1.0
+    goal_reward: float = 10.0
+    hazard_reward: float = -10.0
+    gymnasium_cliff_reward: float = -100.0
+
+    def __post_init__(self):
+        if self.obs not in OBS_MODES:
+            raise ValueError(f"obs must be one of {OBS_MODES}, got {self.obs!r}")
+        if self.rewards not in REWARD_MODES:
+            raise ValueError(f"rewards must be one of {REWARD_MODES}, got {self.rewards!r}")
+
+    @property
+    def num_cells(self) -> int:
+        return self.nrows * self.ncols
+
+    @property
+    def obs_size(self) -> int:  # type: ignore[override]
+        return self.num_cells if self.obs == "onehot" else 2
+
+    def from_index(self, s) -> GridState:
+        """State at cell ``s`` (gymnasium's numbering), time 0."""
+        return GridState(jnp.asarray(s, jnp.int32), jnp.zeros((), jnp.int32))
+
+    def observe(self, state: GridState) -> Array:
+        if self.obs == "onehot":
+            return (jnp.arange(self.num_cells) == state.index).astype(jnp.float32)
+        row, col = jnp.divmod(state.index, self.ncols)
+        scale = lambda v, n: 2.0 * v / max(n - 1, 1) - 1.0  # noqa: E731
+        return jnp.stack([scale(row, self.nrows), scale(col, self.ncols)]).astype(jnp.float32)
+
+    def reset(self, key: Array) -> tuple[Array, GridState]:
+        state = self.from_index(self.start)
+        return self.observe(state), state
+
+    def _is_hazard(self, index: Array) -> Array:
+        return jnp.isin(index, jnp.asarray(self.hazards, jnp.int32))
+
+    def step(self, key: Array, state: GridState, action: Array):
+        self.check_action(action)
+        a = jnp.clip(jnp.asarray(action, jnp.int32), 0, 3)
+        moves = jnp.asarray(MOVES, jnp.int32)
+        row, col = jnp.divmod(state.index, self.ncols)
+        row = jnp.clip(row + moves[a, 0], 0, self.nrows - 1)
+        col = jnp.clip(col + moves[a, 1], 0, self.ncols - 1)
+        moved = (row * self.ncols + col).astype(jnp.int32)
+        hazard = self._is_hazard(moved)
+        at_goal = moved == self.goal
+        if self.rewards == "paper":
+            index = moved
+            reward = jnp.where(
+                hazard, self.hazard_reward, jnp.where(at_goal, self.goal_reward, self.move_reward)
+            )
+            terminated = hazard | at_goal
+        else:  # CliffWalking-v1
+            index = jnp.where(hazard, jnp.int32(self.start), moved)
+            reward = jnp.where(hazard, self.gymnasium_cliff_reward, self.move_reward)
+            terminated = at_goal & ~hazard
+        time = state.time + 1
+        new_state = GridState(index, time)
+        return (
+            self.observe(new_state),
+            new_state,
+            reward.astype(jnp.float32),
+            terminated,
+            self._truncated(time),
+        )
+
+
+def cliff(rewards: str = "paper", obs: str = "onehot", max_steps: int = 100) -> GridWorld:
+    """4x12 cliff of Sutton & Barto / CliffWalking-v1: start 36, goal 47, cliff 37..46."""
+    return GridWorld(
+        name="cliff",
+        nrows=4,
+        ncols=12,
+        start=36,
+        goal=47,
+        hazards=tuple(range(37, 47)),
+        rewards=rewards,
+        obs=obs,
+        max_steps=max_steps,
+    )
+
+
+def gridworld(obs: str = "onehot", max_steps: int = 50, rewards: str = "paper") -> GridWorld:
+    """The paper's 4x4 gridworld: start 0, goal 15, a pit at 5."""
+    if rewards != "paper":
+        raise ValueError(
+            f"rewards must be 'paper' for gridworld (only the cliff has a gymnasium "
+            f"counterpart), got {rewards!r}"
+        )
+    return GridWorld(
+        name="gridworld", nrows=4, ncols=4, start=0, goal=15, hazards=(5,), obs=obs,
+        max_steps=max_steps,
+    )

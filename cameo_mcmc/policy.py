@@ -1,0 +1,118 @@
+"""Softmax MLP policies over a flat parameter vector theta (the MCMC state).
+
+The paper's agent (Sec. V-A): one hidden layer of 8 ReLU units and a softmax over actions.
+Stochastic policies are required: the trajectory bootstrap's importance weights
+pi_theta'(a|s) / pi_theta(a|s) need every action to have positive probability.
+theta is laid out layer by layer as (W_1 row-major [in, out], b_1, W_2, b_2, ...).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .envs.base import Array, Environment
+
+
+@dataclass(frozen=True)
+class MLPPolicy:
+    obs_size: int
+    num_actions: int
+    hidden: tuple[int, ...] = (8,)
+    init_scale: float = 1.0  # sigma_p of theta_0 ~ N(0, sigma_p^2 I)
+
+    def __post_init__(self):
+        object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
+        if self.obs_size < 1 or self.num_actions < 2:
+            raise ValueError(
+                f"obs_size must be >= 1 and num_actions >= 2, got {self.obs_size}, {self.num_actions}"
+            )
+        if any(h < 1 for h in self.hidden):
+            raise ValueError(f"hidden sizes must be >= 1, got {self.hidden}")
+        if not self.init_scale > 0:
+            raise ValueError(f"init_scale (sigma_p) must be > 0, got {self.init_scale}")
+
+    @classmethod
+    def for_env(
+        cls, env: Environment, hidden: tuple[int, ...] = (8,), init_scale: float = 1.0
+    ) -> "MLPPolicy":
+        return cls(env.obs_size, env.num_actions, tuple(hidden), init_scale)
+
+    @property
+    def layer_sizes(self) -> tuple[int, ...]:
+        return (self.obs_size, *self.hidden, self.num_actions)
+
+    @property
+    def num_params(self) -> int:
+        s = self.layer_sizes
+        return sum(a * b + b for a, b in zip(s[:-1], s[1:]))
+
+    def param_names(self) -> list[str]:
+        """A name per component of theta, e.g. ``W1[0,3]``, ``b2[1]`` (for ArviZ coords)."""
+        names = []
+        s = self.layer_sizes
+        for k, (a, b) in enumerate(zip(s[:-1], s[1:]), start=1):
+            names += [f"W{k}[{i},{j}]" for i in range(a) for j in range(b)]
+            names += [f"b{k}[{j}]" for j in range(b)]
+        return names
+
+    def init(self, key: Array) -> Array:
+        """theta_0 ~ N(0, init_scale^2 I), float32 of length ``num_params``."""
+        return self.init_scale * jax.random.normal(key, (self.num_params,), jnp.float32)
+
+    def check_theta(self, theta: Any) -> None:
+        shape = np.shape(theta)
+        if not shape or shape[-1] != self.num_params:
+            raise ValueError(
+                f"theta must have last dimension num_params={self.num_params} "
+                f"(layers {self.layer_sizes}), got shape {shape}"
+            )
+
+    def unflatten(self, theta):
+        """List of (W [in, out], b [out]) from a flat theta (jax or numpy)."""
+        out, i = [], 0
+        s = self.layer_sizes
+        for a, b in zip(s[:-1], s[1:]):
+            W = theta[..., i : i + a * b].reshape(*theta.shape[:-1], a, b)
+            i += a * b
+            out.append((W, theta[..., i : i + b]))
+            i += b
+        return out
+
+    def logits(self, theta: Array, obs: Array) -> Array:
+        """Action logits for ``obs [..., obs_size]`` under one theta ``[num_params]``."""
+        return _forward(self.unflatten(theta), obs, jnp)
+
+    def numpy_logits(self, theta: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        """The same forward pass in numpy (host-side rollouts, reference benchmarks)."""
+        return _forward(self.unflatten(np.asarray(theta)), np.asarray(obs), np)
+
+    def log_probs(self, theta: Array, obs: Array) -> Array:
+        """log pi_theta(. | obs), shape ``[..., num_actions]``."""
+        return jax.nn.log_softmax(self.logits(theta, obs), axis=-1)
+
+    def log_prob(self, theta: Array, obs: Array, action: Array) -> Array:
+        """log pi_theta(action | obs)."""
+        lp = self.log_probs(theta, obs)
+        return jnp.take_along_axis(lp, jnp.asarray(action)[..., None], axis=-1)[..., 0]
+
+    def sample(self, key: Array, theta: Array, obs: Array) -> Array:
+        """Draw actions from pi_theta(. | obs)."""
+        return jax.random.categorical(key, self.logits(theta, obs), axis=-1)
+
+    def greedy(self, theta: Array, obs: Array) -> Array:
+        """The most probable action (used to read off a policy's path)."""
+        return jnp.argmax(self.logits(theta, obs), axis=-1)
+
+
+def _forward(layers, obs, xp):
+    h = obs
+    for k, (W, b) in enumerate(layers):
+        h = h @ W + b
+        if k < len(layers) - 1:
+            h = xp.maximum(h, 0.0)
+    return h

@@ -1,0 +1,1 @@
+"""ArviZ conversion, summaries, plots and reports (filled in by the diagnostics issue)."""
