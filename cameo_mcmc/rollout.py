@@ -1,11 +1,12 @@
 """Batched episodes of a policy in an environment: one jitted program, no Python loop per step.
 
 ``rollout`` runs ``num_episodes`` episodes of pi_theta from independent resets. Time is a
-``lax.scan`` over chunks of ``chunk_size`` steps inside a ``lax.while_loop`` that stops as
-soon as every episode has ended (episodes of near-random policies end after ~10 of 500
+``lax.scan`` over chunks of ``chunk_size`` steps, each chunk a ``lax.cond`` that skips the
+simulation once every episode has ended (episodes of near-random policies end after ~10 of 500
 steps: a fixed-length scan would be ~98 % padding); episodes are a batch dimension.
-Actions are drawn by inverse CDF from uniforms pre-drawn per chunk, which is cheaper than
-splitting a key every step (see shared/PERFORMANCE-NOTES.md). Everything after the end of
+Actions are drawn by inverse CDF from uniforms drawn a chunk at a time (one per step and
+episode, keyed by the step number, so results do not depend on ``chunk_size``), which is
+cheaper than splitting a key and calling ``categorical`` every step. Everything after the end of
 an episode is masked: the state is frozen there, rewards and log-probabilities are zero.
 
 ``rollout`` is vmappable over theta and key, which is how many chains run at once.
@@ -23,7 +24,6 @@ import numpy as np
 from .envs.base import Array, Environment, is_concrete
 from .policy import MLPPolicy
 
-DEFAULT_CHUNK = 32
 
 
 class Trajectories(NamedTuple):
@@ -35,7 +35,7 @@ class Trajectories(NamedTuple):
     """
 
     obs: Array  # [E, T, obs_size] float32
-    actions: Array  # [E, T] int32
+    actions: Array  # [E, T] int32, 0 where masked
     rewards: Array  # [E, T] float32, 0 where masked
     log_probs: Array  # [E, T] float32, log pi_theta(a_t | s_t), 0 where masked
     mask: Array  # [E, T] bool
@@ -57,6 +57,10 @@ class Trajectories(NamedTuple):
     def next_obs(self) -> Array:
         """s_{t+1} for every step, ``[E, T, obs_size]`` (valid where ``mask``)."""
         return jnp.concatenate([self.obs[..., 1:, :], self.final_obs[..., None, :]], axis=-2)
+
+
+def default_chunk_size(env: Environment) -> int:
+    return max(10, env.max_steps // 10)
 
 
 def _check_inputs(env: Any, policy: MLPPolicy, theta: Any, num_episodes: Any) -> None:
@@ -84,14 +88,19 @@ def rollout(
     key: Array,
     num_episodes: int,
     *,
-    chunk_size: int = DEFAULT_CHUNK,
+    chunk_size: int | None = None,
 ) -> Trajectories:
     """Run ``num_episodes`` independent episodes of pi_theta in ``env``.
 
     ``chunk_size`` is the number of steps between early-exit checks; ``chunk_size =
-    env.max_steps`` gives a single fixed-length scan (no early exit).
+    env.max_steps`` gives a single fixed-length scan (no early exit). The default,
+    ``max(10, max_steps // 10)``, was measured on CartPole at 8 chains x 20 episodes: 3x
+    faster than the fixed scan on prior-draw thetas (~20-step episodes), within ~20 % of it
+    on balancing thetas (500-step episodes); see ``benchmarks/rollouts.py``.
     """
     _check_inputs(env, policy, theta, num_episodes)
+    if chunk_size is None:
+        chunk_size = default_chunk_size(env)
     if not isinstance(chunk_size, int) or chunk_size < 1:
         raise ValueError(f"chunk_size must be an integer >= 1, got {chunk_size!r}")
     if getattr(env, "host", False):
@@ -101,61 +110,93 @@ def rollout(
 
 @partial(jax.jit, static_argnums=(0, 1, 4, 5))
 def _jax_rollout(env, policy, theta, key, num_episodes, chunk_size):
-    E, T, C = num_episodes, env.max_steps, chunk_size
+    out = _batched(env, policy, num_episodes, chunk_size)(theta[None], key[None])
+    return jax.tree.map(lambda x: x[0], out)
+
+
+def _batched(env, policy, num_episodes, chunk_size):
+    """The rollout of B thetas at once, ``f(thetas [B, D], keys [B]) -> Trajectories [B, ...]``.
+
+    Chains are a batch dimension *inside* the early-exit test, so "all episodes done" stays
+    one scalar. A plain ``vmap`` would batch that predicate and turn the skipping ``cond``
+    into a ``select`` that computes both branches; ``custom_vmap`` sends ``vmap(rollout)``
+    (and nested vmaps, flattened) here instead.
+    """
+
+    @jax.custom_batching.custom_vmap
+    def f(thetas, keys):
+        return _rollout_chains(env, policy, thetas, keys, num_episodes, chunk_size)
+
+    @f.def_vmap
+    def rule(axis_size, in_batched, thetas, keys):
+        thetas_b, keys_b = in_batched
+        if not thetas_b:
+            thetas = jnp.broadcast_to(thetas, (axis_size, *thetas.shape))
+        if not keys_b:
+            keys = jnp.broadcast_to(keys, (axis_size, *keys.shape))
+        inner = thetas.shape[1]
+        out = f(thetas.reshape(-1, thetas.shape[-1]), keys.reshape(-1))
+        out = jax.tree.map(lambda x: x.reshape(axis_size, inner, *x.shape[1:]), out)
+        return out, jax.tree.map(lambda _: True, out)
+
+    return f
+
+
+def _rollout_chains(env, policy, thetas, keys, num_episodes, chunk_size):
+    B, E, T, C = thetas.shape[0], num_episodes, env.max_steps, chunk_size
     n_chunks = -(-T // C)
-    k_reset, k_act, k_env = jax.random.split(key, 3)
-    obs0, state0 = jax.vmap(env.reset)(jax.random.split(k_reset, E))
-    step = jax.vmap(env.step, in_axes=(0, 0, 0))
+    split3 = jax.vmap(lambda k: jax.random.split(k, 3))(keys)
+    k_reset, k_act, k_env = split3[:, 0], split3[:, 1], split3[:, 2]
+    reset_keys = jax.vmap(lambda k: jax.random.split(k, E))(k_reset)
+    obs0, state0 = jax.vmap(jax.vmap(env.reset))(reset_keys)  # [B, E, ...]
+    step = jax.vmap(jax.vmap(env.step))
+    logits_fn = jax.vmap(policy.logits)  # [B, D], [B, E, O] -> [B, E, A]
 
     def one_step(carry, xs):
         state, obs, done = carry
-        u, t = xs
-        logp_all = jax.nn.log_softmax(policy.logits(theta, obs), axis=-1)  # [E, A]
+        u, t = xs  # u [B, E]
+        logp_all = jax.nn.log_softmax(logits_fn(thetas, obs), axis=-1)
         cdf = jnp.cumsum(jnp.exp(logp_all), axis=-1)
-        action = jnp.sum(u[:, None] > cdf[:, :-1], axis=-1).astype(jnp.int32)
-        logp = jnp.take_along_axis(logp_all, action[:, None], axis=-1)[:, 0]
+        action = jnp.sum(u[..., None] > cdf[..., :-1], axis=-1).astype(jnp.int32)
+        logp = jnp.take_along_axis(logp_all, action[..., None], axis=-1)[..., 0]
         if env.stochastic:
-            keys = jax.random.split(jax.random.fold_in(k_env, t), E)
+            step_keys = jax.vmap(lambda k: jax.random.split(jax.random.fold_in(k, t), E))(k_env)
         else:
-            keys = jnp.broadcast_to(k_env, (E, *k_env.shape))
-        nobs, nstate, reward, term, trunc = step(keys, state, action)
+            step_keys = jnp.broadcast_to(k_env[:, None], (B, E))
+        nobs, nstate, reward, term, trunc = step(step_keys, state, action)
         valid = ~done
         keep = lambda new, old: jnp.where(  # noqa: E731
-            valid.reshape(valid.shape + (1,) * (new.ndim - 1)), new, old
+            valid.reshape(valid.shape + (1,) * (new.ndim - 2)), new, old
         )
-        out = (obs, action, jnp.where(valid, reward, 0.0), jnp.where(valid, logp, 0.0), valid,
-               valid & term, valid & trunc & ~term)
+        out = (obs, jnp.where(valid, action, 0), jnp.where(valid, reward, 0.0),
+               jnp.where(valid, logp, 0.0), valid, valid & term, valid & trunc & ~term)
         state = jax.tree.map(keep, nstate, state)
         obs = keep(nobs, obs)
         return (state, obs, done | term | trunc), out
 
-    buffers = (
-        jnp.zeros((n_chunks * C, E, env.obs_size), jnp.float32),
-        jnp.zeros((n_chunks * C, E), jnp.int32),
-        jnp.zeros((n_chunks * C, E), jnp.float32),
-        jnp.zeros((n_chunks * C, E), jnp.float32),
-        jnp.zeros((n_chunks * C, E), bool),
-    )
-    ended = (jnp.zeros(E, bool), jnp.zeros(E, bool))
-
-    def cond(carry):
-        i, (_, _, done), _, _ = carry
-        return (i < n_chunks) & ~jnp.all(done)
-
-    def body(carry):
-        i, inner, bufs, (term_acc, trunc_acc) = carry
-        u = jax.random.uniform(jax.random.fold_in(k_act, i), (C, E), jnp.float32)
+    def run_chunk(inner, i):
         ts = i * C + jnp.arange(C)
-        inner, out = jax.lax.scan(one_step, inner, (u, ts))
-        bufs = tuple(
-            jax.lax.dynamic_update_slice_in_dim(b, o, i * C, axis=0) for b, o in zip(bufs, out[:5])
-        )
-        ended = (term_acc | out[5].any(0), trunc_acc | out[6].any(0))
-        return i + 1, inner, bufs, ended
+        # One uniform per (step, episode), keyed by the step: the chunking (early exit)
+        # does not change which actions are drawn.
+        draw = lambda k, t: jax.random.uniform(jax.random.fold_in(k, t), (E,))  # noqa: E731
+        u = jax.vmap(lambda t: jax.vmap(lambda k: draw(k, t))(k_act))(ts)  # [C, B, E]
+        return jax.lax.scan(one_step, inner, (u, ts))
 
-    init = (jnp.int32(0), (state0, obs0, jnp.zeros(E, bool)), buffers, ended)
-    _, (_, final_obs, _), bufs, (terminated, truncated) = jax.lax.while_loop(cond, body, init)
-    obs, actions, rewards, log_probs, mask = (jnp.swapaxes(b[:T], 0, 1) for b in bufs)
+    out_shapes = jax.eval_shape(run_chunk, (state0, obs0, jnp.zeros((B, E), bool)), 0)[1]
+
+    def skip_chunk(inner, i):  # every episode has ended: nothing left to simulate
+        return inner, jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), out_shapes)
+
+    def chunk(inner, i):
+        return jax.lax.cond(jnp.all(inner[2]), skip_chunk, run_chunk, inner, i)
+
+    init = (state0, obs0, jnp.zeros((B, E), bool))
+    (_, final_obs, _), outs = jax.lax.scan(chunk, init, jnp.arange(n_chunks))
+    bufs = tuple(x.reshape(n_chunks * C, *x.shape[2:]) for x in outs)
+    terminated, truncated = bufs[5].any(0), bufs[6].any(0)
+    obs, actions, rewards, log_probs, mask = (jnp.moveaxis(b[:T], 0, 2) for b in bufs[:5])
+    # Chunks skipped by the early exit hold zeros: after the end, obs is the final obs.
+    obs = jnp.where(mask[..., None], obs, final_obs[:, :, None, :])
     return Trajectories(obs, actions, rewards, log_probs, mask, terminated, truncated, final_obs)
 
 

@@ -1,0 +1,113 @@
+"""Rollouts: masking, returns, replay through the env, chunking invariance, vmap over theta."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy import stats
+
+import cameo_mcmc as cm
+from cameo_mcmc import envs
+
+
+def setup(name, seed=0, **kw):
+    env = envs.make(name, **kw)
+    policy = cm.MLPPolicy.for_env(env)
+    return env, policy, policy.init(jax.random.key(seed))
+
+
+@pytest.mark.parametrize("name", envs.NAMES)
+def test_shapes_mask_and_flags(name):
+    env, policy, theta = setup(name)
+    tr = cm.rollout(env, policy, theta, jax.random.key(1), 16)
+    E, T = 16, env.max_steps
+    assert tr.obs.shape == (E, T, env.obs_size) and tr.actions.shape == (E, T)
+    assert tr.rewards.dtype == jnp.float32 and tr.mask.dtype == jnp.bool_
+    mask = np.asarray(tr.mask)
+    lengths = np.asarray(tr.lengths)
+    # The mask is a prefix: steps 0..length-1 happened, nothing after.
+    np.testing.assert_array_equal(mask, np.arange(T)[None] < lengths[:, None])
+    assert (lengths >= 1).all()
+    # Every episode ends exactly one way; truncated ones ran max_steps steps.
+    term, trunc = np.asarray(tr.terminated), np.asarray(tr.truncated)
+    assert (term ^ trunc).all()
+    assert (lengths[trunc] == T).all()
+    assert (np.asarray(tr.rewards)[~mask] == 0).all() and (np.asarray(tr.log_probs)[~mask] == 0).all()
+    assert (np.asarray(tr.log_probs)[mask] <= 0).all()
+
+
+@pytest.mark.parametrize("name", envs.NAMES)
+def test_replay_through_env_and_policy(name):
+    """Stepping the env with the recorded actions reproduces obs, rewards and log-probs."""
+    env, policy, theta = setup(name, seed=3)
+    tr = cm.rollout(env, policy, theta, jax.random.key(2), 4)
+    _, states = jax.vmap(env.reset)(jax.random.split(jax.random.split(jax.random.key(2), 3)[0], 4))
+    step = jax.jit(jax.vmap(env.step))
+    keys = jax.random.split(jax.random.key(0), 4)
+    for t in range(int(tr.lengths.max())):
+        live = np.asarray(tr.mask[:, t])
+        np.testing.assert_allclose(
+            np.asarray(jax.vmap(env.observe)(states))[live], np.asarray(tr.obs[:, t])[live], atol=1e-6)
+        lp = policy.log_prob(theta, tr.obs[:, t], tr.actions[:, t])
+        np.testing.assert_allclose(np.asarray(lp)[live], np.asarray(tr.log_probs[:, t])[live], atol=1e-5)
+        _, states, r, _, _ = step(keys, states, tr.actions[:, t])
+        np.testing.assert_array_equal(np.asarray(r)[live], np.asarray(tr.rewards[:, t])[live])
+    final = np.asarray(jax.vmap(env.observe)(states))
+    short = np.asarray(tr.lengths) == int(tr.lengths.max())
+    np.testing.assert_allclose(final[short], np.asarray(tr.final_obs)[short], atol=1e-6)
+
+
+def test_returns_discounted_over_valid_steps():
+    env, policy, theta = setup("cliff", seed=5)
+    tr = cm.rollout(env, policy, theta, jax.random.key(0), 8)
+    for gamma in (1.0, 0.9):
+        got = np.asarray(tr.returns(gamma))
+        r, m = np.asarray(tr.rewards, np.float64), np.asarray(tr.mask)
+        want = [sum(gamma**t * r[e, t] for t in range(r.shape[1]) if m[e, t]) for e in range(8)]
+        np.testing.assert_allclose(got, want, rtol=1e-5)
+    nxt = np.asarray(tr.next_obs())
+    np.testing.assert_array_equal(nxt[:, :-1], np.asarray(tr.obs)[:, 1:])
+
+
+@pytest.mark.parametrize("name", ["cartpole", "gridworld"])
+def test_early_exit_does_not_change_results(name):
+    env, policy, theta = setup(name, seed=1)
+    ref = cm.rollout(env, policy, theta, jax.random.key(7), 12, chunk_size=env.max_steps)
+    for chunk in (1, 7, 32):
+        got = cm.rollout(env, policy, theta, jax.random.key(7), 12, chunk_size=chunk)
+        for a, b in zip(ref, got):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_vmap_over_theta_equals_one_by_one():
+    env, policy, _ = setup("acrobot")
+    thetas = jax.vmap(policy.init)(jax.random.split(jax.random.key(0), 3))
+    keys = jax.random.split(jax.random.key(1), 3)
+    batched = jax.jit(jax.vmap(lambda th, k: cm.rollout(env, policy, th, k, 5)))(thetas, keys)
+    for c in range(3):
+        one = cm.rollout(env, policy, thetas[c], keys[c], 5)
+        for a, b in zip(one, batched):
+            np.testing.assert_allclose(a, b[c], atol=1e-5)
+
+
+def test_actions_follow_the_policy():
+    """First actions on the gridworld are distributed as softmax(logits(start obs))."""
+    env, policy, theta = setup("gridworld", seed=2)
+    tr = cm.rollout(env, policy, theta, jax.random.key(3), 4000)
+    counts = np.bincount(np.asarray(tr.actions[:, 0]), minlength=4)
+    probs = np.asarray(jax.nn.softmax(policy.logits(theta, env.reset(jax.random.key(0))[0])))
+    probs = probs.astype(np.float64)
+    probs /= probs.sum()
+    assert stats.chisquare(counts, 4000 * probs).pvalue > 1e-3
+
+
+def test_bad_input():
+    env, policy, theta = setup("cartpole")
+    with pytest.raises(ValueError, match="num_episodes"):
+        cm.rollout(env, policy, theta, jax.random.key(0), 0)
+    with pytest.raises(ValueError, match="num_params=58"):
+        cm.rollout(env, policy, theta[:-1], jax.random.key(0), 2)
+    with pytest.raises(ValueError, match="does not match env"):
+        cm.rollout(envs.make("acrobot"), policy, theta, jax.random.key(0), 2)
+    with pytest.raises(ValueError, match="chunk_size"):
+        cm.rollout(env, policy, theta, jax.random.key(0), 2, chunk_size=0)
