@@ -8,6 +8,11 @@ JAX: ``jit(vmap(rollout))`` over chains, each chain with its own theta.
     python benchmarks/rollouts.py            # cartpole and acrobot, 1x20 and 8x20
     python benchmarks/rollouts.py --quick    # fewer repetitions
 
+The JAX column uses one CPU device; "jax x2" also shards the chains over two virtual CPU
+devices (XLA runs these small kernels on one thread, so a second core only helps through a
+second device). That column is only measured when this script sets the XLA flag itself,
+i.e. when XLA_FLAGS is not already set.
+
 Cartpole uses a balancing controller (every episode 500 steps); acrobot uses prior draws
 of theta, whose episodes run to the 500-step limit too. A last table shows what the early
 exit buys on short (prior-draw) CartPole episodes.
@@ -16,7 +21,11 @@ exit buys on short (prior-draw) CartPole episodes.
 from __future__ import annotations
 
 import argparse
+import os
 import time
+
+if "XLA_FLAGS" not in os.environ:  # must happen before jax is imported
+    os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
 
 import gymnasium as gym
 import jax
@@ -79,14 +88,24 @@ def gym_sync(name, policy, thetas, episodes, seed=0):
     return steps, time.perf_counter() - t0
 
 
-def jax_rollouts(env, policy, thetas, episodes, reps, chunk_size=None):
-    run = jax.jit(jax.vmap(lambda th, k: cm.rollout(env, policy, th, k, episodes, chunk_size=chunk_size)))
-    thetas = jnp.asarray(thetas)
-    keys = jax.random.split(jax.random.key(0), len(thetas))
+def jax_rollouts(env, policy, thetas, episodes, reps, chunk_size=None, devices=1):
+    """Median wall time of jit(vmap(rollout)) over chains; ``devices`` > 1 shards the chains."""
+    run = jax.vmap(lambda th, k: cm.rollout(env, policy, th, k, episodes, chunk_size=chunk_size))
+    place = jnp.asarray
+    if devices > 1:
+        from jax.sharding import NamedSharding
+        from jax.sharding import PartitionSpec as P
+
+        mesh = jax.make_mesh((devices,), ("chain",), devices=jax.devices()[:devices])
+        run = jax.shard_map(run, mesh=mesh, in_specs=P("chain"), out_specs=P("chain"), check_vma=False)
+        place = lambda x: jax.device_put(x, NamedSharding(mesh, P("chain")))  # noqa: E731
+    run = jax.jit(run)
+    thetas = place(thetas)
+    keys = place(jax.random.split(jax.random.key(0), len(thetas)))
     jax.block_until_ready(run(thetas, keys))  # compile
     times, steps = [], 0
     for r in range(reps):
-        keys = jax.random.split(jax.random.key(r + 1), len(thetas))
+        keys = place(jax.random.split(jax.random.key(r + 1), len(thetas)))
         t0 = time.perf_counter()
         tr = jax.block_until_ready(run(thetas, keys))
         times.append(time.perf_counter() - t0)
@@ -102,7 +121,9 @@ def main(argv=None):
     reps = 3 if args.quick else 7
     print(f"jax {jax.__version__} on {jax.devices()[0].platform}, {len(jax.devices())} device(s); "
           f"JAX figures are medians of {reps} runs")
-    header = f"{'env':9} {'chains x eps':>12} {'loop st/s':>11} {'sync st/s':>11} {'jax st/s':>12} {'jax/loop':>9} {'jax/sync':>9}"
+    two = len(jax.devices()) >= 2
+    header = (f"{'env':9} {'chains x eps':>12} {'loop st/s':>10} {'sync st/s':>10} {'jax st/s':>10} "
+              f"{'jax/loop':>8} {'jax/sync':>8} {'jax x2 st/s':>11} {'x2/loop':>8} {'x2/sync':>8}")
     print(header)
     print("-" * len(header))
     rows = []
@@ -115,9 +136,14 @@ def main(argv=None):
             s_sync, t_sync = gym_sync(name, policy, thetas, 20)
             s_jax, t_jax = jax_rollouts(env, policy, thetas, 20, reps)
             loop, sync, jx = s_loop / t_loop, s_sync / t_sync, s_jax / t_jax
-            rows.append((name, chains, loop, sync, jx))
-            print(f"{name:9} {f'{chains} x 20':>12} {loop:11.3g} {sync:11.3g} {jx:12.3g} "
-                  f"{jx / loop:9.0f} {jx / sync:9.0f}   (mean episode {s_jax / (chains * 20):.0f} steps)")
+            x2 = float("nan")
+            if two and chains % 2 == 0:
+                s2, t2 = jax_rollouts(env, policy, thetas, 20, reps, devices=2)
+                x2 = s2 / t2
+            rows.append((name, chains, loop, sync, jx, x2))
+            print(f"{name:9} {f'{chains} x 20':>12} {loop:10.3g} {sync:10.3g} {jx:10.3g} "
+                  f"{jx / loop:8.0f} {jx / sync:8.0f} {x2:11.3g} {x2 / loop:8.0f} {x2 / sync:8.0f}"
+                  f"   (mean episode {s_jax / (chains * 20):.0f} steps)")
 
     print("\nEarly exit on prior-draw CartPole thetas (short episodes), 8 chains x 20 episodes:")
     env = cm.envs.make("cartpole")

@@ -4,9 +4,9 @@
 ``lax.scan`` over chunks of ``chunk_size`` steps, each chunk a ``lax.cond`` that skips the
 simulation once every episode has ended (episodes of near-random policies end after ~10 of 500
 steps: a fixed-length scan would be ~98 % padding); episodes are a batch dimension.
-Actions are drawn by inverse CDF from uniforms drawn a chunk at a time (one per step and
-episode, keyed by the step number, so results do not depend on ``chunk_size``), which is
-cheaper than splitting a key and calling ``categorical`` every step. Everything after the end of
+Actions are drawn by inverse CDF from uniforms drawn once per rollout (one per step and
+episode, so results do not depend on ``chunk_size``), which is cheaper than splitting a key
+and calling ``categorical`` every step. Everything after the end of
 an episode is masked: the state is frozen there, rewards and log-probabilities are zero.
 
 ``rollout`` is vmappable over theta and key, which is how many chains run at once.
@@ -174,12 +174,14 @@ def _rollout_chains(env, policy, thetas, keys, num_episodes, chunk_size):
         obs = keep(nobs, obs)
         return (state, obs, done | term | trunc), out
 
+    # One uniform per (step, episode), drawn up front: the chunking (early exit) does not
+    # change which actions are drawn, and one draw is cheaper than one per chunk or step.
+    uniforms = jax.vmap(lambda k: jax.random.uniform(k, (n_chunks * C, E)))(k_act)
+    uniforms = jnp.moveaxis(uniforms, 1, 0)  # [T_pad, B, E]
+
     def run_chunk(inner, i):
         ts = i * C + jnp.arange(C)
-        # One uniform per (step, episode), keyed by the step: the chunking (early exit)
-        # does not change which actions are drawn.
-        draw = lambda k, t: jax.random.uniform(jax.random.fold_in(k, t), (E,))  # noqa: E731
-        u = jax.vmap(lambda t: jax.vmap(lambda k: draw(k, t))(k_act))(ts)  # [C, B, E]
+        u = jax.lax.dynamic_slice_in_dim(uniforms, i * C, C, axis=0)  # [C, B, E]
         return jax.lax.scan(one_step, inner, (u, ts))
 
     out_shapes = jax.eval_shape(run_chunk, (state0, obs0, jnp.zeros((B, E), bool)), 0)[1]
