@@ -1,0 +1,62 @@
+"""Pseudo-marginal estimates of the RL target's likelihood term (paper Sec. III, Eq. 4).
+
+eta_T(theta) = E_{tau ~ pi_theta}[exp(R(tau) / T)] is estimated without bias by the mean of
+exp(R_i / T) over N episodes; we always work with its logarithm,
+log U_N = logsumexp_i(R_i / T) - log N, which stays finite for returns like 500 at T = 0.01
+(exp(50000) overflows, the log-sum-exp does not).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from .envs.base import Array, Environment
+from .policy import MLPPolicy
+from .rollout import Trajectories, rollout
+
+
+def log_mean_exp_utility(values: Array, temperature: float | Array) -> Array:
+    """log((1/N) sum_i exp(values_i / T)), over the last axis, in log space."""
+    n = values.shape[-1]
+    return jax.nn.logsumexp(values / temperature, axis=-1) - jnp.log(jnp.float32(n))
+
+
+class EpisodeSummary(NamedTuple):
+    """Per-evaluation scalars kept along the chain (no trajectories: memory is C*K*D)."""
+
+    mean_return: Array  # undiscounted, the task's score
+    mean_discounted_return: Array  # G = sum gamma^t r_t, what the target uses
+    mean_length: Array
+    env_steps: Array  # int32, steps simulated for this estimate
+
+
+def summarize(trajectories: Trajectories, gamma: float) -> EpisodeSummary:
+    return EpisodeSummary(
+        mean_return=jnp.mean(trajectories.returns(1.0)),
+        mean_discounted_return=jnp.mean(trajectories.returns(gamma)),
+        mean_length=jnp.mean(trajectories.lengths.astype(jnp.float32)),
+        env_steps=jnp.sum(trajectories.lengths).astype(jnp.int32),
+    )
+
+
+class UtilityEstimator(NamedTuple):
+    """N fresh episodes of pi_theta -> log U_N(theta) = logsumexp(G_i / T) - log N (Alg. 1)."""
+
+    env: Environment
+    policy: MLPPolicy
+    num_episodes: int
+    temperature: float
+    gamma: float
+
+    def estimate(self, rng_key: Array, theta: Array) -> tuple[Array, Trajectories]:
+        """The log-estimate and the episodes it came from (for curiosity or the bootstrap)."""
+        traj = rollout(self.env, self.policy, theta, rng_key, self.num_episodes)
+        return log_mean_exp_utility(traj.returns(self.gamma), self.temperature), traj
+
+    def __call__(self, rng_key: Array, theta: Array) -> tuple[Array, EpisodeSummary]:
+        """``log_estimate_fn`` for ``pseudo_marginal(..., has_aux=True)``."""
+        log_u, traj = self.estimate(rng_key, theta)
+        return log_u, summarize(traj, self.gamma)

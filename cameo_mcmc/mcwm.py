@@ -1,0 +1,57 @@
+"""Monte-Carlo-within-Metropolis over policy parameters: the paper's Algorithm 1.
+
+Each step proposes theta' ~ N(theta_{k-1}, sigma_p^2 I), runs N fresh episodes for theta'
+and (``refresh_current=True``, the paper) N fresh episodes for theta_{k-1}, and accepts with
+probability min(1, p(theta') U_N(theta') / (p(theta_{k-1}) U_N(theta_{k-1}))), where
+log U_N = logsumexp_i(G_i / T) - log N. ``refresh_current=False`` keeps the current point's
+estimate: the exact pseudo-marginal chain on f(theta) ∝ p(theta) E[exp(G / T)].
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from . import hyperparameters as hp
+from .estimators import UtilityEstimator
+from .priors import as_log_prior
+from .pseudo_marginal import as_top_level_api as pseudo_marginal
+from .sampler import ModelSamplingAlgorithm, with_model
+
+MCWM_HYPERPARAMETERS = ("sigma", "temperature", "num_episodes", "gamma", "refresh_current", "prior")
+
+
+def resolve(model, hyper: dict, allowed: tuple[str, ...], kernel: str) -> dict:
+    """The model's defaults overridden by ``hyper``, validated."""
+    h = hp.merge(model.defaults, hyper, allowed, kernel)
+    h["sigma"] = hp.scale("sigma", h["sigma"])
+    h["temperature"] = hp.positive("temperature", h["temperature"])
+    h["num_episodes"] = hp.count("num_episodes", h["num_episodes"])
+    h["gamma"] = hp.discount("gamma", h["gamma"])
+    return h
+
+
+def mcwm(model, **hyper: Any) -> ModelSamplingAlgorithm:
+    """Algorithm 1 as a ``SamplingAlgorithm`` over flat theta (2N episodes per step).
+
+    Hyperparameters (defaults from ``model.defaults``): ``sigma``, ``temperature``,
+    ``num_episodes``, ``gamma``, ``refresh_current`` (default True, the paper's MCwM;
+    False gives the exact pseudo-marginal chain with N episodes per step) and ``prior``
+    (default: the model's).
+    """
+    hyper.setdefault("refresh_current", True)
+    h = resolve(model, hyper, MCWM_HYPERPARAMETERS, "mcwm")
+    prior = h.pop("prior", None) or model.prior
+    log_prior = as_log_prior(prior)
+    estimator = UtilityEstimator(
+        model.env, model.policy, h["num_episodes"], h["temperature"], h["gamma"]
+    )
+    algorithm = pseudo_marginal(
+        estimator, h["sigma"], refresh_current=bool(h["refresh_current"]),
+        logprior_fn=log_prior, has_aux=True,
+    )
+    name = "mcwm" if h["refresh_current"] else "pm"
+    return with_model(algorithm, model, name, {**h, "prior": _prior_name(prior)})
+
+
+def _prior_name(prior: Any) -> str:
+    return prior if isinstance(prior, str) else repr(prior)

@@ -1,0 +1,175 @@
+"""Random-walk pseudo-marginal Metropolis-Hastings for any noisy likelihood estimator.
+
+For a target pi(x) ∝ p(x) L(x) where only a noisy, non-negative, unbiased estimate L_hat(x)
+is available, ``log_estimate_fn(rng_key, x) -> log L_hat(x)``:
+
+- ``refresh_current=False`` is the exact pseudo-marginal kernel (Andrieu & Roberts 2009,
+  "grouped independence MH"): the current point keeps the estimate it was accepted with, so
+  the chain's invariant law has x-marginal exactly pi(x), whatever the noise.
+- ``refresh_current=True`` is Monte-Carlo-within-Metropolis (MCwM, the paper's Algorithm 1):
+  the current point is re-estimated every step. It is not exact: with log-normal noise of
+  log-sd s the chain targets roughly p(x) E[L_hat(x)^...] and over-disperses (at s = 1 the
+  variance of a N(0, 1) target comes out near 1.5), but it does not stick after a lucky
+  over-estimate.
+
+A NaN or infinite proposal estimate rejects the proposal and is counted in the info
+(``is_nonfinite``). Proposals are ``x' = x + sigma * N(0, I)`` from BlackJAX's
+``random_walk.normal`` (sigma a scalar, a vector of per-component scales, or a covariance
+matrix). The MH test uses BlackJAX's ``static_binomial_sampling`` and the same split of
+``rng_key`` into (proposal, accept) keys as ``blackjax.additive_step_random_walk``; the
+estimator keys come from ``fold_in(rng_key, 1)``, so with a zero-variance estimator the
+chain is step for step the chain of ``blackjax.normal_random_walk``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from blackjax.base import SamplingAlgorithm
+from blackjax.mcmc.proposal import static_binomial_sampling
+from blackjax.mcmc.random_walk import normal as normal_step
+
+from .envs.base import Array, is_concrete
+
+ArrayTree = Any
+
+
+class PseudoMarginalState(NamedTuple):
+    """The chain's state: the point, its stored log-estimate and log-prior, and the
+    estimator's auxiliary output at the point (``()`` without ``has_aux``)."""
+
+    position: ArrayTree
+    log_estimate: Array
+    log_prior: Array
+    aux: Any
+
+
+class PseudoMarginalInfo(NamedTuple):
+    acceptance_rate: Array  # min(1, exp(log MH ratio)); 0 for a non-finite proposal
+    is_accepted: Array
+    is_nonfinite: Array  # the proposal's estimate (or prior) was NaN or +-inf
+    current_log_estimate: Array  # the estimate the test used for the current point
+    proposal_log_estimate: Array
+    proposal_log_prior: Array
+    current_aux: Any  # aux of the current point's estimate used in the test
+    proposal_aux: Any
+    num_estimates: Array  # estimator calls this step: 1 (exact) or 2 (MCwM)
+
+
+def _call(log_estimate_fn, has_aux, key, position):
+    out = log_estimate_fn(key, position)
+    if has_aux:
+        log_est, aux = out
+    else:
+        log_est, aux = out, ()
+    return jnp.asarray(log_est, jnp.float32).reshape(()), aux
+
+
+def init(
+    position: ArrayTree,
+    rng_key: Array,
+    log_estimate_fn: Callable,
+    logprior_fn: Callable | None = None,
+    has_aux: bool = False,
+) -> PseudoMarginalState:
+    """Estimate the likelihood at the initial position (one estimator call)."""
+    log_est, aux = _call(log_estimate_fn, has_aux, rng_key, position)
+    log_prior = jnp.asarray(logprior_fn(position) if logprior_fn else 0.0, jnp.float32)
+    return PseudoMarginalState(position, log_est, log_prior, aux)
+
+
+def build_kernel(refresh_current: bool = False, has_aux: bool = False) -> Callable:
+    """Return ``kernel(rng_key, state, log_estimate_fn, logprior_fn, sigma)``."""
+
+    def kernel(
+        rng_key: Array,
+        state: PseudoMarginalState,
+        log_estimate_fn: Callable,
+        logprior_fn: Callable | None,
+        sigma: Array,
+    ) -> tuple[PseudoMarginalState, PseudoMarginalInfo]:
+        key_proposal, key_accept = jax.random.split(rng_key, 2)
+        key_estimate, key_refresh = jax.random.split(jax.random.fold_in(rng_key, 1), 2)
+
+        move = normal_step(sigma)(key_proposal, state.position)
+        new_position = jax.tree.map(jnp.add, state.position, move)
+        new_log_est, new_aux = _call(log_estimate_fn, has_aux, key_estimate, new_position)
+        new_log_prior = jnp.asarray(
+            logprior_fn(new_position) if logprior_fn else 0.0, jnp.float32
+        )
+
+        if refresh_current:  # MCwM: a fresh estimate for the current point too
+            cur_log_est, cur_aux = _call(log_estimate_fn, has_aux, key_refresh, state.position)
+            current = state._replace(log_estimate=cur_log_est, aux=cur_aux)
+        else:
+            current = state
+
+        nonfinite = ~jnp.isfinite(new_log_est) | jnp.isnan(new_log_prior) | (new_log_prior == jnp.inf)
+        log_ratio = (new_log_est + new_log_prior) - (current.log_estimate + current.log_prior)
+        log_ratio = jnp.where(nonfinite | jnp.isnan(log_ratio), -jnp.inf, log_ratio)
+        proposed = PseudoMarginalState(new_position, new_log_est, new_log_prior, new_aux)
+        new_state, (accepted, p_accept, _) = static_binomial_sampling(
+            key_accept, log_ratio, current, proposed
+        )
+        info = PseudoMarginalInfo(
+            acceptance_rate=p_accept,
+            is_accepted=accepted,
+            is_nonfinite=nonfinite,
+            current_log_estimate=current.log_estimate,
+            proposal_log_estimate=new_log_est,
+            proposal_log_prior=new_log_prior,
+            current_aux=current.aux,
+            proposal_aux=new_aux,
+            num_estimates=jnp.int32(2 if refresh_current else 1),
+        )
+        return new_state, info
+
+    return kernel
+
+
+def check_sigma(sigma: Any) -> Array:
+    """sigma > 0: a scalar, a vector of positive scales, or a positive-definite matrix."""
+    if not is_concrete(sigma):
+        return sigma
+    s = np.asarray(sigma, dtype=np.float64)
+    if s.ndim > 2:
+        raise ValueError(f"sigma must be a scalar, a vector or a matrix, got shape {s.shape}")
+    if s.ndim < 2 and not (np.all(np.isfinite(s)) and np.all(s > 0)):
+        raise ValueError(f"sigma must be > 0 (and finite), got {sigma!r}")
+    if s.ndim == 2 and not np.all(np.linalg.eigvalsh((s + s.T) / 2) > 0):
+        raise ValueError("sigma as a matrix must be positive definite")
+    return jnp.asarray(s, jnp.float32)
+
+
+def as_top_level_api(
+    log_estimate_fn: Callable,
+    sigma: Any,
+    *,
+    refresh_current: bool = False,
+    logprior_fn: Callable | None = None,
+    has_aux: bool = False,
+) -> SamplingAlgorithm:
+    """Pseudo-marginal random-walk MH as a ``blackjax.base.SamplingAlgorithm``.
+
+    ``init(position, rng_key)`` estimates the likelihood at ``position``;
+    ``step(rng_key, state)`` makes one MH step. With ``has_aux=True``
+    ``log_estimate_fn`` returns ``(log_estimate, aux)`` and ``aux`` (a pytree of fixed
+    structure, e.g. the mean return of the episodes) is kept in the state and the info.
+    """
+    if not callable(log_estimate_fn):
+        raise ValueError("log_estimate_fn must be callable (rng_key, position) -> log-estimate")
+    if logprior_fn is not None and not callable(logprior_fn):
+        raise ValueError("logprior_fn must be a callable position -> log-prior, or None")
+    sigma = check_sigma(sigma)
+    kernel = build_kernel(bool(refresh_current), has_aux)
+
+    def init_fn(position: ArrayTree, rng_key: Array) -> PseudoMarginalState:
+        return init(position, rng_key, log_estimate_fn, logprior_fn, has_aux)
+
+    def step_fn(rng_key: Array, state: PseudoMarginalState):
+        return kernel(rng_key, state, log_estimate_fn, logprior_fn, sigma)
+
+    return SamplingAlgorithm(init_fn, step_fn)

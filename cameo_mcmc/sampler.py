@@ -1,0 +1,137 @@
+"""Multi-chain driver: chains in ``vmap``, steps in one ``lax.scan``, a live progress bar."""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from blackjax.base import SamplingAlgorithm
+
+from .envs.base import Array
+
+
+class ModelSamplingAlgorithm(SamplingAlgorithm):
+    """A ``SamplingAlgorithm`` that also knows the model it samples (``mcwm``, ``cameo``).
+
+    It is still the ``(init, step)`` NamedTuple BlackJAX users expect; the extra
+    attributes let ``sample`` draw initial positions from the model's policy and let the
+    diagnostics record the kernel and its hyperparameters.
+    """
+
+    model: Any
+    kernel_name: str
+    hyperparameters: dict
+
+
+def with_model(algorithm: SamplingAlgorithm, model, kernel_name: str, hyperparameters: dict):
+    out = ModelSamplingAlgorithm(algorithm.init, algorithm.step)
+    out.model, out.kernel_name, out.hyperparameters = model, kernel_name, dict(hyperparameters)
+    return out
+
+
+class SampleResult(NamedTuple):
+    positions: Array  # [chain, draw, *position_shape]
+    infos: Any  # each leaf [chain, draw, ...]
+    final_state: Any  # the chains' last states (leading [chain]); resume from here
+    initial_positions: Array  # [chain, *position_shape]
+
+
+def _check_count(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+    return int(value)
+
+
+class _Progress:
+    """A tqdm bar advanced from inside the compiled scan through ``jax.debug.callback``."""
+
+    def __init__(self, total: int, desc: str, enabled: bool):
+        self.bar = None
+        if enabled:
+            from tqdm.auto import tqdm
+
+            self.bar = tqdm(total=total, desc=desc, unit="step", dynamic_ncols=True)
+        self.every = max(1, total // 100)
+
+    def update(self, i):
+        if self.bar is not None:
+            done = int(i) + 1
+            self.bar.update(done - self.bar.n)
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+
+
+def sample(
+    algorithm: SamplingAlgorithm,
+    rng_key: Array,
+    *,
+    num_chains: int,
+    num_steps: int,
+    initial_positions: Array | None = None,
+    progress: bool = True,
+) -> SampleResult:
+    """Run ``num_chains`` chains of ``num_steps`` steps each, one compiled program.
+
+    ``initial_positions`` (``[chain, *shape]``) defaults to draws from the model's policy
+    (``policy.init``, theta_0 ~ N(0, sigma_p^2 I)) for ``mcwm``/``cameo``; it is required for
+    a generic ``pseudo_marginal`` kernel. Keys: ``rng_key`` splits into (positions, init,
+    steps); step k uses ``split(fold_in(steps, k), num_chains)``. The output holds the
+    positions after every step and the kernel's info, nothing per step bigger than that.
+    """
+    num_chains = _check_count("num_chains", num_chains)
+    num_steps = _check_count("num_steps", num_steps)
+    if not isinstance(algorithm, SamplingAlgorithm):
+        raise ValueError(f"algorithm must be a blackjax SamplingAlgorithm, got {type(algorithm)}")
+    model = getattr(algorithm, "model", None)
+    k_pos, k_init, k_steps = jax.random.split(rng_key, 3)
+    if initial_positions is None:
+        if model is None:
+            raise ValueError(
+                "initial_positions is required for a generic kernel: pass an array "
+                "[num_chains, *position_shape]"
+            )
+        initial_positions = jax.vmap(model.policy.init)(jax.random.split(k_pos, num_chains))
+    initial_positions = jnp.asarray(initial_positions)
+    if initial_positions.ndim < 1 or initial_positions.shape[0] != num_chains:
+        raise ValueError(
+            f"initial_positions must have leading dimension num_chains={num_chains}, "
+            f"got shape {initial_positions.shape}"
+        )
+    if model is not None:
+        model.policy.check_theta(initial_positions)
+        if initial_positions.ndim != 2:
+            raise ValueError(
+                f"initial_positions must be [num_chains, num_params={model.policy.num_params}], "
+                f"got shape {initial_positions.shape}"
+            )
+
+    bar = _Progress(num_steps, getattr(algorithm, "kernel_name", "sampling"), progress)
+
+    def run(initial_positions, k_init, k_steps):
+        states = jax.vmap(algorithm.init)(initial_positions, jax.random.split(k_init, num_chains))
+
+        def one_step(states, k):
+            keys = jax.random.split(jax.random.fold_in(k_steps, k), num_chains)
+            states, infos = jax.vmap(algorithm.step)(keys, states)
+            if progress:
+                jax.lax.cond(
+                    (k % bar.every == 0) | (k == num_steps - 1),
+                    lambda: jax.debug.callback(bar.update, k),
+                    lambda: None,
+                )
+            return states, (states.position, infos)
+
+        final, (positions, infos) = jax.lax.scan(one_step, states, jnp.arange(num_steps))
+        swap = lambda x: jnp.swapaxes(x, 0, 1)  # noqa: E731  [draw, chain] -> [chain, draw]
+        return jax.tree.map(swap, positions), jax.tree.map(swap, infos), final
+
+    try:
+        positions, infos, final = jax.jit(run)(initial_positions, k_init, k_steps)
+        jax.block_until_ready(positions)
+    finally:
+        bar.close()
+    return SampleResult(positions, infos, final, initial_positions)

@@ -1,0 +1,69 @@
+"""A sampling problem: an environment, a policy family, a prior, defaults and a success test."""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from cameo_mcmc.envs.base import Array, Environment
+from cameo_mcmc.envs.grids import MOVES, GridWorld
+from cameo_mcmc.policy import MLPPolicy
+from cameo_mcmc.priors import as_log_prior
+from cameo_mcmc.rollout import rollout
+
+
+@dataclass(frozen=True, eq=False)
+class Model:
+    """``env``, ``policy``, ``prior`` (name, numpyro distribution or callable), ``defaults``
+    (the kernels' hyperparameters) and ``solved(returns)`` with its ``solved_threshold``:
+    the mean undiscounted return of evaluation episodes must reach it."""
+
+    name: str
+    env: Environment
+    policy: MLPPolicy
+    prior: Any
+    defaults: dict = field(default_factory=dict)
+    solved_threshold: float = 0.0
+    description: str = ""
+
+    @property
+    def log_prior(self) -> Callable[[Array], Array]:
+        return as_log_prior(self.prior)
+
+    def solved(self, returns: Array) -> Array:
+        """``returns [..., episode]`` (undiscounted, evaluation episodes) -> solved flag."""
+        return jnp.mean(jnp.asarray(returns), axis=-1) >= self.solved_threshold
+
+    def evaluate(self, theta: Array, rng_key: Array, num_episodes: int = 100) -> Array:
+        """Undiscounted returns of ``num_episodes`` fresh episodes of pi_theta."""
+        return rollout(self.env, self.policy, theta, rng_key, num_episodes).returns(1.0)
+
+    def check_position(self, theta: Any) -> None:
+        self.policy.check_theta(theta)
+
+
+def grid_optimal_return(env: GridWorld) -> float:
+    """Best return on a grid: shortest start->goal path avoiding hazards (breadth first)."""
+    dist = {env.start: 0}
+    queue = deque([env.start])
+    while queue:
+        s = queue.popleft()
+        r, c = divmod(s, env.ncols)
+        for dr, dc in MOVES:
+            rr = min(max(r + dr, 0), env.nrows - 1)
+            cc = min(max(c + dc, 0), env.ncols - 1)
+            n = rr * env.ncols + cc
+            if n in env.hazards or n in dist:
+                continue
+            dist[n] = dist[s] + 1
+            if n != env.goal:
+                queue.append(n)
+    moves = dist[env.goal]
+    if env.rewards == "paper":
+        return (moves - 1) * env.move_reward + env.goal_reward
+    return moves * env.move_reward
