@@ -1,0 +1,63 @@
+"""The paper's Algorithm 1 on the RL models."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import cameo_mcmc as cm
+from cameo_mcmc import models
+
+
+def test_mcwm_runs_2n_episodes_and_reports_returns():
+    m = models.get("cliff")
+    res = cm.sample(cm.mcwm(m, num_episodes=4), jax.random.key(0), num_chains=2, num_steps=10,
+                    progress=False)
+    info = res.infos
+    assert (np.asarray(info.num_estimates) == 2).all()
+    steps = np.asarray(info.proposal_aux.env_steps) + np.asarray(info.current_aux.env_steps)
+    assert (steps >= 8).all()  # 2N episodes of at least one step
+    assert np.isfinite(np.asarray(info.current_log_estimate)).all()
+
+
+def test_exact_variant_runs_n_episodes():
+    m = models.get("gridworld")
+    alg = cm.mcwm(m, num_episodes=4, refresh_current=False)
+    assert alg.kernel_name == "pm"
+    res = cm.sample(alg, jax.random.key(0), num_chains=2, num_steps=5, progress=False)
+    assert (np.asarray(res.infos.num_estimates) == 1).all()
+
+
+def test_mcwm_improves_cartpole():
+    """A recovery check: from prior draws (~20 steps) MCwM climbs to long episodes."""
+    m = models.get("cartpole")
+    res = cm.sample(cm.mcwm(m), jax.random.key(0), num_chains=4, num_steps=150, progress=False)
+    ret = np.asarray(res.infos.current_aux.mean_return)
+    assert ret[:, :5].mean() < 60
+    assert ret[:, -20:].mean() > 150, ret[:, -20:].mean(1)
+
+
+def test_utility_estimator_matches_its_rollouts():
+    m = models.get("cartpole")
+    est = cm.UtilityEstimator(m.env, m.policy, 20, 10.0, 0.99)
+    th = m.policy.init(jax.random.key(0))
+    log_u, traj = est.estimate(jax.random.key(1), th)
+    g = np.asarray(traj.returns(0.99), np.float64)
+    np.testing.assert_allclose(float(log_u), np.log(np.mean(np.exp(g / 10.0))), rtol=1e-5)
+    log_u2, summary = est(jax.random.key(1), th)
+    assert float(log_u2) == float(log_u)
+    np.testing.assert_allclose(float(summary.mean_return), float(traj.returns().mean()))
+
+
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        (dict(sigma=0.0), "sigma"), (dict(sigma=-1.0), "sigma"),
+        (dict(num_episodes=0), "num_episodes"), (dict(temperature=0.0), "temperature"),
+        (dict(temperature=-2.0), "temperature"), (dict(gamma=0.0), "gamma"),
+        (dict(gamma=1.5), "gamma"), (dict(colour=1), "unknown hyperparameter"),
+    ],
+)
+def test_bad_hyperparameters(kw, match):
+    with pytest.raises(ValueError, match=match):
+        cm.mcwm(models.get("cartpole"), **kw)

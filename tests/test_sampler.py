@@ -1,0 +1,71 @@
+"""The multi-chain driver."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import cameo_mcmc as cm
+from cameo_mcmc import models
+
+
+def _alg():
+    return cm.pseudo_marginal(lambda k, x: -0.5 * jnp.sum(x**2) + 0.3 * jax.random.normal(k), 1.0)
+
+
+def test_shapes_and_memory_layout():
+    res = cm.sample(_alg(), jax.random.key(0), num_chains=3, num_steps=50,
+                    initial_positions=jnp.zeros((3, 2)), progress=False)
+    assert res.positions.shape == (3, 50, 2)
+    for leaf in jax.tree.leaves(res.infos):
+        assert leaf.shape[:2] == (3, 50)
+        assert leaf.size <= 3 * 50 * 2  # nothing bigger than C*K scalars per info field
+    assert res.final_state.position.shape == (3, 2)
+    np.testing.assert_array_equal(res.final_state.position, res.positions[:, -1])
+
+
+def test_chains_are_independent_of_how_many_run_together():
+    """Chain c under a key is the same chain whether run alone or among others (vmap)."""
+    alg = _alg()
+    x0 = jnp.arange(8.0).reshape(4, 2)
+    res = cm.sample(alg, jax.random.key(1), num_chains=4, num_steps=30, initial_positions=x0,
+                    progress=False)
+    # Re-run chain 2 by hand with the driver's documented keys.
+    k_pos, k_init, k_steps = jax.random.split(jax.random.key(1), 3)
+    state = alg.init(x0[2], jax.random.split(k_init, 4)[2])
+    for k in range(30):
+        state, _ = alg.step(jax.random.split(jax.random.fold_in(k_steps, k), 4)[2], state)
+        np.testing.assert_allclose(state.position, res.positions[2, k], rtol=1e-6)
+
+
+def test_same_key_same_result_and_progress_bar_runs(capsys):
+    a = cm.sample(_alg(), jax.random.key(2), num_chains=2, num_steps=20,
+                  initial_positions=jnp.zeros((2, 2)), progress=True)
+    b = cm.sample(_alg(), jax.random.key(2), num_chains=2, num_steps=20,
+                  initial_positions=jnp.zeros((2, 2)), progress=False)
+    np.testing.assert_array_equal(a.positions, b.positions)
+    assert "20/20" in capsys.readouterr().err
+
+
+def test_model_kernels_draw_initial_positions_from_the_policy():
+    model = models.get("gridworld")
+    res = cm.sample(cm.mcwm(model, num_episodes=2), jax.random.key(0), num_chains=2, num_steps=3,
+                    progress=False)
+    assert res.initial_positions.shape == (2, model.policy.num_params)
+    assert 0.2 < float(jnp.std(res.initial_positions)) < 1.0  # N(0, 0.5^2)
+
+
+def test_bad_input():
+    alg = _alg()
+    with pytest.raises(ValueError, match="initial_positions is required"):
+        cm.sample(alg, jax.random.key(0), num_chains=2, num_steps=3)
+    with pytest.raises(ValueError, match="num_chains"):
+        cm.sample(alg, jax.random.key(0), num_chains=0, num_steps=3, initial_positions=jnp.zeros((0, 2)))
+    with pytest.raises(ValueError, match="num_steps"):
+        cm.sample(alg, jax.random.key(0), num_chains=2, num_steps=0, initial_positions=jnp.zeros((2, 2)))
+    with pytest.raises(ValueError, match="leading dimension num_chains=2"):
+        cm.sample(alg, jax.random.key(0), num_chains=2, num_steps=3, initial_positions=jnp.zeros((3, 2)))
+    model = models.get("cartpole")
+    with pytest.raises(ValueError, match="num_params=58"):
+        cm.sample(cm.mcwm(model), jax.random.key(0), num_chains=2, num_steps=3,
+                  initial_positions=jnp.zeros((2, 5)))
