@@ -89,8 +89,15 @@ def rollout(
     num_episodes: int,
     *,
     chunk_size: int | None = None,
+    active: Array | bool = True,
 ) -> Trajectories:
     """Run ``num_episodes`` independent episodes of pi_theta in ``env``.
+
+    ``active`` (a boolean, traced values allowed) runs the episodes only where it is true;
+    otherwise the trajectories are empty (all masked). Vmapped over chains, episodes of the
+    inactive chains cost nothing, and a batch with no active chain skips the simulation:
+    this is how a kernel runs episodes "only for the chains that need them" without a
+    ``cond`` that vmap would turn into computing both branches.
 
     ``chunk_size`` is the number of steps between early-exit checks; ``chunk_size =
     env.max_steps`` gives a single fixed-length scan (no early exit). The default,
@@ -104,13 +111,17 @@ def rollout(
     if not isinstance(chunk_size, int) or chunk_size < 1:
         raise ValueError(f"chunk_size must be an integer >= 1, got {chunk_size!r}")
     if getattr(env, "host", False):
+        if active is not True:
+            raise ValueError("active is not supported for host-side (gymnasium) environments")
         return _host_rollout(env, policy, theta, key, int(num_episodes))
-    return _jax_rollout(env, policy, theta, key, int(num_episodes), min(chunk_size, env.max_steps))
+    active = jnp.asarray(active, bool).reshape(())
+    return _jax_rollout(env, policy, theta, key, active, int(num_episodes),
+                        min(chunk_size, env.max_steps))
 
 
-@partial(jax.jit, static_argnums=(0, 1, 4, 5))
-def _jax_rollout(env, policy, theta, key, num_episodes, chunk_size):
-    out = _batched(env, policy, num_episodes, chunk_size)(theta[None], key[None])
+@partial(jax.jit, static_argnums=(0, 1, 5, 6))
+def _jax_rollout(env, policy, theta, key, active, num_episodes, chunk_size):
+    out = _batched(env, policy, num_episodes, chunk_size)(theta[None], key[None], active[None])
     return jax.tree.map(lambda x: x[0], out)
 
 
@@ -124,25 +135,25 @@ def _batched(env, policy, num_episodes, chunk_size):
     """
 
     @jax.custom_batching.custom_vmap
-    def f(thetas, keys):
-        return _rollout_chains(env, policy, thetas, keys, num_episodes, chunk_size)
+    def f(thetas, keys, active):
+        return _rollout_chains(env, policy, thetas, keys, active, num_episodes, chunk_size)
 
     @f.def_vmap
-    def rule(axis_size, in_batched, thetas, keys):
-        thetas_b, keys_b = in_batched
-        if not thetas_b:
-            thetas = jnp.broadcast_to(thetas, (axis_size, *thetas.shape))
-        if not keys_b:
-            keys = jnp.broadcast_to(keys, (axis_size, *keys.shape))
+    def rule(axis_size, in_batched, thetas, keys, active):
+        args = [
+            x if batched else jnp.broadcast_to(x, (axis_size, *x.shape))
+            for x, batched in zip((thetas, keys, active), in_batched)
+        ]
+        thetas, keys, active = args
         inner = thetas.shape[1]
-        out = f(thetas.reshape(-1, thetas.shape[-1]), keys.reshape(-1))
+        out = f(thetas.reshape(-1, thetas.shape[-1]), keys.reshape(-1), active.reshape(-1))
         out = jax.tree.map(lambda x: x.reshape(axis_size, inner, *x.shape[1:]), out)
         return out, jax.tree.map(lambda _: True, out)
 
     return f
 
 
-def _rollout_chains(env, policy, thetas, keys, num_episodes, chunk_size):
+def _rollout_chains(env, policy, thetas, keys, active, num_episodes, chunk_size):
     B, E, T, C = thetas.shape[0], num_episodes, env.max_steps, chunk_size
     n_chunks = -(-T // C)
     split3 = jax.vmap(lambda k: jax.random.split(k, 3))(keys)
@@ -184,7 +195,8 @@ def _rollout_chains(env, policy, thetas, keys, num_episodes, chunk_size):
         u = jax.lax.dynamic_slice_in_dim(uniforms, i * C, C, axis=0)  # [C, B, E]
         return jax.lax.scan(one_step, inner, (u, ts))
 
-    out_shapes = jax.eval_shape(run_chunk, (state0, obs0, jnp.zeros((B, E), bool)), 0)[1]
+    done0 = jnp.broadcast_to(~active[:, None], (B, E))
+    out_shapes = jax.eval_shape(run_chunk, (state0, obs0, done0), 0)[1]
 
     def skip_chunk(inner, i):  # every episode has ended: nothing left to simulate
         return inner, jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), out_shapes)
@@ -192,7 +204,7 @@ def _rollout_chains(env, policy, thetas, keys, num_episodes, chunk_size):
     def chunk(inner, i):
         return jax.lax.cond(jnp.all(inner[2]), skip_chunk, run_chunk, inner, i)
 
-    init = (state0, obs0, jnp.zeros((B, E), bool))
+    init = (state0, obs0, done0)
     (_, final_obs, _), outs = jax.lax.scan(chunk, init, jnp.arange(n_chunks))
     bufs = tuple(x.reshape(n_chunks * C, *x.shape[2:]) for x in outs)
     terminated, truncated = bufs[5].any(0), bufs[6].any(0)

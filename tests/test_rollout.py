@@ -111,3 +111,18 @@ def test_bad_input():
         cm.rollout(envs.make("acrobot"), policy, theta, jax.random.key(0), 2)
     with pytest.raises(ValueError, match="chunk_size"):
         cm.rollout(env, policy, theta, jax.random.key(0), 2, chunk_size=0)
+
+
+def test_inactive_chains_run_no_episodes():
+    env, policy, _ = setup("cliff")
+    thetas = jax.vmap(policy.init)(jax.random.split(jax.random.key(0), 3))
+    keys = jax.random.split(jax.random.key(1), 3)
+    active = jnp.array([True, False, True])
+    tr = jax.jit(jax.vmap(lambda th, k, a: cm.rollout(env, policy, th, k, 4, active=a)))(
+        thetas, keys, active)
+    assert int(tr.mask[1].sum()) == 0 and not bool(tr.terminated[1].any())
+    for c in (0, 2):
+        one = cm.rollout(env, policy, thetas[c], keys[c], 4)
+        np.testing.assert_array_equal(one.actions, tr.actions[c])
+    none = cm.rollout(env, policy, thetas[0], keys[0], 4, active=False)
+    assert int(none.lengths.sum()) == 0
