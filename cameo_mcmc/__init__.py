@@ -2,6 +2,8 @@
 
 from . import envs
 from .estimators import EpisodeSummary, UtilityEstimator, log_mean_exp_utility
+from .cameo import cameo
+from .curiosity import Curiosity
 from .mcwm import mcwm
 from .policy import MLPPolicy
 from .priors import box_log_prior
@@ -12,7 +14,7 @@ from .sampler import SampleResult, sample
 __version__ = "0.1.0"
 
 __all__ = [
-    "EpisodeSummary", "MLPPolicy", "SampleResult", "Trajectories", "UtilityEstimator",
+    "Curiosity", "EpisodeSummary", "MLPPolicy", "cameo", "SampleResult", "Trajectories", "UtilityEstimator",
     "box_log_prior", "envs", "log_mean_exp_utility", "mcwm", "pseudo_marginal", "rollout",
     "sample", "__version__",
 ]

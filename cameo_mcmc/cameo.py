@@ -1,0 +1,292 @@
+"""CAMEO: Curiosity Augmented Metropolis for Exploratory Optimal Policies (paper Algorithm 2).
+
+A random-walk MH kernel over flat policy parameters theta whose state carries the curiosity
+network Phi. Each step:
+
+1. propose theta' = theta + sigma_p * N(0, I);
+2. get the current point's N episodes: fresh ones (``refresh_current=True``, the paper's
+   Algorithm 2) or the stored ones (``False``);
+3. score both points with the *same* Phi: R(tau) = mu G(tau) + (1 - mu) L(tau) (Eq. 5),
+   log U = logsumexp(R / T) - log N; the current point's L is re-evaluated with the
+   current Phi every step, because Phi changes;
+   the proposal is scored on N fresh episodes (``evaluation="rollout"``), on the current
+   point's episodes by importance sampling (``"bootstrap"``, Sec. IV-B, N episodes per step
+   instead of 2N, with a fallback to fresh episodes when the weights' ESS is too low), or
+   by the first-order TD estimator (``"td"``, see ``bootstrap``);
+4. accept with probability min(1, p(theta') U(theta') / (p(theta) U(theta)));
+5. train Phi on the proposal's episodes (the paper) or the accepted point's.
+
+Because Phi learns, CAMEO's target moves along the chain: it is adaptive MCMC, and R-hat or
+ESS describe the chain, not a fixed posterior. ``freeze_after=k`` stops training at step k;
+from then on the target is fixed, and with ``refresh_current=False`` and
+``evaluation="rollout"`` the chain is an exact pseudo-marginal chain on
+f(theta) ∝ p(theta) E[exp((mu G + (1 - mu) L_Phi) / T)] — the way to obtain samples with a
+well-defined stationary law (sample with Phi learning, then freeze and sample again).
+With mu = 1 and no curiosity the kernel is the MCwM kernel of ``cameo_mcmc.mcwm``, step for
+step under the same keys.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+from blackjax.base import SamplingAlgorithm
+from blackjax.mcmc.proposal import static_binomial_sampling
+from blackjax.mcmc.random_walk import normal as normal_step
+
+from . import bootstrap as bs
+from . import curiosity as cur
+from . import hyperparameters as hp
+from .envs.base import Array, Environment
+from .estimators import log_mean_exp_utility
+from .mcwm import resolve
+from .policy import MLPPolicy
+from .priors import as_log_prior
+from .pseudo_marginal import check_sigma
+from .rollout import Trajectories, rollout
+from .sampler import ModelSamplingAlgorithm, with_model
+
+EVALUATIONS = ("rollout", "bootstrap", "td")
+CAMEO_HYPERPARAMETERS = (
+    "sigma", "temperature", "num_episodes", "gamma", "mu", "refresh_current", "prior",
+    "evaluation", "curiosity", "freeze_after", "ess_threshold", "self_normalised",
+)
+
+
+class CAMEOState(NamedTuple):
+    position: Array  # theta [D]
+    log_prior: Array
+    trajectories: Trajectories  # the current point's N episodes (behaviour policy pi_theta)
+    curiosity: cur.CuriosityState | None  # Phi's parameters, optimiser state, normaliser
+    value: bs.LinearValue  # V of pi_theta for evaluation="td" (refitted every step)
+    step: Array  # int32, MH steps taken (for freeze_after)
+
+
+class CAMEOInfo(NamedTuple):
+    acceptance_rate: Array
+    is_accepted: Array
+    is_nonfinite: Array  # a non-finite estimate or prior: the step rejected
+    current_log_utility: Array
+    proposal_log_utility: Array
+    current_mean_return: Array  # undiscounted, over the episodes scored
+    proposal_mean_return: Array  # (IS estimate under "bootstrap"/"td" without fallback)
+    current_curiosity_error: Array  # mean L over the current point's episodes
+    proposal_curiosity_error: Array
+    current_mean_length: Array
+    proposal_mean_length: Array
+    log_prior: Array  # of the current point
+    proposal_log_prior: Array
+    bootstrap_ess: Array  # ESS of the IS weights (NaN under "rollout")
+    used_fallback: Array  # bootstrap/td fell back to fresh episodes this step
+    curiosity_loss: Array  # Phi's training loss this step (NaN if not trained)
+    curiosity_nonfinite: Array  # a non-finite Phi update was skipped
+    curiosity_trained: Array
+    env_steps: Array  # int32, env steps simulated this step
+
+
+@dataclass(frozen=True)
+class CAMEOConfig:
+    env: Environment
+    policy: MLPPolicy
+    sigma: Any
+    temperature: float
+    num_episodes: int
+    gamma: float
+    mu: float
+    refresh_current: bool
+    evaluation: str
+    curiosity: cur.Curiosity | None
+    freeze_after: int | None
+    ess_threshold: float
+    self_normalised: bool
+
+
+def _mean_length(traj: Trajectories) -> Array:
+    return jnp.mean(traj.lengths.astype(jnp.float32))
+
+
+def init(config: CAMEOConfig, position: Array, rng_key: Array, logprior_fn) -> CAMEOState:
+    """N episodes at ``position`` and a fresh Phi."""
+    k_roll, k_phi = jax.random.split(rng_key)
+    traj = rollout(config.env, config.policy, position, k_roll, config.num_episodes)
+    phi = None
+    if config.curiosity is not None:
+        phi = cur.init(config.curiosity, k_phi, config.env.obs_size, config.env.num_actions)
+    return CAMEOState(
+        position, jnp.asarray(logprior_fn(position), jnp.float32), traj, phi,
+        bs.init_value(config.env.obs_size), jnp.int32(0),
+    )
+
+
+def build_kernel(config: CAMEOConfig):
+    """``kernel(rng_key, state, logprior_fn) -> (state, info)`` for a fixed configuration."""
+    env, policy, N, T, mu, gamma = (config.env, config.policy, config.num_episodes,
+                                    config.temperature, config.mu, config.gamma)
+    A = env.num_actions
+
+    def score(phi, traj):
+        G = traj.returns(gamma)
+        L = cur.errors(config.curiosity, phi, traj, A) if phi is not None else jnp.zeros(N)
+        return G, L, mu * G + (1.0 - mu) * L
+
+    def kernel(rng_key: Array, state: CAMEOState, logprior_fn) -> tuple[CAMEOState, CAMEOInfo]:
+        key_proposal, key_accept = jax.random.split(rng_key, 2)
+        key_estimate, key_refresh = jax.random.split(jax.random.fold_in(rng_key, 1), 2)
+        key_train = jax.random.fold_in(rng_key, 2)
+
+        theta = state.position
+        new_theta = theta + normal_step(config.sigma)(key_proposal, theta)
+        new_log_prior = jnp.asarray(logprior_fn(new_theta), jnp.float32)
+
+        fresh_current = config.refresh_current or config.evaluation != "rollout"
+        if fresh_current:
+            cur_traj = rollout(env, policy, theta, key_refresh, N)
+        else:
+            cur_traj = state.trajectories
+        phi = state.curiosity
+        G_cur, L_cur, R_cur = score(phi, cur_traj)
+        log_u_cur = log_mean_exp_utility(R_cur, T)
+        value = state.value
+
+        if config.evaluation == "rollout":
+            prop_traj = rollout(env, policy, new_theta, key_estimate, N)
+            G_p, L_p, R_p = score(phi, prop_traj)
+            log_u_new = log_mean_exp_utility(R_p, T)
+            prop_return = jnp.mean(prop_traj.returns(1.0))
+            prop_error, prop_length = jnp.mean(L_p), _mean_length(prop_traj)
+            ess, fallback = jnp.float32(jnp.nan), jnp.bool_(False)
+        else:
+            log_w = bs.log_weights(policy, new_theta, cur_traj)
+            ess = bs.effective_sample_size(log_w)
+            fallback = ess < config.ess_threshold * N
+            if config.evaluation == "bootstrap":
+                log_u_is = bs.log_is_utility(log_w, R_cur, T, config.self_normalised)
+                ret_is = bs.is_mean(log_w, cur_traj.returns(1.0))
+            else:  # "td": first-order return estimate on theta's episodes
+                value = bs.fit_value(cur_traj, gamma)
+                G_td = bs.td_first_order_returns(policy, new_theta, cur_traj, value, gamma)
+                log_u_is = log_mean_exp_utility(mu * G_td + (1.0 - mu) * L_cur, T)
+                ret_is = jnp.mean(G_td) if gamma == 1.0 else bs.is_mean(log_w, cur_traj.returns(1.0))
+            fresh = rollout(env, policy, new_theta, key_estimate, N, active=fallback)
+            G_f, L_f, R_f = score(phi, fresh)
+            log_u_new = jnp.where(fallback, log_mean_exp_utility(R_f, T), log_u_is)
+            prop_return = jnp.where(fallback, jnp.mean(fresh.returns(1.0)), ret_is)
+            prop_error = jnp.where(fallback, jnp.mean(L_f), bs.is_mean(log_w, L_cur))
+            prop_length = jnp.where(fallback, _mean_length(fresh),
+                                    bs.is_mean(log_w, cur_traj.lengths.astype(jnp.float32)))
+            # The proposal's own episodes if it got some, else theta's (the IS sample).
+            prop_traj = jax.tree.map(lambda f, c: jnp.where(fallback, f, c), fresh, cur_traj)
+
+        nonfinite = ~jnp.isfinite(log_u_new) | jnp.isnan(new_log_prior) | (new_log_prior == jnp.inf)
+        log_ratio = (log_u_new + new_log_prior) - (log_u_cur + state.log_prior)
+        log_ratio = jnp.where(nonfinite | jnp.isnan(log_ratio), -jnp.inf, log_ratio)
+        (new_position, new_lp), (accepted, p_accept, _) = static_binomial_sampling(
+            key_accept, log_ratio, (theta, state.log_prior), (new_theta, new_log_prior))
+        pick = lambda a, b: jax.tree.map(lambda x, y: jnp.where(accepted, x, y), a, b)  # noqa: E731
+        kept_traj = pick(prop_traj, cur_traj)
+
+        # Phi's update, after the MH test: on the proposal's episodes (paper) or the kept ones.
+        phi_loss, phi_bad, trained = jnp.float32(jnp.nan), jnp.bool_(False), jnp.bool_(False)
+        if phi is not None:
+            enabled = jnp.bool_(True) if config.freeze_after is None else state.step < config.freeze_after
+            train_traj = prop_traj if config.curiosity.train_on == "proposal" else kept_traj
+            phi, upd = cur.update(config.curiosity, phi, key_train, train_traj, A, enabled)
+            phi_loss, phi_bad, trained = upd.loss, upd.nonfinite, enabled
+
+        steps_run = jnp.sum(cur_traj.lengths) * fresh_current
+        if config.evaluation == "rollout":
+            steps_run = steps_run + jnp.sum(prop_traj.lengths)
+        else:
+            steps_run = steps_run + jnp.sum(fresh.lengths)
+        new_state = CAMEOState(new_position, new_lp, kept_traj, phi, value, state.step + 1)
+        info = CAMEOInfo(
+            acceptance_rate=p_accept, is_accepted=accepted, is_nonfinite=nonfinite,
+            current_log_utility=log_u_cur, proposal_log_utility=log_u_new,
+            current_mean_return=jnp.mean(cur_traj.returns(1.0)), proposal_mean_return=prop_return,
+            current_curiosity_error=jnp.mean(L_cur), proposal_curiosity_error=prop_error,
+            current_mean_length=_mean_length(cur_traj), proposal_mean_length=prop_length,
+            log_prior=state.log_prior, proposal_log_prior=new_log_prior,
+            bootstrap_ess=ess, used_fallback=fallback,
+            curiosity_loss=phi_loss, curiosity_nonfinite=phi_bad, curiosity_trained=trained,
+            env_steps=steps_run.astype(jnp.int32),
+        )
+        return new_state, info
+
+    return kernel
+
+
+def _curiosity_config(value: Any) -> cur.Curiosity | None:
+    if value is None or value is False:
+        return None
+    if value is True:
+        return cur.Curiosity()
+    if isinstance(value, cur.Curiosity):
+        return value
+    if isinstance(value, dict):
+        try:
+            return cur.Curiosity(**value)
+        except TypeError as e:
+            raise ValueError(f"bad curiosity option: {e}") from None
+    raise ValueError(f"curiosity must be a Curiosity, a dict of its options, True or None, got {value!r}")
+
+
+def cameo(model, **hyper: Any) -> ModelSamplingAlgorithm:
+    """CAMEO (Algorithm 2) as a ``SamplingAlgorithm`` over flat theta.
+
+    Hyperparameters (defaults from ``model.defaults``): ``sigma`` (sigma_p), ``mu`` in
+    [0, 1], ``temperature`` T > 0, ``num_episodes`` N, ``gamma``; ``curiosity``
+    (a ``Curiosity``, a dict of its options, or None for no curiosity network);
+    ``evaluation`` in ``("rollout", "bootstrap", "td")``; ``refresh_current`` (default
+    True, the paper; only ``"rollout"`` can keep stored episodes); ``freeze_after`` (None:
+    Phi always learns); ``ess_threshold`` (fraction of N below which bootstrap/td fall back
+    to fresh episodes, default 0.5); ``self_normalised`` IS weights (default True);
+    ``prior`` (default: the model's, the paper's box prior).
+    """
+    hyper = dict(hyper)
+    hyper.setdefault("refresh_current", True)
+    hyper.setdefault("evaluation", "rollout")
+    hyper.setdefault("curiosity", cur.Curiosity())
+    hyper.setdefault("ess_threshold", 0.5)
+    hyper.setdefault("self_normalised", True)
+    curiosity_given = hyper["curiosity"]
+    hyper["curiosity"] = _curiosity_config(curiosity_given)
+    h = resolve(model, {k: v for k, v in hyper.items() if k != "curiosity"},
+                tuple(k for k in CAMEO_HYPERPARAMETERS if k != "curiosity"), "cameo")
+    h["curiosity"] = hyper["curiosity"]
+    h["mu"] = hp.unit_interval("mu", h["mu"])
+    if h["evaluation"] not in EVALUATIONS:
+        raise ValueError(f"evaluation must be one of {EVALUATIONS}, got {h['evaluation']!r}")
+    if h["evaluation"] != "rollout" and not h["refresh_current"]:
+        raise ValueError(
+            "refresh_current=False needs evaluation='rollout': bootstrap and td score the "
+            "proposal on the current point's fresh episodes every step")
+    if h.get("freeze_after") is not None:
+        fa = h["freeze_after"]
+        if isinstance(fa, bool) or not isinstance(fa, int) or fa < 0:
+            raise ValueError(f"freeze_after must be an integer >= 0 or None, got {fa!r}")
+    if not 0.0 < float(h["ess_threshold"]) <= 1.0:
+        raise ValueError(f"ess_threshold must be in (0, 1], got {h['ess_threshold']!r}")
+    prior = h.pop("prior", None) or model.prior
+    log_prior = as_log_prior(prior)
+    config = CAMEOConfig(
+        env=model.env, policy=model.policy, sigma=check_sigma(h["sigma"]),
+        temperature=h["temperature"], num_episodes=h["num_episodes"], gamma=h["gamma"],
+        mu=h["mu"], refresh_current=bool(h["refresh_current"]), evaluation=h["evaluation"],
+        curiosity=h["curiosity"], freeze_after=h.get("freeze_after"),
+        ess_threshold=float(h["ess_threshold"]), self_normalised=bool(h["self_normalised"]),
+    )
+    kernel = build_kernel(config)
+
+    def init_fn(position: Array, rng_key: Array) -> CAMEOState:
+        model.policy.check_theta(position)
+        return init(config, position, rng_key, log_prior)
+
+    def step_fn(rng_key: Array, state: CAMEOState):
+        return kernel(rng_key, state, log_prior)
+
+    record = {**h, "prior": prior if isinstance(prior, str) else repr(prior),
+              "curiosity": None if h["curiosity"] is None else dict(h["curiosity"].__dict__)}
+    return with_model(SamplingAlgorithm(init_fn, step_fn), model, "cameo", record)

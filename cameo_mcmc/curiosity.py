@@ -1,0 +1,193 @@
+"""The curiosity network Phi (paper Sec. IV-C): a next-state predictor whose error is a reward.
+
+Phi is an MLP with one hidden layer of 150 ReLU units mapping the normalised observation
+s_t (option: s_t and the one-hot action a_t) to a prediction of the normalised s_{t+1}. The
+intrinsic term of a trajectory is its mean squared prediction error over the valid steps,
+
+    L(tau) = (1 / |tau|) sum_t mean_d (Phi(s_t)_d - s_{t+1, d})^2,
+
+so a policy that behaves as recent ones did is predicted well (small L), and one that does
+something new is not (large L). Phi is trained along the chain with optax (Adam by default)
+for ``train_steps`` minibatch steps per MH step, and its parameters, optimiser state and
+observation normaliser (running mean and variance, Chan et al.'s parallel update) are a
+pytree in the kernel state.
+
+A non-finite loss or update (e.g. a diverging learning rate) is not applied: Phi keeps its
+last finite parameters and the update reports ``nonfinite``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from .chunked import masked_time_mean
+from .envs.base import Array
+from .rollout import Trajectories
+
+INPUTS = ("state", "state_action")
+TRAIN_ON = ("proposal", "accepted")
+
+
+@dataclass(frozen=True)
+class Curiosity:
+    """Phi's settings. ``train_on="proposal"`` is the paper's (Algorithm 2 trains on the
+    proposal's trajectories); ``"accepted"`` trains on the trajectories of the point the
+    chain moves to. ``normalise`` standardises observations with running statistics (the
+    variance floored at ``min_var`` so a rarely seen one-hot cell cannot explode)."""
+
+    hidden: int = 150
+    inputs: str = "state"
+    learning_rate: float = 1e-3
+    train_steps: int = 5
+    batch_size: int = 256
+    train_on: str = "proposal"
+    normalise: bool = True
+    min_var: float = 1e-2
+
+    def __post_init__(self):
+        if self.inputs not in INPUTS:
+            raise ValueError(f"curiosity inputs must be one of {INPUTS}, got {self.inputs!r}")
+        if self.train_on not in TRAIN_ON:
+            raise ValueError(f"curiosity train_on must be one of {TRAIN_ON}, got {self.train_on!r}")
+        if not (isinstance(self.learning_rate, (int, float)) and self.learning_rate > 0):
+            raise ValueError(f"curiosity learning_rate must be > 0, got {self.learning_rate!r}")
+        for name in ("hidden", "train_steps", "batch_size"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < (0 if name == "train_steps" else 1):
+                raise ValueError(f"curiosity {name} must be an integer >= {0 if name == 'train_steps' else 1}, got {v!r}")
+        if not self.min_var > 0:
+            raise ValueError(f"curiosity min_var must be > 0, got {self.min_var!r}")
+
+    def optimizer(self) -> optax.GradientTransformation:
+        return optax.adam(self.learning_rate)
+
+
+class CuriosityState(NamedTuple):
+    params: dict  # Phi's weights {"W1", "b1", "W2", "b2"}
+    opt_state: optax.OptState
+    obs_mean: Array  # running statistics of the observations (normaliser)
+    obs_var: Array
+    obs_count: Array
+    num_updates: Array  # int32, minibatch steps applied
+
+
+class CuriosityUpdate(NamedTuple):
+    loss: Array  # mean training loss of the applied steps (NaN if none)
+    nonfinite: Array  # bool: some step had a non-finite loss or update and was skipped
+
+
+def init(config: Curiosity, key: Array, obs_size: int, num_actions: int) -> CuriosityState:
+    """He-initialised Phi, fresh Adam state, an empty normaliser."""
+    n_in = obs_size + (num_actions if config.inputs == "state_action" else 0)
+    k1, k2 = jax.random.split(key)
+    params = {
+        "W1": jax.random.normal(k1, (n_in, config.hidden)) * jnp.sqrt(2.0 / n_in),
+        "b1": jnp.zeros(config.hidden),
+        "W2": jax.random.normal(k2, (config.hidden, obs_size)) * jnp.sqrt(1.0 / config.hidden),
+        "b2": jnp.zeros(obs_size),
+    }
+    return CuriosityState(
+        params, config.optimizer().init(params), jnp.zeros(obs_size), jnp.ones(obs_size),
+        jnp.float32(0.0), jnp.int32(0),
+    )
+
+
+def _normalise(config: Curiosity, state: CuriosityState, obs: Array) -> Array:
+    if not config.normalise:
+        return obs
+    return (obs - state.obs_mean) / jnp.sqrt(jnp.maximum(state.obs_var, config.min_var))
+
+
+def _predict(config: Curiosity, params: dict, state: CuriosityState, obs: Array, actions: Array,
+             num_actions: int) -> Array:
+    x = _normalise(config, state, obs)
+    if config.inputs == "state_action":
+        x = jnp.concatenate([x, jax.nn.one_hot(actions, num_actions)], axis=-1)
+    h = jax.nn.relu(x @ params["W1"] + params["b1"])
+    return h @ params["W2"] + params["b2"]
+
+
+def _sq_errors(config, params, state, obs, actions, next_obs, num_actions):
+    pred = _predict(config, params, state, obs, actions, num_actions)
+    return jnp.mean((pred - _normalise(config, state, next_obs)) ** 2, axis=-1)
+
+
+def errors(config: Curiosity, state: CuriosityState, traj: Trajectories, num_actions: int) -> Array:
+    """L(tau) for each episode, ``[E]``: mean squared prediction error over valid steps.
+
+    Computed in time chunks that skip padding (``chunked.masked_time_mean``)."""
+
+    def fn(st, obs, actions, next_obs):
+        return _sq_errors(config, st.params, st, obs, actions, next_obs, num_actions)
+
+    chunk = max(10, traj.mask.shape[-1] // 10)
+    return masked_time_mean(fn, state, (traj.obs, traj.actions, traj.next_obs()), traj.mask, chunk)
+
+
+def _update_normaliser(state: CuriosityState, obs: Array, mask: Array) -> CuriosityState:
+    w = mask.astype(jnp.float32)[..., None]
+    n_b = jnp.sum(w)
+    mean_b = jnp.sum(obs * w, axis=(0, 1)) / jnp.maximum(n_b, 1.0)
+    var_b = jnp.sum(((obs - mean_b) ** 2) * w, axis=(0, 1)) / jnp.maximum(n_b, 1.0)
+    n_a = state.obs_count
+    n = n_a + n_b
+    delta = mean_b - state.obs_mean
+    mean = state.obs_mean + delta * n_b / jnp.maximum(n, 1.0)
+    m2 = state.obs_var * n_a + var_b * n_b + delta**2 * n_a * n_b / jnp.maximum(n, 1.0)
+    var = jnp.where(n_a > 0, m2 / jnp.maximum(n, 1.0), var_b)
+    keep = n_b == 0
+    return state._replace(
+        obs_mean=jnp.where(keep, state.obs_mean, mean),
+        obs_var=jnp.where(keep, state.obs_var, jnp.where(n_a > 0, var, var_b)),
+        obs_count=n,
+    )
+
+
+def update(
+    config: Curiosity, state: CuriosityState, key: Array, traj: Trajectories, num_actions: int,
+    enabled: Array | bool = True,
+) -> tuple[CuriosityState, CuriosityUpdate]:
+    """Train Phi on ``traj``'s valid transitions: ``train_steps`` Adam steps on minibatches
+    drawn uniformly among them. ``enabled=False`` (e.g. after ``freeze_after``) leaves the
+    state untouched. Steps with a non-finite loss or update are skipped and reported."""
+    enabled = jnp.asarray(enabled) & (traj.mask.sum() > 0)
+    obs = traj.obs.reshape(-1, traj.obs.shape[-1])
+    next_obs = traj.next_obs().reshape(-1, traj.obs.shape[-1])
+    actions = traj.actions.reshape(-1)
+    # Uniform draws among the valid transitions by inverse CDF on the mask's running count
+    # (O(batch log n); jax.random.categorical over all N*T slots costs 1000x more here).
+    counts = jnp.cumsum(traj.mask.reshape(-1).astype(jnp.int32))
+    normed = _update_normaliser(state, traj.obs, traj.mask)
+    base = jax.tree.map(lambda new, old: jnp.where(enabled, new, old), normed, state)
+    opt = config.optimizer()
+
+    def loss_fn(params, idx):
+        return jnp.mean(_sq_errors(config, params, base, obs[idx], actions[idx], next_obs[idx], num_actions))
+
+    def one(carry, k):
+        params, opt_state, bad, total = carry
+        u = jax.random.randint(k, (config.batch_size,), 0, jnp.maximum(counts[-1], 1))
+        idx = jnp.searchsorted(counts, u, side="right")
+        loss, grads = jax.value_and_grad(loss_fn)(params, idx)
+        updates, new_opt = opt.update(grads, opt_state, params)
+        new_params = optax.apply_updates(params, updates)
+        finite = jnp.isfinite(loss) & jnp.all(
+            jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(new_params)]))
+        ok = finite & enabled
+        pick = lambda a, b: jax.tree.map(lambda x, y: jnp.where(ok, x, y), a, b)  # noqa: E731
+        return (pick(new_params, params), pick(new_opt, opt_state), bad | (enabled & ~finite),
+                total + jnp.where(ok, loss, 0.0)), ok
+
+    keys = jax.random.split(key, config.train_steps)
+    (params, opt_state, bad, total), oks = jax.lax.scan(
+        one, (base.params, base.opt_state, jnp.bool_(False), jnp.float32(0.0)), keys)
+    n_ok = jnp.sum(oks)
+    new_state = base._replace(params=params, opt_state=opt_state,
+                              num_updates=base.num_updates + n_ok.astype(jnp.int32))
+    loss = jnp.where(n_ok > 0, total / jnp.maximum(n_ok, 1), jnp.nan)
+    return new_state, CuriosityUpdate(loss, bad)

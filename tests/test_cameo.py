@@ -1,0 +1,171 @@
+"""The CAMEO kernel: reductions, the frozen-Phi exact chain, the bootstrap, robustness."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import cameo_mcmc as cm
+from cameo_mcmc import bootstrap as bs
+from cameo_mcmc import curiosity as cur
+from cameo_mcmc import models
+from cameo_mcmc.estimators import log_mean_exp_utility
+
+
+def run(alg, chains=3, steps=25, seed=0):
+    return cm.sample(alg, jax.random.key(seed), num_chains=chains, num_steps=steps, progress=False)
+
+
+@pytest.mark.parametrize("curiosity", [None, cur.Curiosity()])
+def test_mu_one_reduces_to_mcwm_under_the_same_keys(curiosity):
+    m = models.get("cartpole")
+    a = run(cm.cameo(m, mu=1.0, curiosity=curiosity, num_episodes=5))
+    b = run(cm.mcwm(m, num_episodes=5))
+    np.testing.assert_array_equal(a.positions, b.positions)
+    np.testing.assert_array_equal(a.infos.is_accepted, b.infos.is_accepted)
+    assert bool(np.asarray(a.infos.is_accepted).any()) and not bool(np.asarray(a.infos.is_accepted).all())
+    np.testing.assert_allclose(a.infos.proposal_log_utility, b.infos.proposal_log_estimate, rtol=1e-6)
+
+
+def test_frozen_phi_is_the_exact_pseudo_marginal_chain_on_a_fixed_target():
+    """freeze_after=0 + refresh_current=False: the generic exact kernel with L from Phi_0."""
+    m = models.get("gridworld")
+    hyper = dict(mu=0.3, temperature=2.0, num_episodes=6)
+    alg = cm.cameo(m, freeze_after=0, refresh_current=False, **hyper)
+    x0 = m.policy.init(jax.random.key(1))
+    state = alg.init(x0, jax.random.key(2))
+    phi0 = state.curiosity
+    cfg = cur.Curiosity()
+
+    def log_estimate(key, theta):
+        traj = cm.rollout(m.env, m.policy, theta, key, 6)
+        R = 0.3 * traj.returns(1.0) + 0.7 * cur.errors(cfg, phi0, traj, 4)
+        return log_mean_exp_utility(R, 2.0)
+
+    ref = cm.pseudo_marginal(log_estimate, m.defaults["sigma"], logprior_fn=m.log_prior)
+    # Same key use: the initial estimate of the reference comes from the same rollout key.
+    ref_state = ref.init(x0, jax.random.split(jax.random.key(2))[0])
+    np.testing.assert_allclose(ref_state.log_estimate,
+                               log_mean_exp_utility(0.3 * state.trajectories.returns()
+                                                    + 0.7 * cur.errors(cfg, phi0, state.trajectories, 4), 2.0),
+                               rtol=1e-6)
+    step_c, step_r = jax.jit(alg.step), jax.jit(ref.step)
+    moves = 0
+    for k in jax.random.split(jax.random.key(3), 40):
+        state, ic = step_c(k, state)
+        ref_state, ir = step_r(k, ref_state)
+        np.testing.assert_array_equal(state.position, ref_state.position)
+        np.testing.assert_allclose(ic.current_log_utility, ir.current_log_estimate, rtol=1e-5)
+        moves += int(ic.is_accepted)
+        assert not bool(ic.curiosity_trained)
+    for a, b in zip(jax.tree.leaves(state.curiosity.params), jax.tree.leaves(phi0.params)):
+        np.testing.assert_array_equal(a, b)  # Phi never moved
+    assert moves > 0
+
+
+def test_phi_learns_and_moves_the_target_when_not_frozen():
+    m = models.get("cliff")
+    res = run(cm.cameo(m, num_episodes=5), chains=2, steps=20)
+    assert np.asarray(res.infos.curiosity_trained).all()
+    loss = np.asarray(res.infos.curiosity_loss)
+    assert np.isfinite(loss).all() and loss[:, -5:].mean() < loss[:, :2].mean()
+    assert int(res.final_state.curiosity.num_updates[0]) == 20 * 5
+
+
+def test_freeze_after_stops_training_at_step_k():
+    m = models.get("gridworld")
+    res = run(cm.cameo(m, num_episodes=4, freeze_after=7), chains=2, steps=12)
+    trained = np.asarray(res.infos.curiosity_trained)
+    assert trained[:, :7].all() and not trained[:, 7:].any()
+
+
+def test_is_estimate_agrees_with_fresh_rollouts():
+    """Bootstrap's importance-sampling estimate of E_theta'[exp(G / T)] on the gridworld
+    agrees with a large fresh-rollout estimate within its standard error."""
+    m = models.get("gridworld")
+    theta = m.policy.init(jax.random.key(0))
+    theta_new = theta + 0.05 * jax.random.normal(jax.random.key(1), theta.shape)
+    T = 5.0
+    traj = cm.rollout(m.env, m.policy, theta, jax.random.key(2), 4000)
+    log_w = bs.log_weights(m.policy, theta_new, traj)
+    u = np.exp(np.asarray(traj.returns(), np.float64) / T)
+    wu = np.exp(np.asarray(log_w, np.float64)) * u
+    est, se = wu.mean(), wu.std() / np.sqrt(len(wu))
+    np.testing.assert_allclose(np.exp(float(bs.log_is_utility(log_w, traj.returns(), T, False))), est, rtol=1e-4)
+    fresh = cm.rollout(m.env, m.policy, theta_new, jax.random.key(3), 40000)
+    uf = np.exp(np.asarray(fresh.returns(), np.float64) / T)
+    truth, se_f = uf.mean(), uf.std() / np.sqrt(len(uf))
+    assert abs(est - truth) < 3 * np.hypot(se, se_f), (est, se, truth, se_f)
+    # ... and the IS sample is informative: the proposal's change shows in the weights.
+    assert 100 < float(bs.effective_sample_size(log_w)) < 4000
+
+
+def test_td_estimator_is_exact_at_theta_and_returns_to_go():
+    m = models.get("cliff")
+    theta = m.policy.init(jax.random.key(0))
+    traj = cm.rollout(m.env, m.policy, theta, jax.random.key(1), 8)
+    v = bs.fit_value(traj, 0.9)
+    np.testing.assert_allclose(bs.td_first_order_returns(m.policy, theta, traj, v, 0.9),
+                               traj.returns(0.9), rtol=1e-5)
+    rtg = np.asarray(bs.returns_to_go(traj, 0.9))
+    np.testing.assert_allclose(rtg[:, 0], traj.returns(0.9), rtol=1e-5)
+
+
+@pytest.mark.parametrize("evaluation", ["bootstrap", "td"])
+def test_bootstrap_runs_n_episodes_and_reports_ess(evaluation):
+    m = models.get("cliff")
+    res = run(cm.cameo(m, evaluation=evaluation, num_episodes=8), chains=3, steps=30)
+    info = res.infos
+    ess = np.asarray(info.bootstrap_ess)
+    assert ((ess >= 1 - 1e-4) & (ess <= 8 + 1e-4)).all()
+    fb = np.asarray(info.used_fallback)
+    np.testing.assert_array_equal(fb, ess < 0.5 * 8)
+    # N fresh episodes for the current point, N more only where the step fell back.
+    want = 8 * (np.asarray(info.current_mean_length) + fb * np.asarray(info.proposal_mean_length))
+    np.testing.assert_allclose(np.asarray(info.env_steps), want, rtol=1e-5)
+    assert 0 < fb.mean() < 1
+
+
+def test_nonfinite_phi_does_not_poison_the_chain():
+    m = models.get("gridworld")
+    alg = cm.cameo(m, num_episodes=4, mu=0.2, curiosity=dict(learning_rate=1e30, train_steps=3))
+    res = run(alg, chains=2, steps=15)
+    for leaf in jax.tree.leaves(res.final_state.curiosity.params):
+        assert np.isfinite(np.asarray(leaf)).all()
+    info = res.infos
+    assert np.asarray(info.curiosity_nonfinite).any()
+    bad = ~np.isfinite(np.asarray(info.proposal_log_utility))
+    assert not np.asarray(info.is_accepted)[bad].any()
+    assert np.isfinite(np.asarray(res.positions)).all()
+
+
+@pytest.mark.parametrize("name", models.NAMES)
+def test_all_models_sample_under_cameo(name):
+    m = models.get(name)
+    res = run(cm.cameo(m, num_episodes=3), chains=2, steps=4)
+    assert res.positions.shape == (2, 4, m.policy.num_params)
+    assert np.isfinite(np.asarray(res.infos.current_log_utility)).all()
+
+
+def test_state_action_inputs_and_accepted_training():
+    m = models.get("gridworld")
+    res = run(cm.cameo(m, num_episodes=3, curiosity=dict(inputs="state_action", train_on="accepted")),
+              chains=2, steps=5)
+    assert res.final_state.curiosity.params["W1"].shape == (2, 16 + 4, 150)
+
+
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        (dict(mu=1.5), "mu"), (dict(mu=-0.1), "mu"), (dict(temperature=0.0), "temperature"),
+        (dict(curiosity=dict(learning_rate=0.0)), "learning_rate"),
+        (dict(curiosity=dict(learning_rate=-1.0)), "learning_rate"),
+        (dict(evaluation="magic"), "evaluation"), (dict(curiosity=dict(inputs="pixels")), "inputs"),
+        (dict(curiosity=dict(train_on="all")), "train_on"), (dict(freeze_after=-1), "freeze_after"),
+        (dict(evaluation="bootstrap", refresh_current=False), "refresh_current"),
+        (dict(ess_threshold=0.0), "ess_threshold"), (dict(curiosity=dict(colour=1)), "curiosity"),
+    ],
+)
+def test_bad_input(kw, match):
+    with pytest.raises(ValueError, match=match):
+        cm.cameo(models.get("cliff"), **kw)

@@ -1,0 +1,64 @@
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import cameo_mcmc as cm
+from cameo_mcmc import curiosity as cur
+from cameo_mcmc.chunked import masked_time_mean
+
+
+def _traj(name="cartpole", n=6, seed=0):
+    env = cm.envs.make(name)
+    p = cm.MLPPolicy.for_env(env)
+    return env, cm.rollout(env, p, p.init(jax.random.key(seed)), jax.random.key(seed + 1), n)
+
+
+def test_errors_are_the_masked_mean_squared_prediction_error():
+    env, tr = _traj()
+    cfg = cur.Curiosity()
+    st = cur.init(cfg, jax.random.key(0), env.obs_size, env.num_actions)
+    got = cur.errors(cfg, st, tr, env.num_actions)
+    p = st.params
+    x = (np.asarray(tr.obs) - np.asarray(st.obs_mean)) / np.sqrt(np.maximum(np.asarray(st.obs_var), cfg.min_var))
+    y = (np.asarray(tr.next_obs()) - np.asarray(st.obs_mean)) / np.sqrt(np.maximum(np.asarray(st.obs_var), cfg.min_var))
+    pred = np.maximum(x @ np.asarray(p["W1"]) + np.asarray(p["b1"]), 0) @ np.asarray(p["W2"]) + np.asarray(p["b2"])
+    sq = ((pred - y) ** 2).mean(-1)
+    m = np.asarray(tr.mask)
+    np.testing.assert_allclose(got, (sq * m).sum(-1) / m.sum(-1), rtol=1e-4)
+
+
+def test_masked_time_mean_skips_padding_without_changing_results_and_vmaps():
+    env, tr = _traj("acrobot", n=4)
+    f = lambda w, o: jnp.sum(o * w, axis=-1) ** 2  # noqa: E731
+    w = jnp.arange(6.0)
+    direct = (np.asarray(f(w, tr.obs)) * np.asarray(tr.mask)).sum(-1) / np.asarray(tr.mask).sum(-1)
+    for chunk in (7, 50, 500):
+        np.testing.assert_allclose(masked_time_mean(f, w, (tr.obs,), tr.mask, chunk), direct, rtol=1e-5)
+    ws = jnp.stack([w, 2 * w])
+    both = jax.vmap(lambda w: masked_time_mean(f, w, (tr.obs,), tr.mask, 50))(ws)
+    np.testing.assert_allclose(both[1], 4 * direct, rtol=1e-5)
+
+
+def test_training_lowers_the_error_on_what_it_saw():
+    env, tr = _traj("cliff", n=20)
+    cfg = cur.Curiosity(train_steps=20)
+    st = cur.init(cfg, jax.random.key(0), env.obs_size, env.num_actions)
+    st1, upd = cur.update(cfg, st, jax.random.key(1), tr, env.num_actions)
+    before = float(cur.errors(cfg, st1._replace(params=st.params, opt_state=st.opt_state), tr, 4).mean())
+    for i in range(5):
+        st1, upd = cur.update(cfg, st1, jax.random.key(2 + i), tr, env.num_actions)
+    assert float(cur.errors(cfg, st1, tr, 4).mean()) < 0.5 * before
+    assert int(st1.num_updates) == 120 and not bool(upd.nonfinite)
+    # The normaliser holds the running mean of the cells visited.
+    valid = np.asarray(tr.obs)[np.asarray(tr.mask)]
+    np.testing.assert_allclose(st1.obs_mean, valid.mean(0), atol=1e-5)
+
+
+def test_disabled_update_is_a_no_op():
+    env, tr = _traj("gridworld")
+    cfg = cur.Curiosity()
+    st = cur.init(cfg, jax.random.key(0), env.obs_size, env.num_actions)
+    st2, upd = cur.update(cfg, st, jax.random.key(1), tr, env.num_actions, enabled=False)
+    for a, b in zip(jax.tree.leaves(st), jax.tree.leaves(st2)):
+        np.testing.assert_array_equal(a, b)
+    assert np.isnan(float(upd.loss))
