@@ -8,6 +8,9 @@ episodes for the current point):
          same keys, so the same env steps): the floor a step cannot go below;
   gym    a faithful gymnasium + numpy implementation of Algorithm 1 (propose, 2N episodes
          in a Python loop, log-sum-exp, accept), the way the paper's authors would run it.
+Then the CAMEO step (Algorithm 2) with evaluation="rollout" (2N episodes) and
+"bootstrap" (N episodes, plus N for the chains whose IS weights fell below the ESS
+threshold), each against the bare rollouts of exactly the episodes it simulates.
 
     python benchmarks/mh_step.py [--quick]
 """
@@ -48,36 +51,47 @@ def start_thetas(model, where, chains):
     return jax.vmap(model.policy.init)(jax.random.split(jax.random.key(5), chains))
 
 
-def jax_step_and_bare(model, thetas, reps):
+def jax_step_and_bare(model, thetas, reps, kernel="mcwm"):
+    """Median time of one vmapped kernel step, and of the bare rollouts it simulates."""
     C = thetas.shape[0]
     h = model.defaults
-    alg = cm.mcwm(model)
+    if kernel == "mcwm":
+        alg = cm.mcwm(model)
+    else:
+        alg = cm.cameo(model, evaluation=kernel.split("-")[1])
     states = jax.jit(jax.vmap(alg.init))(thetas, jax.random.split(jax.random.key(0), C))
     step = jax.jit(jax.vmap(alg.step))
 
     def run_step(r):
         return step(jax.random.split(jax.random.key(100 + r), C), states)
 
-    # The same 2N episodes, reproduced from the kernel's documented key use.
+    _, info = run_step(1)
+    fallback = getattr(info, "used_fallback", None)
+    bootstrap = kernel == "cameo-bootstrap"
+    # The same episodes, reproduced from the kernels' documented key use: the proposal's N
+    # (for bootstrap only where the step fell back) and the current point's N.
     N, sigma = h["num_episodes"], h["sigma"]
 
-    def bare_one(key, theta):
+    def bare_one(key, theta, active):
         key_proposal, _ = jax.random.split(key)
         key_estimate, key_refresh = jax.random.split(jax.random.fold_in(key, 1))
         proposal = theta + sigma * jax.random.normal(key_proposal, theta.shape)
-        a = cm.rollout(model.env, model.policy, proposal, key_estimate, N)
+        a = cm.rollout(model.env, model.policy, proposal, key_estimate, N, active=active)
         b = cm.rollout(model.env, model.policy, theta, key_refresh, N)
         return a.returns(), b.returns(), a.lengths.sum() + b.lengths.sum()
 
     bare = jax.jit(jax.vmap(bare_one))
+    active = fallback if bootstrap else jnp.ones(C, bool)
 
     def run_bare(r):
-        return bare(jax.random.split(jax.random.key(100 + r), C), thetas)
+        return bare(jax.random.split(jax.random.key(100 + r), C), thetas, active)
 
     t_step = median_time(run_step, reps)
     t_bare = median_time(run_bare, reps)
-    _, info = run_step(1)
-    env_steps = int(info.proposal_aux.env_steps.sum() + info.current_aux.env_steps.sum())
+    if kernel == "mcwm":
+        env_steps = int(info.proposal_aux.env_steps.sum() + info.current_aux.env_steps.sum())
+    else:
+        env_steps = int(info.env_steps.sum())
     assert env_steps == int(run_bare(1)[2].sum()), "bare rollouts must simulate the same steps"
     return t_step, t_bare, env_steps
 
@@ -143,10 +157,26 @@ def main(argv=None):
             thetas = start_thetas(model, where, C)
             t_step, t_bare, n = jax_step_and_bare(model, thetas, reps)
             t_gym, n_gym = gym_algorithm1(model, thetas, gym_steps)
-            rows.append((name, where, n, t_step, t_bare, t_gym))
+            rows.append((name, where, "mcwm", n, t_step, t_bare, t_gym))
             print(f"{name:9} {where:10} {n:11d} {t_step * 1e3:9.2f} {t_bare * 1e3:9.2f} "
                   f"{t_step / t_bare:9.2f} {t_gym * 1e3:9.0f} {t_gym / t_step:9.0f}"
                   f"   (gym: {n_gym:.0f} env steps/step)")
+
+    print("\nCAMEO steps (curiosity network trained 5 Adam steps of 256 transitions per MH step):")
+    head = (f"{'model':9} {'theta':10} {'kernel':16} {'env st/step':>11} {'step ms':>9} "
+            f"{'bare ms':>9} {'step/bare':>9} {'step/mcwm':>9}")
+    print(head)
+    print("-" * len(head))
+    for name in ("cartpole", "acrobot"):
+        model = models.get(name)
+        for where in (("prior", "balancing") if name == "cartpole" else ("prior",)):
+            thetas = start_thetas(model, where, C)
+            t_mcwm = [r for r in rows if r[:3] == (name, where, "mcwm")][0][4]
+            for kernel in ("cameo-rollout", "cameo-bootstrap"):
+                t_step, t_bare, n = jax_step_and_bare(model, thetas, reps, kernel)
+                rows.append((name, where, kernel, n, t_step, t_bare, float("nan")))
+                print(f"{name:9} {where:10} {kernel:16} {n:11d} {t_step * 1e3:9.2f} "
+                      f"{t_bare * 1e3:9.2f} {t_step / t_bare:9.2f} {t_step / t_mcwm:9.2f}")
     return rows
 
 

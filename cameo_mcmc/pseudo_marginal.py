@@ -54,6 +54,7 @@ class PseudoMarginalInfo(NamedTuple):
     current_log_estimate: Array  # the estimate the test used for the current point
     proposal_log_estimate: Array
     proposal_log_prior: Array
+    current_log_prior: Array
     current_aux: Any  # aux of the current point's estimate used in the test
     proposal_aux: Any
     num_estimates: Array  # estimator calls this step: 1 (exact) or 2 (MCwM)
@@ -121,6 +122,7 @@ def build_kernel(refresh_current: bool = False, has_aux: bool = False) -> Callab
             current_log_estimate=current.log_estimate,
             proposal_log_estimate=new_log_est,
             proposal_log_prior=new_log_prior,
+            current_log_prior=current.log_prior,
             current_aux=current.aux,
             proposal_aux=new_aux,
             num_estimates=jnp.int32(2 if refresh_current else 1),

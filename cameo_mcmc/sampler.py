@@ -31,11 +31,21 @@ def with_model(algorithm: SamplingAlgorithm, model, kernel_name: str, hyperparam
     return out
 
 
+class Evaluation(NamedTuple):
+    """Fresh evaluation episodes of each draw's policy, computed inside the scan."""
+
+    mean_return: Array  # [chain, draw], undiscounted
+    solved: Array  # [chain, draw] bool, model.solved on those episodes
+    mean_length: Array  # [chain, draw]
+
+
 class SampleResult(NamedTuple):
     positions: Array  # [chain, draw, *position_shape]
     infos: Any  # each leaf [chain, draw, ...]
     final_state: Any  # the chains' last states (leading [chain]); resume from here
     initial_positions: Array  # [chain, *position_shape]
+    evaluations: Evaluation | None = None  # with evaluation_episodes > 0
+    metadata: dict | None = None  # kernel, hyperparameters, sizes, wall time
 
 
 def _check_count(name: str, value: Any) -> int:
@@ -73,6 +83,7 @@ def sample(
     num_steps: int,
     initial_positions: Array | None = None,
     progress: bool = True,
+    evaluation_episodes: int = 0,
 ) -> SampleResult:
     """Run ``num_chains`` chains of ``num_steps`` steps each, one compiled program.
 
@@ -81,13 +92,26 @@ def sample(
     a generic ``pseudo_marginal`` kernel. Keys: ``rng_key`` splits into (positions, init,
     steps); step k uses ``split(fold_in(steps, k), num_chains)``. The output holds the
     positions after every step and the kernel's info, nothing per step bigger than that.
+
+    ``evaluation_episodes = E > 0`` (model kernels only) also runs E fresh episodes of every
+    draw's policy inside the scan and keeps their mean return, ``model.solved`` flag and
+    mean length (``result.evaluations``), at the cost of E more episodes per step and chain.
     """
+    import time
+
+    t_start = time.perf_counter()
     num_chains = _check_count("num_chains", num_chains)
     num_steps = _check_count("num_steps", num_steps)
     if not isinstance(algorithm, SamplingAlgorithm):
         raise ValueError(f"algorithm must be a blackjax SamplingAlgorithm, got {type(algorithm)}")
     model = getattr(algorithm, "model", None)
+    if isinstance(evaluation_episodes, bool) or not isinstance(evaluation_episodes, (int, np.integer)) \
+            or evaluation_episodes < 0:
+        raise ValueError(f"evaluation_episodes must be an integer >= 0, got {evaluation_episodes!r}")
+    if evaluation_episodes and model is None:
+        raise ValueError("evaluation_episodes needs a model kernel (mcwm or cameo)")
     k_pos, k_init, k_steps = jax.random.split(rng_key, 3)
+    k_eval = jax.random.fold_in(rng_key, 7)
     if initial_positions is None:
         if model is None:
             raise ValueError(
@@ -117,21 +141,43 @@ def sample(
         def one_step(states, k):
             keys = jax.random.split(jax.random.fold_in(k_steps, k), num_chains)
             states, infos = jax.vmap(algorithm.step)(keys, states)
+            evals = None
+            if evaluation_episodes:
+                from .rollout import rollout
+
+                def evaluate(theta, key):
+                    traj = rollout(model.env, model.policy, theta, key, int(evaluation_episodes))
+                    ret = traj.returns(1.0)
+                    return Evaluation(jnp.mean(ret), model.solved(ret),
+                                      jnp.mean(traj.lengths.astype(jnp.float32)))
+
+                eval_keys = jax.random.split(jax.random.fold_in(k_eval, k), num_chains)
+                evals = jax.vmap(evaluate)(states.position, eval_keys)
             if progress:
                 jax.lax.cond(
                     (k % bar.every == 0) | (k == num_steps - 1),
                     lambda: jax.debug.callback(bar.update, k),
                     lambda: None,
                 )
-            return states, (states.position, infos)
+            return states, (states.position, infos, evals)
 
-        final, (positions, infos) = jax.lax.scan(one_step, states, jnp.arange(num_steps))
+        final, (positions, infos, evals) = jax.lax.scan(one_step, states, jnp.arange(num_steps))
         swap = lambda x: jnp.swapaxes(x, 0, 1)  # noqa: E731  [draw, chain] -> [chain, draw]
-        return jax.tree.map(swap, positions), jax.tree.map(swap, infos), final
+        return (jax.tree.map(swap, positions), jax.tree.map(swap, infos),
+                jax.tree.map(swap, evals), final)
 
     try:
-        positions, infos, final = jax.jit(run)(initial_positions, k_init, k_steps)
+        positions, infos, evals, final = jax.jit(run)(initial_positions, k_init, k_steps)
         jax.block_until_ready(positions)
     finally:
         bar.close()
-    return SampleResult(positions, infos, final, initial_positions)
+    metadata = {
+        "kernel": getattr(algorithm, "kernel_name", "custom"),
+        "hyperparameters": dict(getattr(algorithm, "hyperparameters", {})),
+        "model": getattr(model, "name", None),
+        "num_chains": num_chains,
+        "num_steps": num_steps,
+        "evaluation_episodes": int(evaluation_episodes),
+        "wall_time_s": time.perf_counter() - t_start,
+    }
+    return SampleResult(positions, infos, final, initial_positions, evals, metadata)

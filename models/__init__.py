@@ -6,6 +6,27 @@ proposal theta' ~ N(theta, sigma_p^2 I), as in the paper), ``num_episodes`` N (2
 paper's), ``temperature`` T of U = exp(R / T), ``gamma``, ``num_steps`` K (200 for cartpole
 and 500 for acrobot, the paper's), and for CAMEO ``mu``.
 
+How the defaults were chosen (``python benchmarks/tune_defaults.py MODEL ...``, 2-core CPU,
+final policies scored on 100 fresh episodes each; "solved" is the fraction of chains whose
+final policy solves the task):
+
+- cartpole, MCwM, 16 chains x 200 steps: every (sigma, T) in {0.25, 0.35, 0.5} x
+  {0.5, 1, 2} ended with mean returns 260-362 and 12-31 % solved; acceptance falls from
+  0.25 (sigma 0.25) to 0.11 (sigma 0.5); T = 10 or 30 were clearly worse (8 chains: 74-239).
+  Default sigma = 0.35, T = 1.
+- acrobot, MCwM, 8 chains x 500 steps: sigma = 0.5, T = 1 gave mean return -88 and
+  8/8 chains solved (sigma 0.25: -94, 7/8; T = 3 or 10: -96 to -126, 3-6/8). Default
+  sigma = 0.5, T = 1.
+- gridworld, 4 chains x 500 steps, sigma = 0.5: observations as scaled (row, col)
+  ("coords") beat one-hot cells for both kernels (MCwM final return -3.1 vs -4.8, 1/4 vs
+  0/4 chains solved; CAMEO mu = 0.2: 26 % vs 9 % of retained policies solved). CAMEO with
+  mu = 0.5, T = 1: final return 1.9, 37 % of retained policies solved (mu = 0.2: 26 %,
+  mu = 0.8: 19 %); T = 5 makes curiosity win and the policies wander (return -49).
+  Default obs = "coords", mu = 0.5, T = 1.
+- cliff, same settings: neither kernel reached the goal within 500 steps (MCwM final
+  return -40, CAMEO mu = 0.2/0.5: -22/-29, no retained policy solved; one-hot cells:
+  -12 to -31). The defaults follow the gridworld's; the cliff needs longer chains.
+
 ``solved(returns)``: the mean undiscounted return of evaluation episodes reaches
 gymnasium's threshold (CartPole-v1 475, Acrobot-v1 -100) or, on the grids, the optimal
 return less one move (shortest path found by breadth-first search).
@@ -26,11 +47,12 @@ NAMES = ("cartpole", "acrobot", "cliff", "gridworld")
 _COMMON = dict(num_episodes=20, gamma=1.0, mu=0.5)
 
 _DEFAULTS = {
-    "cartpole": dict(sigma=0.5, temperature=10.0, num_steps=200),
-    "acrobot": dict(sigma=0.5, temperature=10.0, num_steps=500),
+    "cartpole": dict(sigma=0.35, temperature=1.0, num_steps=200),
+    "acrobot": dict(sigma=0.5, temperature=1.0, num_steps=500),
     "cliff": dict(sigma=0.5, temperature=1.0, num_steps=500),
     "gridworld": dict(sigma=0.5, temperature=1.0, num_steps=500),
 }
+_GRID_OBS = "coords"
 
 _THRESHOLDS = {"cartpole": 475.0, "acrobot": -100.0}
 
@@ -40,6 +62,8 @@ def get(name: str, *, prior: Any = "box", hidden: tuple[int, ...] = (8,), **env_
     distribution or a callable; ``env_kwargs`` go to ``envs.make`` (e.g. ``obs="coords"``)."""
     if name not in NAMES:
         raise ValueError(f"name must be one of {NAMES}, got {name!r}")
+    if name in ("cliff", "gridworld"):
+        env_kwargs.setdefault("obs", _GRID_OBS)
     env = envs.make(name, **env_kwargs)
     defaults = {**_COMMON, **_DEFAULTS[name]}
     policy = MLPPolicy.for_env(env, hidden=hidden, init_scale=defaults["sigma"])

@@ -151,7 +151,7 @@ def test_state_action_inputs_and_accepted_training():
     m = models.get("gridworld")
     res = run(cm.cameo(m, num_episodes=3, curiosity=dict(inputs="state_action", train_on="accepted")),
               chains=2, steps=5)
-    assert res.final_state.curiosity.params["W1"].shape == (2, 16 + 4, 150)
+    assert res.final_state.curiosity.params["W1"].shape == (2, m.env.obs_size + 4, 150)
 
 
 @pytest.mark.parametrize(

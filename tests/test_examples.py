@@ -18,7 +18,7 @@ def load(name):
 def test_kernel_from_script(capsys):
     state = load("kernel_from_script").main(["--steps", "20", "--model", "gridworld"])
     out = capsys.readouterr().out
-    assert "final policy" in out and state.position.shape == (172,)
+    assert "final policy" in out and state.position.shape == (2 * 8 + 8 + 8 * 4 + 4,)
 
 
 def test_numpyro_mcmc(capsys):
