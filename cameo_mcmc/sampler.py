@@ -84,6 +84,7 @@ def sample(
     initial_positions: Array | None = None,
     progress: bool = True,
     evaluation_episodes: int = 0,
+    initial_state: Any = None,
 ) -> SampleResult:
     """Run ``num_chains`` chains of ``num_steps`` steps each, one compiled program.
 
@@ -96,6 +97,8 @@ def sample(
     ``evaluation_episodes = E > 0`` (model kernels only) also runs E fresh episodes of every
     draw's policy inside the scan and keeps their mean return, ``model.solved`` flag and
     mean length (``result.evaluations``), at the cost of E more episodes per step and chain.
+    ``initial_state`` (e.g. a previous result's ``final_state``) continues those chains,
+    curiosity network included, instead of initialising new ones.
     """
     import time
 
@@ -112,6 +115,8 @@ def sample(
         raise ValueError("evaluation_episodes needs a model kernel (mcwm or cameo)")
     k_pos, k_init, k_steps = jax.random.split(rng_key, 3)
     k_eval = jax.random.fold_in(rng_key, 7)
+    if initial_state is not None:
+        initial_positions = initial_state.position
     if initial_positions is None:
         if model is None:
             raise ValueError(
@@ -135,8 +140,11 @@ def sample(
 
     bar = _Progress(num_steps, getattr(algorithm, "kernel_name", "sampling"), progress)
 
-    def run(initial_positions, k_init, k_steps):
-        states = jax.vmap(algorithm.init)(initial_positions, jax.random.split(k_init, num_chains))
+    def run(initial_positions, k_init, k_steps, initial_state):
+        if initial_state is None:
+            states = jax.vmap(algorithm.init)(initial_positions, jax.random.split(k_init, num_chains))
+        else:
+            states = initial_state
 
         def one_step(states, k):
             keys = jax.random.split(jax.random.fold_in(k_steps, k), num_chains)
@@ -167,7 +175,8 @@ def sample(
                 jax.tree.map(swap, evals), final)
 
     try:
-        positions, infos, evals, final = jax.jit(run)(initial_positions, k_init, k_steps)
+        positions, infos, evals, final = jax.jit(run)(initial_positions, k_init, k_steps,
+                                                      initial_state)
         jax.block_until_ready(positions)
     finally:
         bar.close()

@@ -111,6 +111,7 @@ def to_inference_data(result, model=None, *, seed: int | None = None) -> az.Infe
     moving = kernel == "cameo" and hyper.get("curiosity") is not None
     attrs = {
         "model": getattr(model, "name", meta.get("model") or "custom"),
+        "model_options": json.dumps(_jsonable(getattr(model, "options", {})), sort_keys=True),
         "kernel": kernel,
         "hyperparameters": json.dumps(_jsonable(hyper), sort_keys=True),
         "seed": -1 if seed is None else int(seed),

@@ -72,7 +72,7 @@ def get(name: str, *, prior: Any = "box", hidden: tuple[int, ...] = (8,), **env_
     else:
         threshold = grid_optimal_return(env) + env.move_reward  # within one move of optimal
     model = Model(name=name, env=env, policy=policy, prior=prior, defaults=defaults,
-                  solved_threshold=float(threshold))
+                  solved_threshold=float(threshold), options=dict(env_kwargs))
     model.log_prior  # validate the prior now, not inside a trace
     return model
 

@@ -29,7 +29,7 @@ class Model:
     prior: Any
     defaults: dict = field(default_factory=dict)
     solved_threshold: float = 0.0
-    description: str = ""
+    options: dict = field(default_factory=dict)  # the env keywords: models.get(name, **options)
 
     @property
     def log_prior(self) -> Callable[[Array], Array]:

@@ -69,3 +69,23 @@ def test_bad_input():
     with pytest.raises(ValueError, match="num_params=58"):
         cm.sample(cm.mcwm(model), jax.random.key(0), num_chains=2, num_steps=3,
                   initial_positions=jnp.zeros((2, 5)))
+
+
+def test_resuming_from_final_state_continues_the_chain():
+    model = models.get("gridworld")
+    alg = cm.cameo(model, num_episodes=3)
+    a = cm.sample(alg, jax.random.key(0), num_chains=2, num_steps=4, progress=False)
+    b = cm.sample(alg, jax.random.key(1), num_chains=2, num_steps=3, progress=False,
+                  initial_state=a.final_state)
+    assert int(b.final_state.step[0]) == 7  # the step counter (and Phi) carried over
+    assert int(b.final_state.curiosity.num_updates[0]) == 7 * 5
+
+
+def test_evaluation_inside_the_scan():
+    model = models.get("cartpole")
+    res = cm.sample(cm.mcwm(model, num_episodes=3), jax.random.key(0), num_chains=2, num_steps=4,
+                    progress=False, evaluation_episodes=5)
+    ev = res.evaluations
+    assert ev.mean_return.shape == (2, 4) and ev.solved.dtype == jnp.bool_
+    assert (np.asarray(ev.mean_length) == np.asarray(ev.mean_return)).all()  # +1 per step
+    assert res.metadata["kernel"] == "mcwm" and res.metadata["num_steps"] == 4

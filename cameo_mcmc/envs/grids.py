@@ -75,6 +75,15 @@ class GridWorld(Environment):
         scale = lambda v, n: 2.0 * v / max(n - 1, 1) - 1.0  # noqa: E731
         return jnp.stack([scale(row, self.nrows), scale(col, self.ncols)]).astype(jnp.float32)
 
+    def index_from_obs(self, obs: Array) -> Array:
+        """The cell of an observation (inverse of ``observe``), ``[...]`` int32."""
+        if self.obs == "onehot":
+            return jnp.argmax(obs, axis=-1).astype(jnp.int32)
+        unscale = lambda v, n: jnp.round((v + 1.0) * max(n - 1, 1) / 2.0)  # noqa: E731
+        row = unscale(obs[..., 0], self.nrows)
+        col = unscale(obs[..., 1], self.ncols)
+        return (row * self.ncols + col).astype(jnp.int32)
+
     def reset(self, key: Array) -> tuple[Array, GridState]:
         state = self.from_index(self.start)
         return self.observe(state), state

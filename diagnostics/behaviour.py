@@ -1,0 +1,201 @@
+"""Diversity and risk of retained policies, as numbers (DESIGN section 6, issue 5).
+
+Retained policies are the accepted points of the chains (each acceptance is a new, distinct
+theta), after a burn-in. For each one this module runs fresh evaluation episodes and reads
+off its behaviour: the state-visitation distribution, the greedy path (grids), the return
+distribution (quantiles, CVaR at 10 %), the failure probability and the path length.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from scipy.spatial.distance import jensenshannon
+
+from cameo_mcmc.envs.grids import MOVES, GridWorld
+from cameo_mcmc.rollout import rollout
+
+
+def retained(positions: np.ndarray, accepted: np.ndarray, burn_in: float = 0.5,
+             max_policies: int = 200) -> np.ndarray:
+    """Accepted thetas after ``burn_in`` (a fraction of the draws), evenly thinned to at most
+    ``max_policies``; ``[M, D]`` (possibly empty)."""
+    positions, accepted = np.asarray(positions), np.asarray(accepted, bool)
+    start = int(burn_in * positions.shape[1])
+    kept = positions[:, start:][accepted[:, start:]]
+    if len(kept) > max_policies:
+        kept = kept[np.linspace(0, len(kept) - 1, max_policies).astype(int)]
+    return kept
+
+
+def cosine_similarity(thetas: np.ndarray) -> np.ndarray:
+    """Pairwise cosine similarity ``[M, M]`` (the paper's Figs. 2 and 4)."""
+    x = np.asarray(thetas, np.float64)
+    x = x / np.maximum(np.linalg.norm(x, axis=1, keepdims=True), 1e-12)
+    return x @ x.T
+
+
+def mean_offdiagonal(mat: np.ndarray) -> float:
+    m = len(mat)
+    if m < 2:
+        return float("nan")
+    return float((mat.sum() - np.trace(mat)) / (m * (m - 1)))
+
+
+class PolicyBehaviour(NamedTuple):
+    returns: np.ndarray  # [M, E] undiscounted returns of the evaluation episodes
+    lengths: np.ndarray  # [M, E]
+    failed: np.ndarray  # [M, E] bool: the episode ended in failure (cliff/pit, pole fell)
+    visits: np.ndarray  # [M, S] state-visitation distribution (cells, or obs histogram bins)
+
+
+def _visit_bins(env, obs: np.ndarray, mask: np.ndarray, bins: int = 8) -> np.ndarray:
+    """Visitation histogram of one policy's episodes: cells on grids, else a 2-D histogram of
+    the first and third observation components (cart position/pole angle; cos theta1, cos theta2)."""
+    if isinstance(env, GridWorld):
+        cells = np.asarray(env.index_from_obs(jnp.asarray(obs)))[mask]
+        h = np.bincount(cells, minlength=env.num_cells).astype(np.float64)
+    else:
+        a, b = obs[..., 0][mask], obs[..., 2 % obs.shape[-1]][mask]
+        lim_a = 2.4 if env.name == "cartpole" else 1.0
+        lim_b = 0.21 if env.name == "cartpole" else 1.0
+        h, _, _ = np.histogram2d(a, b, bins=bins, range=[[-lim_a, lim_a], [-lim_b, lim_b]])
+        h = h.ravel()
+    return h / max(h.sum(), 1.0)
+
+
+def evaluate_policies(model, thetas: np.ndarray, rng_key, num_episodes: int = 50) -> PolicyBehaviour:
+    """Fresh episodes of every retained policy, one jitted vmap."""
+    env, policy = model.env, model.policy
+    M = len(thetas)
+    if M == 0:
+        return PolicyBehaviour(np.zeros((0, num_episodes)), np.zeros((0, num_episodes)),
+                               np.zeros((0, num_episodes), bool), np.zeros((0, 0)))
+    run = jax.jit(jax.vmap(lambda th, k: rollout(env, policy, th, k, num_episodes)))
+    traj = run(jnp.asarray(thetas), jax.random.split(rng_key, M))
+    returns = np.asarray(traj.returns(1.0))
+    lengths = np.asarray(traj.lengths)
+    term = np.asarray(traj.terminated)
+    if isinstance(env, GridWorld):
+        final_cells = np.asarray(env.index_from_obs(traj.final_obs))
+        failed = term & np.isin(final_cells, env.hazards)
+    elif env.name == "cartpole":
+        failed = term  # the pole fell or the cart left the track
+    else:
+        failed = ~term  # acrobot: never swung up
+    obs, mask = np.asarray(traj.obs), np.asarray(traj.mask)
+    visits = np.stack([_visit_bins(env, obs[i], mask[i]) for i in range(M)])
+    return PolicyBehaviour(returns, lengths, failed, visits)
+
+
+def risk_profile(b: PolicyBehaviour, alpha: float = 0.1) -> dict[str, np.ndarray]:
+    """Per policy: return quantiles, CVaR_alpha (mean of the worst alpha share), failure
+    probability, mean path length."""
+    r = np.sort(b.returns, axis=1)
+    k = max(1, int(np.ceil(alpha * r.shape[1])))
+    q = np.quantile(b.returns, [0.05, 0.25, 0.5, 0.75, 0.95], axis=1) if len(r) else np.zeros((5, 0))
+    return {
+        "mean": b.returns.mean(axis=1), "q05": q[0], "q25": q[1], "median": q[2], "q75": q[3],
+        "q95": q[4], "cvar10": r[:, :k].mean(axis=1), "failure_prob": b.failed.mean(axis=1),
+        "path_length": b.lengths.mean(axis=1),
+    }
+
+
+def mean_pairwise_js(visits: np.ndarray) -> float:
+    """Mean pairwise Jensen-Shannon distance (base 2, in [0, 1]) between visitation laws."""
+    m = len(visits)
+    if m < 2:
+        return float("nan")
+    d = [jensenshannon(visits[i], visits[j], base=2) for i in range(m) for j in range(i + 1, m)]
+    return float(np.nanmean(d))
+
+
+def behaviour_logdet(visits: np.ndarray, eps: float = 1e-6) -> float:
+    """log det of an RBF kernel over behaviour embeddings (DvD-ES, Parker-Holder et al. 2020),
+    bandwidth by the median heuristic: 0 when all behaviours are distinct, very negative when
+    they coincide."""
+    m = len(visits)
+    if m < 2:
+        return float("nan")
+    d2 = ((visits[:, None, :] - visits[None, :, :]) ** 2).sum(-1)
+    med = np.median(d2[np.triu_indices(m, 1)])
+    k = np.exp(-d2 / max(med, 1e-12))
+    sign, logdet = np.linalg.slogdet(k + eps * np.eye(m))
+    return float(logdet) if sign > 0 else float("-inf")
+
+
+def greedy_path(env: GridWorld, policy, theta) -> tuple[int, ...]:
+    """Cells visited following the most probable action from the start (grids)."""
+    state = env.from_index(env.start)
+    path = [env.start]
+    step = jax.jit(env.step)
+    for _ in range(env.max_steps):
+        a = int(policy.greedy(jnp.asarray(theta), env.observe(state)))
+        _, state, _, term, _ = step(jax.random.key(0), state, a)
+        path.append(int(state.index))
+        if bool(term):
+            break
+    return tuple(path)
+
+
+def greedy_paths(env: GridWorld, policy, thetas: np.ndarray) -> list[tuple[int, ...]]:
+    """``greedy_path`` of many thetas at once (one vmapped scan)."""
+    if len(thetas) == 0:
+        return []
+
+    def one(theta):
+        def body(carry, _):
+            state, done = carry
+            a = policy.greedy(theta, env.observe(state))
+            _, nstate, _, term, _ = env.step(jax.random.key(0), state, a)
+            nstate = jax.tree.map(lambda n, o: jnp.where(done, o, n), nstate, state)
+            return (nstate, done | term), jnp.where(done, -1, nstate.index)
+
+        _, cells = jax.lax.scan(body, (env.from_index(env.start), jnp.bool_(False)), None,
+                                length=env.max_steps)
+        return cells
+
+    cells = np.asarray(jax.jit(jax.vmap(one))(jnp.asarray(thetas)))
+    return [tuple([env.start] + [int(c) for c in row if c >= 0]) for row in cells]
+
+
+def count_shortest_paths(env: GridWorld) -> tuple[int, int]:
+    """(number of moves, number of distinct shortest start->goal paths avoiding hazards)."""
+    dist, ways = {env.start: 0}, {env.start: 1}
+    queue = deque([env.start])
+    while queue:
+        s = queue.popleft()
+        if s == env.goal:
+            continue
+        r, c = divmod(s, env.ncols)
+        for dr, dc in MOVES:
+            rr, cc = r + dr, c + dc
+            if not (0 <= rr < env.nrows and 0 <= cc < env.ncols):
+                continue  # an off-grid move stays put: never on a shortest path
+            n = rr * env.ncols + cc
+            if n in env.hazards:
+                continue
+            if n not in dist:
+                dist[n], ways[n] = dist[s] + 1, 0
+                queue.append(n)
+            if dist[n] == dist[s] + 1:
+                ways[n] += ways[s]
+    return dist.get(env.goal, -1), ways.get(env.goal, 0)
+
+
+def path_risk(env: GridWorld, path: tuple[int, ...]) -> str:
+    """"edge" if the path walks next to a hazard for more than one cell, else "safe"."""
+    hazards = set(env.hazards)
+    near = 0
+    for s in path:
+        r, c = divmod(s, env.ncols)
+        for dr, dc in MOVES:
+            rr, cc = r + dr, c + dc
+            if 0 <= rr < env.nrows and 0 <= cc < env.ncols and rr * env.ncols + cc in hazards:
+                near += 1
+                break
+    return "edge" if near > 2 else "safe"  # start and goal cells touch the cliff anyway

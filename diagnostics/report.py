@@ -1,0 +1,200 @@
+"""One self-contained HTML report of a run: summaries, the paper's figures, diversity, risk.
+
+Images are embedded as base64 PNG, so the file opens offline and can be mailed around.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import json
+import os
+import tempfile
+from typing import Any
+
+import jax
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from cameo_mcmc.envs.grids import GridWorld
+
+from . import behaviour as bh
+from . import plots
+from .summary import acceptance, moving_target_note, summary_table, theta_spread
+
+
+def model_from_idata(idata):
+    """Rebuild the model a run sampled from its attrs (name and env options)."""
+    from cameo_mcmc import models
+
+    attrs = idata.posterior.attrs
+    name = attrs.get("model")
+    if name not in models.NAMES:
+        return None
+    options = json.loads(attrs.get("model_options", "{}"))
+    return models.get(name, **options)
+
+
+def behaviour_summary(idata, model, *, num_episodes: int = 30, max_policies: int = 100,
+                      burn_in: float = 0.5, seed: int = 0) -> dict[str, Any]:
+    """Numbers on the retained policies (accepted points after ``burn_in``): how many, the
+    solved fraction, mean return, cosine similarity, behavioural diversity, risk, paths."""
+    positions = idata.posterior["theta"].values
+    accepted = idata.sample_stats["is_accepted"].values
+    kept = bh.retained(positions, accepted, burn_in, max_policies)
+    out: dict[str, Any] = {"retained": int(len(kept)),
+                           "retained_total": int(accepted[:, int(burn_in * accepted.shape[1]):].sum())}
+    if len(kept) == 0:
+        return out
+    b = bh.evaluate_policies(model, kept, jax.random.key(seed), num_episodes)
+    solved = np.asarray(model.solved(b.returns))
+    sim = bh.cosine_similarity(kept)
+    prof = bh.risk_profile(b)
+    out.update(
+        thetas=kept, behaviour=b, solved=solved, similarity=sim, profile=prof,
+        solved_fraction=float(solved.mean()), mean_return=float(b.returns.mean()),
+        mean_cosine=bh.mean_offdiagonal(sim), js_distance=bh.mean_pairwise_js(b.visits),
+        behaviour_logdet=bh.behaviour_logdet(b.visits), cvar10=float(prof["cvar10"].mean()),
+        failure_prob=float(prof["failure_prob"].mean()), path_length=float(prof["path_length"].mean()),
+    )
+    if isinstance(model.env, GridWorld):
+        paths = bh.greedy_paths(model.env, model.policy, kept)
+        moves, n_shortest = bh.count_shortest_paths(model.env)
+        at_goal = [p for p in paths if p[-1] == model.env.goal]
+        optimal = {p for p in at_goal if len(p) - 1 <= moves + 1}
+        shortest = {p for p in at_goal if len(p) - 1 == moves}
+        out.update(
+            paths=paths, shortest_moves=moves, shortest_paths=n_shortest,
+            distinct_goal_paths=len(set(at_goal)), distinct_optimal_paths=len(optimal),
+            distinct_shortest_paths=len(shortest),
+            path_risk={"edge": sum(bh.path_risk(model.env, p) == "edge" for p in set(at_goal)),
+                       "safe": sum(bh.path_risk(model.env, p) == "safe" for p in set(at_goal))},
+        )
+    return out
+
+
+def _png(fig) -> str:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90)
+    plt.close(fig)
+    return base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def _img(fig, alt: str) -> str:
+    return f'<figure><img alt="{html.escape(alt)}" src="data:image/png;base64,{_png(fig)}"><figcaption>{html.escape(alt)}</figcaption></figure>'
+
+
+def _table(df: pd.DataFrame, fmt="{:.4g}") -> str:
+    return df.to_html(float_format=lambda v: fmt.format(v), border=0, classes="t", na_rep="–")
+
+
+def comparison_table(rows: list[dict]) -> pd.DataFrame:
+    cols = ["model", "kernel", "env_steps", "solved_fraction", "mean_return", "ess_per_1k_steps",
+            "max_rhat", "acceptance", "mean_cosine", "distinct_optimal_paths", "wall_s"]
+    return pd.DataFrame(rows)[[c for c in cols if c in rows[0]]]
+
+
+CSS = """body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
+h1{font-size:1.5em}h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:1.6em}
+table.t{border-collapse:collapse;font-size:.85em;margin:.6em 0}table.t td,table.t th{padding:.2em .6em;border-bottom:1px solid #eee;text-align:right}
+.note{background:#fff6e0;border-left:4px solid #e0a000;padding:.5em 1em;margin:.6em 0}
+figure{margin:1em 0}figure img{max-width:100%}figcaption{font-size:.8em;color:#555}code{background:#f3f3f3;padding:0 .2em}"""
+
+LOAD_CHECK = """<script>
+window.addEventListener('load', function () {
+  var imgs = Array.prototype.slice.call(document.images);
+  var ok = imgs.filter(function (i) { return i.complete && i.naturalWidth > 0; }).length;
+  document.body.setAttribute('data-images-loaded', ok + '/' + imgs.length);
+});
+</script>"""
+
+
+def report(idata, path: str | os.PathLike, *, comparison: list[dict] | None = None,
+           num_episodes: int = 30, max_policies: int = 100, seed: int = 0) -> str:
+    """Write the HTML report of ``idata`` to ``path`` (atomically) and return the path."""
+    attrs = idata.posterior.attrs
+    model = model_from_idata(idata)
+    parts = [f"<h1>cameo-mcmc: {html.escape(str(attrs.get('kernel')))} on "
+             f"{html.escape(str(attrs.get('model')))}</h1>"]
+    hyper = json.loads(attrs.get("hyperparameters", "{}"))
+    env_steps = int(idata.sample_stats["env_steps"].values.sum()) if "env_steps" in idata.sample_stats else -1
+    parts.append(
+        f"<p>{attrs.get('num_chains')} chains × {attrs.get('num_steps')} steps, "
+        f"{env_steps:,} env steps, {float(attrs.get('wall_time_s', float('nan'))):.1f} s of sampling, "
+        f"seed {attrs.get('seed')}.</p><p>Hyperparameters: <code>{html.escape(json.dumps(hyper))}</code></p>"
+        f"<p>Package versions: <code>{html.escape(attrs.get('package_versions', ''))}</code></p>")
+
+    parts.append("<h2>Convergence (ArviZ)</h2>")
+    note = moving_target_note(idata)
+    if note:
+        parts.append(f'<div class="note">{html.escape(note)}</div>')
+    parts.append("<p>Rank-normalised split R-hat, bulk ESS and tail ESS (5 % / 95 % quantiles) "
+                 "of the per-draw scalars; flagged when R-hat &gt; 1.01 or ESS &lt; 100 per chain.</p>")
+    parts.append(_table(summary_table(idata)))
+    parts.append("<p>Spread over the components of θ:</p>" + _table(theta_spread(idata)))
+    acc = acceptance(idata)
+    parts.append("<p>Acceptance rate per chain: " + ", ".join(f"{a:.3f}" for a in acc) + "</p>")
+
+    parts.append("<h2>Chains</h2>")
+    parts.append(_img(plots.chain_curves(idata), "Return of every new θ and of the current policy, "
+                      "count of retained θ, prediction error (paper Figs. 1 and 3)"))
+    parts.append(_img(plots.trace(idata), "Trace of the per-draw scalars"))
+    parts.append(_img(plots.autocorrelation(idata), "Autocorrelation (chains combined)"))
+
+    parts.append("<h2>Retained policies: diversity and risk</h2>")
+    if model is None:
+        parts.append("<p>Unknown model: no behavioural analysis.</p>")
+    else:
+        s = behaviour_summary(idata, model, num_episodes=num_episodes, max_policies=max_policies,
+                              seed=seed)
+        if s["retained"] == 0:
+            parts.append("<p>No accepted point after burn-in: no retained policy to analyse.</p>")
+        else:
+            parts.append(
+                f"<p>{s['retained_total']} retained (accepted) θ in the second half of the chains; "
+                f"{s['retained']} analysed with {num_episodes} fresh episodes each. "
+                f"Solved (mean return ≥ {model.solved_threshold:g}): <b>{s['solved_fraction']:.0%}</b>; "
+                f"mean return {s['mean_return']:.2f}.</p>")
+            div = pd.DataFrame({
+                "value": [s["mean_cosine"], s["js_distance"], s["behaviour_logdet"], s["cvar10"],
+                          s["failure_prob"], s["path_length"]],
+            }, index=["mean pairwise cosine similarity of θ", "mean pairwise Jensen-Shannon distance of visitation",
+                      "log det of the behaviour kernel (DvD)", "mean CVaR 10 % of the return",
+                      "mean failure probability", "mean episode length"])
+            parts.append(_table(div))
+            if "paths" in s:
+                parts.append(
+                    f"<p>Greedy paths: {s['distinct_goal_paths']} distinct paths reach the goal, "
+                    f"{s['distinct_optimal_paths']} within one move of optimal, "
+                    f"{s['distinct_shortest_paths']} of the {s['shortest_paths']} shortest "
+                    f"({s['shortest_moves']} moves). Among the distinct goal paths: "
+                    f"{s['path_risk']['edge']} walk along the hazard (edge), "
+                    f"{s['path_risk']['safe']} keep away (safe).</p>")
+                parts.append(_img(plots.visitation_heatmap(model.env, s["behaviour"].visits, s["retained"]),
+                                  "State-visitation frequency over retained policies (paper Fig. 5)"))
+            prof = s["profile"]
+            q = pd.DataFrame({k: prof[k] for k in ("mean", "q05", "median", "q95", "cvar10",
+                                                   "failure_prob", "path_length")})
+            parts.append("<p>Risk profiles of the retained policies (quantiles over policies):</p>")
+            parts.append(_table(q.quantile([0.0, 0.25, 0.5, 0.75, 1.0]).rename_axis("quantile")))
+            parts.append(_img(plots.risk_scatter(prof), "Risk profile of each retained policy"))
+            parts.append(_img(plots.cosine_heatmap(s["similarity"]),
+                              "Cosine similarity between retained θ (paper Figs. 2 and 4)"))
+    if comparison:
+        parts.append("<h2>CAMEO vs MCwM</h2>")
+        parts.append("<p>Same env-step budget for each kernel.</p>" + _table(comparison_table(comparison)))
+        parts.append('<div class="note">CAMEO\'s target moves while its curiosity network '
+                     'trains: its R-hat is that of an adaptive chain.</div>')
+
+    doc = (f"<!doctype html><html><head><meta charset='utf-8'><title>cameo-mcmc report</title>"
+           f"<style>{CSS}</style></head><body>{''.join(parts)}{LOAD_CHECK}</body></html>")
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".html", dir=folder)
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        f.write(doc)
+    os.replace(tmp, path)
+    return path

@@ -1,0 +1,89 @@
+"""Convergence summaries from ArviZ (not re-implemented): R-hat, bulk/tail ESS, MCSE.
+
+R-hat is ArviZ's rank-normalised split R-hat; the bulk ESS is the rank-normalised ESS and
+the tail ESS the minimum of the ESS of the 5 % and 95 % quantile indicators (ArviZ's
+``method="tail"`` with ``prob=(0.05, 0.95)``). A quantity is flagged when R-hat > 1.01 or
+its bulk or tail ESS is below 100 per chain.
+"""
+
+from __future__ import annotations
+
+import arviz as az
+import numpy as np
+import pandas as pd
+
+RHAT_MAX = 1.01
+ESS_PER_CHAIN_MIN = 100
+TAIL_PROB = (0.05, 0.95)
+
+
+def scalar_names(idata: az.InferenceData) -> list[str]:
+    """The per-draw scalars of the posterior (everything but theta), numeric ones only."""
+    out = []
+    for name, da in idata.posterior.data_vars.items():
+        if name != "theta" and da.ndim == 2 and np.issubdtype(da.dtype, np.number):
+            out.append(name)
+    return out
+
+
+def summary_table(idata: az.InferenceData) -> pd.DataFrame:
+    """mean, sd, MCSE, bulk/tail ESS and R-hat of the per-draw scalars, with flags."""
+    names = scalar_names(idata)
+    post = idata.posterior[names]
+    table = az.summary(post, kind="all", round_to="none")
+    table["ess_tail"] = [float(az.ess(post[n], method="tail", prob=TAIL_PROB)[n]) for n in table.index]
+    chains = idata.posterior.sizes["chain"]
+    table["flag"] = [
+        _flag(row.r_hat, row.ess_bulk, row.ess_tail, chains) for row in table.itertuples()
+    ]
+    return table
+
+
+def _flag(rhat, ess_bulk, ess_tail, chains) -> str:
+    notes = []
+    if not np.isfinite(rhat) or rhat > RHAT_MAX:
+        notes.append(f"R-hat > {RHAT_MAX}")
+    if not np.isfinite(ess_bulk) or min(ess_bulk, ess_tail) < ESS_PER_CHAIN_MIN * chains:
+        notes.append(f"ESS < {ESS_PER_CHAIN_MIN}/chain")
+    return "; ".join(notes)
+
+
+def theta_spread(idata: az.InferenceData) -> pd.DataFrame:
+    """min / median / max over theta's components of R-hat, bulk ESS and tail ESS."""
+    theta = idata.posterior[["theta"]]
+    rhat = az.rhat(theta)["theta"].values
+    bulk = az.ess(theta, method="bulk")["theta"].values
+    tail = az.ess(theta, method="tail", prob=TAIL_PROB)["theta"].values
+    rows = {}
+    for label, v in (("r_hat", rhat), ("ess_bulk", bulk), ("ess_tail", tail)):
+        rows[label] = {"min": np.nanmin(v), "median": np.nanmedian(v), "max": np.nanmax(v)}
+    out = pd.DataFrame(rows).T
+    chains = idata.posterior.sizes["chain"]
+    out["flagged components"] = [
+        int(np.sum(~(rhat <= RHAT_MAX))),
+        int(np.sum(~(bulk >= ESS_PER_CHAIN_MIN * chains))),
+        int(np.sum(~(tail >= ESS_PER_CHAIN_MIN * chains))),
+    ]
+    return out
+
+
+def moving_target_note(idata: az.InferenceData) -> str:
+    """The caveat next to CAMEO's R-hat: its target moves while Phi trains."""
+    attrs = idata.posterior.attrs
+    if attrs.get("kernel") != "cameo":
+        return ""
+    fa = int(attrs.get("freeze_after", -1))
+    if not int(attrs.get("target_moves", 0)):
+        return "CAMEO without a curiosity network: the target is fixed."
+    if fa >= 0:
+        return (f"CAMEO's target moves while the curiosity network trains: here it trained for "
+                f"the first {fa} steps and was frozen after (freeze_after={fa}); diagnostics of "
+                f"the draws after step {fa} describe a fixed target.")
+    return ("CAMEO's target moves while the curiosity network trains (adaptive MCMC, "
+            "freeze_after not used): R-hat and ESS describe how the chains mix along a moving "
+            "target, not convergence to a fixed posterior.")
+
+
+def acceptance(idata: az.InferenceData) -> np.ndarray:
+    """Acceptance rate per chain."""
+    return idata.sample_stats["is_accepted"].mean("draw").values
