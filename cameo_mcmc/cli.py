@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 
@@ -34,59 +35,249 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
-KERNELS = ("mcwm", "pm")
+KERNELS = ("cameo", "mcwm", "pm")
+HYPER_FLAGS = ("sigma", "temperature", "num_episodes", "gamma", "mu", "evaluation", "freeze_after")
 
 
-def _run(args: argparse.Namespace) -> int:
-    import jax
-    import numpy as np
-
-    import cameo_mcmc as cm
-    from cameo_mcmc import models
-
-    if args.model not in models.NAMES:
-        return _fail(f"unknown model {args.model!r}; choose from {', '.join(models.NAMES)}")
-    model = models.get(args.model)
-    hyper = {k: getattr(args, k) for k in ("sigma", "temperature", "num_episodes", "gamma")}
-    try:
-        if args.kernel == "mcwm":
-            algorithm = cm.mcwm(model, **hyper)
-        else:
-            algorithm = cm.mcwm(model, refresh_current=False, **hyper)
-        steps = args.steps or model.defaults["num_steps"]
-        t0 = time.perf_counter()
-        result = cm.sample(algorithm, jax.random.key(args.seed), num_chains=args.chains,
-                           num_steps=steps, progress=not args.no_progress)
-    except ValueError as e:
-        return _fail(str(e))
-    wall = time.perf_counter() - t0
-    info = result.infos
-    evaluate = jax.jit(jax.vmap(lambda th, k: model.evaluate(th, k, 100)))
-    final_returns = evaluate(result.final_state.position,
-                             jax.random.split(jax.random.key(args.seed + 1), args.chains))
-    solved = np.asarray(model.solved(final_returns))
-    env_steps = int(np.sum(info.proposal_aux.env_steps) + np.sum(
-        np.where(info.num_estimates == 2, info.current_aux.env_steps, 0)))
-    print(f"{algorithm.kernel_name} on {model.name}: {args.chains} chains x {steps} steps, "
-          f"{env_steps:,} env steps, {wall:.1f} s (compilation included)")
-    print(f"hyperparameters: {algorithm.hyperparameters}")
-    header = (f"{'chain':>5} {'acceptance':>10} {'retained':>8} {'return (chain)':>14} "
-              f"{'return (100 fresh)':>18} {'solved':>6}")
-    print(header)
-    print("-" * len(header))
-    for c in range(args.chains):
-        print(f"{c:5d} {float(np.mean(info.is_accepted[c])):10.3f} "
-              f"{int(np.sum(info.is_accepted[c])):8d} "
-              f"{float(result.final_state.aux.mean_return[c]):14.2f} "
-              f"{float(np.mean(final_returns[c])):18.2f} {'yes' if solved[c] else 'no':>6}")
-    print(f"solved threshold: mean return >= {model.solved_threshold:g}; "
-          f"{int(solved.sum())}/{args.chains} final policies solve {model.name}")
-    return 0
+class CLIError(Exception):
+    """Bad input: one line on stderr, exit status 2."""
 
 
 def _fail(message: str) -> int:
     print(f"cameo-mcmc: error: {message}", file=sys.stderr)
     return 2
+
+
+def _model(name: str):
+    from cameo_mcmc import models
+
+    if name not in models.NAMES:
+        raise CLIError(f"unknown model {name!r}; choose from {', '.join(models.NAMES)}")
+    return models.get(name)
+
+
+def _algorithm(model, kernel: str, hyper: dict):
+    import cameo_mcmc as cm
+
+    hyper = {k: v for k, v in hyper.items() if v is not None}
+    if kernel == "cameo":
+        return cm.cameo(model, **hyper)
+    for k in ("mu", "evaluation", "freeze_after"):
+        if k in hyper:
+            raise CLIError(f"--{k.replace('_', '-')} is a CAMEO option, not one of {kernel}")
+    return cm.mcwm(model, refresh_current=(kernel == "mcwm"), **hyper)
+
+
+def _env_steps(idata) -> int:
+    return int(idata.sample_stats["env_steps"].values.sum())
+
+
+def _print_summary(idata, model) -> None:
+    import numpy as np
+
+    from cameo_mcmc.diagnostics import moving_target_note, summary_table
+
+    attrs = idata.posterior.attrs
+    print(f"{attrs['kernel']} on {attrs['model']}: {attrs['num_chains']} chains x "
+          f"{attrs['num_steps']} steps, {_env_steps(idata):,} env steps, "
+          f"{float(attrs['wall_time_s']):.1f} s (compilation included)")
+    print(f"hyperparameters: {attrs['hyperparameters']}")
+    acc = idata.sample_stats["is_accepted"].values
+    ret = idata.posterior["mean_return"].values
+    header = f"{'chain':>5} {'acceptance':>10} {'retained':>8} {'final return':>12} {'best return':>11}"
+    print(header)
+    print("-" * len(header))
+    for c in range(acc.shape[0]):
+        print(f"{c:5d} {acc[c].mean():10.3f} {int(acc[c].sum()):8d} {ret[c, -1]:12.2f} {ret[c].max():11.2f}")
+    table = summary_table(idata)[["mean", "sd", "mcse_mean", "ess_bulk", "ess_tail", "r_hat", "flag"]]
+    with __import__("pandas").option_context("display.width", 120, "display.precision", 3):
+        print(table.to_string())
+    note = moving_target_note(idata)
+    if note:
+        print(f"note: {note}")
+    print(f"solved threshold: mean return >= {model.solved_threshold:g}; "
+          f"final chain points at or above it: {int(np.sum(ret[:, -1] >= model.solved_threshold))}/{acc.shape[0]}")
+
+
+def _sample(model, kernel: str, hyper: dict, chains: int, steps: int | None, seed: int,
+            progress: bool, budget: int | None = None):
+    """Sample; with ``budget`` (env steps) run in segments until the budget is spent."""
+    import jax
+
+    import cameo_mcmc as cm
+    from cameo_mcmc.diagnostics import to_inference_data
+
+    try:
+        algorithm = _algorithm(model, kernel, hyper)
+        if budget is None:
+            steps = steps or model.defaults["num_steps"]
+            result = cm.sample(algorithm, jax.random.key(seed), num_chains=chains, num_steps=steps,
+                               progress=progress)
+            return to_inference_data(result, model, seed=seed)
+        return _sample_budget(algorithm, model, chains, seed, budget, progress)
+    except ValueError as e:
+        raise CLIError(str(e)) from None
+
+
+def _sample_budget(algorithm, model, chains, seed, budget, progress):
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    import cameo_mcmc as cm
+    from cameo_mcmc.diagnostics import to_inference_data
+
+    segment, results, spent, state, i = 25, [], 0, None, 0
+    while spent < budget:
+        r = cm.sample(algorithm, jax.random.fold_in(jax.random.key(seed), i), num_chains=chains,
+                      num_steps=segment, progress=False, initial_state=state)
+        results.append(r)
+        state = r.final_state
+        part = to_inference_data(r, model, seed=seed)
+        spent += _env_steps(part)
+        i += 1
+        if progress:
+            print(f"  {algorithm.kernel_name}: {spent:,}/{budget:,} env steps", file=sys.stderr)
+    cat = lambda *xs: jnp.concatenate(xs, axis=1)  # noqa: E731
+    merged = results[0]._replace(
+        positions=cat(*[r.positions for r in results]),
+        infos=jax.tree.map(cat, *[r.infos for r in results]),
+        final_state=state,
+        metadata={**results[0].metadata, "num_steps": segment * len(results),
+                  "wall_time_s": float(np.sum([r.metadata["wall_time_s"] for r in results]))},
+    )
+    return to_inference_data(merged, model, seed=seed)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from cameo_mcmc.diagnostics import report, save
+
+    model = _model(args.model)
+    hyper = {k: getattr(args, k) for k in HYPER_FLAGS}
+    idata = _sample(model, args.kernel, hyper, args.chains, args.steps, args.seed, not args.no_progress)
+    _print_summary(idata, model)
+    if args.out:
+        samples = save(idata, os.path.join(args.out, "samples.nc"))
+        html = report(idata, os.path.join(args.out, "report.html"), seed=args.seed)
+        print(f"wrote {samples} and {html}")
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from cameo_mcmc.diagnostics import load, model_from_idata, report
+
+    path = args.run
+    nc = os.path.join(path, "samples.nc") if os.path.isdir(path) else path
+    if os.path.isdir(path) and not os.path.exists(nc):
+        raise CLIError(f"run folder {path} has no samples.nc")
+    try:
+        idata = load(nc)
+    except ValueError as e:
+        raise CLIError(str(e)) from None
+    out = args.out or os.path.join(os.path.dirname(os.path.abspath(nc)), "report.html")
+    model = model_from_idata(idata)
+    if model is not None:
+        _print_summary(idata, model)
+    print(f"wrote {report(idata, out)}")
+    return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    import json
+
+    import arviz as az
+    import numpy as np
+
+    from cameo_mcmc.diagnostics import behaviour_summary, report, save
+
+    models_ = [_model(name) for name in args.models]
+    if args.budget is not None and args.budget < 1:
+        raise CLIError("--budget must be >= 1 env step")
+    rows = []
+    for model in models_:
+        budget = args.budget or _default_budget(model, args.chains)
+        one_step = _one_step_cost(model, args.chains)
+        if budget < one_step:
+            raise CLIError(f"--budget {budget} is smaller than one step on {model.name} "
+                           f"(~{one_step} env steps for {args.chains} chains)")
+        for kernel in ("cameo", "mcwm"):
+            idata = _sample(model, kernel, {}, args.chains, None, args.seed, not args.no_progress,
+                            budget=budget)
+            s = behaviour_summary(idata, model, seed=args.seed)
+            names = [n for n in ("mean_return", "log_utility") if n in idata.posterior]
+            rhat = az.rhat(idata.posterior[names])
+            ess = az.ess(idata.posterior[["mean_return"]], method="bulk")["mean_return"]
+            steps = _env_steps(idata)
+            rows.append({
+                "model": model.name, "kernel": kernel, "env_steps": steps,
+                "solved_fraction": s.get("solved_fraction", 0.0),
+                "mean_return": float(idata.posterior["mean_return"].values[:, -idata.posterior.sizes["draw"] // 2:].mean()),
+                "ess_per_1k_steps": float(ess) / steps * 1000,
+                "max_rhat": float(max(rhat[n] for n in names)),
+                "acceptance": float(idata.sample_stats["is_accepted"].values.mean()),
+                "mean_cosine": s.get("mean_cosine", float("nan")),
+                "distinct_optimal_paths": s.get("distinct_optimal_paths", float("nan")),
+                "wall_s": float(idata.posterior.attrs["wall_time_s"]),
+            })
+            if args.out:
+                folder = os.path.join(args.out, f"{model.name}-{kernel}")
+                save(idata, os.path.join(folder, "samples.nc"))
+                report(idata, os.path.join(folder, "report.html"), seed=args.seed)
+    from cameo_mcmc.diagnostics.report import comparison_table
+
+    table = comparison_table(rows)
+    with __import__("pandas").option_context("display.width", 160, "display.precision", 3):
+        print(table.to_string(index=False))
+    if args.out:
+        os.makedirs(args.out, exist_ok=True)
+        table.to_csv(os.path.join(args.out, "compare.csv"), index=False)
+        with open(os.path.join(args.out, "compare.json"), "w") as f:
+            json.dump(rows, f, indent=1, default=float)
+        print(f"wrote {os.path.join(args.out, 'compare.csv')}")
+    return 0
+
+
+def _default_budget(model, chains: int) -> int:
+    """About the default number of MCwM steps' worth of env steps."""
+    return int(_one_step_cost(model, chains) * model.defaults["num_steps"] / 4)
+
+
+def _one_step_cost(model, chains: int) -> int:
+    """A rough env-step cost of one MCwM step (2N episodes of prior-draw length)."""
+    import jax
+
+    import cameo_mcmc as cm
+
+    theta = model.policy.init(jax.random.key(0))
+    traj = cm.rollout(model.env, model.policy, theta, jax.random.key(1), model.defaults["num_episodes"])
+    return int(2 * chains * int(traj.lengths.sum()))
+
+
+def _bench(args: argparse.Namespace) -> int:
+    import subprocess
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    scripts = [os.path.join(root, "benchmarks", f) for f in ("rollouts.py", "mh_step.py")]
+    if not all(os.path.exists(p) for p in scripts):
+        raise CLIError("the benchmarks/ folder is not next to the package (run from a source checkout)")
+    for p in scripts:
+        print(f"== {os.path.relpath(p, root)}", flush=True)
+        rc = subprocess.call([sys.executable, p] + (["--quick"] if args.quick else []))
+        if rc:
+            return rc
+    return 0
+
+
+def _hyper_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--sigma", type=float, default=None, help="proposal scale sigma_p")
+    p.add_argument("--temperature", type=float, default=None, help="T in exp(R / T)")
+    p.add_argument("--num-episodes", dest="num_episodes", type=int, default=None, help="N")
+    p.add_argument("--gamma", type=float, default=None, help="discount factor")
+    p.add_argument("--mu", type=float, default=None, help="CAMEO: weight of the extrinsic return")
+    p.add_argument("--evaluation", choices=("rollout", "bootstrap", "td"), default=None,
+                   help="CAMEO: how the proposal is scored")
+    p.add_argument("--freeze-after", dest="freeze_after", type=int, default=None,
+                   help="CAMEO: stop training the curiosity network after this step")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -101,20 +292,38 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--seed", type=int, default=0)
     demo.set_defaults(func=_demo)
 
-    run = sub.add_parser("run", help="sample policies of a model and print a per-chain summary")
+    run = sub.add_parser("run", help="sample a model, print a summary, write samples.nc and report.html")
     run.add_argument("model", help="cartpole, acrobot, cliff or gridworld")
-    run.add_argument("--kernel", choices=KERNELS, default="mcwm",
-                     help="mcwm: the paper's Algorithm 1; pm: exact pseudo-marginal (default mcwm)")
+    run.add_argument("--kernel", choices=KERNELS, default="cameo",
+                     help="cameo (Algorithm 2, default), mcwm (Algorithm 1) or pm (exact pseudo-marginal)")
     run.add_argument("--chains", type=int, default=4, help="number of chains (default 4)")
     run.add_argument("--steps", type=int, default=None,
                      help="MH steps per chain (default: the model's, e.g. 200 for cartpole)")
     run.add_argument("--seed", type=int, default=0)
-    run.add_argument("--sigma", type=float, default=None, help="proposal scale sigma_p")
-    run.add_argument("--temperature", type=float, default=None, help="T in exp(R / T)")
-    run.add_argument("--num-episodes", dest="num_episodes", type=int, default=None, help="N")
-    run.add_argument("--gamma", type=float, default=None, help="discount factor")
+    run.add_argument("--out", default=None, help="folder for samples.nc and report.html")
+    _hyper_flags(run)
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.set_defaults(func=_run)
+
+    rep = sub.add_parser("report", help="rebuild report.html from a saved run")
+    rep.add_argument("run", help="a run folder (with samples.nc) or a samples NetCDF file")
+    rep.add_argument("--out", default=None, help="where to write the report (default: next to the samples)")
+    rep.set_defaults(func=_report)
+
+    cmp_ = sub.add_parser("compare", help="CAMEO against MCwM with the same env-step budget")
+    cmp_.add_argument("models", nargs="+", help="one or more models")
+    cmp_.add_argument("--budget", type=int, default=None,
+                      help="env steps per kernel and model (default: about a quarter of the model's "
+                           "default MCwM run)")
+    cmp_.add_argument("--chains", type=int, default=4)
+    cmp_.add_argument("--seed", type=int, default=0)
+    cmp_.add_argument("--out", default=None, help="folder for compare.csv/json and per-run reports")
+    cmp_.add_argument("--no-progress", action="store_true")
+    cmp_.set_defaults(func=_compare)
+
+    bench = sub.add_parser("bench", help="run the benchmarks (rollouts, MH steps) from a source checkout")
+    bench.add_argument("--quick", action="store_true", help="fewer repetitions")
+    bench.set_defaults(func=_bench)
     return ap
 
 
@@ -125,7 +334,10 @@ def main(argv: list[str] | None = None) -> int:
         value = getattr(args, name, 1)
         if value is not None and value < 1:
             return _fail(f"--{name} must be >= 1")
-    return args.func(args)
+    try:
+        return args.func(args)
+    except CLIError as e:
+        return _fail(str(e))
 
 
 if __name__ == "__main__":

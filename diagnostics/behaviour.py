@@ -114,16 +114,16 @@ def mean_pairwise_js(visits: np.ndarray) -> float:
     return float(np.nanmean(d))
 
 
-def behaviour_logdet(visits: np.ndarray, eps: float = 1e-6) -> float:
-    """log det of an RBF kernel over behaviour embeddings (DvD-ES, Parker-Holder et al. 2020),
-    bandwidth by the median heuristic: 0 when all behaviours are distinct, very negative when
-    they coincide."""
+def behaviour_logdet(visits: np.ndarray, length_scale: float = 0.5, eps: float = 1e-6) -> float:
+    """log det of an RBF kernel over behaviour embeddings (DvD-ES, Parker-Holder et al. 2020):
+    K_ij = exp(-||v_i - v_j||^2 / (2 l^2)) on the visitation distributions (L2 distances in
+    [0, sqrt 2]), with a fixed length scale so runs compare: 0 when all behaviours are far
+    apart, very negative when they coincide."""
     m = len(visits)
     if m < 2:
         return float("nan")
     d2 = ((visits[:, None, :] - visits[None, :, :]) ** 2).sum(-1)
-    med = np.median(d2[np.triu_indices(m, 1)])
-    k = np.exp(-d2 / max(med, 1e-12))
+    k = np.exp(-d2 / (2 * length_scale**2))
     sign, logdet = np.linalg.slogdet(k + eps * np.eye(m))
     return float(logdet) if sign > 0 else float("-inf")
 

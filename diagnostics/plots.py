@@ -23,6 +23,7 @@ def trace(idata, var_names=None):
 
 def autocorrelation(idata, var_names=None, max_lag=100):
     names = var_names or scalar_names(idata)[:3]
+    max_lag = min(max_lag, idata.posterior.sizes["draw"] - 1)
     axes = az.plot_autocorr(idata, var_names=names, combined=True, max_lag=max_lag, show=False,
                             figsize=(10, 2.5))
     fig = np.asarray(axes).ravel()[0].figure

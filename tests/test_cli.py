@@ -29,7 +29,41 @@ def test_bad_input_is_one_line_and_status_2(capsys):
 
 
 def test_help_on_every_command():
-    for args in ([], ["demo"], ["run"]):
+    for args in ([], ["demo"], ["run"], ["report"], ["compare"], ["bench"]):
         r = subprocess.run([sys.executable, "-m", "cameo_mcmc.cli", *args, "--help"],
                            capture_output=True, text=True)
         assert r.returncode == 0 and "usage" in r.stdout
+
+
+def test_run_writes_samples_and_report_then_report_rebuilds(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["run", "gridworld", "--chains", "2", "--steps", "30", "--num-episodes", "4",
+                 "--out", str(out), "--no-progress"]) == 0
+    assert (out / "samples.nc").exists() and (out / "report.html").exists()
+    text = capsys.readouterr().out
+    assert "r_hat" in text and "note: CAMEO's target moves" in text
+    (out / "report.html").unlink()
+    assert main(["report", str(out)]) == 0
+    assert (out / "report.html").exists()
+
+
+def test_report_and_compare_bad_input(tmp_path, capsys):
+    assert main(["report", str(tmp_path / "nope")]) == 2
+    (tmp_path / "empty").mkdir()
+    assert main(["report", str(tmp_path / "empty")]) == 2
+    assert "has no samples.nc" in capsys.readouterr().err
+    bad = tmp_path / "bad.nc"
+    bad.write_text("x")
+    assert main(["report", str(bad)]) == 2
+    assert main(["compare", "gridworld", "--budget", "10"]) == 2
+    assert "smaller than one step" in capsys.readouterr().err
+    assert main(["run", "cliff", "--kernel", "mcwm", "--mu", "0.3", "--no-progress"]) == 2
+
+
+def test_compare_prints_and_writes_the_table(tmp_path, capsys):
+    assert main(["compare", "gridworld", "--budget", "20000", "--chains", "2", "--no-progress",
+                 "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "solved_fraction" in out and "cameo" in out and "mcwm" in out
+    assert (tmp_path / "compare.csv").exists()
+    assert (tmp_path / "gridworld-cameo" / "report.html").exists()

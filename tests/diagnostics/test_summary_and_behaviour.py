@@ -1,0 +1,66 @@
+import arviz as az
+import jax
+import numpy as np
+
+from cameo_mcmc import diagnostics as dg
+from cameo_mcmc import envs
+from cameo_mcmc.diagnostics import behaviour as bh
+
+
+def test_summary_comes_from_arviz(grid_run):
+    model, result = grid_run
+    idata = dg.to_inference_data(result, model)
+    table = dg.summary_table(idata)
+    ref = az.summary(idata.posterior[["mean_return"]], round_to="none")
+    assert np.isclose(table.loc["mean_return", "r_hat"], ref.loc["mean_return", "r_hat"])
+    assert np.isclose(table.loc["mean_return", "ess_bulk"], ref.loc["mean_return", "ess_bulk"])
+    tail = float(az.ess(idata.posterior[["mean_return"]], method="tail", prob=(0.05, 0.95))["mean_return"])
+    assert np.isclose(table.loc["mean_return", "ess_tail"], tail)
+    # 3 chains x 120 draws cannot reach 100 ESS per chain: flagged.
+    assert "ESS < 100/chain" in table.loc["mean_return", "flag"]
+    spread = dg.theta_spread(idata)
+    rhat = az.rhat(idata.posterior[["theta"]])["theta"].values
+    assert np.isclose(spread.loc["r_hat", "max"], rhat.max())
+    assert "moves" in dg.moving_target_note(idata)
+
+
+def test_shortest_paths_and_greedy_paths():
+    grid = envs.make("gridworld")
+    assert bh.count_shortest_paths(grid) == (6, 8)  # C(6,3) = 20 minus the 12 through cell 5
+    cliff = envs.make("cliff")
+    assert bh.count_shortest_paths(cliff) == (13, 1)
+    # A hand-built "always right" policy on coords: the greedy path walks into the cliff.
+    from cameo_mcmc import MLPPolicy
+
+    env = envs.make("cliff", obs="coords")
+    policy = MLPPolicy.for_env(env)
+    theta = np.zeros(policy.num_params, np.float32)
+    theta[-3] = 5.0  # b2[1]: action 1 (right) everywhere
+    (path,) = bh.greedy_paths(env, policy, theta[None])
+    assert path == (36, 37)
+    assert path == bh.greedy_path(env, policy, theta)
+    assert bh.path_risk(cliff, tuple([36, 24] + list(range(25, 36)) + [47])) == "edge"
+    assert bh.path_risk(cliff, tuple([36, 24, 12, 0] + list(range(1, 12)) + [23, 35, 47])) == "safe"
+
+
+def test_diversity_numbers():
+    same = np.tile(np.array([[1.0, 2.0, 3.0]]), (4, 1))
+    assert np.isclose(bh.mean_offdiagonal(bh.cosine_similarity(same)), 1.0)
+    v_same = np.tile(np.array([[0.5, 0.5, 0.0]]), (3, 1))
+    v_diff = np.eye(3)
+    assert bh.mean_pairwise_js(v_same) == 0.0 and np.isclose(bh.mean_pairwise_js(v_diff), 1.0)
+    assert bh.behaviour_logdet(v_diff) > -0.5
+    assert bh.behaviour_logdet(v_same) < -20
+
+
+def test_risk_profile_and_behaviour_summary(grid_run):
+    model, result = grid_run
+    idata = dg.to_inference_data(result, model)
+    s = dg.behaviour_summary(idata, model, num_episodes=10, max_policies=30)
+    assert 0 < s["retained"] <= 30
+    prof = s["profile"]
+    assert (prof["cvar10"] <= prof["mean"] + 1e-9).all() and (prof["q05"] <= prof["q95"]).all()
+    assert ((prof["failure_prob"] >= 0) & (prof["failure_prob"] <= 1)).all()
+    assert s["shortest_paths"] == 8 and 0 <= s["distinct_shortest_paths"] <= 8
+    assert s["behaviour"].visits.shape == (s["retained"], 16)
+    np.testing.assert_allclose(s["behaviour"].visits.sum(1), 1.0)
