@@ -156,10 +156,10 @@ def _run(args: argparse.Namespace) -> int:
     hyper = {k: getattr(args, k) for k in HYPER_FLAGS}
     idata = _sample(model, args.kernel, hyper, args.chains, args.steps, args.seed, not args.no_progress)
     _print_summary(idata, model)
-    if args.out:
-        samples = save(idata, os.path.join(args.out, "samples.nc"))
-        html = report(idata, os.path.join(args.out, "report.html"), seed=args.seed)
-        print(f"wrote {samples} and {html}")
+    out = args.out or os.path.join("runs", f"{model.name}-{args.kernel}")
+    samples = save(idata, os.path.join(out, "samples.nc"))
+    html = report(idata, os.path.join(out, "report.html"), seed=args.seed)
+    print(f"wrote {samples} and {html}")
     return 0
 
 
@@ -300,7 +300,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--steps", type=int, default=None,
                      help="MH steps per chain (default: the model's, e.g. 200 for cartpole)")
     run.add_argument("--seed", type=int, default=0)
-    run.add_argument("--out", default=None, help="folder for samples.nc and report.html")
+    run.add_argument("--out", default=None,
+                     help="folder for samples.nc and report.html (default runs/MODEL-KERNEL)")
     _hyper_flags(run)
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.set_defaults(func=_run)

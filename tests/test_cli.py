@@ -11,9 +11,9 @@ def test_demo_prints_a_row_per_env(capsys):
         assert name in out
 
 
-def test_run_prints_per_chain_table(capsys):
-    assert main(["run", "gridworld", "--chains", "2", "--steps", "5", "--num-episodes", "3",
-                 "--no-progress"]) == 0
+def test_run_prints_per_chain_table(capsys, tmp_path):
+    assert main(["run", "gridworld", "--kernel", "mcwm", "--chains", "2", "--steps", "5",
+                 "--num-episodes", "3", "--no-progress", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "acceptance" in out and "solved threshold" in out
     assert len([l for l in out.splitlines() if l.strip().startswith(("0 ", "1 "))]) == 2

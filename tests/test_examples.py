@@ -26,3 +26,23 @@ def test_numpyro_mcmc(capsys):
     assert idata.posterior["theta"].shape[:2] == (2, 10)
     assert np.isfinite(idata.sample_stats["log_estimate"].values).all()
     assert "acceptance per chain" in capsys.readouterr().out
+
+
+def test_cameo_cliff(tmp_path, capsys):
+    idata = load("cameo_cliff").main(["--steps", "30", "--chains", "2", "--out", str(tmp_path)])
+    assert (tmp_path / "samples.nc").exists()
+    assert idata.posterior["theta"].shape[:2] == (2, 30)
+    assert "retained policies" in capsys.readouterr().out
+
+
+def test_compare_mcwm_cameo(tmp_path, capsys):
+    rc = load("compare_mcwm_cameo").main(["gridworld", "--budget", "15000", "--chains", "2",
+                                           "--out", str(tmp_path)])
+    assert rc == 0 and (tmp_path / "compare.csv").exists()
+
+
+def test_paper_figures(tmp_path):
+    written = load("paper_figures").main(["--out", str(tmp_path), "--chains", "2", "--steps", "15"])
+    names = {p.rsplit("/", 1)[-1].split("_")[0] for p in written}
+    assert {"fig1", "fig2", "fig3", "fig4"} <= names
+    assert all((tmp_path / p.rsplit("/", 1)[-1]).stat().st_size > 1000 for p in written)
