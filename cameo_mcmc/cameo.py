@@ -14,7 +14,9 @@ network Phi. Each step:
    instead of 2N, with a fallback to fresh episodes when the weights' ESS is too low), or
    by the first-order TD estimator (``"td"``, see ``bootstrap``);
 4. accept with probability min(1, p(theta') U(theta') / (p(theta) U(theta)));
-5. train Phi on the proposal's episodes (the paper) or the accepted point's.
+5. train Phi on the proposal's episodes (the paper) or the accepted point's; under
+   "bootstrap"/"td" the proposal has no episodes of its own unless the step fell back, and
+   its "episodes" are theta's (the importance sample).
 
 Because Phi learns, CAMEO's target moves along the chain: it is adaptive MCMC, and R-hat or
 ESS describe the chain, not a fixed posterior. ``freeze_after=k`` stops training at step k;

@@ -125,7 +125,11 @@ def errors(config: Curiosity, state: CuriosityState, traj: Trajectories, num_act
     def fn(st, obs, actions, next_obs):
         return _sq_errors(config, st.params, st, obs, actions, next_obs, num_actions)
 
-    chunk = max(10, traj.mask.shape[-1] // 10)
+    # Chunks of 5 steps keep the hidden activations (chains x episodes x 5 x 150 floats)
+    # in cache: on CartPole, 8 chains x 20 balancing episodes, 10 ms per call against 35 ms
+    # with chunks of 50 and 38 ms without chunking (and 2 ms against 38 ms on ~20-step
+    # episodes, where chunking also skips the padding).
+    chunk = 5
     return masked_time_mean(fn, state, (traj.obs, traj.actions, traj.next_obs()), traj.mask, chunk)
 
 

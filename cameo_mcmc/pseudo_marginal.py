@@ -7,10 +7,10 @@ is available, ``log_estimate_fn(rng_key, x) -> log L_hat(x)``:
   "grouped independence MH"): the current point keeps the estimate it was accepted with, so
   the chain's invariant law has x-marginal exactly pi(x), whatever the noise.
 - ``refresh_current=True`` is Monte-Carlo-within-Metropolis (MCwM, the paper's Algorithm 1):
-  the current point is re-estimated every step. It is not exact: with log-normal noise of
-  log-sd s the chain targets roughly p(x) E[L_hat(x)^...] and over-disperses (at s = 1 the
-  variance of a N(0, 1) target comes out near 1.5), but it does not stick after a lucky
-  over-estimate.
+  the current point is re-estimated every step. It is not exact: its stationary law depends
+  on the noise and is wider than pi (with log-normal noise of log-sd 1 the variance of a
+  N(0, 1) target comes out at 1.45, tests/test_pseudo_marginal.py), but it does not stick
+  after a lucky over-estimate.
 
 A NaN or infinite proposal estimate rejects the proposal and is counted in the info
 (``is_nonfinite``). Proposals are ``x' = x + sigma * N(0, I)`` from BlackJAX's
