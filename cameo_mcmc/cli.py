@@ -186,7 +186,6 @@ def _compare(args: argparse.Namespace) -> int:
     import json
 
     import arviz as az
-    import numpy as np
 
     from cameo_mcmc.diagnostics import behaviour_summary, report, save
 

@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .envs.base import Array, Environment, is_concrete
+from .envs.base import Array, Environment
 from .policy import MLPPolicy
 
 

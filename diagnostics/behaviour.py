@@ -8,7 +8,6 @@ distribution (quantiles, CVaR at 10 %), the failure probability and the path len
 
 from __future__ import annotations
 
-from collections import deque
 from typing import NamedTuple
 
 import jax
@@ -16,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 from scipy.spatial.distance import jensenshannon
 
-from cameo_mcmc.envs.grids import MOVES, GridWorld
+from cameo_mcmc.envs.grids import MOVES, GridWorld, shortest_paths
 from cameo_mcmc.rollout import rollout
 
 
@@ -165,26 +164,7 @@ def greedy_paths(env: GridWorld, policy, thetas: np.ndarray) -> list[tuple[int, 
 
 def count_shortest_paths(env: GridWorld) -> tuple[int, int]:
     """(number of moves, number of distinct shortest start->goal paths avoiding hazards)."""
-    dist, ways = {env.start: 0}, {env.start: 1}
-    queue = deque([env.start])
-    while queue:
-        s = queue.popleft()
-        if s == env.goal:
-            continue
-        r, c = divmod(s, env.ncols)
-        for dr, dc in MOVES:
-            rr, cc = r + dr, c + dc
-            if not (0 <= rr < env.nrows and 0 <= cc < env.ncols):
-                continue  # an off-grid move stays put: never on a shortest path
-            n = rr * env.ncols + cc
-            if n in env.hazards:
-                continue
-            if n not in dist:
-                dist[n], ways[n] = dist[s] + 1, 0
-                queue.append(n)
-            if dist[n] == dist[s] + 1:
-                ways[n] += ways[s]
-    return dist.get(env.goal, -1), ways.get(env.goal, 0)
+    return shortest_paths(env)
 
 
 def path_risk(env: GridWorld, path: tuple[int, ...]) -> str:

@@ -2,16 +2,13 @@
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
-import jax
 import jax.numpy as jnp
-import numpy as np
 
 from cameo_mcmc.envs.base import Array, Environment
-from cameo_mcmc.envs.grids import MOVES, GridWorld
+from cameo_mcmc.envs.grids import GridWorld, optimal_return
 from cameo_mcmc.policy import MLPPolicy
 from cameo_mcmc.priors import as_log_prior
 from cameo_mcmc.rollout import rollout
@@ -48,22 +45,5 @@ class Model:
 
 
 def grid_optimal_return(env: GridWorld) -> float:
-    """Best return on a grid: shortest start->goal path avoiding hazards (breadth first)."""
-    dist = {env.start: 0}
-    queue = deque([env.start])
-    while queue:
-        s = queue.popleft()
-        r, c = divmod(s, env.ncols)
-        for dr, dc in MOVES:
-            rr = min(max(r + dr, 0), env.nrows - 1)
-            cc = min(max(c + dc, 0), env.ncols - 1)
-            n = rr * env.ncols + cc
-            if n in env.hazards or n in dist:
-                continue
-            dist[n] = dist[s] + 1
-            if n != env.goal:
-                queue.append(n)
-    moves = dist[env.goal]
-    if env.rewards == "paper":
-        return (moves - 1) * env.move_reward + env.goal_reward
-    return moves * env.move_reward
+    """Best return on a grid: the shortest start->goal path avoiding hazards."""
+    return optimal_return(env)

@@ -1,7 +1,6 @@
 """The CAMEO kernel: reductions, the frozen-Phi exact chain, the bootstrap, robustness."""
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 

@@ -1,7 +1,6 @@
 """The paper's Algorithm 1 on the RL models."""
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 

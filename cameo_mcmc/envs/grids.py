@@ -15,6 +15,7 @@ Observations: ``obs="onehot"`` (a one-hot vector of the cell) or ``obs="coords"`
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -120,6 +121,39 @@ class GridWorld(Environment):
             terminated,
             self._truncated(time),
         )
+
+
+def shortest_paths(env: GridWorld) -> tuple[int, int]:
+    """(moves, number of distinct shortest start->goal paths avoiding hazards), by BFS;
+    (-1, 0) if the goal cannot be reached."""
+    dist, ways = {env.start: 0}, {env.start: 1}
+    queue = deque([env.start])
+    while queue:
+        s = queue.popleft()
+        if s == env.goal:
+            continue
+        r, c = divmod(s, env.ncols)
+        for dr, dc in MOVES:
+            rr, cc = r + dr, c + dc
+            if not (0 <= rr < env.nrows and 0 <= cc < env.ncols):
+                continue  # an off-grid move stays put: never on a shortest path
+            n = rr * env.ncols + cc
+            if n in env.hazards:
+                continue
+            if n not in dist:
+                dist[n], ways[n] = dist[s] + 1, 0
+                queue.append(n)
+            if dist[n] == dist[s] + 1:
+                ways[n] += ways[s]
+    return dist.get(env.goal, -1), ways.get(env.goal, 0)
+
+
+def optimal_return(env: GridWorld) -> float:
+    """The best undiscounted return: the shortest path's."""
+    moves, _ = shortest_paths(env)
+    if env.rewards == "paper":
+        return (moves - 1) * env.move_reward + env.goal_reward
+    return moves * env.move_reward
 
 
 def cliff(rewards: str = "paper", obs: str = "onehot", max_steps: int = 100) -> GridWorld:

@@ -1,5 +1,4 @@
 import arviz as az
-import jax
 import numpy as np
 
 from cameo_mcmc import diagnostics as dg
