@@ -10,7 +10,9 @@ episodes for the current point):
          in a Python loop, log-sum-exp, accept), the way the paper's authors would run it.
 Then the CAMEO step (Algorithm 2) with evaluation="rollout" (2N episodes) and
 "bootstrap" (N episodes, plus N for the chains whose IS weights fell below the ESS
-threshold), each against the bare rollouts of exactly the episodes it simulates.
+threshold), each against the bare rollouts of exactly the episodes it simulates, at the
+model's sigma and at sigma = 0.02 (where the weights hold up and the bootstrap saves work).
+"step/mcwm" compares with the MCwM step at the model's sigma.
 
     python benchmarks/mh_step.py [--quick]
 """
@@ -51,14 +53,16 @@ def start_thetas(model, where, chains):
     return jax.vmap(model.policy.init)(jax.random.split(jax.random.key(5), chains))
 
 
-def jax_step_and_bare(model, thetas, reps, kernel="mcwm"):
+def jax_step_and_bare(model, thetas, reps, kernel="mcwm", sigma=None):
     """Median time of one vmapped kernel step, and of the bare rollouts it simulates."""
     C = thetas.shape[0]
-    h = model.defaults
+    h = dict(model.defaults)
+    if sigma is not None:
+        h["sigma"] = sigma
     if kernel == "mcwm":
-        alg = cm.mcwm(model)
+        alg = cm.mcwm(model, sigma=h["sigma"])
     else:
-        alg = cm.cameo(model, evaluation=kernel.split("-")[1])
+        alg = cm.cameo(model, evaluation=kernel.split("-")[1], sigma=h["sigma"])
     states = jax.jit(jax.vmap(alg.init))(thetas, jax.random.split(jax.random.key(0), C))
     step = jax.jit(jax.vmap(alg.step))
 
@@ -93,7 +97,8 @@ def jax_step_and_bare(model, thetas, reps, kernel="mcwm"):
     else:
         env_steps = int(info.env_steps.sum())
     assert env_steps == int(run_bare(1)[2].sum()), "bare rollouts must simulate the same steps"
-    return t_step, t_bare, env_steps
+    fell_back = float(np.mean(fallback)) if bootstrap else float("nan")
+    return t_step, t_bare, env_steps, fell_back
 
 
 def gym_algorithm1(model, thetas, steps, seed=0):
@@ -155,7 +160,7 @@ def main(argv=None):
         model = models.get(name)
         for where in (("prior", "balancing") if name == "cartpole" else ("prior",)):
             thetas = start_thetas(model, where, C)
-            t_step, t_bare, n = jax_step_and_bare(model, thetas, reps)
+            t_step, t_bare, n, _ = jax_step_and_bare(model, thetas, reps)
             t_gym, n_gym = gym_algorithm1(model, thetas, gym_steps)
             rows.append((name, where, "mcwm", n, t_step, t_bare, t_gym))
             print(f"{name:9} {where:10} {n:11d} {t_step * 1e3:9.2f} {t_bare * 1e3:9.2f} "
@@ -163,8 +168,8 @@ def main(argv=None):
                   f"   (gym: {n_gym:.0f} env steps/step)")
 
     print("\nCAMEO steps (curiosity network trained 5 Adam steps of 256 transitions per MH step):")
-    head = (f"{'model':9} {'theta':10} {'kernel':16} {'env st/step':>11} {'step ms':>9} "
-            f"{'bare ms':>9} {'step/bare':>9} {'step/mcwm':>9}")
+    head = (f"{'model':9} {'theta':10} {'kernel':16} {'sigma':>5} {'env st/step':>11} {'step ms':>9} "
+            f"{'bare ms':>9} {'step/bare':>9} {'step/mcwm':>9} {'fallback':>8}")
     print(head)
     print("-" * len(head))
     for name in ("cartpole", "acrobot"):
@@ -172,11 +177,15 @@ def main(argv=None):
         for where in (("prior", "balancing") if name == "cartpole" else ("prior",)):
             thetas = start_thetas(model, where, C)
             t_mcwm = [r for r in rows if r[:3] == (name, where, "mcwm")][0][4]
-            for kernel in ("cameo-rollout", "cameo-bootstrap"):
-                t_step, t_bare, n = jax_step_and_bare(model, thetas, reps, kernel)
-                rows.append((name, where, kernel, n, t_step, t_bare, float("nan")))
-                print(f"{name:9} {where:10} {kernel:16} {n:11d} {t_step * 1e3:9.2f} "
-                      f"{t_bare * 1e3:9.2f} {t_step / t_bare:9.2f} {t_step / t_mcwm:9.2f}")
+            sigma = model.defaults["sigma"]
+            # The bootstrap saves episodes only while the IS weights hold up: also measured
+            # with a proposal scale small enough for that (sigma = 0.02).
+            for kernel, s in (("cameo-rollout", sigma), ("cameo-bootstrap", sigma),
+                              ("cameo-rollout", 0.02), ("cameo-bootstrap", 0.02)):
+                t_step, t_bare, n, fb = jax_step_and_bare(model, thetas, reps, kernel, sigma=s)
+                rows.append((name, where, f"{kernel}@{s}", n, t_step, t_bare, float("nan")))
+                print(f"{name:9} {where:10} {kernel:16} {s:5.2f} {n:11d} {t_step * 1e3:9.2f} "
+                      f"{t_bare * 1e3:9.2f} {t_step / t_bare:9.2f} {t_step / t_mcwm:9.2f} {fb:8.2f}")
     return rows
 
 
