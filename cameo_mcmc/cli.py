@@ -156,9 +156,20 @@ def _run(args: argparse.Namespace) -> int:
     hyper = {k: getattr(args, k) for k in HYPER_FLAGS}
     idata = _sample(model, args.kernel, hyper, args.chains, args.steps, args.seed, not args.no_progress)
     _print_summary(idata, model)
+    comparison = None
+    if args.kernel == "cameo" and not args.no_compare:
+        from cameo_mcmc.diagnostics.report import comparison_row, comparison_table
+
+        budget = _env_steps(idata)
+        print(f"MCwM with the same budget ({budget:,} env steps) for the report's comparison table")
+        baseline = _sample(model, "mcwm", {}, args.chains, None, args.seed, False, budget=budget)
+        comparison = [comparison_row(idata, model, seed=args.seed),
+                      comparison_row(baseline, model, seed=args.seed)]
+        with __import__("pandas").option_context("display.width", 160, "display.precision", 3):
+            print(comparison_table(comparison).to_string(index=False))
     out = args.out or os.path.join("runs", f"{model.name}-{args.kernel}")
     samples = save(idata, os.path.join(out, "samples.nc"))
-    html = report(idata, os.path.join(out, "report.html"), seed=args.seed)
+    html = report(idata, os.path.join(out, "report.html"), seed=args.seed, comparison=comparison)
     print(f"wrote {samples} and {html}")
     return 0
 
@@ -185,9 +196,8 @@ def _report(args: argparse.Namespace) -> int:
 def _compare(args: argparse.Namespace) -> int:
     import json
 
-    import arviz as az
-
-    from cameo_mcmc.diagnostics import behaviour_summary, report, save
+    from cameo_mcmc.diagnostics import report, save
+    from cameo_mcmc.diagnostics.report import comparison_row
 
     models_ = [_model(name) for name in args.models]
     if args.budget is not None and args.budget < 1:
@@ -199,29 +209,18 @@ def _compare(args: argparse.Namespace) -> int:
         if budget < one_step:
             raise CLIError(f"--budget {budget} is smaller than one step on {model.name} "
                            f"(~{one_step} env steps for {args.chains} chains)")
+        runs = {}
         for kernel in ("cameo", "mcwm"):
             idata = _sample(model, kernel, {}, args.chains, None, args.seed, not args.no_progress,
                             budget=budget)
-            s = behaviour_summary(idata, model, seed=args.seed)
-            names = [n for n in ("mean_return", "log_utility") if n in idata.posterior]
-            rhat = az.rhat(idata.posterior[names])
-            ess = az.ess(idata.posterior[["mean_return"]], method="bulk")["mean_return"]
-            steps = _env_steps(idata)
-            rows.append({
-                "model": model.name, "kernel": kernel, "env_steps": steps,
-                "solved_fraction": s.get("solved_fraction", 0.0),
-                "mean_return": float(idata.posterior["mean_return"].values[:, -idata.posterior.sizes["draw"] // 2:].mean()),
-                "ess_per_1k_steps": float(ess) / steps * 1000,
-                "max_rhat": float(max(rhat[n] for n in names)),
-                "acceptance": float(idata.sample_stats["is_accepted"].values.mean()),
-                "mean_cosine": s.get("mean_cosine", float("nan")),
-                "distinct_optimal_paths": s.get("distinct_optimal_paths", float("nan")),
-                "wall_s": float(idata.posterior.attrs["wall_time_s"]),
-            })
-            if args.out:
+            runs[kernel] = idata
+            rows.append(comparison_row(idata, model, seed=args.seed))
+        if args.out:
+            for kernel, idata in runs.items():
                 folder = os.path.join(args.out, f"{model.name}-{kernel}")
                 save(idata, os.path.join(folder, "samples.nc"))
-                report(idata, os.path.join(folder, "report.html"), seed=args.seed)
+                report(idata, os.path.join(folder, "report.html"), seed=args.seed,
+                       comparison=rows[-2:])
     from cameo_mcmc.diagnostics.report import comparison_table
 
     table = comparison_table(rows)
@@ -302,6 +301,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", default=None,
                      help="folder for samples.nc and report.html (default runs/MODEL-KERNEL)")
     _hyper_flags(run)
+    run.add_argument("--no-compare", action="store_true",
+                     help="cameo: skip the MCwM run with the same env-step budget for the report's table")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.set_defaults(func=_run)
 

@@ -75,6 +75,19 @@ class _Progress:
             self.bar.close()
 
 
+_COMPILED: dict = {}
+
+
+def _compiled(run, key):
+    if key is None:
+        return jax.jit(run)
+    if key not in _COMPILED:
+        if len(_COMPILED) > 32:
+            _COMPILED.clear()
+        _COMPILED[key] = jax.jit(run)
+    return _COMPILED[key]
+
+
 def sample(
     algorithm: SamplingAlgorithm,
     rng_key: Array,
@@ -139,8 +152,12 @@ def sample(
             )
 
     bar = _Progress(num_steps, getattr(algorithm, "kernel_name", "sampling"), progress)
+    # Without a progress bar nothing per-call is closed over: the compiled program is reused
+    # by later calls with the same algorithm and sizes (e.g. budgeted runs in segments).
+    cache_key = None if progress else (algorithm.init, algorithm.step, num_chains, num_steps,
+                                       int(evaluation_episodes), initial_state is None)
 
-    def run(initial_positions, k_init, k_steps, initial_state):
+    def run(initial_positions, k_init, k_steps, initial_state, k_eval):
         if initial_state is None:
             states = jax.vmap(algorithm.init)(initial_positions, jax.random.split(k_init, num_chains))
         else:
@@ -175,8 +192,8 @@ def sample(
                 jax.tree.map(swap, evals), final)
 
     try:
-        positions, infos, evals, final = jax.jit(run)(initial_positions, k_init, k_steps,
-                                                      initial_state)
+        positions, infos, evals, final = _compiled(run, cache_key)(
+            initial_positions, k_init, k_steps, initial_state, k_eval)
         jax.block_until_ready(positions)
     finally:
         bar.close()

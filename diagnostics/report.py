@@ -87,7 +87,33 @@ def _img(fig, alt: str) -> str:
 
 
 def _table(df: pd.DataFrame, fmt="{:.4g}") -> str:
-    return df.to_html(float_format=lambda v: fmt.format(v), border=0, classes="t", na_rep="–")
+    body = df.to_html(float_format=lambda v: fmt.format(v), border=0, classes="t", na_rep="–")
+    return f'<div style="overflow-x:auto">{body}</div>'
+
+
+def comparison_row(idata, model, *, seed: int = 0, summary: dict | None = None) -> dict:
+    """One row of the CAMEO-vs-MCwM table for a run: solved fraction of retained policies,
+    mean return (second half), bulk ESS of the return per 1,000 env steps, max R-hat of the
+    scalars, acceptance, mean cosine similarity, distinct optimal greedy paths, wall time."""
+    import arviz as az
+
+    s = summary if summary is not None else behaviour_summary(idata, model, seed=seed)
+    names = [n for n in ("mean_return", "log_utility") if n in idata.posterior]
+    rhat = az.rhat(idata.posterior[names])
+    ess = float(az.ess(idata.posterior[["mean_return"]], method="bulk")["mean_return"])
+    steps = int(idata.sample_stats["env_steps"].values.sum())
+    half = idata.posterior.sizes["draw"] // 2
+    return {
+        "model": model.name, "kernel": idata.posterior.attrs.get("kernel"), "env_steps": steps,
+        "solved_fraction": s.get("solved_fraction", 0.0),
+        "mean_return": float(idata.posterior["mean_return"].values[:, half:].mean()),
+        "ess_per_1k_steps": ess / steps * 1000,
+        "max_rhat": float(max(float(rhat[n]) for n in names)),
+        "acceptance": float(idata.sample_stats["is_accepted"].values.mean()),
+        "mean_cosine": s.get("mean_cosine", float("nan")),
+        "distinct_optimal_paths": s.get("distinct_optimal_paths", float("nan")),
+        "wall_s": float(idata.posterior.attrs.get("wall_time_s", float("nan"))),
+    }
 
 
 def comparison_table(rows: list[dict]) -> pd.DataFrame:

@@ -42,6 +42,7 @@ def test_run_writes_samples_and_report_then_report_rebuilds(tmp_path, capsys):
     assert (out / "samples.nc").exists() and (out / "report.html").exists()
     text = capsys.readouterr().out
     assert "r_hat" in text and "note: CAMEO's target moves" in text
+    assert "MCwM with the same budget" in text and "CAMEO vs MCwM" in (out / "report.html").read_text()
     (out / "report.html").unlink()
     assert main(["report", str(out)]) == 0
     assert (out / "report.html").exists()

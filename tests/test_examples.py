@@ -4,6 +4,7 @@ import importlib.util
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -35,12 +36,14 @@ def test_cameo_cliff(tmp_path, capsys):
     assert "retained policies" in capsys.readouterr().out
 
 
+@pytest.mark.slow  # the same code path as tests/test_cli.py::test_compare_prints_and_writes_the_table
 def test_compare_mcwm_cameo(tmp_path, capsys):
     rc = load("compare_mcwm_cameo").main(["gridworld", "--budget", "15000", "--chains", "2",
                                            "--out", str(tmp_path)])
     assert rc == 0 and (tmp_path / "compare.csv").exists()
 
 
+@pytest.mark.slow  # four models' default-size compilations; run with -m slow
 def test_paper_figures(tmp_path):
     written = load("paper_figures").main(["--out", str(tmp_path), "--chains", "2", "--steps", "15"])
     names = {p.rsplit("/", 1)[-1].split("_")[0] for p in written}

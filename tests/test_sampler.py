@@ -89,3 +89,16 @@ def test_evaluation_inside_the_scan():
     assert ev.mean_return.shape == (2, 4) and ev.solved.dtype == jnp.bool_
     assert (np.asarray(ev.mean_length) == np.asarray(ev.mean_return)).all()  # +1 per step
     assert res.metadata["kernel"] == "mcwm" and res.metadata["num_steps"] == 4
+
+
+def test_reused_compilation_still_uses_each_calls_keys():
+    model = models.get("cartpole")
+    alg = cm.mcwm(model, num_episodes=3)
+    a = cm.sample(alg, jax.random.key(0), num_chains=2, num_steps=3, progress=False, evaluation_episodes=2)
+    b = cm.sample(alg, jax.random.key(1), num_chains=2, num_steps=3, progress=False, evaluation_episodes=2)
+    c = cm.sample(alg, jax.random.key(0), num_chains=2, num_steps=3, progress=True, evaluation_episodes=2)
+    assert not np.array_equal(a.positions, b.positions)
+    assert not np.array_equal(a.evaluations.mean_return, b.evaluations.mean_return) or \
+        not np.array_equal(a.initial_positions, b.initial_positions)
+    np.testing.assert_array_equal(a.positions, c.positions)
+    np.testing.assert_array_equal(a.evaluations.mean_return, c.evaluations.mean_return)
