@@ -74,6 +74,7 @@ def _env_steps(idata) -> int:
 
 def _print_summary(idata, model) -> None:
     import numpy as np
+    import pandas as pd
 
     from cameo_mcmc.diagnostics import moving_target_note, summary_table
 
@@ -90,7 +91,7 @@ def _print_summary(idata, model) -> None:
     for c in range(acc.shape[0]):
         print(f"{c:5d} {acc[c].mean():10.3f} {int(acc[c].sum()):8d} {ret[c, -1]:12.2f} {ret[c].max():11.2f}")
     table = summary_table(idata)[["mean", "sd", "mcse_mean", "ess_bulk", "ess_tail", "r_hat", "flag"]]
-    with __import__("pandas").option_context("display.width", 120, "display.precision", 3):
+    with pd.option_context("display.width", 120, "display.precision", 3):
         print(table.to_string())
     note = moving_target_note(idata)
     if note:
@@ -158,6 +159,8 @@ def _run(args: argparse.Namespace) -> int:
     _print_summary(idata, model)
     comparison = None
     if args.kernel == "cameo" and not args.no_compare:
+        import pandas as pd
+
         from cameo_mcmc.diagnostics.report import comparison_row, comparison_table
 
         budget = _env_steps(idata)
@@ -165,7 +168,7 @@ def _run(args: argparse.Namespace) -> int:
         baseline = _sample(model, "mcwm", {}, args.chains, None, args.seed, False, budget=budget)
         comparison = [comparison_row(idata, model, seed=args.seed),
                       comparison_row(baseline, model, seed=args.seed)]
-        with __import__("pandas").option_context("display.width", 160, "display.precision", 3):
+        with pd.option_context("display.width", 160, "display.precision", 3):
             print(comparison_table(comparison).to_string(index=False))
     out = args.out or os.path.join("runs", f"{model.name}-{args.kernel}")
     samples = save(idata, os.path.join(out, "samples.nc"))
@@ -221,10 +224,12 @@ def _compare(args: argparse.Namespace) -> int:
                 save(idata, os.path.join(folder, "samples.nc"))
                 report(idata, os.path.join(folder, "report.html"), seed=args.seed,
                        comparison=rows[-2:])
+    import pandas as pd
+
     from cameo_mcmc.diagnostics.report import comparison_table
 
     table = comparison_table(rows)
-    with __import__("pandas").option_context("display.width", 160, "display.precision", 3):
+    with pd.option_context("display.width", 160, "display.precision", 3):
         print(table.to_string(index=False))
     if args.out:
         os.makedirs(args.out, exist_ok=True)
