@@ -127,6 +127,7 @@ def _sample_budget(algorithm, model, chains, seed, budget, progress):
 
     import cameo_mcmc as cm
     from cameo_mcmc.diagnostics import to_inference_data
+    from cameo_mcmc.diagnostics.inference_data import env_steps
 
     segment, results, spent, state, i = 25, [], 0, None, 0
     while spent < budget:
@@ -134,8 +135,7 @@ def _sample_budget(algorithm, model, chains, seed, budget, progress):
                       num_steps=segment, progress=False, initial_state=state)
         results.append(r)
         state = r.final_state
-        part = to_inference_data(r, model, seed=seed)
-        spent += _env_steps(part)
+        spent += int(env_steps(r.infos).sum())
         i += 1
         if progress:
             print(f"  {algorithm.kernel_name}: {spent:,}/{budget:,} env steps", file=sys.stderr)

@@ -238,8 +238,3 @@ def _host_rollout(env, policy, theta, key, num_episodes):
 
     out = jax.pure_callback(host, shapes, theta, seeds, uniforms, vmap_method="sequential")
     return Trajectories(*out)
-
-
-def episode_returns(trajectories: Trajectories, gamma: float = 1.0) -> Array:
-    """Functional alias of ``Trajectories.returns``."""
-    return trajectories.returns(gamma)

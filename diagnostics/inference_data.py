@@ -35,6 +35,17 @@ def _where(accepted, new, old):
     return np.where(_np(accepted), _np(new), _np(old))
 
 
+def env_steps(infos) -> np.ndarray:
+    """Env steps simulated by each step, ``[chain, draw]``, from any of our kernels' infos
+    (0 for a generic pseudo-marginal kernel, which runs no episodes of ours)."""
+    if hasattr(infos, "env_steps"):  # cameo
+        return _np(infos.env_steps).astype(np.int64)
+    if hasattr(infos, "current_aux") and hasattr(infos.current_aux, "env_steps"):  # mcwm / pm
+        refreshed = _np(infos.num_estimates) == 2
+        return (_np(infos.proposal_aux.env_steps) + _np(infos.current_aux.env_steps) * refreshed).astype(np.int64)
+    return np.zeros(_np(infos.is_accepted).shape, np.int64)
+
+
 def package_versions() -> dict[str, str]:
     out = {}
     for name in PACKAGES:
@@ -79,7 +90,7 @@ def to_inference_data(result, model=None, *, seed: int | None = None) -> az.Infe
         posterior["mean_length"] = _where(acc, prop.mean_length, cur.mean_length)
         stats["proposal_mean_return"] = _np(prop.mean_return)
         stats["log_prior"] = _where(acc, info.proposal_log_prior, info.current_log_prior)
-        stats["env_steps"] = (_np(prop.env_steps) + _np(cur.env_steps) * (_np(info.num_estimates) == 2)).astype(np.int64)
+        stats["env_steps"] = env_steps(info)
     elif hasattr(info, "current_curiosity_error"):  # cameo
         posterior["mean_return"] = _where(acc, info.proposal_mean_return, info.current_mean_return)
         posterior["log_utility"] = _where(acc, info.proposal_log_utility, info.current_log_utility)
@@ -88,7 +99,7 @@ def to_inference_data(result, model=None, *, seed: int | None = None) -> az.Infe
         stats["proposal_mean_return"] = _np(info.proposal_mean_return)
         stats["proposal_curiosity_error"] = _np(info.proposal_curiosity_error)
         stats["log_prior"] = _where(acc, info.proposal_log_prior, info.log_prior)
-        stats["env_steps"] = _np(info.env_steps).astype(np.int64)
+        stats["env_steps"] = env_steps(info)
         stats["bootstrap_ess"] = _np(info.bootstrap_ess)
         stats["used_fallback"] = _np(info.used_fallback).astype(bool)
         stats["curiosity_loss"] = _np(info.curiosity_loss)

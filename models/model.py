@@ -8,7 +8,7 @@ from typing import Any, Callable
 import jax.numpy as jnp
 
 from cameo_mcmc.envs.base import Array, Environment
-from cameo_mcmc.envs.grids import GridWorld, optimal_return
+from cameo_mcmc.envs.grids import optimal_return
 from cameo_mcmc.policy import MLPPolicy
 from cameo_mcmc.priors import as_log_prior
 from cameo_mcmc.rollout import rollout
@@ -40,10 +40,6 @@ class Model:
         """Undiscounted returns of ``num_episodes`` fresh episodes of pi_theta."""
         return rollout(self.env, self.policy, theta, rng_key, num_episodes).returns(1.0)
 
-    def check_position(self, theta: Any) -> None:
-        self.policy.check_theta(theta)
 
 
-def grid_optimal_return(env: GridWorld) -> float:
-    """Best return on a grid: the shortest start->goal path avoiding hazards."""
-    return optimal_return(env)
+grid_optimal_return = optimal_return  # best return on a grid (shortest path)

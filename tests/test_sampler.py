@@ -96,9 +96,10 @@ def test_reused_compilation_still_uses_each_calls_keys():
     alg = cm.mcwm(model, num_episodes=3)
     a = cm.sample(alg, jax.random.key(0), num_chains=2, num_steps=3, progress=False, evaluation_episodes=2)
     b = cm.sample(alg, jax.random.key(1), num_chains=2, num_steps=3, progress=False, evaluation_episodes=2)
-    c = cm.sample(alg, jax.random.key(0), num_chains=2, num_steps=3, progress=True, evaluation_episodes=2)
+    # progress=True never uses the cache: the reference for both cached calls.
+    ref_a = cm.sample(alg, jax.random.key(0), num_chains=2, num_steps=3, progress=True, evaluation_episodes=2)
+    ref_b = cm.sample(alg, jax.random.key(1), num_chains=2, num_steps=3, progress=True, evaluation_episodes=2)
     assert not np.array_equal(a.positions, b.positions)
-    assert not np.array_equal(a.evaluations.mean_return, b.evaluations.mean_return) or \
-        not np.array_equal(a.initial_positions, b.initial_positions)
-    np.testing.assert_array_equal(a.positions, c.positions)
-    np.testing.assert_array_equal(a.evaluations.mean_return, c.evaluations.mean_return)
+    for got, ref in ((a, ref_a), (b, ref_b)):
+        np.testing.assert_array_equal(got.positions, ref.positions)
+        np.testing.assert_array_equal(got.evaluations.mean_return, ref.evaluations.mean_return)
