@@ -9,12 +9,12 @@ from .policy import MLPPolicy
 from .priors import box_log_prior
 from .pseudo_marginal import as_top_level_api as pseudo_marginal
 from .rollout import Trajectories, rollout
-from .sampler import SampleResult, sample
+from .sampler import SampleResult, sample, sample_budget
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Curiosity", "EpisodeSummary", "MLPPolicy", "cameo", "SampleResult", "Trajectories", "UtilityEstimator",
     "box_log_prior", "envs", "log_mean_exp_utility", "mcwm", "pseudo_marginal", "rollout",
-    "sample", "__version__",
+    "sample", "sample_budget", "__version__",
 ]

@@ -6,7 +6,10 @@ network Phi. Each step:
 1. propose theta' = theta + sigma_p * N(0, I);
 2. get the current point's N episodes: fresh ones (``refresh_current=True``, the paper's
    Algorithm 2) or the stored ones (``False``);
-3. score both points with the *same* Phi: R(tau) = mu G(tau) + (1 - mu) L(tau) (Eq. 5),
+3. score both points with the *same* Phi: R(tau) = mu G(tau) + lambda L(tau), with
+   lambda = 1 - mu (the paper's Eq. 5) unless ``curiosity_weight`` sets it (mu = 1 and
+   lambda > 0 adds curiosity without changing the extrinsic temperature: under Eq. 5 a
+   small L makes mu act as a temperature, G at T / mu);
    log U = logsumexp(R / T) - log N; the current point's L is re-evaluated with the
    current Phi every step, because Phi changes;
    the proposal is scored on N fresh episodes (``evaluation="rollout"``), on the current
@@ -55,6 +58,7 @@ EVALUATIONS = ("rollout", "bootstrap", "td")
 CAMEO_HYPERPARAMETERS = (
     "sigma", "temperature", "num_episodes", "gamma", "mu", "refresh_current", "prior",
     "evaluation", "curiosity", "freeze_after", "ess_threshold", "self_normalised",
+    "curiosity_weight",
 )
 
 
@@ -98,6 +102,7 @@ class CAMEOConfig:
     num_episodes: int
     gamma: float
     mu: float
+    curiosity_weight: float  # lambda in R = mu G + lambda L (1 - mu: the paper's)
     refresh_current: bool
     evaluation: str
     curiosity: cur.Curiosity | None
@@ -127,12 +132,13 @@ def build_kernel(config: CAMEOConfig):
     """``kernel(rng_key, state, logprior_fn) -> (state, info)`` for a fixed configuration."""
     env, policy, N, T, mu, gamma = (config.env, config.policy, config.num_episodes,
                                     config.temperature, config.mu, config.gamma)
+    lam = config.curiosity_weight
     A = env.num_actions
 
     def score(phi, traj):
         G = traj.returns(gamma)
         L = cur.errors(config.curiosity, phi, traj, A) if phi is not None else jnp.zeros(N)
-        return G, L, mu * G + (1.0 - mu) * L
+        return G, L, mu * G + lam * L
 
     def kernel(rng_key: Array, state: CAMEOState, logprior_fn) -> tuple[CAMEOState, CAMEOInfo]:
         key_proposal, key_accept = jax.random.split(rng_key, 2)
@@ -170,7 +176,7 @@ def build_kernel(config: CAMEOConfig):
             else:  # "td": first-order return estimate on theta's episodes
                 value = bs.fit_value(cur_traj, gamma)
                 G_td = bs.td_first_order_returns(policy, new_theta, cur_traj, value, gamma)
-                log_u_is = log_mean_exp_utility(mu * G_td + (1.0 - mu) * L_cur, T)
+                log_u_is = log_mean_exp_utility(mu * G_td + lam * L_cur, T)
                 ret_is = jnp.mean(G_td) if gamma == 1.0 else bs.is_mean(log_w, cur_traj.returns(1.0))
             fresh = rollout(env, policy, new_theta, key_estimate, N, active=fallback)
             G_f, L_f, R_f = score(phi, fresh)
@@ -194,6 +200,8 @@ def build_kernel(config: CAMEOConfig):
         phi_loss, phi_bad, trained = jnp.float32(jnp.nan), jnp.bool_(False), jnp.bool_(False)
         if phi is not None:
             enabled = jnp.bool_(True) if config.freeze_after is None else state.step < config.freeze_after
+            scored = jnp.concatenate([L_cur, L_p]) if config.evaluation == "rollout" else L_cur
+            phi = cur.update_error_scale(config.curiosity, phi, scored, enabled)
             train_traj = prop_traj if config.curiosity.train_on == "proposal" else kept_traj
             phi, upd = cur.update(config.curiosity, phi, key_train, train_traj, A, enabled)
             phi_loss, phi_bad, trained = upd.loss, upd.nonfinite, enabled
@@ -241,6 +249,7 @@ def cameo(model, **hyper: Any) -> ModelSamplingAlgorithm:
     Hyperparameters (defaults from ``model.defaults``): ``sigma`` (sigma_p), ``mu`` in
     [0, 1], ``temperature`` T > 0, ``num_episodes`` N, ``gamma``; ``curiosity``
     (a ``Curiosity``, a dict of its options, or None for no curiosity network);
+    ``curiosity_weight`` lambda in R = mu G + lambda L (None: 1 - mu, the paper's Eq. 5);
     ``evaluation`` in ``("rollout", "bootstrap", "td")``; ``refresh_current`` (default
     True, the paper; only ``"rollout"`` can keep stored episodes); ``freeze_after`` (None:
     Phi always learns); ``ess_threshold`` (fraction of N below which bootstrap/td fall back
@@ -248,9 +257,9 @@ def cameo(model, **hyper: Any) -> ModelSamplingAlgorithm:
     ``prior`` (default: the model's, the paper's box prior).
     """
     hyper = dict(hyper)
-    hyper.setdefault("refresh_current", True)
+    hyper.setdefault("refresh_current", model.defaults.get("refresh_current", True))
     hyper.setdefault("evaluation", "rollout")
-    hyper.setdefault("curiosity", cur.Curiosity())
+    hyper.setdefault("curiosity", model.defaults.get("curiosity", cur.Curiosity()))
     hyper.setdefault("ess_threshold", 0.5)
     hyper.setdefault("self_normalised", True)
     curiosity_given = hyper["curiosity"]
@@ -259,6 +268,13 @@ def cameo(model, **hyper: Any) -> ModelSamplingAlgorithm:
                 tuple(k for k in CAMEO_HYPERPARAMETERS if k != "curiosity"), "cameo")
     h["curiosity"] = hyper["curiosity"]
     h["mu"] = hp.unit_interval("mu", h["mu"])
+    if h.get("curiosity_weight") is None:
+        h["curiosity_weight"] = None
+        weight = 1.0 - h["mu"]
+    else:
+        weight = float(h["curiosity_weight"])
+        if not (weight >= 0 and weight < float("inf")):
+            raise ValueError(f"curiosity_weight must be a finite number >= 0 or None, got {h['curiosity_weight']!r}")
     if h["evaluation"] not in EVALUATIONS:
         raise ValueError(f"evaluation must be one of {EVALUATIONS}, got {h['evaluation']!r}")
     if h["evaluation"] != "rollout" and not h["refresh_current"]:
@@ -276,7 +292,7 @@ def cameo(model, **hyper: Any) -> ModelSamplingAlgorithm:
     config = CAMEOConfig(
         env=model.env, policy=model.policy, sigma=check_sigma(h["sigma"]),
         temperature=h["temperature"], num_episodes=h["num_episodes"], gamma=h["gamma"],
-        mu=h["mu"], refresh_current=bool(h["refresh_current"]), evaluation=h["evaluation"],
+        mu=h["mu"], curiosity_weight=weight, refresh_current=bool(h["refresh_current"]), evaluation=h["evaluation"],
         curiosity=h["curiosity"], freeze_after=h.get("freeze_after"),
         ess_threshold=float(h["ess_threshold"]), self_normalised=bool(h["self_normalised"]),
     )

@@ -122,32 +122,13 @@ def _sample(model, kernel: str, hyper: dict, chains: int, steps: int | None, see
 
 def _sample_budget(algorithm, model, chains, seed, budget, progress):
     import jax
-    import jax.numpy as jnp
-    import numpy as np
 
     import cameo_mcmc as cm
     from cameo_mcmc.diagnostics import to_inference_data
-    from cameo_mcmc.diagnostics.inference_data import env_steps
 
-    segment, results, spent, state, i = 25, [], 0, None, 0
-    while spent < budget:
-        r = cm.sample(algorithm, jax.random.fold_in(jax.random.key(seed), i), num_chains=chains,
-                      num_steps=segment, progress=False, initial_state=state)
-        results.append(r)
-        state = r.final_state
-        spent += int(env_steps(r.infos).sum())
-        i += 1
-        if progress:
-            print(f"  {algorithm.kernel_name}: {spent:,}/{budget:,} env steps", file=sys.stderr)
-    cat = lambda *xs: jnp.concatenate(xs, axis=1)  # noqa: E731
-    merged = results[0]._replace(
-        positions=cat(*[r.positions for r in results]),
-        infos=jax.tree.map(cat, *[r.infos for r in results]),
-        final_state=state,
-        metadata={**results[0].metadata, "num_steps": segment * len(results),
-                  "wall_time_s": float(np.sum([r.metadata["wall_time_s"] for r in results]))},
-    )
-    return to_inference_data(merged, model, seed=seed)
+    result = cm.sample_budget(algorithm, jax.random.key(seed), num_chains=chains, budget=budget,
+                              progress=progress)
+    return to_inference_data(result, model, seed=seed)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -240,6 +221,33 @@ def _compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _reproduce(args: argparse.Namespace) -> int:
+    from cameo_mcmc import models
+    from cameo_mcmc.reproduce import GROUPS, reproduce
+
+    names = tuple(args.models or models.NAMES)
+    for n in names:
+        if n not in models.NAMES:
+            raise CLIError(f"unknown model {n!r}; choose from {', '.join(models.NAMES)}")
+    groups = tuple(args.groups or GROUPS)
+    for g in groups:
+        if g not in GROUPS:
+            raise CLIError(f"unknown group {g!r}; choose from {', '.join(GROUPS)}")
+    out = args.out or os.path.join("runs", "reproduction-quick" if args.quick else "reproduction")
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise CLIError(f"--out {out} exists and is not a folder")
+    import shlex
+
+    command = "cameo-mcmc " + shlex.join(args.argv)
+    paths = reproduce(out, quick=args.quick, seed=args.seed, models_=names, groups=groups,
+                      command=command, progress=not args.no_progress)
+    with open(paths["reproduction.md"]) as f:
+        text = f.read()
+    print(text[text.index("## The paper's claims"):text.index("## All variants")].strip())
+    print(f"wrote {paths['reproduction.md']} and {paths['reproduction.html']}")
+    return 0
+
+
 def _default_budget(model, chains: int) -> int:
     """About the default number of MCwM steps' worth of env steps."""
     return int(_one_step_cost(model, chains) * model.defaults["num_steps"] / 4)
@@ -328,6 +336,17 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.set_defaults(func=_compare)
 
     bench = sub.add_parser("bench", help="run the benchmarks (rollouts, MH steps) from a source checkout")
+    rp = sub.add_parser("reproduce", help="the reproduction study: the paper's claims and the "
+                        "ablations over seeds, at one env-step budget per problem")
+    rp.add_argument("--quick", action="store_true", help="small sizes (minutes): a smoke run, not evidence")
+    rp.add_argument("--out", default=None, help="folder for reproduction.md/.html/.json "
+                    "(default runs/reproduction[-quick])")
+    rp.add_argument("--models", nargs="+", default=None, help="subset of the four problems")
+    rp.add_argument("--groups", nargs="+", default=None, help="subset of: paper default ablation")
+    rp.add_argument("--seed", type=int, default=2026, help="study seed (default 2026; defaults were tuned on 0-3)")
+    rp.add_argument("--no-progress", action="store_true")
+    rp.set_defaults(func=_reproduce)
+
     bench.add_argument("--quick", action="store_true", help="fewer repetitions")
     bench.set_defaults(func=_bench)
     return ap
@@ -336,6 +355,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     ap = build_parser()
     args = ap.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
     for name in ("chains", "episodes", "steps"):
         value = getattr(args, name, 1)
         if value is not None and value < 1:

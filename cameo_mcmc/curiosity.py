@@ -7,7 +7,12 @@ intrinsic term of a trajectory is its mean squared prediction error over the val
     L(tau) = (1 / |tau|) sum_t mean_d (Phi(s_t)_d - s_{t+1, d})^2,
 
 so a policy that behaves as recent ones did is predicted well (small L), and one that does
-something new is not (large L). Phi is trained along the chain with optax (Adam by default)
+something new is not (large L). ``aggregation`` says how the per-step errors e_t make L:
+``"mean"`` (the paper's reading above), ``"sum"`` (sum_t e_t: a long novel episode counts
+more than a one-step one), or ``"standardised"`` (the per-step mean as a z-score,
+(L - m) / s, with m and s a running mean and sd of the L of the episodes scored so far:
+an exponential moving average with rate ``scale_rate``; L then has a unit of its own,
+so a weight on it does not depend on the observation scale). Phi is trained along the chain with optax (Adam by default)
 for ``train_steps`` minibatch steps per MH step, and its parameters, optimiser state and
 observation normaliser (running mean and variance, Chan et al.'s parallel update) are a
 pytree in the kernel state.
@@ -31,6 +36,7 @@ from .rollout import Trajectories
 
 INPUTS = ("state", "state_action")
 TRAIN_ON = ("proposal", "accepted")
+AGGREGATIONS = ("mean", "sum", "standardised")
 
 
 @dataclass(frozen=True)
@@ -48,8 +54,14 @@ class Curiosity:
     train_on: str = "proposal"
     normalise: bool = True
     min_var: float = 1e-2
+    aggregation: str = "mean"
+    scale_rate: float = 0.05
 
     def __post_init__(self):
+        if self.aggregation not in AGGREGATIONS:
+            raise ValueError(f"curiosity aggregation must be one of {AGGREGATIONS}, got {self.aggregation!r}")
+        if not (isinstance(self.scale_rate, (int, float)) and 0 < self.scale_rate <= 1):
+            raise ValueError(f"curiosity scale_rate must be in (0, 1], got {self.scale_rate!r}")
         if self.inputs not in INPUTS:
             raise ValueError(f"curiosity inputs must be one of {INPUTS}, got {self.inputs!r}")
         if self.train_on not in TRAIN_ON:
@@ -74,6 +86,9 @@ class CuriosityState(NamedTuple):
     obs_var: Array
     obs_count: Array
     num_updates: Array  # int32, minibatch steps applied
+    error_mean: Array  # running mean and variance of per-episode L ("standardised")
+    error_var: Array
+    error_count: Array  # float32, steps that fed error_mean/error_var
 
 
 class CuriosityUpdate(NamedTuple):
@@ -93,7 +108,7 @@ def init(config: Curiosity, key: Array, obs_size: int, num_actions: int) -> Curi
     }
     return CuriosityState(
         params, config.optimizer().init(params), jnp.zeros(obs_size), jnp.ones(obs_size),
-        jnp.float32(0.0), jnp.int32(0),
+        jnp.float32(0.0), jnp.int32(0), jnp.float32(0.0), jnp.float32(1.0), jnp.float32(0.0),
     )
 
 
@@ -130,7 +145,38 @@ def errors(config: Curiosity, state: CuriosityState, traj: Trajectories, num_act
     # with chunks of 50 and 38 ms without chunking (and 2 ms against 38 ms on ~20-step
     # episodes, where chunking also skips the padding).
     chunk = 5
-    return masked_time_mean(fn, state, (traj.obs, traj.actions, traj.next_obs()), traj.mask, chunk)
+    per_step = masked_time_mean(fn, state, (traj.obs, traj.actions, traj.next_obs()), traj.mask, chunk)
+    if config.aggregation == "sum":
+        return per_step * traj.lengths.astype(per_step.dtype)
+    if config.aggregation == "standardised":
+        return (per_step - state.error_mean) / jnp.sqrt(jnp.maximum(state.error_var, 1e-12))
+    return per_step
+
+
+def update_error_scale(config: Curiosity, state: CuriosityState, standardised: Array,
+                       enabled: Array | bool = True) -> CuriosityState:
+    """Fold the episodes' L into the running mean/sd used by ``"standardised"``.
+
+    Takes the *standardised* errors just computed (so no second pass through Phi) and
+    undoes the standardisation; the first call sets the scale from its batch, later
+    ones move it by ``scale_rate`` (an EMA: the scale adapts along the chain, as Phi does)."""
+    if config.aggregation != "standardised":
+        return state
+    sd = jnp.sqrt(jnp.maximum(state.error_var, 1e-12))
+    raw = standardised * sd + state.error_mean
+    ok = jnp.all(jnp.isfinite(raw)) & jnp.asarray(enabled)
+    m_b, v_b = jnp.mean(raw), jnp.var(raw)
+    first = state.error_count == 0
+    rate = jnp.where(first, 1.0, config.scale_rate)
+    delta = m_b - state.error_mean
+    mean = state.error_mean + rate * delta
+    var = (1 - rate) * (state.error_var + rate * delta**2) + rate * v_b
+    var = jnp.where(first, jnp.maximum(v_b, 1e-12), var)
+    return state._replace(
+        error_mean=jnp.where(ok, mean, state.error_mean),
+        error_var=jnp.where(ok, var, state.error_var),
+        error_count=state.error_count + ok.astype(jnp.float32),
+    )
 
 
 def _update_normaliser(state: CuriosityState, obs: Array, mask: Array) -> CuriosityState:

@@ -2,26 +2,57 @@
 
 The paper's box prior (Sec. IV-A): log p(theta) = -(1/D) sum_j 1[|theta_j| > 1] (theta_j^2 - 1)^2,
 flat on [-1, 1]^D and pulling back what leaves it (a uniform prior on [-1, 1]^D would cancel
-in the MH ratio and leave theta free to grow by a scale factor). Any
-``numpyro.distributions.Distribution`` works too, summed over the components of theta.
+in the MH ratio and leave theta free to grow by a scale factor). ``"box:a"`` widens the box
+to [-a, a]^D: -(1/D) sum_j 1[|theta_j| > a] (theta_j^2 - a^2)^2 (a = 1 is the paper's);
+``"normal:s"`` is N(0, s^2 I) (up to its constant).
+Any ``numpyro.distributions.Distribution`` works too, summed over the components of theta.
 """
 
 from __future__ import annotations
 
 from typing import Any, Callable
 
+import functools
+
 import jax.numpy as jnp
 
 from .envs.base import Array
 
 LogPrior = Callable[[Array], Array]
-PRIOR_NAMES = ("box", "flat")
+PRIOR_NAMES = ("box", "box:WIDTH", "normal:SCALE", "flat")
 
 
-def box_log_prior(theta: Array) -> Array:
-    """The paper's box prior, Sec. IV-A: -(1/D) sum_j 1[|theta_j|>1] (theta_j^2 - 1)^2."""
-    excess = jnp.where(jnp.abs(theta) > 1.0, (theta**2 - 1.0) ** 2, 0.0)
+def box_log_prior(theta: Array, width: float = 1.0) -> Array:
+    """The paper's box prior, Sec. IV-A, on [-width, width]^D (width 1: the paper's):
+    -(1/D) sum_j 1[|theta_j| > width] (theta_j^2 - width^2)^2."""
+    excess = jnp.where(jnp.abs(theta) > width, (theta**2 - width**2) ** 2, 0.0)
     return -jnp.mean(excess, axis=-1)
+
+
+def normal_log_prior(theta: Array, scale: float = 1.0) -> Array:
+    """N(0, scale^2 I) up to its normalising constant: -sum_j theta_j^2 / (2 scale^2)."""
+    return -0.5 * jnp.sum((theta / scale) ** 2, axis=-1)
+
+
+def _positive_suffix(spec: str, head: str) -> float | None:
+    try:
+        v = float(spec[len(head):])
+    except ValueError:
+        return None
+    return v if 0 < v < float("inf") else None
+
+
+def _box_width(spec: str) -> float | None:
+    """``"box"`` -> 1, ``"box:3"`` -> 3, anything else -> None."""
+    if spec == "box":
+        return 1.0
+    if spec.startswith("box:"):
+        try:
+            width = float(spec[4:])
+        except ValueError:
+            return None
+        return width if width > 0 and jnp.isfinite(width) else None
+    return None
 
 
 def flat_log_prior(theta: Array) -> Array:
@@ -32,8 +63,13 @@ def flat_log_prior(theta: Array) -> Array:
 def as_log_prior(prior: Any) -> LogPrior:
     """``"box"``, ``"flat"``, a numpyro distribution, or a callable ``theta -> log p``."""
     if isinstance(prior, str):
-        if prior == "box":
+        width = _box_width(prior)
+        if width == 1.0:
             return box_log_prior
+        if width is not None:
+            return functools.partial(box_log_prior, width=width)
+        if prior.startswith("normal:") and _positive_suffix(prior, "normal:") is not None:
+            return functools.partial(normal_log_prior, scale=_positive_suffix(prior, "normal:"))
         if prior == "flat":
             return flat_log_prior
         raise ValueError(f"prior must be one of {PRIOR_NAMES}, a numpyro distribution or a callable, got {prior!r}")

@@ -42,6 +42,7 @@ from cameo_mcmc.policy import MLPPolicy
 from .model import Model, grid_optimal_return
 
 NAMES = ("cartpole", "acrobot", "cliff", "gridworld")
+PRESETS = ("default", "paper")
 
 # Hyperparameters shared by the four problems unless overridden below.
 _COMMON = dict(num_episodes=20, gamma=1.0, mu=0.5)
@@ -54,27 +55,59 @@ _DEFAULTS = {
 }
 _GRID_OBS = "coords"
 
+# preset="paper": the paper as we read it (DESIGN.md section 5): box prior, R = mu G +
+# (1 - mu) L with the per-step-mean L, the terminal pit, the paper's K, one-hot cells
+# (its state space is the cell index), refreshed current estimates (Algorithms 1 and 2).
+_PAPER = {
+    "cliff": dict(env=dict(obs="onehot", pit="terminal"), prior="box"),
+    "gridworld": dict(env=dict(obs="onehot", pit="terminal"), prior="box"),
+}
+
+# preset="default" on the grids: what the reproduction study (docs/reproduction.md) found
+# to work; each difference from the paper is an option with tested semantics.
+_GRID_DEFAULT = dict(
+    env=dict(obs=_GRID_OBS, pit="restart"),
+    prior="flat",
+    defaults=dict(num_steps=4000, mu=1.0, curiosity_weight=1.0, refresh_current=False,
+                  curiosity=dict(aggregation="standardised")),
+)
+
 _THRESHOLDS = {"cartpole": 475.0, "acrobot": -100.0}
 
 
-def get(name: str, *, prior: Any = "box", hidden: tuple[int, ...] = (8,), **env_kwargs: Any) -> Model:
-    """One of ``NAMES``. ``prior``: ``"box"`` (the paper's, default), ``"flat"``, a numpyro
-    distribution or a callable; ``env_kwargs`` go to ``envs.make`` (e.g. ``obs="coords"``)."""
+def get(name: str, *, preset: str = "default", prior: Any = None,
+        hidden: tuple[int, ...] = (8,), **env_kwargs: Any) -> Model:
+    """One of ``NAMES``. ``preset``: ``"default"`` (the measured best; on cartpole and
+    acrobot it is the paper's) or ``"paper"`` (the paper's setting as we read it).
+    ``prior``: ``"box"`` (the paper's), ``"box:WIDTH"``, ``"normal:SCALE"``, ``"flat"``, a
+    numpyro distribution or a callable (default: the preset's); ``env_kwargs`` go to
+    ``envs.make`` (e.g. ``obs="coords"``, ``pit="restart"``) over the preset's."""
     if name not in NAMES:
         raise ValueError(f"name must be one of {NAMES}, got {name!r}")
+    if preset not in PRESETS:
+        raise ValueError(f"preset must be one of {PRESETS}, got {preset!r}")
+    spec: dict = {}
     if name in ("cliff", "gridworld"):
-        env_kwargs.setdefault("obs", _GRID_OBS)
+        spec = _PAPER[name] if preset == "paper" else _GRID_DEFAULT
+    env_kwargs = {**spec.get("env", {}), **env_kwargs}
+    if env_kwargs.get("rewards") == "gymnasium":
+        env_kwargs.pop("pit", None)  # CliffWalking-v1's own rule
+    if prior is None:
+        prior = spec.get("prior", "box")
     env = envs.make(name, **env_kwargs)
-    defaults = {**_COMMON, **_DEFAULTS[name]}
+    defaults = {**_COMMON, **_DEFAULTS[name], **spec.get("defaults", {})}
     policy = MLPPolicy.for_env(env, hidden=hidden, init_scale=defaults["sigma"])
     if name in _THRESHOLDS:
         threshold = _THRESHOLDS[name]
     else:
         threshold = grid_optimal_return(env) + env.move_reward  # within one move of optimal
+    options = dict(env_kwargs, preset=preset)
+    if isinstance(prior, str):
+        options["prior"] = prior
     model = Model(name=name, env=env, policy=policy, prior=prior, defaults=defaults,
-                  solved_threshold=float(threshold), options=dict(env_kwargs))
+                  solved_threshold=float(threshold), options=options)
     model.log_prior  # validate the prior now, not inside a trace
     return model
 
 
-__all__ = ["Model", "NAMES", "get", "grid_optimal_return"]
+__all__ = ["Model", "NAMES", "PRESETS", "get", "grid_optimal_return"]

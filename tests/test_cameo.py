@@ -26,27 +26,33 @@ def test_mu_one_reduces_to_mcwm_under_the_same_keys(curiosity):
     np.testing.assert_allclose(a.infos.proposal_log_utility, b.infos.proposal_log_estimate, rtol=1e-6)
 
 
-def test_frozen_phi_is_the_exact_pseudo_marginal_chain_on_a_fixed_target():
-    """freeze_after=0 + refresh_current=False: the generic exact kernel with L from Phi_0."""
-    m = models.get("gridworld")
-    hyper = dict(mu=0.3, temperature=2.0, num_episodes=6)
+@pytest.mark.parametrize("preset, extra, mu, lam, aggregation", [
+    ("paper", {}, 0.3, 0.7, "mean"),  # Eq. 5: R = mu G + (1 - mu) L
+    ("default", dict(curiosity_weight=0.4, curiosity=dict(aggregation="sum")), 1.0, 0.4, "sum"),
+])
+def test_frozen_phi_is_the_exact_pseudo_marginal_chain_on_a_fixed_target(preset, extra, mu, lam, aggregation):
+    """freeze_after=0 + refresh_current=False: the generic exact kernel with L from Phi_0 and
+    R = mu G + lambda L. Fails if curiosity_weight were ignored (lambda = 1 - mu), if the
+    aggregation differed between kernel and Phi, or if a frozen chain moved its target."""
+    m = models.get("gridworld", preset=preset)
+    hyper = dict(mu=mu, temperature=2.0, num_episodes=6, **extra)
     alg = cm.cameo(m, freeze_after=0, refresh_current=False, **hyper)
     x0 = m.policy.init(jax.random.key(1))
     state = alg.init(x0, jax.random.key(2))
     phi0 = state.curiosity
-    cfg = cur.Curiosity()
+    cfg = cur.Curiosity(aggregation=aggregation)
 
     def log_estimate(key, theta):
         traj = cm.rollout(m.env, m.policy, theta, key, 6)
-        R = 0.3 * traj.returns(1.0) + 0.7 * cur.errors(cfg, phi0, traj, 4)
+        R = mu * traj.returns(1.0) + lam * cur.errors(cfg, phi0, traj, 4)
         return log_mean_exp_utility(R, 2.0)
 
     ref = cm.pseudo_marginal(log_estimate, m.defaults["sigma"], logprior_fn=m.log_prior)
     # Same key use: the initial estimate of the reference comes from the same rollout key.
     ref_state = ref.init(x0, jax.random.split(jax.random.key(2))[0])
     np.testing.assert_allclose(ref_state.log_estimate,
-                               log_mean_exp_utility(0.3 * state.trajectories.returns()
-                                                    + 0.7 * cur.errors(cfg, phi0, state.trajectories, 4), 2.0),
+                               log_mean_exp_utility(mu * state.trajectories.returns()
+                                                    + lam * cur.errors(cfg, phi0, state.trajectories, 4), 2.0),
                                rtol=1e-6)
     step_c, step_r = jax.jit(alg.step), jax.jit(ref.step)
     moves = 0

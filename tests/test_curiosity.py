@@ -62,3 +62,37 @@ def test_disabled_update_is_a_no_op():
     for a, b in zip(jax.tree.leaves(st), jax.tree.leaves(st2)):
         np.testing.assert_array_equal(a, b)
     assert np.isnan(float(upd.loss))
+
+
+def test_aggregations_sum_and_standardised():
+    """"sum" is the per-step mean times the episode length; "standardised" is (mean - m) / s
+    with the running m, s. Fails if sum counted padding or standardising used stale stats."""
+    env, tr = _traj("cliff", n=8)
+    base = cur.Curiosity()
+    st = cur.init(base, jax.random.key(0), env.obs_size, env.num_actions)
+    mean = np.asarray(cur.errors(base, st, tr, 4))
+    got_sum = np.asarray(cur.errors(cur.Curiosity(aggregation="sum"), st, tr, 4))
+    np.testing.assert_allclose(got_sum, mean * np.asarray(tr.lengths), rtol=1e-5)
+    std_cfg = cur.Curiosity(aggregation="standardised", scale_rate=0.5)
+    # Before any statistics: mean 0, variance 1, so L is the raw per-step mean.
+    np.testing.assert_allclose(cur.errors(std_cfg, st, tr, 4), mean, rtol=1e-6)
+    st1 = cur.update_error_scale(std_cfg, st, cur.errors(std_cfg, st, tr, 4))
+    np.testing.assert_allclose(st1.error_mean, mean.mean(), rtol=1e-5)
+    np.testing.assert_allclose(st1.error_var, mean.var(), rtol=1e-4)
+    z = np.asarray(cur.errors(std_cfg, st1, tr, 4))
+    np.testing.assert_allclose(z, (mean - mean.mean()) / mean.std(), rtol=1e-3, atol=1e-5)
+    # A second batch moves the statistics by the EMA rate toward its own.
+    shifted = z + 2.0  # raw errors 2 sd higher
+    st2 = cur.update_error_scale(std_cfg, st1, shifted)
+    np.testing.assert_allclose(st2.error_mean, mean.mean() + 0.5 * 2.0 * mean.std(), rtol=1e-4)
+    # Disabled (frozen Phi): the scale stays, so the target stays fixed.
+    st3 = cur.update_error_scale(std_cfg, st1, shifted, enabled=False)
+    np.testing.assert_array_equal(st3.error_mean, st1.error_mean)
+    np.testing.assert_array_equal(st3.error_var, st1.error_var)
+    # Other aggregations never touch it.
+    st4 = cur.update_error_scale(base, st, mean)
+    np.testing.assert_array_equal(st4.error_count, st.error_count)
+    import pytest
+
+    with pytest.raises(ValueError, match="aggregation"):
+        cur.Curiosity(aggregation="max")

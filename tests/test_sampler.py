@@ -103,3 +103,20 @@ def test_reused_compilation_still_uses_each_calls_keys():
     for got, ref in ((a, ref_a), (b, ref_b)):
         np.testing.assert_array_equal(got.positions, ref.positions)
         np.testing.assert_array_equal(got.evaluations.mean_return, ref.evaluations.mean_return)
+
+
+def test_sample_budget_spends_the_budget_in_segments():
+    """Chains run until the env-step budget is spent, overshooting by less than a segment;
+    draws concatenate in order. Fails if the budget counted MH steps, or segments restarted."""
+    from cameo_mcmc.diagnostics.inference_data import env_steps
+
+    model = models.get("gridworld")
+    alg = cm.mcwm(model, num_episodes=3)
+    res = cm.sample_budget(alg, jax.random.key(0), num_chains=2, budget=3000, segment=10)
+    spent = env_steps(res.infos)
+    assert spent.sum() >= 3000
+    assert spent[:, :-10].sum() < 3000  # one segment fewer would not have reached it
+    assert res.positions.shape[1] % 10 == 0 and res.metadata["env_step_budget"] == 3000
+    np.testing.assert_array_equal(res.positions[:, -1], res.final_state.position)
+    capped = cm.sample_budget(alg, jax.random.key(0), num_chains=2, budget=10**9, segment=10, max_steps=30)
+    assert capped.positions.shape[1] == 30 and capped.metadata["env_steps"] < 10**9

@@ -5,9 +5,15 @@ Cells use gymnasium's numbering, ``index = row * ncols + col``; actions are
 
 Rewards (DESIGN section 4, the paper's Table I):
 - ``rewards="paper"``: -1 per move; the move entering the goal gets +10 (not -1 + 10),
-  the move entering a hazard (cliff or pit) -10; goal and hazard terminate.
+  the move entering a hazard (cliff or pit) -10; the goal terminates, a hazard per ``pit``.
 - ``rewards="gymnasium"`` (cliff only): CliffWalking-v1 exactly: -1 per move, -100 and
   back to the start on the cliff without terminating, termination on the goal.
+
+Hazard semantics under the paper's rewards, ``pit=``: ``"terminal"`` (entering a hazard
+ends the episode with -10) or ``"restart"`` (CliffWalking's rule with the paper's reward:
+-10 and back to the start, the episode goes on). The paper gives the rewards but not the
+rule; under "terminal" the one-move suicide (return -10) is a deep trap of the target
+(it beats wandering to the time limit by exp(90 / T)), under "restart" it does not exist.
 
 Observations: ``obs="onehot"`` (a one-hot vector of the cell) or ``obs="coords"``
 (row and column scaled to [-1, 1]).
@@ -27,6 +33,7 @@ from .base import Array, Environment
 MOVES = ((-1, 0), (0, 1), (1, 0), (0, -1))
 OBS_MODES = ("onehot", "coords")
 REWARD_MODES = ("paper", "gymnasium")
+PIT_MODES = ("terminal", "restart")
 
 
 class GridState(NamedTuple):
@@ -44,6 +51,7 @@ class GridWorld(Environment):
     hazards: tuple[int, ...] = (5,)
     rewards: str = "paper"
     obs: str = "onehot"
+    pit: str = "terminal"
     max_steps: int = 50
     num_actions: int = 4
     move_reward: float = -1.0
@@ -56,6 +64,11 @@ class GridWorld(Environment):
             raise ValueError(f"obs must be one of {OBS_MODES}, got {self.obs!r}")
         if self.rewards not in REWARD_MODES:
             raise ValueError(f"rewards must be one of {REWARD_MODES}, got {self.rewards!r}")
+        if self.pit not in PIT_MODES:
+            raise ValueError(f"pit must be one of {PIT_MODES}, got {self.pit!r}")
+        if self.rewards == "gymnasium" and self.pit != "restart":
+            raise ValueError("rewards='gymnasium' is CliffWalking-v1, whose cliff restarts: "
+                             "pass pit='restart' (or leave both to their defaults)")
 
     @property
     def num_cells(self) -> int:
@@ -103,11 +116,15 @@ class GridWorld(Environment):
         hazard = self._is_hazard(moved)
         at_goal = moved == self.goal
         if self.rewards == "paper":
-            index = moved
             reward = jnp.where(
                 hazard, self.hazard_reward, jnp.where(at_goal, self.goal_reward, self.move_reward)
             )
-            terminated = hazard | at_goal
+            if self.pit == "terminal":
+                index = moved
+                terminated = hazard | at_goal
+            else:  # back to the start, the episode goes on
+                index = jnp.where(hazard, jnp.int32(self.start), moved)
+                terminated = at_goal
         else:  # CliffWalking-v1
             index = jnp.where(hazard, jnp.int32(self.start), moved)
             reward = jnp.where(hazard, self.gymnasium_cliff_reward, self.move_reward)
@@ -156,8 +173,13 @@ def optimal_return(env: GridWorld) -> float:
     return moves * env.move_reward
 
 
-def cliff(rewards: str = "paper", obs: str = "onehot", max_steps: int = 100) -> GridWorld:
-    """4x12 cliff of Sutton & Barto / CliffWalking-v1: start 36, goal 47, cliff 37..46."""
+def cliff(rewards: str = "paper", obs: str = "onehot", max_steps: int = 100,
+          pit: str | None = None) -> GridWorld:
+    """4x12 cliff of Sutton & Barto / CliffWalking-v1: start 36, goal 47, cliff 37..46.
+    ``pit``: "terminal" (default with the paper's rewards) or "restart" (always with
+    ``rewards="gymnasium"``)."""
+    if pit is None:
+        pit = "restart" if rewards == "gymnasium" else "terminal"
     return GridWorld(
         name="cliff",
         nrows=4,
@@ -168,11 +190,14 @@ def cliff(rewards: str = "paper", obs: str = "onehot", max_steps: int = 100) -> 
         rewards=rewards,
         obs=obs,
         max_steps=max_steps,
+        pit=pit,
     )
 
 
-def gridworld(obs: str = "onehot", max_steps: int = 50, rewards: str = "paper") -> GridWorld:
-    """The paper's 4x4 gridworld: start 0, goal 15, a pit at 5."""
+def gridworld(obs: str = "onehot", max_steps: int = 50, rewards: str = "paper",
+              pit: str = "terminal") -> GridWorld:
+    """The paper's 4x4 gridworld: start 0, goal 15, a pit at 5 (``pit``: "terminal" or
+    "restart")."""
     if rewards != "paper":
         raise ValueError(
             f"rewards must be 'paper' for gridworld (only the cliff has a gymnasium "
@@ -180,5 +205,5 @@ def gridworld(obs: str = "onehot", max_steps: int = 50, rewards: str = "paper") 
         )
     return GridWorld(
         name="gridworld", nrows=4, ncols=4, start=0, goal=15, hazards=(5,), obs=obs,
-        max_steps=max_steps,
+        max_steps=max_steps, pit=pit,
     )

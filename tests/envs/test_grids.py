@@ -113,3 +113,45 @@ def test_truncation_is_distinct_from_termination():
         obs, state, r, term, trunc = env.step(jax.random.key(0), state, 0)  # up: stays at 0
         flags.append((bool(term), bool(trunc)))
     assert flags == [(False, False), (False, False), (False, True)]
+
+
+@pytest.mark.parametrize("name", ["cliff", "gridworld"])
+def test_pit_restart_sends_back_to_start_with_the_paper_reward_and_goes_on(name):
+    """pit="restart": -10 and back to the start, not terminal; every other transition as
+    under "terminal". Fails if restart also terminated, kept the agent in the hazard, or
+    changed the goal's reward or termination."""
+    term_env = envs.make(name, pit="terminal")
+    env = envs.make(name, pit="restart")
+    cells = np.repeat(np.arange(env.num_cells), 4)
+    actions = np.tile(np.arange(4), env.num_cells)
+    _, s_t, r_t, d_t, _ = step_all(term_env, cells, actions)
+    _, s_r, r_r, d_r, _ = step_all(env, cells, actions)
+    into = np.isin(np.asarray(s_t.index), env.hazards)
+    assert into.any()
+    np.testing.assert_array_equal(np.asarray(r_r), np.asarray(r_t))  # same rewards, -10 included
+    np.testing.assert_array_equal(np.asarray(s_r.index), np.where(into, env.start, np.asarray(s_t.index)))
+    np.testing.assert_array_equal(np.asarray(d_r), np.asarray(d_t) & ~into)
+
+
+def test_pit_restart_episode_reaches_the_goal_after_a_fall():
+    """A fall costs -10 and a new walk from the start: the same episode can still end on the
+    goal (return = -10 for the fall + the full path)."""
+    env = envs.make("cliff", pit="restart")
+    path = [1] + [0] + [1] * 11 + [2]  # right into the cliff, then up, 11 right, down
+    _, state = env.reset(jax.random.key(0))
+    total, done = 0.0, False
+    for a in path:
+        _, state, r, term, _ = env.step(jax.random.key(0), state, a)
+        total += float(r)
+        done = bool(term)
+    assert done and int(state.index) == env.goal
+    assert total == -10 + (-2)
+
+
+def test_pit_option_validation():
+    with pytest.raises(ValueError, match="pit must be one of"):
+        envs.make("gridworld", pit="bounce")
+    with pytest.raises(ValueError, match="restarts"):
+        envs.make("cliff", rewards="gymnasium", pit="terminal")
+    assert envs.make("cliff", rewards="gymnasium").pit == "restart"
+    assert envs.make("cliff").pit == "terminal"

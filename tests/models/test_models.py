@@ -59,3 +59,38 @@ def test_bad_input():
         models.get("nope")
     with pytest.raises(ValueError, match="prior"):
         models.get("cliff", prior="wide")
+
+
+def test_wider_box_and_normal_priors():
+    """"box:a" is the paper's formula on [-a, a]; "normal:s" is N(0, s^2) up to a constant.
+    Fails if the width were ignored (box:3 == box) or the scale squared twice."""
+    th = jnp.array([0.5, -2.0, 4.0, -3.0])
+    np.testing.assert_allclose(models.get("cliff", prior="box:3").log_prior(th), -((16 - 9) ** 2) / 4)
+    np.testing.assert_allclose(models.get("cliff", prior="box:1").log_prior(th), cm.box_log_prior(th))
+    lp = models.get("cliff", prior="normal:2").log_prior
+    np.testing.assert_allclose(lp(th) - lp(jnp.zeros(4)), dist.Normal(0, 2).log_prob(th).sum()
+                               - dist.Normal(0, 2).log_prob(jnp.zeros(4)).sum(), rtol=1e-6)
+    for bad in ("box:0", "box:x", "normal:-1"):
+        with pytest.raises(ValueError, match="prior"):
+            models.get("cliff", prior=bad)
+
+
+def test_presets():
+    """preset="paper" is the paper as DESIGN.md reads it; "default" the study's choice; the
+    options recorded in the model rebuild the same model (reports and resumes rely on it)."""
+    paper = models.get("cliff", preset="paper")
+    assert paper.prior == "box" and paper.env.pit == "terminal" and paper.env.obs == "onehot"
+    assert paper.defaults["mu"] == 0.5 and "curiosity_weight" not in paper.defaults
+    algo = cm.cameo(paper)
+    assert algo.hyperparameters["curiosity_weight"] is None and algo.hyperparameters["refresh_current"]
+    d = models.get("cliff")
+    assert d.env.pit == "restart" and d.prior == "flat" and d.defaults["mu"] == 1.0
+    algo = cm.cameo(d)
+    assert algo.hyperparameters["curiosity"]["aggregation"] == "standardised"
+    assert not algo.hyperparameters["refresh_current"]
+    again = models.get("cliff", **paper.options)
+    assert again.env == paper.env and again.prior == paper.prior and again.defaults == paper.defaults
+    assert models.get("cartpole", preset="paper").defaults == models.get("cartpole").defaults
+    assert models.get("cliff", preset="paper", pit="restart").env.pit == "restart"  # override
+    with pytest.raises(ValueError, match="preset"):
+        models.get("cliff", preset="best")

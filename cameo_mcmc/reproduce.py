@@ -1,0 +1,445 @@
+"""The reproduction study (``cameo-mcmc reproduce``): the paper's claims and the ablations,
+over independent seeds, at one env-step budget per problem.
+
+Each *variant* is a model preset, a kernel and its options. A variant runs ``seeds``
+independent chains (each chain its own key, split from the study's seed; chains share
+nothing, so they are independent replicates) until the problem's env-step budget is spent
+(``sampler.sample_budget``: MCwM pays 2N episodes a step, exact PM N). Every chain is then
+scored on fresh episodes: its final policy (``eval_episodes`` episodes: solved in mean at
+the model's threshold, solved in its best episode, goal reached), its late retained
+policies (the accepted points of the last half, thinned: the fraction that solve, their
+greedy paths on the grids, their cosine similarity). Figures are means over chains with a
+90 % interval (Wilson for fractions, Student t for means).
+
+Claims of the paper checked (Sec. V): Cartpole solved at K = 200 and Acrobot at -80 by
+K = 500 (MCwM, Algorithm 1); CAMEO solves the sparse grids where MCwM stays stuck;
+CAMEO's retained theta are less correlated; the state visitation of retained policies is
+diverse. The ablation changes one ingredient of the default preset at a time.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import jax
+import numpy as np
+
+Z90 = 1.6448536269514722  # two-sided 90 %
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One row of the study: ``kernel`` in ("mcwm", "pm", "cameo") on ``model`` built with
+    ``models.get(model, preset=preset, prior=prior, **env)``, kernel options ``hyper``."""
+
+    label: str
+    model: str
+    kernel: str
+    preset: str = "default"
+    prior: str | None = None
+    env: dict = field(default_factory=dict)
+    hyper: dict = field(default_factory=dict)
+    group: str = "paper"
+
+    def build(self):
+        import cameo_mcmc as cm
+        from cameo_mcmc import models
+
+        model = models.get(self.model, preset=self.preset, prior=self.prior, **self.env)
+        if self.kernel == "cameo":
+            return model, cm.cameo(model, **self.hyper)
+        return model, cm.mcwm(model, refresh_current=self.kernel == "mcwm", **self.hyper)
+
+
+@dataclass(frozen=True)
+class Sizes:
+    seeds: int  # independent chains per variant
+    grid_budget: dict  # env steps per chain, per grid
+    control_steps: dict  # MH steps of the MCwM claims on cartpole/acrobot (the paper's K)
+    eval_episodes: int  # fresh episodes for each final policy
+    late_policies: int  # retained policies per chain scored (late half)
+    late_episodes: int
+    max_steps: int  # MH-step cap on the grids (reported when it binds)
+
+
+FULL = Sizes(seeds=8, grid_budget={"cliff": 4_000_000, "gridworld": 400_000},
+             control_steps={"cartpole": 200, "acrobot": 500}, eval_episodes=100,
+             late_policies=16, late_episodes=20, max_steps=6000)
+QUICK = Sizes(seeds=2, grid_budget={"cliff": 20_000, "gridworld": 10_000},
+              control_steps={"cartpole": 10, "acrobot": 10}, eval_episodes=10,
+              late_policies=4, late_episodes=5, max_steps=200)
+
+_LAMBDA_STD = dict(mu=1.0, curiosity_weight=1.0, curiosity=dict(aggregation="standardised"))
+
+
+def variants(grids: tuple[str, ...] = ("cliff", "gridworld"),
+             controls: tuple[str, ...] = ("cartpole", "acrobot")) -> list[Variant]:
+    """The study's rows: the paper's setting (MCwM and CAMEO), the default preset, and the
+    ablation of the default, one ingredient at a time."""
+    out = [Variant(f"{c}: MCwM (paper)", c, "mcwm", preset="paper") for c in controls]
+    for g in grids:
+        out += [
+            Variant("MCwM, paper preset", g, "mcwm", preset="paper", group="paper"),
+            Variant("CAMEO, paper preset (box, mu=0.5, mean L, terminal pit)", g, "cameo",
+                    preset="paper", group="paper"),
+            Variant("MCwM, default preset", g, "mcwm", group="default"),
+            Variant("CAMEO, default preset", g, "cameo", group="default"),
+            # prior
+            Variant("prior: box (paper)", g, "cameo", prior="box", group="ablation: prior"),
+            Variant("prior: box:5 (a wider box)", g, "cameo", prior="box:5", group="ablation: prior"),
+            Variant("prior: normal:5", g, "cameo", prior="normal:5", group="ablation: prior"),
+            # curiosity aggregation
+            Variant("L: per-step mean (paper)", g, "cameo", hyper=dict(curiosity=dict(aggregation="mean")),
+                    group="ablation: L aggregation"),
+            Variant("L: sum over steps", g, "cameo", hyper=dict(curiosity=dict(aggregation="sum")),
+                    group="ablation: L aggregation"),
+            # curiosity weight at a fixed extrinsic temperature (mu = 1, T fixed)
+            Variant("lambda = 0 (exact PM, no curiosity)", g, "pm", group="ablation: curiosity weight"),
+            Variant("lambda = 3", g, "cameo", hyper=dict(curiosity_weight=3.0),
+                    group="ablation: curiosity weight"),
+            Variant("mu = 0.5 mixing, R = 0.5 G + 0.5 L (G at T / mu)", g, "cameo",
+                    hyper=dict(mu=0.5, curiosity_weight=0.5), group="ablation: curiosity weight"),
+            # estimator
+            Variant("MCwM-style refreshed current (paper)", g, "cameo", hyper=dict(refresh_current=True),
+                    group="ablation: exact PM vs MCwM"),
+            # pit
+            Variant("pit: terminal (ours before)", g, "cameo", env=dict(pit="terminal"),
+                    group="ablation: pit"),
+        ]
+    return out
+
+
+# ---------------------------------------------------------------------------- statistics
+
+
+def wilson(successes: int, n: int, z: float = Z90) -> tuple[float, float, float]:
+    """Fraction with a Wilson score interval (90 % by default)."""
+    if n == 0:
+        return float("nan"), float("nan"), float("nan")
+    p = successes / n
+    den = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return p, max(0.0, centre - half), min(1.0, centre + half)
+
+
+def mean_interval(x, level: float = 0.90) -> tuple[float, float, float]:
+    """Mean with a Student-t interval over independent replicates."""
+    from scipy import stats
+
+    x = np.asarray(x, np.float64)
+    x = x[np.isfinite(x)]
+    if len(x) == 0:
+        return float("nan"), float("nan"), float("nan")
+    m = float(x.mean())
+    if len(x) < 2:
+        return m, float("nan"), float("nan")
+    half = stats.t.ppf(0.5 + level / 2, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x))
+    return m, m - half, m + half
+
+
+# ---------------------------------------------------------------------------- one variant
+
+
+def _goal_reached(model, traj) -> np.ndarray:
+    """``[..., E]``: the episode ended on the goal (grids; False elsewhere)."""
+    from cameo_mcmc.envs.grids import GridWorld
+
+    env = model.env
+    if not isinstance(env, GridWorld):
+        return np.zeros(np.asarray(traj.mask).shape[:-1], bool)
+    last = np.maximum(np.asarray(traj.lengths) - 1, 0)
+    obs_last = np.take_along_axis(np.asarray(traj.next_obs()), last[..., None, None], axis=-2)[..., 0, :]
+    cells = np.asarray(env.index_from_obs(jax.numpy.asarray(obs_last)))
+    return (cells == env.goal) & (np.asarray(traj.lengths) > 0)
+
+
+def _evaluate(model, thetas: np.ndarray, key, episodes: int):
+    """Returns ``[M, E]`` and goal flags ``[M, E]`` of fresh episodes, one vmapped call."""
+    from cameo_mcmc.rollout import rollout
+
+    keys = jax.random.split(key, len(thetas))
+    traj = jax.jit(jax.vmap(lambda th, k: rollout(model.env, model.policy, th, k, episodes)))(
+        jax.numpy.asarray(thetas), keys)
+    return np.asarray(traj.returns(1.0)), _goal_reached(model, traj)
+
+
+def run_variant(v: Variant, sizes: Sizes, seed: int) -> dict[str, Any]:
+    """Sample the variant's chains and score them; per-chain figures and their summaries."""
+    import cameo_mcmc as cm
+    from cameo_mcmc.diagnostics.behaviour import (cosine_similarity, greedy_paths,
+                                                  mean_offdiagonal, path_risk, retained)
+    from cameo_mcmc.diagnostics.inference_data import env_steps
+    from cameo_mcmc.envs.grids import GridWorld, optimal_return, shortest_paths
+
+    t0 = time.perf_counter()
+    model, algo = v.build()
+    key = jax.random.key(seed)
+    if v.model in sizes.grid_budget:
+        result = cm.sample_budget(algo, key, num_chains=sizes.seeds, budget=sizes.seeds * sizes.grid_budget[v.model],
+                                  max_steps=sizes.max_steps)
+    else:
+        result = cm.sample(algo, key, num_chains=sizes.seeds, num_steps=sizes.control_steps[v.model],
+                           progress=False)
+    positions = np.asarray(result.positions)
+    accepted = np.asarray(result.infos.is_accepted)
+    k_final, k_late = jax.random.split(jax.random.fold_in(key, 12345))
+    final_ret, final_goal = _evaluate(model, positions[:, -1], k_final, sizes.eval_episodes)
+    grid = isinstance(model.env, GridWorld)
+    best_threshold = optimal_return(model.env) + model.env.move_reward if grid else model.solved_threshold
+    solved = np.asarray(model.solved(final_ret))
+    per_chain = dict(
+        final_mean_return=final_ret.mean(1).tolist(),
+        solved=solved.tolist(),
+        best_episode_solved=(final_ret.max(1) >= best_threshold).tolist(),
+        goal_rate=final_goal.mean(1).tolist(),
+        acceptance=accepted.mean(1).tolist(),
+    )
+    late_solved, late_n, paths, cos = [], [], [], []
+    for c in range(sizes.seeds):
+        kept = retained(positions[c:c + 1], accepted[c:c + 1], burn_in=0.5,
+                        max_policies=sizes.late_policies)
+        if len(kept) == 0:  # no acceptance in the late half: the chain sat on one point
+            kept = positions[c:c + 1, -1]
+        r, g = _evaluate(model, kept, jax.random.fold_in(k_late, c), sizes.late_episodes)
+        late_solved.append(float(np.mean(np.asarray(model.solved(r)))))
+        late_n.append(len(kept))
+        cos.append(mean_offdiagonal(cosine_similarity(kept)))
+        if grid:
+            reach = g.mean(1) >= 0.9  # goal-reaching policies: >= 90 % of episodes
+            for th, ok in zip(kept, reach):
+                if ok:
+                    paths.append(greedy_paths(model.env, model.policy, th[None])[0])
+    per_chain.update(late_solved=late_solved, late_policies=late_n, cosine=cos)
+    out: dict[str, Any] = dict(
+        label=v.label, model=v.model, kernel=v.kernel, preset=v.preset, prior=str(model.prior),
+        group=v.group, env=dict(model.options), hyper=_jsonable(algo.hyperparameters),
+        chains=sizes.seeds, env_steps=int(env_steps(result.infos).sum()),
+        mh_steps=int(positions.shape[1]), wall_s=time.perf_counter() - t0, per_chain=per_chain,
+        solved=wilson(int(solved.sum()), sizes.seeds),
+        best_episode_solved=wilson(int(np.sum(per_chain["best_episode_solved"])), sizes.seeds),
+        final_mean_return=mean_interval(per_chain["final_mean_return"]),
+        late_solved=mean_interval(late_solved),
+        goal_rate=mean_interval(per_chain["goal_rate"]),
+        acceptance=float(accepted.mean()),
+        cosine=mean_interval(cos),
+    )
+    if grid:
+        moves, n_short = shortest_paths(model.env)
+        distinct = sorted(set(paths))
+        shortest = [p for p in distinct if len(p) - 1 == moves and p[-1] == model.env.goal]
+        out["paths"] = dict(
+            shortest_total=n_short, shortest_found=len(shortest), distinct_goal_paths=len(distinct),
+            edge=sum(path_risk(model.env, p) == "edge" for p in distinct),
+            safe=sum(path_risk(model.env, p) == "safe" for p in distinct),
+            lengths=sorted({len(p) - 1 for p in distinct}),
+        )
+    return out
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.generic,)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if x is None or isinstance(x, (bool, int, float, str)):
+        return x
+    return repr(x)
+
+
+# ---------------------------------------------------------------------------- the claims
+
+
+def _fmt(t, pct=False) -> str:
+    m, lo, hi = t
+    if not np.isfinite(m):
+        return "n/a"
+    if pct:  # a fraction: the interval clipped to [0, 1]
+        if not np.isfinite(lo):
+            return f"{100 * m:.0f} %"
+        return f"{100 * m:.0f} % [{100 * max(lo, 0.0):.0f}, {100 * min(hi, 1.0):.0f}]"
+    if not np.isfinite(lo):
+        return f"{m:.2f}"
+    return f"{m:.2f} [{lo:.2f}, {hi:.2f}]"
+
+
+def _find(rows, model, label):
+    for r in rows:
+        if r["model"] == model and r["label"] == label:
+            return r
+    return None
+
+
+def claims(rows: list[dict]) -> list[dict]:
+    """Each claim of the paper with our figure and a verdict."""
+    out = []
+    for name, label, test in (
+        ("cartpole", "cartpole: MCwM (paper)", "solved"),
+        ("acrobot", "acrobot: MCwM (paper)", "return"),
+    ):
+        r = _find(rows, name, label)
+        if r is None:
+            continue
+        if test == "solved":
+            p, lo, hi = r["solved"]
+            verdict = "reproduced" if lo >= 0.5 else ("partly" if hi >= 0.5 else "not reproduced")
+            out.append(dict(claim=f"Cartpole is solved by MCwM at K = {r['mh_steps']} (Sec. V-A)",
+                            ours=f"{_fmt(r['solved'], True)} of chains solved (mean of 100 episodes >= 475)",
+                            verdict=verdict))
+        else:
+            m, lo, hi = r["final_mean_return"]
+            verdict = "reproduced" if lo >= -80 else ("within the interval" if hi >= -80 else "not reproduced")
+            out.append(dict(claim=f"Acrobot: MCwM converges to a mean return of -80 at K = {r['mh_steps']} (Sec. V-A)",
+                            ours=f"final mean return {_fmt(r['final_mean_return'])}",
+                            verdict=verdict))
+    for g in ("cliff", "gridworld"):
+        for preset in ("paper", "default"):
+            c = _find(rows, g, f"CAMEO, {preset} preset" + (" (box, mu=0.5, mean L, terminal pit)" if preset == "paper" else ""))
+            m = _find(rows, g, f"MCwM, {preset} preset")
+            if c is None or m is None:
+                continue
+            pc, pm_ = c["solved"][0], m["solved"][0]
+            if pc >= 0.5 and c["solved"][1] > m["solved"][2]:
+                verdict = "reproduced"
+            elif pc > pm_:
+                verdict = "CAMEO ahead, intervals overlap"
+            else:
+                verdict = "not reproduced"
+            out.append(dict(
+                claim=f"{g}: CAMEO solves it where MCwM stays stuck ({preset} preset, same env-step budget)",
+                ours=f"solved chains CAMEO {_fmt(c['solved'], True)} vs MCwM {_fmt(m['solved'], True)}; "
+                     f"late draws solved {_fmt(c['late_solved'], True)} vs {_fmt(m['late_solved'], True)}",
+                verdict=verdict))
+            mc, lo_c, hi_c = c["cosine"]
+            mm, lo_m, hi_m = m["cosine"]
+            verdict = ("reproduced" if np.isfinite(hi_c) and np.isfinite(lo_m) and hi_c < lo_m
+                       else "not reproduced" if np.isfinite(mc) and np.isfinite(mm) and mc >= mm else "unclear")
+            out.append(dict(
+                claim=f"{g}: CAMEO's retained theta are less correlated than MCwM's ({preset} preset)",
+                ours=f"mean pairwise cosine CAMEO {_fmt(c['cosine'])} vs MCwM {_fmt(m['cosine'])}",
+                verdict=verdict))
+            if "paths" in c:
+                p = c["paths"]
+                out.append(dict(
+                    claim=f"{g}: the solving policies take diverse paths ({preset} preset, Fig. 5)",
+                    ours=(f"{p['distinct_goal_paths']} distinct goal paths of policies reaching the goal in >= 90 % "
+                          f"of episodes, {p['shortest_found']} of the {p['shortest_total']} shortest paths; "
+                          f"{p['edge']} edge, {p['safe']} safe; path lengths {p['lengths']}"),
+                    verdict="reproduced" if p["distinct_goal_paths"] >= 2 else "not reproduced"))
+    return out
+
+
+# ---------------------------------------------------------------------------- writing
+
+
+def _table(rows: list[dict]) -> list[list[str]]:
+    head = ["model", "group", "variant", "kernel", "MH steps", "env steps", "solved (chains)",
+            "best episode solved", "late draws solved", "goal reached (final)", "final mean return",
+            "acceptance", "cosine", "goal paths (shortest/of)"]
+    body = []
+    for r in rows:
+        p = r.get("paths")
+        body.append([
+            r["model"], r["group"], r["label"], r["kernel"], str(r["mh_steps"]), f"{r['env_steps']:,}",
+            _fmt(r["solved"], True), _fmt(r["best_episode_solved"], True), _fmt(r["late_solved"], True),
+            _fmt(r["goal_rate"], True) if p else "-", _fmt(r["final_mean_return"]), f"{r['acceptance']:.2f}",
+            _fmt(r["cosine"]),
+            f"{p['distinct_goal_paths']} ({p['shortest_found']}/{p['shortest_total']}; {p['edge']} edge, {p['safe']} safe)" if p else "-",
+        ])
+    return [head] + body
+
+
+def _markdown_table(t: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(t[0]) + " |", "|" + "---|" * len(t[0])]
+    lines += ["| " + " | ".join(c.replace("|", "/") for c in row) + " |" for row in t[1:]]
+    return "\n".join(lines)
+
+
+def _html_table(t: list[list[str]]) -> str:
+    from html import escape
+
+    head = "".join(f"<th>{escape(c)}</th>" for c in t[0])
+    body = "".join("<tr>" + "".join(f"<td>{escape(c)}</td>" for c in row) + "</tr>" for row in t[1:])
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def write(rows: list[dict], out: str, *, command: str, sizes: Sizes, seed: int, wall_s: float) -> dict:
+    """``out/reproduction.md``, ``out/reproduction.html`` and ``out/reproduction.json``."""
+    os.makedirs(out, exist_ok=True)
+    cl = claims(rows)
+    machine = f"{platform.machine()}, {os.cpu_count()} cores, {platform.system()}, jax {jax.__version__} on {jax.devices()[0].platform}"
+    intro = (
+        f"Command: `{command}`  \nMachine: {machine}  \nStudy seed: {seed} (the defaults were chosen on "
+        f"seeds 0-3 in probes; this run's chains use keys split from seed {seed}); {sizes.seeds} independent "
+        f"chains per variant; wall time {wall_s / 60:.1f} min.  \n"
+        f"Budgets: grids {sizes.grid_budget} env steps per chain (every grid variant gets the same), "
+        f"capped at {sizes.max_steps} MH steps: a row whose env steps fall short of the budget hit the cap "
+        f"(kernels stuck on one-move episodes); "
+        f"cartpole/acrobot the paper's K {sizes.control_steps}. Final policies scored on "
+        f"{sizes.eval_episodes} fresh episodes; late draws: up to {sizes.late_policies} accepted points of "
+        f"the last half per chain, {sizes.late_episodes} episodes each. Intervals: 90 % (Wilson for "
+        f"fractions, Student t over chains for means). 'solved' = mean return of the fresh episodes at the "
+        f"model's threshold (cliff -3, gridworld +4: within one move of the shortest path; cartpole 475; "
+        f"acrobot -100); 'best episode solved' = the best of those episodes is.")
+    claim_t = [["claim of the paper", "our figure (90 % interval)", "verdict"]] + \
+        [[c["claim"], c["ours"], c["verdict"]] for c in cl]
+    table = _table(rows)
+    md = "\n\n".join([
+        "# CAMEO reproduction study", intro, "## The paper's claims", _markdown_table(claim_t),
+        "## All variants (grids: every row at the same env-step budget)", _markdown_table(table),
+    ]) + "\n"
+    style = ("body{font-family:sans-serif;max-width:1400px;margin:auto}table{border-collapse:collapse;"
+             "font-size:13px}td,th{border:1px solid #ccc;padding:3px 6px}th{background:#eee}")
+    from html import escape
+
+    intro_html = escape(intro).replace("  \n", "<br>")
+    html = (f"<!doctype html><html><head><meta charset='utf-8'><title>CAMEO reproduction</title>"
+            f"<style>{style}</style></head><body><h1>CAMEO reproduction study</h1>"
+            f"<p>{intro_html}</p><h2>The paper's claims</h2>{_html_table(claim_t)}"
+            f"<h2>All variants</h2>{_html_table(table)}</body></html>")
+    paths = {}
+    for name, text in (("reproduction.md", md), ("reproduction.html", html),
+                       ("reproduction.json", json.dumps(dict(rows=_jsonable(rows), claims=cl), indent=1))):
+        p = os.path.join(out, name)
+        tmp = p + ".tmp"
+        with open(tmp, "w") as f:
+            f.write(text)
+        os.replace(tmp, p)
+        paths[name] = p
+    return paths
+
+
+GROUPS = ("paper", "default", "ablation")
+
+
+def reproduce(out: str, *, quick: bool = False, seed: int = 2026, models_: tuple[str, ...] | None = None,
+              groups: tuple[str, ...] = GROUPS, command: str = "cameo-mcmc reproduce",
+              progress: bool = True) -> dict:
+    """Run the study and write its files; returns their paths. ``groups`` keeps the rows
+    whose group starts with one of them ("paper", "default", "ablation")."""
+    import sys
+
+    sizes = QUICK if quick else FULL
+    names = models_ or ("cartpole", "acrobot", "cliff", "gridworld")
+    grids = tuple(n for n in names if n in ("cliff", "gridworld"))
+    controls = tuple(n for n in names if n in ("cartpole", "acrobot"))
+    t0 = time.perf_counter()
+    rows = []
+    todo = [v for v in variants(grids, controls) if v.group.startswith(tuple(groups))]
+    for i, v in enumerate(todo):
+        rows.append(run_variant(v, sizes, seed))
+        if progress:
+            r = rows[-1]
+            print(f"[{i + 1}/{len(todo)}] {v.model:9} {v.label:55} solved {_fmt(r['solved'], True):18} "
+                  f"return {_fmt(r['final_mean_return']):24} {r['wall_s']:.0f} s", file=sys.stderr, flush=True)
+    return write(rows, out, command=command, sizes=sizes, seed=seed, wall_s=time.perf_counter() - t0)

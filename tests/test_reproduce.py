@@ -1,0 +1,76 @@
+"""The reproduction harness: its statistics, its verdicts and one end-to-end quick run."""
+
+import json
+
+import numpy as np
+import pytest
+
+from cameo_mcmc import reproduce as rp
+from cameo_mcmc.cli import main
+
+
+def test_wilson_interval_against_scipy():
+    """Wilson 90 % intervals, checked against scipy's binomtest; fails if the normal
+    approximation (which gives [1, 1] at 8/8) or a 95 % z slipped in."""
+    from scipy.stats import binomtest
+
+    for k, n in ((8, 8), (4, 8), (0, 8), (3, 4)):
+        ci = binomtest(k, n).proportion_ci(confidence_level=0.9, method="wilson")
+        p, lo, hi = rp.wilson(k, n)
+        assert p == k / n and lo == pytest.approx(ci.low, abs=1e-9) and hi == pytest.approx(ci.high, abs=1e-9)
+    assert rp.wilson(8, 8)[1] < 1.0
+    assert np.isnan(rp.wilson(0, 0)[0])
+
+
+def test_mean_interval_is_student_t():
+    m, lo, hi = rp.mean_interval([1.0, 2.0, 3.0, 4.0])
+    assert m == 2.5 and (hi - lo) / 2 == pytest.approx(2.3534 * np.std([1, 2, 3, 4], ddof=1) / 2, rel=1e-3)
+    assert np.isnan(rp.mean_interval([np.nan])[0])
+
+
+def _row(model, label, solved, n=8, cosine=(0.5, 0.4, 0.6), ret=(-2.0, -3.0, -1.0)):
+    return dict(model=model, label=label, solved=rp.wilson(solved, n), late_solved=(0.5, 0.4, 0.6),
+                cosine=cosine, final_mean_return=ret, mh_steps=200)
+
+
+def test_claim_verdicts_follow_the_figures():
+    """A CAMEO row far ahead of MCwM is 'reproduced', a tie is not; acrobot's -80 is judged
+    on its interval. Fails if the verdicts were fixed strings."""
+    rows = [
+        _row("cliff", "CAMEO, default preset", 8, cosine=(0.1, 0.05, 0.15)),
+        _row("cliff", "MCwM, default preset", 0, cosine=(0.5, 0.4, 0.6)),
+        _row("gridworld", "CAMEO, default preset", 3),
+        _row("gridworld", "MCwM, default preset", 3),
+        _row("acrobot", "acrobot: MCwM (paper)", 0, ret=(-95.0, -100.0, -90.0)),
+    ]
+    got = {c["claim"]: c["verdict"] for c in rp.claims(rows)}
+    cliff = [v for k, v in got.items() if k.startswith("cliff: CAMEO solves")]
+    grid = [v for k, v in got.items() if k.startswith("gridworld: CAMEO solves")]
+    corr = [v for k, v in got.items() if k.startswith("cliff: CAMEO's retained theta")]
+    acro = [v for k, v in got.items() if k.startswith("Acrobot")]
+    assert cliff == ["reproduced"] and grid == ["not reproduced"] and corr == ["reproduced"]
+    assert acro == ["not reproduced"]
+
+
+def test_reproduce_quick_end_to_end(tmp_path, capsys):
+    """`cameo-mcmc reproduce --quick` on a subset: the files, the claims table, per-chain
+    figures from real chains at one env-step budget for every grid row."""
+    out = tmp_path / "rep"
+    assert main(["reproduce", "--quick", "--models", "gridworld", "--groups", "paper",
+                 "--out", str(out), "--no-progress"]) == 0
+    printed = capsys.readouterr().out
+    assert "CAMEO solves it where MCwM stays stuck" in printed
+    md = (out / "reproduction.md").read_text()
+    assert "## The paper's claims" in md and "cameo-mcmc reproduce --quick" in md
+    html = (out / "reproduction.html").read_text()
+    assert html.startswith("<!doctype html>") and "<table>" in html
+    data = json.loads((out / "reproduction.json").read_text())
+    rows = data["rows"]
+    assert [r["kernel"] for r in rows] == ["mcwm", "cameo"]
+    for r in rows:
+        assert r["chains"] == rp.QUICK.seeds == len(r["per_chain"]["final_mean_return"])
+        # Every grid row spends the budget (within one 25-step segment's worth).
+        assert r["env_steps"] >= rp.QUICK.seeds * rp.QUICK.grid_budget["gridworld"]
+        assert r["preset"] == "paper" and r["env"]["pit"] == "terminal"
+        assert "paths" in r and r["paths"]["shortest_total"] == 8
+    assert main(["reproduce", "--quick", "--models", "nope"]) == 2
