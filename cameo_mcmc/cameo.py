@@ -257,8 +257,10 @@ def cameo(model, **hyper: Any) -> ModelSamplingAlgorithm:
     ``prior`` (default: the model's, the paper's box prior).
     """
     hyper = dict(hyper)
-    hyper.setdefault("refresh_current", model.defaults.get("refresh_current", True))
     hyper.setdefault("evaluation", "rollout")
+    # The model's default applies to "rollout"; bootstrap and td always refresh the current point.
+    hyper.setdefault("refresh_current", model.defaults.get("refresh_current", True)
+                     if hyper["evaluation"] == "rollout" else True)
     hyper.setdefault("curiosity", model.defaults.get("curiosity", cur.Curiosity()))
     hyper.setdefault("ess_threshold", 0.5)
     hyper.setdefault("self_normalised", True)

@@ -73,7 +73,8 @@ def _env_steps(idata) -> int:
 
 
 def _print_summary(idata, model) -> None:
-    import numpy as np
+    import json
+
     import pandas as pd
 
     from cameo_mcmc.diagnostics import moving_target_note, summary_table
@@ -96,8 +97,21 @@ def _print_summary(idata, model) -> None:
     note = moving_target_note(idata)
     if note:
         print(f"note: {note}")
-    print(f"solved threshold: mean return >= {model.solved_threshold:g}; "
-          f"final chain points at or above it: {int(np.sum(ret[:, -1] >= model.solved_threshold))}/{acc.shape[0]}")
+    from cameo_mcmc.diagnostics.report import chain_finals, goal_paths_table
+
+    seed = int(attrs.get("seed", 0)) if str(attrs.get("seed", "")).lstrip("-").isdigit() else 0
+    finals = chain_finals(idata, model, seed=seed)
+    print(f"final policy of each chain on 100 fresh episodes (solved: mean return >= "
+          f"{model.solved_threshold:g}; T = {attrs.get('hyperparameters') and json.loads(attrs['hyperparameters']).get('temperature')})")
+    with pd.option_context("display.width", 120, "display.precision", 3):
+        print(finals.to_string())
+    print(f"solved in mean: {int(finals['solved_in_mean'].sum())}/{len(finals)} chains; "
+          f"in their best episode: {int(finals['solved_best_episode'].sum())}/{len(finals)}")
+    if "greedy_path" in finals:
+        paths = goal_paths_table(model.env, finals.attrs["paths"])
+        print("goal paths of the final policies:" + ("" if len(paths) else " none"))
+        if len(paths):
+            print(paths.to_string(index=False))
 
 
 def _sample(model, kernel: str, hyper: dict, chains: int, steps: int | None, seed: int,

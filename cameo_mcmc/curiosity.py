@@ -12,7 +12,9 @@ something new is not (large L). ``aggregation`` says how the per-step errors e_t
 more than a one-step one), or ``"standardised"`` (the per-step mean as a z-score,
 (L - m) / s, with m and s a running mean and sd of the L of the episodes scored so far:
 an exponential moving average with rate ``scale_rate``; L then has a unit of its own,
-so a weight on it does not depend on the observation scale). Phi is trained along the chain with optax (Adam by default)
+so a weight on it does not depend on the observation scale). The sd is floored at
+``scale_floor`` times the running mean: on a plateau where every episode is the same the
+spread goes to zero, and an unfloored z-score would make any novelty worth any return. Phi is trained along the chain with optax (Adam by default)
 for ``train_steps`` minibatch steps per MH step, and its parameters, optimiser state and
 observation normaliser (running mean and variance, Chan et al.'s parallel update) are a
 pytree in the kernel state.
@@ -56,12 +58,15 @@ class Curiosity:
     min_var: float = 1e-2
     aggregation: str = "mean"
     scale_rate: float = 0.05
+    scale_floor: float = 0.1
 
     def __post_init__(self):
         if self.aggregation not in AGGREGATIONS:
             raise ValueError(f"curiosity aggregation must be one of {AGGREGATIONS}, got {self.aggregation!r}")
         if not (isinstance(self.scale_rate, (int, float)) and 0 < self.scale_rate <= 1):
             raise ValueError(f"curiosity scale_rate must be in (0, 1], got {self.scale_rate!r}")
+        if not (isinstance(self.scale_floor, (int, float)) and self.scale_floor >= 0):
+            raise ValueError(f"curiosity scale_floor must be >= 0, got {self.scale_floor!r}")
         if self.inputs not in INPUTS:
             raise ValueError(f"curiosity inputs must be one of {INPUTS}, got {self.inputs!r}")
         if self.train_on not in TRAIN_ON:
@@ -149,8 +154,14 @@ def errors(config: Curiosity, state: CuriosityState, traj: Trajectories, num_act
     if config.aggregation == "sum":
         return per_step * traj.lengths.astype(per_step.dtype)
     if config.aggregation == "standardised":
-        return (per_step - state.error_mean) / jnp.sqrt(jnp.maximum(state.error_var, 1e-12))
+        return (per_step - state.error_mean) / _error_sd(config, state)
     return per_step
+
+
+def _error_sd(config: Curiosity, state: CuriosityState) -> Array:
+    """The running sd of L, floored at ``scale_floor`` x |running mean| (and 1e-6)."""
+    floor = jnp.maximum(config.scale_floor * jnp.abs(state.error_mean), 1e-6)
+    return jnp.maximum(jnp.sqrt(jnp.maximum(state.error_var, 0.0)), floor)
 
 
 def update_error_scale(config: Curiosity, state: CuriosityState, standardised: Array,
@@ -162,8 +173,7 @@ def update_error_scale(config: Curiosity, state: CuriosityState, standardised: A
     ones move it by ``scale_rate`` (an EMA: the scale adapts along the chain, as Phi does)."""
     if config.aggregation != "standardised":
         return state
-    sd = jnp.sqrt(jnp.maximum(state.error_var, 1e-12))
-    raw = standardised * sd + state.error_mean
+    raw = standardised * _error_sd(config, state) + state.error_mean
     ok = jnp.all(jnp.isfinite(raw)) & jnp.asarray(enabled)
     m_b, v_b = jnp.mean(raw), jnp.var(raw)
     first = state.error_count == 0

@@ -147,36 +147,13 @@ def mean_interval(x, level: float = 0.90) -> tuple[float, float, float]:
 # ---------------------------------------------------------------------------- one variant
 
 
-def _goal_reached(model, traj) -> np.ndarray:
-    """``[..., E]``: the episode ended on the goal (grids; False elsewhere)."""
-    from cameo_mcmc.envs.grids import GridWorld
-
-    env = model.env
-    if not isinstance(env, GridWorld):
-        return np.zeros(np.asarray(traj.mask).shape[:-1], bool)
-    last = np.maximum(np.asarray(traj.lengths) - 1, 0)
-    obs_last = np.take_along_axis(np.asarray(traj.next_obs()), last[..., None, None], axis=-2)[..., 0, :]
-    cells = np.asarray(env.index_from_obs(jax.numpy.asarray(obs_last)))
-    return (cells == env.goal) & (np.asarray(traj.lengths) > 0)
-
-
-def _evaluate(model, thetas: np.ndarray, key, episodes: int):
-    """Returns ``[M, E]`` and goal flags ``[M, E]`` of fresh episodes, one vmapped call."""
-    from cameo_mcmc.rollout import rollout
-
-    keys = jax.random.split(key, len(thetas))
-    traj = jax.jit(jax.vmap(lambda th, k: rollout(model.env, model.policy, th, k, episodes)))(
-        jax.numpy.asarray(thetas), keys)
-    return np.asarray(traj.returns(1.0)), _goal_reached(model, traj)
-
-
 def run_variant(v: Variant, sizes: Sizes, seed: int) -> dict[str, Any]:
     """Sample the variant's chains and score them; per-chain figures and their summaries."""
     import cameo_mcmc as cm
-    from cameo_mcmc.diagnostics.behaviour import (cosine_similarity, greedy_paths,
+    from cameo_mcmc.diagnostics.behaviour import (cosine_similarity, final_policies,
                                                   mean_offdiagonal, path_risk, retained)
     from cameo_mcmc.diagnostics.inference_data import env_steps
-    from cameo_mcmc.envs.grids import GridWorld, optimal_return, shortest_paths
+    from cameo_mcmc.envs.grids import GridWorld, shortest_paths
 
     t0 = time.perf_counter()
     model, algo = v.build()
@@ -190,15 +167,13 @@ def run_variant(v: Variant, sizes: Sizes, seed: int) -> dict[str, Any]:
     positions = np.asarray(result.positions)
     accepted = np.asarray(result.infos.is_accepted)
     k_final, k_late = jax.random.split(jax.random.fold_in(key, 12345))
-    final_ret, final_goal = _evaluate(model, positions[:, -1], k_final, sizes.eval_episodes)
+    final = final_policies(model, positions[:, -1], k_final, sizes.eval_episodes)
     grid = isinstance(model.env, GridWorld)
-    best_threshold = optimal_return(model.env) + model.env.move_reward if grid else model.solved_threshold
-    solved = np.asarray(model.solved(final_ret))
     per_chain = dict(
-        final_mean_return=final_ret.mean(1).tolist(),
-        solved=solved.tolist(),
-        best_episode_solved=(final_ret.max(1) >= best_threshold).tolist(),
-        goal_rate=final_goal.mean(1).tolist(),
+        final_mean_return=final["mean_return"].tolist(),
+        solved=final["solved_in_mean"].tolist(),
+        best_episode_solved=final["solved_best_episode"].tolist(),
+        goal_rate=final["goal_rate"].tolist() if grid else [float("nan")] * sizes.seeds,
         acceptance=accepted.mean(1).tolist(),
     )
     late_solved, late_n, paths, cos = [], [], [], []
@@ -207,16 +182,15 @@ def run_variant(v: Variant, sizes: Sizes, seed: int) -> dict[str, Any]:
                         max_policies=sizes.late_policies)
         if len(kept) == 0:  # no acceptance in the late half: the chain sat on one point
             kept = positions[c:c + 1, -1]
-        r, g = _evaluate(model, kept, jax.random.fold_in(k_late, c), sizes.late_episodes)
-        late_solved.append(float(np.mean(np.asarray(model.solved(r)))))
+        late = final_policies(model, kept, jax.random.fold_in(k_late, c), sizes.late_episodes)
+        late_solved.append(float(late["solved_in_mean"].mean()))
         late_n.append(len(kept))
         cos.append(mean_offdiagonal(cosine_similarity(kept)))
-        if grid:
-            reach = g.mean(1) >= 0.9  # goal-reaching policies: >= 90 % of episodes
-            for th, ok in zip(kept, reach):
-                if ok:
-                    paths.append(greedy_paths(model.env, model.policy, th[None])[0])
+        if grid:  # greedy paths of goal-reaching policies (>= 90 % of episodes on the goal)
+            paths += [p for p, ok in zip(late.attrs["paths"], late["goal_rate"] >= 0.9)
+                      if ok and p[-1] == model.env.goal]
     per_chain.update(late_solved=late_solved, late_policies=late_n, cosine=cos)
+    solved = np.asarray(per_chain["solved"])
     out: dict[str, Any] = dict(
         label=v.label, model=v.model, kernel=v.kernel, preset=v.preset, prior=str(model.prior),
         group=v.group, env=dict(model.options), hyper=_jsonable(algo.hyperparameters),

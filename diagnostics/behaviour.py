@@ -179,3 +179,47 @@ def path_risk(env: GridWorld, path: tuple[int, ...]) -> str:
                 near += 1
                 break
     return "edge" if near > 2 else "safe"  # start and goal cells touch the cliff anyway
+
+
+def goal_reached(env, traj) -> np.ndarray:
+    """``[..., E]`` bool: the episode ended on the goal cell (grids; all False elsewhere)."""
+    if not isinstance(env, GridWorld):
+        return np.zeros(np.asarray(traj.mask).shape[:-1], bool)
+    lengths = np.asarray(traj.lengths)
+    last = np.maximum(lengths - 1, 0)
+    nxt = np.asarray(traj.next_obs())
+    obs_last = np.take_along_axis(nxt, last[..., None, None], axis=-2)[..., 0, :]
+    return (np.asarray(env.index_from_obs(jnp.asarray(obs_last))) == env.goal) & (lengths > 0)
+
+
+def final_policies(model, thetas: np.ndarray, rng_key, num_episodes: int = 100):
+    """One row per policy (e.g. each chain's final theta) scored on ``num_episodes`` fresh
+    episodes: mean return, best episode, whether it solves in mean (``model.solved``) and in
+    its best episode (the target E[exp(G/T)] is risk-seeking: a policy can win on its best
+    episode and fail in mean), the goal rate, and on the grids its greedy path and its kind
+    (edge/safe). A ``pandas.DataFrame``."""
+    import pandas as pd
+
+    thetas = np.asarray(thetas)
+    keys = jax.random.split(rng_key, len(thetas))
+    traj = jax.jit(jax.vmap(lambda th, k: rollout(model.env, model.policy, th, k, num_episodes)))(
+        jnp.asarray(thetas), keys)
+    ret = np.asarray(traj.returns(1.0))
+    grid = isinstance(model.env, GridWorld)
+    best_threshold = model.solved_threshold
+    df = pd.DataFrame({
+        "mean_return": ret.mean(1), "best_return": ret.max(1),
+        "solved_in_mean": np.asarray(model.solved(ret)), "solved_best_episode": ret.max(1) >= best_threshold,
+    })
+    if grid:
+        df["goal_rate"] = goal_reached(model.env, traj).mean(1)
+        paths = greedy_paths(model.env, model.policy, thetas)
+        df["greedy_moves"] = [len(p) - 1 if p[-1] == model.env.goal else -1 for p in paths]
+        df["greedy_path"] = [path_kind(model.env, p) for p in paths]
+        df.attrs["paths"] = paths
+    return df
+
+
+def path_kind(env: GridWorld, path: tuple[int, ...]) -> str:
+    """"edge"/"safe" for a path that ends on the goal, else "no goal"."""
+    return path_risk(env, path) if path and path[-1] == env.goal else "no goal"

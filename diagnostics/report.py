@@ -75,6 +75,24 @@ def behaviour_summary(idata, model, *, num_episodes: int = 30, max_policies: int
     return out
 
 
+def chain_finals(idata, model, *, num_episodes: int = 100, seed: int = 0) -> pd.DataFrame:
+    """Each chain's final policy on ``num_episodes`` fresh episodes
+    (``behaviour.final_policies``): solved in mean and in its best episode, goal rate, path."""
+    final = idata.posterior["theta"].values[:, -1]
+    df = bh.final_policies(model, final, jax.random.fold_in(jax.random.key(seed), 99), num_episodes)
+    df.index.name = "chain"
+    return df
+
+
+def goal_paths_table(env, paths) -> pd.DataFrame:
+    """Distinct greedy paths that end on the goal: moves, edge/safe, how many policies take
+    each, and the cells (gymnasium numbering)."""
+    at_goal = [tuple(p) for p in paths if p and p[-1] == env.goal]
+    rows = [{"moves": len(p) - 1, "kind": bh.path_risk(env, p), "policies": at_goal.count(p),
+             "cells": " ".join(map(str, p))} for p in sorted(set(at_goal), key=lambda p: (len(p), p))]
+    return pd.DataFrame(rows, columns=["moves", "kind", "policies", "cells"])
+
+
 def _png(fig) -> str:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=90)
@@ -163,6 +181,21 @@ def report(idata, path: str | os.PathLike, *, comparison: list[dict] | None = No
     acc = acceptance(idata)
     parts.append("<p>Acceptance rate per chain: " + ", ".join(f"{a:.3f}" for a in acc) + "</p>")
 
+    if model is not None:
+        finals = chain_finals(idata, model, seed=seed)
+        parts.append("<h2>Final policy of each chain</h2>")
+        parts.append(
+            f"<p>Each chain's last θ on 100 fresh episodes. <i>Solved in mean</i>: mean return ≥ "
+            f"{model.solved_threshold:g} (the model's threshold); <i>solved in its best episode</i>: the best "
+            f"of those episodes reaches it. The target E[exp(G/T)] (T = "
+            f"{hyper.get('temperature', '?')}) is risk-seeking: a policy can win on its best episode and "
+            f"fail in mean. Solved in mean: <b>{int(finals['solved_in_mean'].sum())} of {len(finals)}</b> "
+            f"chains; in the best episode: {int(finals['solved_best_episode'].sum())} of {len(finals)}.</p>")
+        parts.append(_table(finals.drop(columns=[], errors="ignore")))
+        if "greedy_path" in finals:
+            parts.append("<p>Goal paths of the final policies (greedy actions):</p>"
+                         + _table(goal_paths_table(model.env, finals.attrs["paths"])))
+
     parts.append("<h2>Chains</h2>")
     parts.append(_img(plots.chain_curves(idata), "Return of every new θ and of the current policy, "
                       "count of retained θ, prediction error (paper Figs. 1 and 3)"))
@@ -198,6 +231,8 @@ def report(idata, path: str | os.PathLike, *, comparison: list[dict] | None = No
                     f"({s['shortest_moves']} moves). Among the distinct goal paths: "
                     f"{s['path_risk']['edge']} walk along the hazard (edge), "
                     f"{s['path_risk']['safe']} keep away (safe).</p>")
+                parts.append("<p>The distinct goal paths of the retained policies:</p>"
+                             + _table(goal_paths_table(model.env, s["paths"])))
                 parts.append(_img(plots.visitation_heatmap(model.env, s["behaviour"].visits, s["retained"]),
                                   "State-visitation frequency over retained policies (paper Fig. 5)"))
             prof = s["profile"]

@@ -1,6 +1,7 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 import cameo_mcmc as cm
 from cameo_mcmc import curiosity as cur
@@ -73,7 +74,7 @@ def test_aggregations_sum_and_standardised():
     mean = np.asarray(cur.errors(base, st, tr, 4))
     got_sum = np.asarray(cur.errors(cur.Curiosity(aggregation="sum"), st, tr, 4))
     np.testing.assert_allclose(got_sum, mean * np.asarray(tr.lengths), rtol=1e-5)
-    std_cfg = cur.Curiosity(aggregation="standardised", scale_rate=0.5)
+    std_cfg = cur.Curiosity(aggregation="standardised", scale_rate=0.5, scale_floor=0.0)
     # Before any statistics: mean 0, variance 1, so L is the raw per-step mean.
     np.testing.assert_allclose(cur.errors(std_cfg, st, tr, 4), mean, rtol=1e-6)
     st1 = cur.update_error_scale(std_cfg, st, cur.errors(std_cfg, st, tr, 4))
@@ -96,3 +97,16 @@ def test_aggregations_sum_and_standardised():
 
     with pytest.raises(ValueError, match="aggregation"):
         cur.Curiosity(aggregation="max")
+
+
+def test_standardised_sd_is_floored_on_a_plateau():
+    """Identical episodes (a chain stuck on one deterministic policy) give zero spread; the
+    z-score must stay bounded (floor = scale_floor x |mean|). Fails if the sd could reach 0."""
+    env, tr = _traj("cliff", n=4)
+    cfg = cur.Curiosity(aggregation="standardised")
+    st = cur.init(cfg, jax.random.key(0), env.obs_size, env.num_actions)
+    same = jnp.full(6, 2.0)
+    st1 = cur.update_error_scale(cfg, st, same)  # first batch: mean 2, variance 0
+    assert float(st1.error_var) < 1e-9
+    z = (3.0 - 2.0) / float(cur._error_sd(cfg, st1))
+    assert z == pytest.approx(1.0 / (0.1 * 2.0))

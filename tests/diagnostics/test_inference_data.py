@@ -24,7 +24,8 @@ def test_groups_variables_and_round_trip(grid_run, tmp_path):
     np.testing.assert_array_equal(post["mean_return"].values[acc], prop[acc])
     attrs = post.attrs
     assert attrs["model"] == "gridworld" and attrs["kernel"] == "cameo" and attrs["seed"] == 0
-    assert json.loads(attrs["hyperparameters"])["mu"] == 0.5
+    hyper = json.loads(attrs["hyperparameters"])
+    assert hyper["mu"] == 1.0 and hyper["curiosity_weight"] == 1.0  # the default preset, recorded
     assert "jax" in json.loads(attrs["package_versions"])
     assert attrs["target_moves"] == 1
     path = dg.save(idata, tmp_path / "run" / "samples.nc")
