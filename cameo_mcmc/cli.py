@@ -36,7 +36,9 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 KERNELS = ("cameo", "mcwm", "pm")
-HYPER_FLAGS = ("sigma", "temperature", "num_episodes", "gamma", "mu", "evaluation", "freeze_after")
+HYPER_FLAGS = ("sigma", "temperature", "num_episodes", "gamma", "mu", "evaluation", "freeze_after",
+               "curiosity_weight")
+CAMEO_FLAGS = ("mu", "evaluation", "freeze_after", "curiosity_weight", "aggregation")
 
 
 class CLIError(Exception):
@@ -48,12 +50,20 @@ def _fail(message: str) -> int:
     return 2
 
 
-def _model(name: str):
+def _model(name: str, preset: str = "default", prior: str | None = None, pit: str | None = None):
     from cameo_mcmc import models
 
     if name not in models.NAMES:
         raise CLIError(f"unknown model {name!r}; choose from {', '.join(models.NAMES)}")
-    return models.get(name)
+    kw = {}
+    if pit is not None:
+        if name not in ("cliff", "gridworld"):
+            raise CLIError(f"--pit is a grid option (cliff, gridworld), not one of {name}")
+        kw["pit"] = pit
+    try:
+        return models.get(name, preset=preset, prior=prior, **kw)
+    except ValueError as e:
+        raise CLIError(str(e)) from None
 
 
 def _algorithm(model, kernel: str, hyper: dict):
@@ -61,8 +71,11 @@ def _algorithm(model, kernel: str, hyper: dict):
 
     hyper = {k: v for k, v in hyper.items() if v is not None}
     if kernel == "cameo":
+        if "aggregation" in hyper:
+            hyper["curiosity"] = {**(model.defaults.get("curiosity") or {}),
+                                  "aggregation": hyper.pop("aggregation")}
         return cm.cameo(model, **hyper)
-    for k in ("mu", "evaluation", "freeze_after"):
+    for k in CAMEO_FLAGS:
         if k in hyper:
             raise CLIError(f"--{k.replace('_', '-')} is a CAMEO option, not one of {kernel}")
     return cm.mcwm(model, refresh_current=(kernel == "mcwm"), **hyper)
@@ -148,24 +161,26 @@ def _sample_budget(algorithm, model, chains, seed, budget, progress):
 def _run(args: argparse.Namespace) -> int:
     from cameo_mcmc.diagnostics import report, save
 
-    model = _model(args.model)
-    hyper = {k: getattr(args, k) for k in HYPER_FLAGS}
-    idata = _sample(model, args.kernel, hyper, args.chains, args.steps, args.seed, not args.no_progress)
+    model = _model(args.model, args.preset, args.prior, args.pit)
+    hyper = {k: getattr(args, k) for k in HYPER_FLAGS + ("aggregation",)}
+    kernel = args.kernel or model.defaults.get("kernel", "cameo")
+    idata = _sample(model, kernel, hyper, args.chains, args.steps, args.seed, not args.no_progress)
     _print_summary(idata, model)
     comparison = None
-    if args.kernel == "cameo" and not args.no_compare:
+    if kernel != "mcwm" and not args.no_compare:
         import pandas as pd
 
         from cameo_mcmc.diagnostics.report import comparison_row, comparison_table
 
         budget = _env_steps(idata)
         print(f"MCwM with the same budget ({budget:,} env steps) for the report's comparison table")
-        baseline = _sample(model, "mcwm", {}, args.chains, None, args.seed, False, budget=budget)
+        shared = {k: hyper[k] for k in ("sigma", "temperature", "num_episodes", "gamma")}
+        baseline = _sample(model, "mcwm", shared, args.chains, None, args.seed, False, budget=budget)
         comparison = [comparison_row(idata, model, seed=args.seed),
                       comparison_row(baseline, model, seed=args.seed)]
         with pd.option_context("display.width", 160, "display.precision", 3):
             print(comparison_table(comparison).to_string(index=False))
-    out = args.out or os.path.join("runs", f"{model.name}-{args.kernel}")
+    out = args.out or os.path.join("runs", f"{model.name}-{kernel}")
     samples = save(idata, os.path.join(out, "samples.nc"))
     html = report(idata, os.path.join(out, "report.html"), seed=args.seed, comparison=comparison)
     print(f"wrote {samples} and {html}")
@@ -303,6 +318,15 @@ def _hyper_flags(p: argparse.ArgumentParser) -> None:
                    help="CAMEO: how the proposal is scored")
     p.add_argument("--freeze-after", dest="freeze_after", type=int, default=None,
                    help="CAMEO: stop training the curiosity network after this step")
+    p.add_argument("--curiosity-weight", dest="curiosity_weight", type=float, default=None,
+                   help="CAMEO: lambda in R = mu G + lambda L (default: the preset's; paper: 1 - mu)")
+    p.add_argument("--aggregation", choices=("mean", "sum", "standardised"), default=None,
+                   help="CAMEO: how Phi's per-step errors make L")
+    p.add_argument("--preset", choices=("default", "paper"), default="default",
+                   help="the model's preset: default (the study's best) or paper (the paper as we read it)")
+    p.add_argument("--prior", default=None, help="box, box:WIDTH, normal:SCALE or flat (default: the preset's)")
+    p.add_argument("--pit", choices=("terminal", "restart"), default=None,
+                   help="grids: a hazard ends the episode, or sends back to the start (default: the preset's)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -319,8 +343,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="sample a model, print a summary, write samples.nc and report.html")
     run.add_argument("model", help="cartpole, acrobot, cliff or gridworld")
-    run.add_argument("--kernel", choices=KERNELS, default="cameo",
-                     help="cameo (Algorithm 2, default), mcwm (Algorithm 1) or pm (exact pseudo-marginal)")
+    run.add_argument("--kernel", choices=KERNELS, default=None,
+                     help="cameo (Algorithm 2), mcwm (Algorithm 1) or pm (exact pseudo-marginal); "
+                          "default: the model's (models.get(MODEL).defaults['kernel'], chosen by the "
+                          "reproduction study)")
     run.add_argument("--chains", type=int, default=4, help="number of chains (default 4)")
     run.add_argument("--steps", type=int, default=None,
                      help="MH steps per chain (default: the model's, e.g. 200 for cartpole)")
@@ -329,7 +355,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="folder for samples.nc and report.html (default runs/MODEL-KERNEL)")
     _hyper_flags(run)
     run.add_argument("--no-compare", action="store_true",
-                     help="cameo: skip the MCwM run with the same env-step budget for the report's table")
+                     help="skip the MCwM run with the same env-step budget for the report's table")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.set_defaults(func=_run)
 

@@ -66,14 +66,16 @@ class Sizes:
     late_policies: int  # retained policies per chain scored (late half)
     late_episodes: int
     max_steps: int  # MH-step cap on the grids (reported when it binds)
+    main_job_runs: int  # independent runs of the README's main job
+    main_job_steps: int | None  # None: the model's default K
 
 
 FULL = Sizes(seeds=8, grid_budget={"cliff": 4_000_000, "gridworld": 400_000},
              control_steps={"cartpole": 200, "acrobot": 500}, eval_episodes=100,
-             late_policies=16, late_episodes=20, max_steps=6000)
+             late_policies=16, late_episodes=20, max_steps=6000, main_job_runs=8, main_job_steps=None)
 QUICK = Sizes(seeds=2, grid_budget={"cliff": 20_000, "gridworld": 10_000},
               control_steps={"cartpole": 10, "acrobot": 10}, eval_episodes=10,
-              late_policies=4, late_episodes=5, max_steps=200)
+              late_policies=4, late_episodes=5, max_steps=200, main_job_runs=1, main_job_steps=10)
 
 _LAMBDA_STD = dict(mu=1.0, curiosity_weight=1.0, curiosity=dict(aggregation="standardised"))
 
@@ -82,14 +84,27 @@ def variants(grids: tuple[str, ...] = ("cliff", "gridworld"),
              controls: tuple[str, ...] = ("cartpole", "acrobot")) -> list[Variant]:
     """The study's rows: the paper's setting (MCwM and CAMEO), the default preset, and the
     ablation of the default, one ingredient at a time."""
-    out = [Variant(f"{c}: MCwM (paper)", c, "mcwm", preset="paper") for c in controls]
+    from cameo_mcmc import models
+
+    out = []
+    for c in controls:
+        out.append(Variant(f"{c}: MCwM (paper)", c, "mcwm", preset="paper"))
+        if models.get(c).options != models.get(c, preset="paper").options or \
+                models.get(c).prior != models.get(c, preset="paper").prior:
+            out.append(Variant(f"{c}: MCwM (default preset)", c, "mcwm", group="default"))
     for g in grids:
         out += [
             Variant("MCwM, paper preset", g, "mcwm", preset="paper", group="paper"),
             Variant("CAMEO, paper preset (box, mu=0.5, mean L, terminal pit)", g, "cameo",
                     preset="paper", group="paper"),
             Variant("MCwM, default preset", g, "mcwm", group="default"),
-            Variant("CAMEO, default preset", g, "cameo", group="default"),
+            Variant("exact PM, default preset (the main job's kernel; lambda = 0)", g, "pm", group="default"),
+            Variant("CAMEO, default preset (lambda = 1, standardised L)", g, "cameo", group="default"),
+            # prior and pit, for the main job's kernel
+            Variant("exact PM, prior: box (paper)", g, "pm", prior="box", group="ablation: prior"),
+            Variant("exact PM, prior: box:5 (a wider box)", g, "pm", prior="box:5", group="ablation: prior"),
+            Variant("exact PM, pit: terminal (ours before)", g, "pm", env=dict(pit="terminal"),
+                    group="ablation: pit"),
             # prior
             Variant("prior: box (paper)", g, "cameo", prior="box", group="ablation: prior"),
             Variant("prior: box:5 (a wider box)", g, "cameo", prior="box:5", group="ablation: prior"),
@@ -100,7 +115,6 @@ def variants(grids: tuple[str, ...] = ("cliff", "gridworld"),
             Variant("L: sum over steps", g, "cameo", hyper=dict(curiosity=dict(aggregation="sum")),
                     group="ablation: L aggregation"),
             # curiosity weight at a fixed extrinsic temperature (mu = 1, T fixed)
-            Variant("lambda = 0 (exact PM, no curiosity)", g, "pm", group="ablation: curiosity weight"),
             Variant("lambda = 3", g, "cameo", hyper=dict(curiosity_weight=3.0),
                     group="ablation: curiosity weight"),
             Variant("mu = 0.5 mixing, R = 0.5 G + 0.5 L (G at T / mu)", g, "cameo",
@@ -231,6 +245,70 @@ def _jsonable(x):
     return repr(x)
 
 
+def main_job(sizes: Sizes, seed: int, chains: int = 4) -> dict[str, Any]:
+    """The README's main job, ``cameo-mcmc run cliff`` (the model's default kernel, 4 chains,
+    its default K, final policies on 100 fresh episodes), repeated for ``main_job_runs``
+    independent seeds: how many chains each run ends solved."""
+    import cameo_mcmc as cm
+    from cameo_mcmc import models
+    from cameo_mcmc.diagnostics.behaviour import final_policies
+
+    model = models.get("cliff")
+    kernel = model.defaults.get("kernel", "cameo")
+    algo = cm.cameo(model) if kernel == "cameo" else cm.mcwm(model, refresh_current=kernel == "mcwm")
+    steps = sizes.main_job_steps or model.defaults["num_steps"]
+    solved, walls = [], []
+    for i in range(sizes.main_job_runs):
+        t0 = time.perf_counter()
+        key = jax.random.key(seed + 1000 + i)
+        r = cm.sample(algo, key, num_chains=chains, num_steps=steps, progress=False)
+        final = final_policies(model, np.asarray(r.final_state.position), jax.random.fold_in(key, 99), 100)
+        solved.append(int(final["solved_in_mean"].sum()))
+        walls.append(time.perf_counter() - t0)
+    ok = sum(k >= 3 for k in solved)
+    return dict(kernel=kernel, chains=chains, steps=steps, solved_per_run=solved,
+                runs_meeting=wilson(ok, len(solved)), chain_solved=wilson(sum(solved), chains * len(solved)),
+                wall_s=walls, seeds=[seed + 1000 + i for i in range(sizes.main_job_runs)])
+
+
+def targets(rows: list[dict], job: dict | None) -> list[dict]:
+    """The sparse-grids issue's targets, each with our figure and met / not met."""
+    out = []
+
+    def add(target, ours, met):
+        out.append(dict(target=target, ours=ours, verdict="met" if met else "not met"))
+
+    if job is not None:
+        add(f"`cameo-mcmc run cliff` ({job['kernel']}, {job['chains']} chains x {job['steps']} steps): "
+            ">= 3 of 4 chains solved",
+            f"{sum(k >= 3 for k in job['solved_per_run'])} of {len(job['solved_per_run'])} runs "
+            f"(solved chains per run {job['solved_per_run']}; chains solved {_fmt(job['chain_solved'], True)}; "
+            f"wall {np.mean(job['wall_s']):.0f} s per run, compilation included)",
+            job["runs_meeting"][0] >= 0.5)
+    main = "exact PM, default preset (the main job's kernel; lambda = 0)"
+    g = _find(rows, "gridworld", main)
+    if g is not None:
+        add("gridworld: >= 75 % of late retained draws solve (8 chains)", _fmt(g["late_solved"], True),
+            g["late_solved"][0] >= 0.75)
+        add("gridworld: greedy paths of retained policies cover >= 6 of the 8 shortest paths",
+            f"{g['paths']['shortest_found']} of {g['paths']['shortest_total']}", g["paths"]["shortest_found"] >= 6)
+    c = _find(rows, "cliff", main)
+    if c is not None:
+        add("cliff: among goal-reaching retained policies, the edge path and a safe path both appear",
+            f"{c['paths']['edge']} edge, {c['paths']['safe']} safe distinct goal paths (lengths {c['paths']['lengths']})",
+            c["paths"]["edge"] >= 1 and c["paths"]["safe"] >= 1)
+    cp = _find(rows, "cartpole", "cartpole: MCwM (default preset)") or _find(rows, "cartpole", "cartpole: MCwM (paper)")
+    if cp is not None:
+        k = int(round(cp["solved"][0] * cp["chains"]))
+        add(f"cartpole: >= 6 of 8 chains solved by K = {cp['mh_steps']} ({cp['preset']} preset)",
+            f"{k} of {cp['chains']}", k >= 6)
+    ac = _find(rows, "acrobot", "acrobot: MCwM (paper)")
+    if ac is not None:
+        add("acrobot: mean final return over 8 chains >= -80 at K = 500", _fmt(ac["final_mean_return"]),
+            ac["final_mean_return"][0] >= -80)
+    return out
+
+
 # ---------------------------------------------------------------------------- the claims
 
 
@@ -259,6 +337,7 @@ def claims(rows: list[dict]) -> list[dict]:
     out = []
     for name, label, test in (
         ("cartpole", "cartpole: MCwM (paper)", "solved"),
+        ("cartpole", "cartpole: MCwM (default preset)", "solved"),
         ("acrobot", "acrobot: MCwM (paper)", "return"),
     ):
         r = _find(rows, name, label)
@@ -267,7 +346,7 @@ def claims(rows: list[dict]) -> list[dict]:
         if test == "solved":
             p, lo, hi = r["solved"]
             verdict = "reproduced" if lo >= 0.5 else ("partly" if hi >= 0.5 else "not reproduced")
-            out.append(dict(claim=f"Cartpole is solved by MCwM at K = {r['mh_steps']} (Sec. V-A)",
+            out.append(dict(claim=f"Cartpole is solved by MCwM at K = {r['mh_steps']} (Sec. V-A; {r['preset']} preset)",
                             ours=f"{_fmt(r['solved'], True)} of chains solved (mean of 100 episodes >= 475)",
                             verdict=verdict))
         else:
@@ -278,7 +357,8 @@ def claims(rows: list[dict]) -> list[dict]:
                             verdict=verdict))
     for g in ("cliff", "gridworld"):
         for preset in ("paper", "default"):
-            c = _find(rows, g, f"CAMEO, {preset} preset" + (" (box, mu=0.5, mean L, terminal pit)" if preset == "paper" else ""))
+            c = _find(rows, g, f"CAMEO, {preset} preset" + (" (box, mu=0.5, mean L, terminal pit)" if preset == "paper"
+                                                           else " (lambda = 1, standardised L)"))
             m = _find(rows, g, f"MCwM, {preset} preset")
             if c is None or m is None:
                 continue
@@ -347,10 +427,12 @@ def _html_table(t: list[list[str]]) -> str:
     return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
-def write(rows: list[dict], out: str, *, command: str, sizes: Sizes, seed: int, wall_s: float) -> dict:
+def write(rows: list[dict], out: str, *, command: str, sizes: Sizes, seed: int, wall_s: float,
+          job: dict | None = None) -> dict:
     """``out/reproduction.md``, ``out/reproduction.html`` and ``out/reproduction.json``."""
     os.makedirs(out, exist_ok=True)
     cl = claims(rows)
+    tg = targets(rows, job)
     machine = f"{platform.machine()}, {os.cpu_count()} cores, {platform.system()}, jax {jax.__version__} on {jax.devices()[0].platform}"
     intro = (
         f"Command: `{command}`  \nMachine: {machine}  \nStudy seed: {seed} (the defaults were chosen on "
@@ -367,9 +449,12 @@ def write(rows: list[dict], out: str, *, command: str, sizes: Sizes, seed: int, 
         f"acrobot -100); 'best episode solved' = the best of those episodes is.")
     claim_t = [["claim of the paper", "our figure (90 % interval)", "verdict"]] + \
         [[c["claim"], c["ours"], c["verdict"]] for c in cl]
+    target_t = [["target (the sparse-grids issue)", "our figure", "verdict"]] + \
+        [[t["target"], t["ours"], t["verdict"]] for t in tg]
     table = _table(rows)
     md = "\n\n".join([
         "# CAMEO reproduction study", intro, "## The paper's claims", _markdown_table(claim_t),
+        "## The project's targets", _markdown_table(target_t),
         "## All variants (grids: every row at the same env-step budget)", _markdown_table(table),
     ]) + "\n"
     style = ("body{font-family:sans-serif;max-width:1400px;margin:auto}table{border-collapse:collapse;"
@@ -380,10 +465,12 @@ def write(rows: list[dict], out: str, *, command: str, sizes: Sizes, seed: int, 
     html = (f"<!doctype html><html><head><meta charset='utf-8'><title>CAMEO reproduction</title>"
             f"<style>{style}</style></head><body><h1>CAMEO reproduction study</h1>"
             f"<p>{intro_html}</p><h2>The paper's claims</h2>{_html_table(claim_t)}"
+            f"<h2>The project's targets</h2>{_html_table(target_t)}"
             f"<h2>All variants</h2>{_html_table(table)}</body></html>")
     paths = {}
     for name, text in (("reproduction.md", md), ("reproduction.html", html),
-                       ("reproduction.json", json.dumps(dict(rows=_jsonable(rows), claims=cl), indent=1))):
+                       ("reproduction.json", json.dumps(dict(rows=_jsonable(rows), claims=cl, targets=tg,
+                                                     main_job=_jsonable(job)), indent=1))):
         p = os.path.join(out, name)
         tmp = p + ".tmp"
         with open(tmp, "w") as f:
@@ -416,4 +503,9 @@ def reproduce(out: str, *, quick: bool = False, seed: int = 2026, models_: tuple
             r = rows[-1]
             print(f"[{i + 1}/{len(todo)}] {v.model:9} {v.label:55} solved {_fmt(r['solved'], True):18} "
                   f"return {_fmt(r['final_mean_return']):24} {r['wall_s']:.0f} s", file=sys.stderr, flush=True)
-    return write(rows, out, command=command, sizes=sizes, seed=seed, wall_s=time.perf_counter() - t0)
+    job = None
+    if "cliff" in grids and "default" in groups:
+        job = main_job(sizes, seed)
+        if progress:
+            print(f"main job: solved chains per run {job['solved_per_run']}", file=sys.stderr, flush=True)
+    return write(rows, out, command=command, sizes=sizes, seed=seed, wall_s=time.perf_counter() - t0, job=job)

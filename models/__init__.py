@@ -68,9 +68,13 @@ _PAPER = {
 _GRID_DEFAULT = dict(
     env=dict(obs=_GRID_OBS, pit="restart"),
     prior="flat",
-    defaults=dict(num_steps=4000, mu=1.0, curiosity_weight=1.0, refresh_current=False,
+    defaults=dict(kernel="pm", num_steps=4000, mu=1.0, curiosity_weight=1.0, refresh_current=False,
                   curiosity=dict(aggregation="standardised")),
 )
+
+# preset="default" on cartpole: the box prior held the balancing policies back (tuning
+# seeds 1-2, 8 chains x K = 200, MCwM: box 1/8 solved, flat 3/8 and 2/8).
+_CONTROL_DEFAULT = {"cartpole": dict(prior="flat")}
 
 _THRESHOLDS = {"cartpole": 475.0, "acrobot": -100.0}
 
@@ -89,6 +93,8 @@ def get(name: str, *, preset: str = "default", prior: Any = None,
     spec: dict = {}
     if name in ("cliff", "gridworld"):
         spec = _PAPER[name] if preset == "paper" else _GRID_DEFAULT
+    elif preset == "default":
+        spec = _CONTROL_DEFAULT.get(name, {})
     env_kwargs = {**spec.get("env", {}), **env_kwargs}
     if env_kwargs.get("rewards") == "gymnasium":
         env_kwargs.pop("pit", None)  # CliffWalking-v1's own rule

@@ -15,8 +15,10 @@ def test_run_prints_per_chain_table(capsys, tmp_path):
     assert main(["run", "gridworld", "--kernel", "mcwm", "--chains", "2", "--steps", "5",
                  "--num-episodes", "3", "--no-progress", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert "acceptance" in out and "solved threshold" in out
-    assert len([l for l in out.splitlines() if l.strip().startswith(("0 ", "1 "))]) == 2
+    assert "acceptance" in out and "final policy of each chain on 100 fresh episodes" in out
+    assert "solved in mean: " in out and "goal paths of the final policies" in out
+    # One row per chain in the chain table and in the final-policy table.
+    assert len([l for l in out.splitlines() if l.strip().startswith(("0 ", "1 "))]) == 4
 
 
 def test_bad_input_is_one_line_and_status_2(capsys):
@@ -29,7 +31,7 @@ def test_bad_input_is_one_line_and_status_2(capsys):
 
 
 def test_help_on_every_command():
-    for args in ([], ["demo"], ["run"], ["report"], ["compare"], ["bench"]):
+    for args in ([], ["demo"], ["run"], ["report"], ["compare"], ["bench"], ["reproduce"]):
         r = subprocess.run([sys.executable, "-m", "cameo_mcmc.cli", *args, "--help"],
                            capture_output=True, text=True)
         assert r.returncode == 0 and "usage" in r.stdout
