@@ -244,10 +244,11 @@ def report(idata, path: str | os.PathLike, *, comparison: list[dict] | None = No
             parts.append(_img(plots.cosine_heatmap(s["similarity"]),
                               "Cosine similarity between retained θ (paper Figs. 2 and 4)"))
     if comparison:
-        parts.append("<h2>CAMEO vs MCwM</h2>")
+        parts.append(f"<h2>{html.escape(str(attrs.get('kernel')))} vs MCwM</h2>")
         parts.append("<p>Same env-step budget for each kernel.</p>" + _table(comparison_table(comparison)))
-        parts.append('<div class="note">CAMEO\'s target moves while its curiosity network '
-                     'trains: its R-hat is that of an adaptive chain.</div>')
+        if attrs.get("kernel") == "cameo":
+            parts.append('<div class="note">CAMEO\'s target moves while its curiosity network '
+                         'trains: its R-hat is that of an adaptive chain.</div>')
 
     doc = (f"<!doctype html><html><head><meta charset='utf-8'><title>cameo-mcmc report</title>"
            f"<style>{CSS}</style></head><body>{''.join(parts)}{LOAD_CHECK}</body></html>")

@@ -23,9 +23,40 @@ final policy solves the task):
   mu = 0.5, T = 1: final return 1.9, 37 % of retained policies solved (mu = 0.2: 26 %,
   mu = 0.8: 19 %); T = 5 makes curiosity win and the policies wander (return -49).
   Default obs = "coords", mu = 0.5, T = 1.
-- cliff, same settings: neither kernel reached the goal within 500 steps (MCwM final
-  return -40, CAMEO mu = 0.2/0.5: -22/-29, no retained policy solved; one-hot cells:
-  -12 to -31). The defaults follow the gridworld's; the cliff needs longer chains.
+- cliff, same settings (before the presets): neither kernel reached the goal within 500
+  steps (MCwM final return -40, CAMEO mu = 0.2/0.5: -22/-29; one-hot cells: -12 to -31).
+
+Presets (``models.get(name, preset=...)``): ``"paper"`` is the paper as DESIGN.md reads it
+(box prior, R = mu G + (1 - mu) L with the per-step-mean L, terminal pit, one-hot cells,
+refreshed estimates); ``"default"`` is what the reproduction study found to work. On the
+grids the default differs in four ingredients, each an option with tested semantics:
+``pit="restart"``, ``prior="flat"``, coords observations and the exact pseudo-marginal
+kernel (``defaults["kernel"] = "pm"``: ``cameo-mcmc run cliff`` runs it); CAMEO, when asked
+for, runs with mu = 1 and ``curiosity_weight=1`` on the standardised L (G keeps its
+temperature), exact (``refresh_current=False``), K = 4000. On cartpole the default prior is
+flat. Evidence (tuning seeds 0-3; the report seeds are the study's, 2026+):
+
+- ``cameo-mcmc reproduce --seed 0 --models cliff gridworld`` (8 chains per row, 4M env steps
+  per cliff chain, capped at 6000 MH steps): cliff, final policy solved in mean for
+  0/8 chains under both paper presets (every chain on the one-move suicide, return -10, or
+  near it); MCwM with the default preset 0/8 (all on the -100 plateau); exact PM 3/8;
+  CAMEO (lambda = 1, standardised L) 1/8, with the per-step-mean L 1/8, sum 1/8,
+  lambda = 3 1/8, mu = 0.5 mixing 2/8, refreshed current 0/8, terminal pit 0/8; box prior
+  0/8, box:5 0/8, normal:5 0/8. Gridworld: MCwM and CAMEO with the default preset 8/8,
+  both paper presets 0/8.
+- Probes (``8 chains x 2000-6000 steps``, seeds 1 and 2, ``cliff``): exact PM flat restart
+  3/8 and 1/8 solved; CAMEO lambda = 1 standardised 3/8 and 1/8; terminal pit 0/8 (all at
+  -10); T = 2, 3 no better; T = 20, 50: 0/8 (all chains on the -100 plateau); sigma 0.25
+  or 1.0 no better; N = 50, box:3, box:5, normal:2/3/5 priors: 0-2/8 (no plateau, but
+  sticky exact chains, acceptance 0.04-0.2, stochastic policies at -5 to -40); a mixture
+  proposal (10 % jumps of sd 3 or 10): 0/8. Why chains fail: a chain whose policy learns
+  to stay at the start (return -100 exactly, no noise) sits on a plateau where every
+  neighbour is as good, and with the flat prior its norm diffuses (|theta| 4 -> 30 in 50
+  steps), so sigma = 0.5 proposals stop changing its behaviour; about half the chains fall
+  there in their first 50 steps. Chains that escape it end on a deterministic path: the
+  edge (return -2, solved) or a safe row (-4, -6).
+- cartpole (seeds 1, 2, 8 chains, K = 200, MCwM): box prior 1/8 solved, flat 3/8 and 2/8;
+  T = 5, 25, 100 worse; exact PM no better.
 
 ``solved(returns)``: the mean undiscounted return of evaluation episodes reaches
 gymnasium's threshold (CartPole-v1 475, Acrobot-v1 -100) or, on the grids, the optimal

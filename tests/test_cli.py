@@ -28,6 +28,12 @@ def test_bad_input_is_one_line_and_status_2(capsys):
     assert main(["run", "cliff", "--sigma", "-1", "--no-progress"]) == 2
     assert "sigma must be > 0" in capsys.readouterr().err
     assert main(["run", "cliff", "--chains", "0"]) == 2
+    assert main(["run", "cartpole", "--pit", "restart", "--no-progress"]) == 2
+    assert "grid option" in capsys.readouterr().err
+    assert main(["run", "cliff", "--prior", "box:-1", "--no-progress"]) == 2
+    assert "prior" in capsys.readouterr().err
+    assert main(["run", "cliff", "--kernel", "pm", "--mu", "0.5", "--no-progress"]) == 2
+    assert "CAMEO option" in capsys.readouterr().err
 
 
 def test_help_on_every_command():
@@ -39,12 +45,14 @@ def test_help_on_every_command():
 
 def test_run_writes_samples_and_report_then_report_rebuilds(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["run", "gridworld", "--chains", "2", "--steps", "30", "--num-episodes", "4",
-                 "--out", str(out), "--no-progress"]) == 0
+    assert main(["run", "gridworld", "--kernel", "cameo", "--chains", "2", "--steps", "30",
+                 "--num-episodes", "4", "--out", str(out), "--no-progress"]) == 0
     assert (out / "samples.nc").exists() and (out / "report.html").exists()
     text = capsys.readouterr().out
     assert "r_hat" in text and "note: CAMEO's target moves" in text
-    assert "MCwM with the same budget" in text and "CAMEO vs MCwM" in (out / "report.html").read_text()
+    html = (out / "report.html").read_text()
+    assert "MCwM with the same budget" in text and "cameo vs MCwM" in html
+    assert "Final policy of each chain" in html
     (out / "report.html").unlink()
     assert main(["report", str(out)]) == 0
     assert (out / "report.html").exists()

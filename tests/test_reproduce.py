@@ -37,9 +37,9 @@ def test_claim_verdicts_follow_the_figures():
     """A CAMEO row far ahead of MCwM is 'reproduced', a tie is not; acrobot's -80 is judged
     on its interval. Fails if the verdicts were fixed strings."""
     rows = [
-        _row("cliff", "CAMEO, default preset", 8, cosine=(0.1, 0.05, 0.15)),
+        _row("cliff", "CAMEO, default preset (lambda = 1, standardised L)", 8, cosine=(0.1, 0.05, 0.15)),
         _row("cliff", "MCwM, default preset", 0, cosine=(0.5, 0.4, 0.6)),
-        _row("gridworld", "CAMEO, default preset", 3),
+        _row("gridworld", "CAMEO, default preset (lambda = 1, standardised L)", 3),
         _row("gridworld", "MCwM, default preset", 3),
         _row("acrobot", "acrobot: MCwM (paper)", 0, ret=(-95.0, -100.0, -90.0)),
     ]
