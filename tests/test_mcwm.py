@@ -28,8 +28,10 @@ def test_exact_variant_runs_n_episodes():
 
 
 def test_mcwm_improves_cartpole():
-    """A recovery check: from prior draws (~20 steps) MCwM climbs to long episodes."""
-    m = models.get("cartpole")
+    """A recovery check of the kernel: from prior draws (~20 steps) MCwM climbs to long
+    episodes (fails if the acceptance test were inverted or the estimate ignored). Pinned to
+    the paper preset (box prior), the setting the thresholds were set on."""
+    m = models.get("cartpole", preset="paper")
     res = cm.sample(cm.mcwm(m), jax.random.key(0), num_chains=4, num_steps=150, progress=False)
     ret = np.asarray(res.infos.current_aux.mean_return)
     assert ret[:, :5].mean() < 60
