@@ -53,24 +53,30 @@ def test_claim_verdicts_follow_the_figures():
 
 
 def test_reproduce_quick_end_to_end(tmp_path, capsys):
-    """`cameo-mcmc reproduce --quick` on a subset: the files, the claims table, per-chain
-    figures from real chains at one env-step budget for every grid row."""
+    """`cameo-mcmc reproduce --quick` on a subset: the files, the claims and targets tables,
+    per-chain figures from real chains at one env-step budget for every grid row, and the
+    main job repeated. Fails if a row skipped the budget, lost its chains, or a table broke."""
     out = tmp_path / "rep"
-    assert main(["reproduce", "--quick", "--models", "gridworld", "--groups", "paper",
+    assert main(["reproduce", "--quick", "--models", "cliff", "--groups", "default",
                  "--out", str(out), "--no-progress"]) == 0
     printed = capsys.readouterr().out
     assert "CAMEO solves it where MCwM stays stuck" in printed
     md = (out / "reproduction.md").read_text()
-    assert "## The paper's claims" in md and "cameo-mcmc reproduce --quick" in md
+    assert "## The paper's claims" in md and "## The project's targets" in md
+    assert "cameo-mcmc reproduce --quick" in md and "`cameo-mcmc run cliff` (pm, 4 chains" in md
     html = (out / "reproduction.html").read_text()
     assert html.startswith("<!doctype html>") and "<table>" in html
     data = json.loads((out / "reproduction.json").read_text())
     rows = data["rows"]
-    assert [r["kernel"] for r in rows] == ["mcwm", "cameo"]
+    assert [r["kernel"] for r in rows] == ["mcwm", "pm", "cameo"]
     for r in rows:
         assert r["chains"] == rp.QUICK.seeds == len(r["per_chain"]["final_mean_return"])
-        # Every grid row spends the budget (within one 25-step segment's worth).
-        assert r["env_steps"] >= rp.QUICK.seeds * rp.QUICK.grid_budget["gridworld"]
-        assert r["preset"] == "paper" and r["env"]["pit"] == "terminal"
-        assert "paths" in r and r["paths"]["shortest_total"] == 8
+        # Every grid row spends the budget or hits the MH-step cap, never stops early.
+        assert (r["env_steps"] >= rp.QUICK.seeds * rp.QUICK.grid_budget["cliff"]
+                or r["mh_steps"] >= rp.QUICK.max_steps)
+        assert r["preset"] == "default" and r["env"]["pit"] == "restart"
+        assert "paths" in r and r["paths"]["shortest_total"] == 1
+    job = data["main_job"]
+    assert job["kernel"] == "pm" and len(job["solved_per_run"]) == rp.QUICK.main_job_runs
+    assert {t["verdict"] for t in data["targets"]} <= {"met", "not met"}
     assert main(["reproduce", "--quick", "--models", "nope"]) == 2

@@ -63,3 +63,35 @@ def test_risk_profile_and_behaviour_summary(grid_run):
     assert s["shortest_paths"] == 8 and 0 <= s["distinct_shortest_paths"] <= 8
     assert s["behaviour"].visits.shape == (s["retained"], 16)
     np.testing.assert_allclose(s["behaviour"].visits.sum(1), 1.0)
+
+
+def _right_then_down(policy):
+    """A hand-built deterministic gridworld policy on coords: right until the last column,
+    then down: 0 1 2 3 7 11 15 (6 moves, return 5), clear of the pit at 5."""
+    (W1, b1), (W2, b2) = [(np.zeros_like(W), np.zeros_like(b)) for W, b in
+                          policy.unflatten(np.zeros(policy.num_params, np.float32))]
+    W1[1, 0], b1[0] = -1.0, 1.0  # h0 = 1 - col_scaled, 0 in the last column
+    W2[0, 1], b2[1] = 60.0, -20.0  # right: 20 or more before the last column, -20 in it
+    b2[2] = 10.0  # down: 10 everywhere (margins of 10 nats both ways)
+    return np.concatenate([W1.ravel(), b1, W2.ravel(), b2]).astype(np.float32)
+
+
+def test_final_policies_solved_goal_rate_and_path_kind():
+    """final_policies on a known optimal policy and a stuck one: solved in mean and in the
+    best episode, goal rate 1 vs 0, greedy path 6 moves "safe". Fails if the goal test read
+    the wrong cell (e.g. the padded last observation) or the threshold were off by a move."""
+    import jax
+
+    from cameo_mcmc import models
+
+    m = models.get("gridworld")
+    good = _right_then_down(m.policy)
+    stuck = np.zeros_like(good)
+    stuck[-4] = 20.0  # always up: stays in row 0's first cell, never reaches the goal
+    df = bh.final_policies(m, np.stack([good, stuck]), jax.random.key(0), 50)
+    assert df["mean_return"].tolist() == [5.0, -50.0]
+    assert df["solved_in_mean"].tolist() == [True, False]
+    assert df["solved_best_episode"].tolist() == [True, False]
+    assert df["goal_rate"].tolist() == [1.0, 0.0]
+    assert df["greedy_moves"].tolist() == [6, -1] and df["greedy_path"].tolist() == ["safe", "no goal"]
+    assert df.attrs["paths"][0] == (0, 1, 2, 3, 7, 11, 15)
