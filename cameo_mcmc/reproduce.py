@@ -397,7 +397,7 @@ def claims(rows: list[dict]) -> list[dict]:
 
 
 def _table(rows: list[dict]) -> list[list[str]]:
-    head = ["model", "group", "variant", "kernel", "MH steps", "env steps", "solved (chains)",
+    head = ["model", "group", "variant", "kernel", "MH steps", "env steps (all chains)", "solved (chains)",
             "best episode solved", "late draws solved", "goal reached (final)", "final mean return",
             "acceptance", "cosine", "goal paths (shortest/of)"]
     body = []
@@ -469,8 +469,10 @@ def write(rows: list[dict], out: str, *, command: str, sizes: Sizes, seed: int, 
             f"<h2>All variants</h2>{_html_table(table)}</body></html>")
     paths = {}
     for name, text in (("reproduction.md", md), ("reproduction.html", html),
-                       ("reproduction.json", json.dumps(dict(rows=_jsonable(rows), claims=cl, targets=tg,
-                                                     main_job=_jsonable(job)), indent=1))):
+                       ("reproduction.json", json.dumps(dict(
+        rows=_jsonable(rows), claims=cl, targets=tg, main_job=_jsonable(job),
+        meta=dict(command=command, seed=seed, wall_s=wall_s, sizes=_jsonable(sizes.__dict__),
+                  machine=machine)), indent=1))):
         p = os.path.join(out, name)
         tmp = p + ".tmp"
         with open(tmp, "w") as f:
@@ -481,6 +483,17 @@ def write(rows: list[dict], out: str, *, command: str, sizes: Sizes, seed: int, 
 
 
 GROUPS = ("paper", "default", "ablation")
+
+
+def rewrite(folder: str) -> dict:
+    """Write ``reproduction.md``/``.html`` again from ``folder/reproduction.json`` (the rows
+    and the main job as measured; for a change in presentation only)."""
+    with open(os.path.join(folder, "reproduction.json")) as f:
+        data = json.load(f)
+    meta = data["meta"]
+    sizes = Sizes(**meta["sizes"])
+    return write(data["rows"], folder, command=meta["command"], sizes=sizes, seed=meta["seed"],
+                 wall_s=meta["wall_s"], job=data.get("main_job"))
 
 
 def reproduce(out: str, *, quick: bool = False, seed: int = 2026, models_: tuple[str, ...] | None = None,

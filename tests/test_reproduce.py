@@ -79,4 +79,7 @@ def test_reproduce_quick_end_to_end(tmp_path, capsys):
     job = data["main_job"]
     assert job["kernel"] == "pm" and len(job["solved_per_run"]) == rp.QUICK.main_job_runs
     assert {t["verdict"] for t in data["targets"]} <= {"met", "not met"}
+    # Re-rendering from the JSON gives the same page (the JSON holds everything it shows).
+    rp.rewrite(str(out))
+    assert (out / "reproduction.md").read_text() == md
     assert main(["reproduce", "--quick", "--models", "nope"]) == 2
