@@ -34,10 +34,12 @@ grids the default differs in four ingredients, each an option with tested semant
 kernel (``defaults["kernel"] = "pm"``: ``cameo-mcmc run cliff`` runs it); CAMEO, when asked
 for, runs with mu = 1 and ``curiosity_weight=1`` on the standardised L (G keeps its
 temperature), exact (``refresh_current=False``), K = 4000. On cartpole the default prior is
-flat. Evidence (tuning seeds 0-3; the report seeds are the study's, 2026+):
+flat. Evidence (tuning seeds 0-3); the figures on seeds not tuned on are the study's,
+``docs/reproduction.md`` (seed 2026): cliff exact PM 4/8 solved, CAMEO 3/8, MCwM 0/8;
+gridworld exact PM 7/8, CAMEO 7/8, MCwM 4/8; the paper presets 0-1/8.
 
-- ``cameo-mcmc reproduce --seed 0 --models cliff gridworld`` (8 chains per row, 4M env steps
-  per cliff chain, capped at 6000 MH steps): cliff, final policy solved in mean for
+- ``cameo-mcmc reproduce --seed 0 --models cliff gridworld`` (``docs/tuning-seed0.txt``;
+  8 chains per row, 4M env steps per cliff chain, capped at 6000 MH steps): cliff, final policy solved in mean for
   0/8 chains under both paper presets (every chain on the one-move suicide, return -10, or
   near it); MCwM with the default preset 0/8 (all on the -100 plateau); exact PM 3/8;
   CAMEO (lambda = 1, standardised L) 1/8, with the per-step-mean L 1/8, sum 1/8,
