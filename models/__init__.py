@@ -33,7 +33,7 @@ grids the default differs in four ingredients, each an option with tested semant
 ``pit="restart"``, ``prior="flat"``, coords observations and the exact pseudo-marginal
 kernel (``defaults["kernel"] = "pm"``: ``cameo-mcmc run cliff`` runs it); CAMEO, when asked
 for, runs with mu = 1 and ``curiosity_weight=1`` on the standardised L (G keeps its
-temperature), exact (``refresh_current=False``), K = 4000. On cartpole the default prior is
+temperature), exact (``refresh_current=False``), K = 8000. On cartpole the default prior is
 flat. Evidence (tuning seeds 0-3); the figures on seeds not tuned on are the study's,
 ``docs/reproduction.md`` (seed 2026): cliff exact PM 4/8 solved, CAMEO 3/8, MCwM 0/8;
 gridworld exact PM 7/8, CAMEO 7/8, MCwM 4/8; the paper presets 0-1/8.
@@ -57,6 +57,10 @@ gridworld exact PM 7/8, CAMEO 7/8, MCwM 4/8; the paper presets 0-1/8.
   steps), so sigma = 0.5 proposals stop changing its behaviour; about half the chains fall
   there in their first 50 steps. Chains that escape it end on a deterministic path: the
   edge (return -2, solved) or a safe row (-4, -6).
+- K for the grids' default kernel (exact PM, cliff, seeds 1-3, 8 chains each, final policy
+  at step K on 100 episodes): K = 2000, 4000, 8000, 16000 solved 6, 8, 10, 10 of 24 chains
+  (chains do leave the plateau now and then); K = 8000 keeps ``cameo-mcmc run cliff``
+  under 40 s with the MCwM comparison and the report.
 - cartpole (seeds 1, 2, 8 chains, K = 200, MCwM): box prior 1/8 solved, flat 3/8 and 2/8;
   T = 5, 25, 100 worse; exact PM no better.
 
@@ -101,7 +105,7 @@ _PAPER = {
 _GRID_DEFAULT = dict(
     env=dict(obs=_GRID_OBS, pit="restart"),
     prior="flat",
-    defaults=dict(kernel="pm", num_steps=4000, mu=1.0, curiosity_weight=1.0, refresh_current=False,
+    defaults=dict(kernel="pm", num_steps=8000, mu=1.0, curiosity_weight=1.0, refresh_current=False,
                   curiosity=dict(aggregation="standardised")),
 )
 

@@ -17,7 +17,7 @@ def test_readme_main_job_runs_and_reports_final_policies(tmp_path, capsys):
     each chain's final policy on 100 episodes and the goal paths, in the output and report."""
     assert main(["run", "cliff", "--no-progress", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert out.startswith("pm on cliff: 4 chains x 4000 steps")
+    assert out.startswith("pm on cliff: 4 chains x 8000 steps")
     assert "final policy of each chain on 100 fresh episodes" in out and "goal paths" in out
     assert "MCwM with the same budget" in out
     assert "Final policy of each chain" in (tmp_path / "report.html").read_text()
