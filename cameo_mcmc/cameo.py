@@ -250,11 +250,14 @@ def cameo(model, **hyper: Any) -> ModelSamplingAlgorithm:
     [0, 1], ``temperature`` T > 0, ``num_episodes`` N, ``gamma``; ``curiosity``
     (a ``Curiosity``, a dict of its options, or None for no curiosity network);
     ``curiosity_weight`` lambda in R = mu G + lambda L (None: 1 - mu, the paper's Eq. 5);
-    ``evaluation`` in ``("rollout", "bootstrap", "td")``; ``refresh_current`` (default
-    True, the paper; only ``"rollout"`` can keep stored episodes); ``freeze_after`` (None:
+    ``evaluation`` in ``("rollout", "bootstrap", "td")``; ``refresh_current`` (default:
+    the model's, else True, the paper; bootstrap/td always refresh; only ``"rollout"`` can
+    keep stored episodes); ``freeze_after`` (None:
     Phi always learns); ``ess_threshold`` (fraction of N below which bootstrap/td fall back
     to fresh episodes, default 0.5); ``self_normalised`` IS weights (default True);
-    ``prior`` (default: the model's, the paper's box prior).
+    ``prior`` (default: the model's). The default preset's grids run mu = 1,
+    ``curiosity_weight=1`` on the standardised L, exact; ``models.get(name, preset="paper")``
+    gives the paper's mu = 0.5 mixing on the box prior.
     """
     hyper = dict(hyper)
     hyper.setdefault("evaluation", "rollout")

@@ -191,7 +191,7 @@ def report(idata, path: str | os.PathLike, *, comparison: list[dict] | None = No
             f"{hyper.get('temperature', '?')}) is risk-seeking: a policy can win on its best episode and "
             f"fail in mean. Solved in mean: <b>{int(finals['solved_in_mean'].sum())} of {len(finals)}</b> "
             f"chains; in the best episode: {int(finals['solved_best_episode'].sum())} of {len(finals)}.</p>")
-        parts.append(_table(finals.drop(columns=[], errors="ignore")))
+        parts.append(_table(finals))
         if "greedy_path" in finals:
             parts.append("<p>Goal paths of the final policies (greedy actions):</p>"
                          + _table(goal_paths_table(model.env, finals.attrs["paths"])))
