@@ -380,7 +380,8 @@ def claims(rows: list[dict]) -> list[dict]:
                        else "not reproduced" if np.isfinite(mc) and np.isfinite(mm) and mc >= mm else "unclear")
             out.append(dict(
                 claim=f"{g}: CAMEO's retained theta are less correlated than MCwM's ({preset} preset)",
-                ours=f"mean pairwise cosine CAMEO {_fmt(c['cosine'])} vs MCwM {_fmt(m['cosine'])}",
+                ours=(f"mean pairwise cosine of the retained theta within a chain, CAMEO "
+                      f"{_fmt(c['cosine'])} vs MCwM {_fmt(m['cosine'])}"),
                 verdict=verdict))
             if "paths" in c:
                 p = c["paths"]
