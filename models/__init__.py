@@ -46,21 +46,23 @@ gridworld exact PM 7/8, CAMEO 7/8, MCwM 4/8; the paper presets 0-1/8.
   lambda = 3 1/8, mu = 0.5 mixing 2/8, refreshed current 0/8, terminal pit 0/8; box prior
   0/8, box:5 0/8, normal:5 0/8. Gridworld: MCwM and CAMEO with the default preset 8/8,
   both paper presets 0/8.
-- Probes (``8 chains x 2000-6000 steps``, seeds 1 and 2, ``cliff``): exact PM flat restart
-  3/8 and 1/8 solved; CAMEO lambda = 1 standardised 3/8 and 1/8; terminal pit 0/8 (all at
-  -10); T = 2, 3 no better; T = 20, 50: 0/8 (all chains on the -100 plateau); sigma 0.25
-  or 1.0 no better; N = 50, box:3, box:5, normal:2/3/5 priors: 0-2/8 (no plateau, but
-  sticky exact chains, acceptance 0.04-0.2, stochastic policies at -5 to -40); a mixture
-  proposal (10 % jumps of sd 3 or 10): 0/8. Why chains fail: a chain whose policy learns
-  to stay at the start (return -100 exactly, no noise) sits on a plateau where every
-  neighbour is as good, and with the flat prior its norm diffuses (|theta| 4 -> 30 in 50
-  steps), so sigma = 0.5 proposals stop changing its behaviour; about half the chains fall
-  there in their first 50 steps. Chains that escape it end on a deterministic path: the
-  edge (return -2, solved) or a safe row (-4, -6).
-- K for the grids' default kernel (exact PM, cliff, seeds 1-3, 8 chains each, final policy
-  at step K on 100 episodes): K = 2000, 4000, 8000, 16000 solved 6, 8, 10, 10 of 24 chains
-  (chains do leave the plateau now and then); K = 8000 keeps ``cameo-mcmc run cliff``
-  under 40 s with the MCwM comparison and the report.
+- Probes (``python benchmarks/grid_probes.py sweep SPEC.json``; 8 chains x 2000-6000
+  steps, seeds 1 and 2, cliff): exact PM flat restart 3/8 and 1/8 solved; CAMEO lambda = 1
+  standardised 3/8 and 1/8; terminal pit 0/8 (all at -10); T = 2, 3 no better; T = 20, 50:
+  0/8 (all chains on the -100 plateau); sigma 0.25 or 1.0 no better; N = 5, 100, 400 no
+  better; box:3, box:5, normal:2/3/5 priors: 0-2/8 (no plateau, but sticky exact chains,
+  acceptance 0.04-0.2, stochastic policies at -5 to -40); a proposal mixture with 10 % jumps
+  of sd 3 (a one-off probe, not in the package): 4/8 and 1/8, as without it.
+  Why chains fail: a chain whose policy learns to stay at the start (return -100 exactly,
+  no noise) sits on a plateau where every neighbour is as good, and with the flat prior its
+  norm diffuses (|theta| 4 -> 30 in 50 steps, ``grid_probes.py plateau``), so sigma = 0.5
+  proposals stop changing its behaviour; about half the chains fall there in their first
+  50 steps. Chains that escape it end on a deterministic path: the edge (return -2,
+  solved) or a safe row (-4, -6).
+- K for the grids' default kernel (``grid_probes.py long``: exact PM, cliff, seeds 1-3,
+  8 chains each, final policy at step K on 100 episodes): K = 2000, 4000, 8000, 16000
+  solved 6, 8, 10, 10 of 24 chains (chains do leave the plateau now and then); K = 8000
+  keeps ``cameo-mcmc run cliff`` under 40 s with the MCwM comparison and the report.
 - cartpole (seeds 1, 2, 8 chains, K = 200, MCwM): box prior 1/8 solved, flat 3/8 and 2/8;
   T = 5, 25, 100 worse; exact PM no better.
 
