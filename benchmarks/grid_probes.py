@@ -27,7 +27,7 @@ from cameo_mcmc.diagnostics.behaviour import final_policies, greedy_paths
 
 def run(name, kernel, steps, chains, seed, env_kw=None, prior=None, **hyper):
     m = models.get(name, prior=prior, **(env_kw or {}))
-    algo = cm.cameo(m, **hyper) if kernel == "cameo" else cm.mcwm(m, refresh_current=kernel == "mcwm", **hyper)
+    algo = m.algorithm(kernel, **hyper)
     t = time.time()
     r = cm.sample(algo, jax.random.key(seed), num_chains=chains, num_steps=steps, progress=False)
     f = final_policies(m, np.asarray(r.final_state.position), jax.random.key(999), 100)

@@ -273,8 +273,8 @@ def cameo(model, **hyper: Any) -> ModelSamplingAlgorithm:
                 tuple(k for k in CAMEO_HYPERPARAMETERS if k != "curiosity"), "cameo")
     h["curiosity"] = hyper["curiosity"]
     h["mu"] = hp.unit_interval("mu", h["mu"])
-    if h.get("curiosity_weight") is None:
-        h["curiosity_weight"] = None
+    h.setdefault("curiosity_weight", None)
+    if h["curiosity_weight"] is None:
         weight = 1.0 - h["mu"]
     else:
         weight = float(h["curiosity_weight"])

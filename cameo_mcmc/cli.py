@@ -67,18 +67,14 @@ def _model(name: str, preset: str = "default", prior: str | None = None, pit: st
 
 
 def _algorithm(model, kernel: str, hyper: dict):
-    import cameo_mcmc as cm
-
     hyper = {k: v for k, v in hyper.items() if v is not None}
-    if kernel == "cameo":
-        if "aggregation" in hyper:
-            hyper["curiosity"] = {**(model.defaults.get("curiosity") or {}),
-                                  "aggregation": hyper.pop("aggregation")}
-        return cm.cameo(model, **hyper)
-    for k in CAMEO_FLAGS:
+    if kernel == "cameo" and "aggregation" in hyper:
+        hyper["curiosity"] = {**(model.defaults.get("curiosity") or {}),
+                              "aggregation": hyper.pop("aggregation")}
+    for k in CAMEO_FLAGS if kernel != "cameo" else ():
         if k in hyper:
             raise CLIError(f"--{k.replace('_', '-')} is a CAMEO option, not one of {kernel}")
-    return cm.mcwm(model, refresh_current=(kernel == "mcwm"), **hyper)
+    return model.algorithm(kernel, **hyper)
 
 
 def _env_steps(idata) -> int:
@@ -112,10 +108,11 @@ def _print_summary(idata, model) -> None:
         print(f"note: {note}")
     from cameo_mcmc.diagnostics.report import chain_finals, goal_paths_table
 
-    seed = int(attrs.get("seed", 0)) if str(attrs.get("seed", "")).lstrip("-").isdigit() else 0
-    finals = chain_finals(idata, model, seed=seed)
+    seed = attrs.get("seed")
+    finals = chain_finals(idata, model, seed=int(seed) if str(seed).lstrip("-").isdigit() else 0)
+    temperature = json.loads(attrs.get("hyperparameters", "{}")).get("temperature")
     print(f"final policy of each chain on 100 fresh episodes (solved: mean return >= "
-          f"{model.solved_threshold:g}; T = {attrs.get('hyperparameters') and json.loads(attrs['hyperparameters']).get('temperature')})")
+          f"{model.solved_threshold:g}; T = {temperature})")
     with pd.option_context("display.width", 120, "display.precision", 3):
         print(finals.to_string())
     print(f"solved in mean: {int(finals['solved_in_mean'].sum())}/{len(finals)} chains; "

@@ -14,7 +14,9 @@ more than a one-step one), or ``"standardised"`` (the per-step mean as a z-score
 an exponential moving average with rate ``scale_rate``; L then has a unit of its own,
 so a weight on it does not depend on the observation scale). The sd is floored at
 ``scale_floor`` times the running mean: on a plateau where every episode is the same the
-spread goes to zero, and an unfloored z-score would make any novelty worth any return. Phi is trained along the chain with optax (Adam by default)
+spread goes to zero, and an unfloored z-score would make any novelty worth any return.
+
+Phi is trained along the chain with optax (Adam by default)
 for ``train_steps`` minibatch steps per MH step, and its parameters, optimiser state and
 observation normaliser (running mean and variance, Chan et al.'s parallel update) are a
 pytree in the kernel state.

@@ -34,42 +34,33 @@ def normal_log_prior(theta: Array, scale: float = 1.0) -> Array:
     return -0.5 * jnp.sum((theta / scale) ** 2, axis=-1)
 
 
-def _positive_suffix(spec: str, head: str) -> float | None:
-    try:
-        v = float(spec[len(head):])
-    except ValueError:
-        return None
-    return v if 0 < v < float("inf") else None
-
-
-def _box_width(spec: str) -> float | None:
-    """``"box"`` -> 1, ``"box:3"`` -> 3, anything else -> None."""
-    if spec == "box":
-        return 1.0
-    if spec.startswith("box:"):
-        try:
-            width = float(spec[4:])
-        except ValueError:
-            return None
-        return width if width > 0 and jnp.isfinite(width) else None
-    return None
-
-
 def flat_log_prior(theta: Array) -> Array:
     """Improper flat prior (the paper's "uniform" baseline): log p = 0."""
     return jnp.zeros(jnp.shape(theta)[:-1], jnp.float32)
 
 
+def _parameter(spec: str, head: str) -> float | None:
+    """``"head:v"`` -> v when v is a finite number > 0, else None."""
+    if not spec.startswith(head + ":"):
+        return None
+    try:
+        v = float(spec[len(head) + 1:])
+    except ValueError:
+        return None
+    return v if 0 < v < float("inf") else None
+
+
 def as_log_prior(prior: Any) -> LogPrior:
-    """``"box"``, ``"flat"``, a numpyro distribution, or a callable ``theta -> log p``."""
+    """``"box"``, ``"box:WIDTH"``, ``"normal:SCALE"``, ``"flat"``, a numpyro distribution, or a
+    callable ``theta -> log p``."""
     if isinstance(prior, str):
-        width = _box_width(prior)
-        if width == 1.0:
+        width, scale = _parameter(prior, "box"), _parameter(prior, "normal")
+        if prior == "box" or width == 1.0:
             return box_log_prior
         if width is not None:
             return functools.partial(box_log_prior, width=width)
-        if prior.startswith("normal:") and _positive_suffix(prior, "normal:") is not None:
-            return functools.partial(normal_log_prior, scale=_positive_suffix(prior, "normal:"))
+        if scale is not None:
+            return functools.partial(normal_log_prior, scale=scale)
         if prior == "flat":
             return flat_log_prior
         raise ValueError(f"prior must be one of {PRIOR_NAMES}, a numpyro distribution or a callable, got {prior!r}")

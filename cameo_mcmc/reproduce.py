@@ -48,13 +48,10 @@ class Variant:
     group: str = "paper"
 
     def build(self):
-        import cameo_mcmc as cm
         from cameo_mcmc import models
 
         model = models.get(self.model, preset=self.preset, prior=self.prior, **self.env)
-        if self.kernel == "cameo":
-            return model, cm.cameo(model, **self.hyper)
-        return model, cm.mcwm(model, refresh_current=self.kernel == "mcwm", **self.hyper)
+        return model, model.algorithm(self.kernel, **self.hyper)
 
 
 @dataclass(frozen=True)
@@ -254,8 +251,8 @@ def main_job(sizes: Sizes, seed: int, chains: int = 4) -> dict[str, Any]:
     from cameo_mcmc.diagnostics.behaviour import final_policies
 
     model = models.get("cliff")
-    kernel = model.defaults.get("kernel", "cameo")
-    algo = cm.cameo(model) if kernel == "cameo" else cm.mcwm(model, refresh_current=kernel == "mcwm")
+    algo = model.algorithm()
+    kernel = algo.kernel_name
     steps = sizes.main_job_steps or model.defaults["num_steps"]
     solved, walls = [], []
     for i in range(sizes.main_job_runs):

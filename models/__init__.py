@@ -134,9 +134,10 @@ def get(name: str, *, preset: str = "default", prior: Any = None,
         spec = _PAPER[name] if preset == "paper" else _GRID_DEFAULT
     elif preset == "default":
         spec = _CONTROL_DEFAULT.get(name, {})
-    env_kwargs = {**spec.get("env", {}), **env_kwargs}
+    preset_env = dict(spec.get("env", {}))
     if env_kwargs.get("rewards") == "gymnasium":
-        env_kwargs.pop("pit", None)  # CliffWalking-v1's own rule
+        preset_env.pop("pit", None)  # CliffWalking-v1 has its own rule; a user's pit is still checked
+    env_kwargs = {**preset_env, **env_kwargs}
     if prior is None:
         prior = spec.get("prior", "box")
     env = envs.make(name, **env_kwargs)

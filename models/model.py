@@ -32,6 +32,20 @@ class Model:
     def log_prior(self) -> Callable[[Array], Array]:
         return as_log_prior(self.prior)
 
+    def algorithm(self, kernel: str | None = None, **hyper: Any):
+        """The ``SamplingAlgorithm`` of ``kernel``: ``"cameo"`` (Algorithm 2), ``"mcwm"``
+        (Algorithm 1) or ``"pm"`` (exact pseudo-marginal); default ``defaults["kernel"]``,
+        else ``"cameo"``. ``hyper`` go to the kernel."""
+        from cameo_mcmc.cameo import cameo
+        from cameo_mcmc.mcwm import mcwm
+
+        kernel = kernel or self.defaults.get("kernel", "cameo")
+        if kernel == "cameo":
+            return cameo(self, **hyper)
+        if kernel in ("mcwm", "pm"):
+            return mcwm(self, refresh_current=kernel == "mcwm", **hyper)
+        raise ValueError(f"kernel must be one of ('cameo', 'mcwm', 'pm'), got {kernel!r}")
+
     def solved(self, returns: Array) -> Array:
         """``returns [..., episode]`` (undiscounted, evaluation episodes) -> solved flag."""
         return jnp.mean(jnp.asarray(returns), axis=-1) >= self.solved_threshold

@@ -29,7 +29,8 @@ def test_default_kernel_solves_the_gridworld():
     (measured 8/8 on the tuning seeds and in docs/reproduction.md). Fails if a default
     regressed to the paper's box prior (0/8 there)."""
     m = models.get("gridworld")
-    algo = cm.mcwm(m, refresh_current=False)
+    algo = m.algorithm()  # the default kernel, exact PM
+    assert algo.kernel_name == "pm"
     res = cm.sample(algo, jax.random.key(77), num_chains=8, num_steps=m.defaults["num_steps"], progress=False)
     final = final_policies(m, np.asarray(res.final_state.position), jax.random.key(5), 100)
     assert int(final["solved_in_mean"].sum()) >= 6, final

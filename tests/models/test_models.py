@@ -94,3 +94,12 @@ def test_presets():
     assert models.get("cliff", preset="paper", pit="restart").env.pit == "restart"  # override
     with pytest.raises(ValueError, match="preset"):
         models.get("cliff", preset="best")
+    # The preset's pit yields to CliffWalking's rule; a pit the user passes is still checked.
+    assert models.get("cliff", rewards="gymnasium").env.pit == "restart"
+    with pytest.raises(ValueError, match="restarts"):
+        models.get("cliff", rewards="gymnasium", pit="terminal")
+    # model.algorithm(): the preset's kernel by default, any of the three by name.
+    assert d.algorithm().kernel_name == "pm" and paper.algorithm().kernel_name == "cameo"
+    assert d.algorithm("mcwm").kernel_name == "mcwm"
+    with pytest.raises(ValueError, match="kernel must be one of"):
+        d.algorithm("hmc")
