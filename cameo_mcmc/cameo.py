@@ -45,7 +45,7 @@ from blackjax.mcmc.random_walk import normal as normal_step
 from . import bootstrap as bs
 from . import curiosity as cur
 from . import hyperparameters as hp
-from .envs.base import Array, Environment
+from .envs.base import Array, Environment, as_key
 from .estimators import log_mean_exp_utility
 from .mcwm import resolve
 from .policy import MLPPolicy
@@ -117,7 +117,7 @@ def _mean_length(traj: Trajectories) -> Array:
 
 def init(config: CAMEOConfig, position: Array, rng_key: Array, logprior_fn) -> CAMEOState:
     """N episodes at ``position`` and a fresh Phi."""
-    k_roll, k_phi = jax.random.split(rng_key)
+    k_roll, k_phi = jax.random.split(as_key(rng_key))
     traj = rollout(config.env, config.policy, position, k_roll, config.num_episodes)
     phi = None
     if config.curiosity is not None:
@@ -128,19 +128,30 @@ def init(config: CAMEOConfig, position: Array, rng_key: Array, logprior_fn) -> C
     )
 
 
+def score(config: CAMEOConfig, phi: cur.CuriosityState | None, traj: Trajectories):
+    """(G, L, R = mu G + lambda L) of each episode in ``traj``, L under ``phi``."""
+    G = traj.returns(config.gamma)
+    L = (cur.errors(config.curiosity, phi, traj, config.env.num_actions) if phi is not None
+         else jnp.zeros(G.shape[-1]))
+    return G, L, config.mu * G + config.curiosity_weight * L
+
+
 def build_kernel(config: CAMEOConfig):
-    """``kernel(rng_key, state, logprior_fn) -> (state, info)`` for a fixed configuration."""
-    env, policy, N, T, mu, gamma = (config.env, config.policy, config.num_episodes,
-                                    config.temperature, config.mu, config.gamma)
+    """``kernel(rng_key, state, logprior_fn, inverse_temperature=1.0) -> (state, info)``.
+
+    ``inverse_temperature`` beta tempers the utility: U = exp(beta R / T) (the temperature
+    T / beta), what a parallel-tempering level runs (``cameo_mcmc.tempering``); beta = 1 is
+    the kernel above, bit for bit."""
+    env, policy, N, mu, gamma = (config.env, config.policy, config.num_episodes,
+                                 config.mu, config.gamma)
     lam = config.curiosity_weight
     A = env.num_actions
 
-    def score(phi, traj):
-        G = traj.returns(gamma)
-        L = cur.errors(config.curiosity, phi, traj, A) if phi is not None else jnp.zeros(N)
-        return G, L, mu * G + lam * L
-
-    def kernel(rng_key: Array, state: CAMEOState, logprior_fn) -> tuple[CAMEOState, CAMEOInfo]:
+    def kernel(rng_key: Array, state: CAMEOState, logprior_fn,
+               inverse_temperature: Array | float = 1.0) -> tuple[CAMEOState, CAMEOInfo]:
+        rng_key = as_key(rng_key)
+        T = config.temperature / inverse_temperature
+        score_ = lambda phi, traj: score(config, phi, traj)  # noqa: E731
         key_proposal, key_accept = jax.random.split(rng_key, 2)
         key_estimate, key_refresh = jax.random.split(jax.random.fold_in(rng_key, 1), 2)
         key_train = jax.random.fold_in(rng_key, 2)
@@ -155,13 +166,13 @@ def build_kernel(config: CAMEOConfig):
         else:
             cur_traj = state.trajectories
         phi = state.curiosity
-        G_cur, L_cur, R_cur = score(phi, cur_traj)
+        G_cur, L_cur, R_cur = score_(phi, cur_traj)
         log_u_cur = log_mean_exp_utility(R_cur, T)
         value = state.value
 
         if config.evaluation == "rollout":
             prop_traj = rollout(env, policy, new_theta, key_estimate, N)
-            G_p, L_p, R_p = score(phi, prop_traj)
+            G_p, L_p, R_p = score_(phi, prop_traj)
             log_u_new = log_mean_exp_utility(R_p, T)
             prop_return = jnp.mean(prop_traj.returns(1.0))
             prop_error, prop_length = jnp.mean(L_p), _mean_length(prop_traj)
@@ -179,7 +190,7 @@ def build_kernel(config: CAMEOConfig):
                 log_u_is = log_mean_exp_utility(mu * G_td + lam * L_cur, T)
                 ret_is = jnp.mean(G_td) if gamma == 1.0 else bs.is_mean(log_w, cur_traj.returns(1.0))
             fresh = rollout(env, policy, new_theta, key_estimate, N, active=fallback)
-            G_f, L_f, R_f = score(phi, fresh)
+            G_f, L_f, R_f = score_(phi, fresh)
             log_u_new = jnp.where(fallback, log_mean_exp_utility(R_f, T), log_u_is)
             prop_return = jnp.where(fallback, jnp.mean(fresh.returns(1.0)), ret_is)
             prop_error = jnp.where(fallback, jnp.mean(L_f), bs.is_mean(log_w, L_cur))
@@ -243,23 +254,9 @@ def _curiosity_config(value: Any) -> cur.Curiosity | None:
     raise ValueError(f"curiosity must be a Curiosity, a dict of its options, True or None, got {value!r}")
 
 
-def cameo(model, **hyper: Any) -> ModelSamplingAlgorithm:
-    """CAMEO (Algorithm 2) as a ``SamplingAlgorithm`` over flat theta.
-
-    Hyperparameters (defaults from ``model.defaults``): ``sigma`` (sigma_p), ``mu`` in
-    [0, 1], ``temperature`` T > 0, ``num_episodes`` N, ``gamma``; ``curiosity``
-    (a ``Curiosity``, a dict of its options, or None for no curiosity network);
-    ``curiosity_weight`` lambda in R = mu G + lambda L (None: 1 - mu, the paper's Eq. 5);
-    ``evaluation`` in ``("rollout", "bootstrap", "td")``; ``refresh_current`` (default:
-    the model's, else True, the paper; bootstrap/td always refresh; only ``"rollout"`` can
-    keep stored episodes); ``freeze_after`` (None:
-    Phi always learns); ``ess_threshold`` (fraction of N below which bootstrap/td fall back
-    to fresh episodes, default 0.5); ``self_normalised`` IS weights (default True);
-    ``prior`` (default: the model's). The default preset's grids run mu = 1,
-    ``curiosity_weight=1`` on the standardised L, exact; ``models.get(name, preset="paper")``
-    gives the paper's mu = 0.5 mixing on the box prior.
-    """
-    hyper = dict(hyper)
+def configure(model, **hyper: Any) -> tuple[CAMEOConfig, Any, dict]:
+    """(config, prior, record) of CAMEO on ``model``: the model's defaults overridden by
+    ``hyper``, validated (the hyperparameters are ``cameo``'s)."""
     hyper.setdefault("evaluation", "rollout")
     # The model's default applies to "rollout"; bootstrap and td always refresh the current point.
     hyper.setdefault("refresh_current", model.defaults.get("refresh_current", True)
@@ -293,7 +290,7 @@ def cameo(model, **hyper: Any) -> ModelSamplingAlgorithm:
     if not 0.0 < float(h["ess_threshold"]) <= 1.0:
         raise ValueError(f"ess_threshold must be in (0, 1], got {h['ess_threshold']!r}")
     prior = h.pop("prior", None) or model.prior
-    log_prior = as_log_prior(prior)
+    as_log_prior(prior)  # validated here, not inside a trace
     config = CAMEOConfig(
         env=model.env, policy=model.policy, sigma=check_sigma(h["sigma"]),
         temperature=h["temperature"], num_episodes=h["num_episodes"], gamma=h["gamma"],
@@ -301,6 +298,29 @@ def cameo(model, **hyper: Any) -> ModelSamplingAlgorithm:
         curiosity=h["curiosity"], freeze_after=h.get("freeze_after"),
         ess_threshold=float(h["ess_threshold"]), self_normalised=bool(h["self_normalised"]),
     )
+    record = {**h, "prior": prior if isinstance(prior, str) else repr(prior),
+              "curiosity": None if h["curiosity"] is None else dict(h["curiosity"].__dict__)}
+    return config, prior, record
+
+
+def cameo(model, **hyper: Any) -> ModelSamplingAlgorithm:
+    """CAMEO (Algorithm 2) as a ``SamplingAlgorithm`` over flat theta.
+
+    Hyperparameters (defaults from ``model.defaults``): ``sigma`` (sigma_p), ``mu`` in
+    [0, 1], ``temperature`` T > 0, ``num_episodes`` N, ``gamma``; ``curiosity``
+    (a ``Curiosity``, a dict of its options, or None for no curiosity network);
+    ``curiosity_weight`` lambda in R = mu G + lambda L (None: 1 - mu, the paper's Eq. 5);
+    ``evaluation`` in ``("rollout", "bootstrap", "td")``; ``refresh_current`` (default:
+    the model's, else True, the paper; bootstrap/td always refresh; only ``"rollout"`` can
+    keep stored episodes); ``freeze_after`` (None:
+    Phi always learns); ``ess_threshold`` (fraction of N below which bootstrap/td fall back
+    to fresh episodes, default 0.5); ``self_normalised`` IS weights (default True);
+    ``prior`` (default: the model's). The default preset's grids run mu = 1,
+    ``curiosity_weight=1`` on the standardised L, exact; ``models.get(name, preset="paper")``
+    gives the paper's mu = 0.5 mixing on the box prior.
+    """
+    config, prior, record = configure(model, **hyper)
+    log_prior = as_log_prior(prior)
     kernel = build_kernel(config)
 
     def init_fn(position: Array, rng_key: Array) -> CAMEOState:
@@ -310,6 +330,4 @@ def cameo(model, **hyper: Any) -> ModelSamplingAlgorithm:
     def step_fn(rng_key: Array, state: CAMEOState):
         return kernel(rng_key, state, log_prior)
 
-    record = {**h, "prior": prior if isinstance(prior, str) else repr(prior),
-              "curiosity": None if h["curiosity"] is None else dict(h["curiosity"].__dict__)}
     return with_model(SamplingAlgorithm(init_fn, step_fn), model, "cameo", record)

@@ -35,7 +35,8 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
-KERNELS = ("cameo", "mcwm", "pm")
+KERNELS = ("cameo", "mcwm", "pm", "pt-pm", "pt-mcwm", "pt-cameo")  # models.model.KERNELS
+TEMPERING_FLAGS = ("num_levels", "reference", "rounds")
 HYPER_FLAGS = ("sigma", "temperature", "num_episodes", "gamma", "mu", "evaluation", "freeze_after",
                "curiosity_weight")
 CAMEO_FLAGS = ("mu", "evaluation", "freeze_after", "curiosity_weight", "aggregation")
@@ -66,15 +67,28 @@ def _model(name: str, preset: str = "default", prior: str | None = None, pit: st
         raise CLIError(str(e)) from None
 
 
-def _algorithm(model, kernel: str, hyper: dict):
+def _flag(name: str) -> str:
+    return "--" + {"num_levels": "levels", "rounds": "adapt-rounds"}.get(name, name).replace("_", "-")
+
+
+def _kernel_hyper(model, kernel: str, hyper: dict) -> dict:
+    """The flags given (not None), checked against the kernel (pt-X takes X's flags)."""
     hyper = {k: v for k, v in hyper.items() if v is not None}
-    if kernel == "cameo" and "aggregation" in hyper:
+    base = kernel[3:] if kernel.startswith("pt-") else kernel
+    if base == "cameo" and "aggregation" in hyper:
         hyper["curiosity"] = {**(model.defaults.get("curiosity") or {}),
                               "aggregation": hyper.pop("aggregation")}
-    for k in CAMEO_FLAGS if kernel != "cameo" else ():
+    for k in CAMEO_FLAGS if base != "cameo" else ():
         if k in hyper:
-            raise CLIError(f"--{k.replace('_', '-')} is a CAMEO option, not one of {kernel}")
-    return model.algorithm(kernel, **hyper)
+            raise CLIError(f"{_flag(k)} is a CAMEO option, not one of {kernel}")
+    for k in TEMPERING_FLAGS if base == kernel else ():
+        if k in hyper:
+            raise CLIError(f"{_flag(k)} is a parallel-tempering option (--kernel pt-pm|pt-mcwm|pt-cameo)")
+    return hyper
+
+
+def _algorithm(model, kernel: str, hyper: dict):
+    return model.algorithm(kernel, **_kernel_hyper(model, kernel, hyper))
 
 
 def _env_steps(idata) -> int:
@@ -133,6 +147,8 @@ def _sample(model, kernel: str, hyper: dict, chains: int, steps: int | None, see
     from cameo_mcmc.diagnostics import to_inference_data
 
     try:
+        if kernel.startswith("pt-") and budget is None:
+            return _sample_tempered(model, kernel, hyper, chains, steps, seed, progress)
         algorithm = _algorithm(model, kernel, hyper)
         if budget is None:
             steps = steps or model.defaults["num_steps"]
@@ -142,6 +158,28 @@ def _sample(model, kernel: str, hyper: dict, chains: int, steps: int | None, see
         return _sample_budget(algorithm, model, chains, seed, budget, progress)
     except ValueError as e:
         raise CLIError(str(e)) from None
+
+
+def _sample_tempered(model, kernel, hyper, chains, steps, seed, progress):
+    """Adapt the ladder, then sample on it (``tempering.sample_tempered``); the options not
+    given come from ``model.defaults["tempering"]``."""
+    import jax
+
+    from cameo_mcmc.diagnostics import to_inference_data
+    from cameo_mcmc.tempering import sample_tempered
+
+    hyper = _kernel_hyper(model, kernel, hyper)
+    opts = dict(model.defaults.get("tempering", {}))
+    steps = steps or opts.pop("num_steps", None) or model.defaults["num_steps"]
+    opts.pop("num_steps", None)
+    for k in TEMPERING_FLAGS:
+        if k in hyper:
+            opts[k] = hyper.pop(k)
+    if opts.get("reference") in ("none", "None"):
+        opts["reference"] = None
+    result = sample_tempered(model, jax.random.key(seed), kernel=kernel[3:], num_chains=chains,
+                             num_steps=steps, progress=progress, **opts, **hyper)
+    return to_inference_data(result, model, seed=seed)
 
 
 def _sample_budget(algorithm, model, chains, seed, budget, progress):
@@ -159,7 +197,7 @@ def _run(args: argparse.Namespace) -> int:
     from cameo_mcmc.diagnostics import report, save
 
     model = _model(args.model, args.preset, args.prior, args.pit)
-    hyper = {k: getattr(args, k) for k in HYPER_FLAGS + ("aggregation",)}
+    hyper = {k: getattr(args, k) for k in HYPER_FLAGS + ("aggregation",) + TEMPERING_FLAGS}
     kernel = args.kernel or model.defaults.get("kernel", "cameo")
     idata = _sample(model, kernel, hyper, args.chains, args.steps, args.seed, not args.no_progress)
     _print_summary(idata, model)
@@ -169,12 +207,18 @@ def _run(args: argparse.Namespace) -> int:
 
         from cameo_mcmc.diagnostics.report import comparison_row, comparison_table
 
-        budget = _env_steps(idata)
-        print(f"MCwM with the same budget ({budget:,} env steps) for the report's comparison table")
+        budget = _env_steps(idata) + int(idata.posterior.attrs.get("adaptation_env_steps", 0))
         shared = {k: hyper[k] for k in ("sigma", "temperature", "num_episodes", "gamma")}
-        baseline = _sample(model, "mcwm", shared, args.chains, None, args.seed, False, budget=budget)
-        comparison = [comparison_row(idata, model, seed=args.seed),
-                      comparison_row(baseline, model, seed=args.seed)]
+        comparison = [comparison_row(idata, model, seed=args.seed)]
+        baselines = ["mcwm"]
+        if kernel.startswith("pt-") and kernel != "pt-mcwm":  # the same kernel at one temperature
+            baselines.insert(0, kernel[3:])
+        for base in baselines:
+            print(f"{base} with the same budget ({budget:,} env steps, ladder adaptation included) "
+                  f"for the report's comparison table")
+            given = shared if base == "mcwm" else {k: v for k, v in hyper.items() if k not in TEMPERING_FLAGS}
+            baseline = _sample(model, base, given, args.chains, None, args.seed, False, budget=budget)
+            comparison.append(comparison_row(baseline, model, seed=args.seed))
         with pd.option_context("display.width", 160, "display.precision", 3):
             print(comparison_table(comparison).to_string(index=False))
     out = args.out or os.path.join("runs", f"{model.name}-{kernel}")
@@ -341,9 +385,17 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="sample a model, print a summary, write samples.nc and report.html")
     run.add_argument("model", help="cartpole, acrobot, cliff or gridworld")
     run.add_argument("--kernel", choices=KERNELS, default=None,
-                     help="cameo (Algorithm 2), mcwm (Algorithm 1) or pm (exact pseudo-marginal); "
+                     help="cameo (Algorithm 2), mcwm (Algorithm 1), pm (exact pseudo-marginal), or "
+                          "non-reversible parallel tempering over one of them (pt-pm, pt-mcwm, pt-cameo); "
                           "default: the model's (models.get(MODEL).defaults['kernel'], chosen by the "
                           "reproduction study)")
+    run.add_argument("--levels", dest="num_levels", type=int, default=None,
+                     help="pt-*: number of temperature levels (default: the model's)")
+    run.add_argument("--reference", default=None,
+                     help="pt-*: proper reference q at the hot end, e.g. normal:1, or none "
+                          "(default: the model's)")
+    run.add_argument("--adapt-rounds", dest="rounds", type=int, default=None,
+                     help="pt-*: preliminary rounds that adapt the ladder (default: the model's)")
     run.add_argument("--chains", type=int, default=4, help="number of chains (default 4)")
     run.add_argument("--steps", type=int, default=None,
                      help="MH steps per chain (default: the model's, e.g. 200 for cartpole)")
@@ -393,10 +445,10 @@ def main(argv: list[str] | None = None) -> int:
     ap = build_parser()
     args = ap.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)
-    for name in ("chains", "episodes", "steps"):
+    for name in ("chains", "episodes", "steps", "num_levels", "rounds"):
         value = getattr(args, name, 1)
         if value is not None and value < 1:
-            return _fail(f"--{name} must be >= 1")
+            return _fail(f"{_flag(name)} must be >= 1")
     try:
         return args.func(args)
     except CLIError as e:

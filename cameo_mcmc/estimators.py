@@ -56,6 +56,12 @@ class UtilityEstimator(NamedTuple):
         traj = rollout(self.env, self.policy, theta, rng_key, self.num_episodes)
         return log_mean_exp_utility(traj.returns(self.gamma), self.temperature), traj
 
+    def log_terms(self, rng_key: Array, theta: Array) -> tuple[Array, EpisodeSummary]:
+        """The per-episode log-utilities G_i / T ``[N]`` (log U_N is their log-mean-exp) and
+        the episodes' summary: what a tempered level (``cameo_mcmc.tempering``) stores."""
+        traj = rollout(self.env, self.policy, theta, rng_key, self.num_episodes)
+        return traj.returns(self.gamma) / self.temperature, summarize(traj, self.gamma)
+
     def __call__(self, rng_key: Array, theta: Array) -> tuple[Array, EpisodeSummary]:
         """``log_estimate_fn`` for ``pseudo_marginal(..., has_aux=True)``."""
         log_u, traj = self.estimate(rng_key, theta)

@@ -32,7 +32,7 @@ from blackjax.base import SamplingAlgorithm
 from blackjax.mcmc.proposal import static_binomial_sampling
 from blackjax.mcmc.random_walk import normal as normal_step
 
-from .envs.base import Array, is_concrete
+from .envs.base import Array, as_key, is_concrete
 
 ArrayTree = Any
 
@@ -77,6 +77,7 @@ def init(
     has_aux: bool = False,
 ) -> PseudoMarginalState:
     """Estimate the likelihood at the initial position (one estimator call)."""
+    rng_key = as_key(rng_key)
     log_est, aux = _call(log_estimate_fn, has_aux, rng_key, position)
     log_prior = jnp.asarray(logprior_fn(position) if logprior_fn else 0.0, jnp.float32)
     return PseudoMarginalState(position, log_est, log_prior, aux)
@@ -92,6 +93,7 @@ def build_kernel(refresh_current: bool = False, has_aux: bool = False) -> Callab
         logprior_fn: Callable | None,
         sigma: Array,
     ) -> tuple[PseudoMarginalState, PseudoMarginalInfo]:
+        rng_key = as_key(rng_key)
         key_proposal, key_accept = jax.random.split(rng_key, 2)
         key_estimate, key_refresh = jax.random.split(jax.random.fold_in(rng_key, 1), 2)
 

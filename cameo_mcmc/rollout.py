@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .envs.base import Array, Environment
+from .envs.base import Array, Environment, as_key
 from .policy import MLPPolicy
 
 
@@ -106,6 +106,7 @@ def rollout(
     on balancing thetas (500-step episodes); see ``benchmarks/rollouts.py``.
     """
     _check_inputs(env, policy, theta, num_episodes)
+    key = as_key(key, "key")
     if chunk_size is None:
         chunk_size = default_chunk_size(env)
     if not isinstance(chunk_size, int) or chunk_size < 1:

@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 from blackjax.base import SamplingAlgorithm
 
-from .envs.base import Array
+from .envs.base import Array, as_key
 
 
 class ModelSamplingAlgorithm(SamplingAlgorithm):
@@ -126,6 +126,7 @@ def sample(
         raise ValueError(f"evaluation_episodes must be an integer >= 0, got {evaluation_episodes!r}")
     if evaluation_episodes and model is None:
         raise ValueError("evaluation_episodes needs a model kernel (mcwm or cameo)")
+    rng_key = as_key(rng_key)
     k_pos, k_init, k_steps = jax.random.split(rng_key, 3)
     k_eval = jax.random.fold_in(rng_key, 7)
     if initial_state is not None:
@@ -231,6 +232,7 @@ def sample_budget(
     ``metadata["env_steps"]`` says how much was spent. Segment i uses ``fold_in(rng_key, i)``."""
     from .diagnostics.inference_data import env_steps
 
+    rng_key = as_key(rng_key)
     _check_count("budget", budget)
     segment = _check_count("segment", segment)
     cap = None if max_steps is None else _check_count("max_steps", max_steps)

@@ -73,6 +73,9 @@ def to_inference_data(result, model=None, *, seed: int | None = None) -> az.Infe
     """Convert a ``cameo_mcmc.sample`` result to InferenceData (see the module docstring)."""
     meta = dict(result.metadata or {})
     info = result.infos
+    tempering = info if hasattr(info, "swap_rate") else None  # NRPT: the beta = 1 level's info
+    if tempering is not None:
+        info = tempering.cold
     theta = _np(result.positions)
     C, K = theta.shape[:2]
     posterior: dict[str, np.ndarray] = {"theta": theta}
@@ -108,18 +111,34 @@ def to_inference_data(result, model=None, *, seed: int | None = None) -> az.Infe
     else:  # a generic pseudo-marginal kernel
         posterior["log_estimate"] = _where(acc, info.proposal_log_estimate, info.current_log_estimate)
         stats["log_prior"] = _where(acc, info.proposal_log_prior, info.current_log_prior)
+    dims = {"theta": ["param"]}
+    coords = {}
+    hyper = meta.get("hyperparameters", {})
+    if tempering is not None:
+        betas = [float(b) for b in hyper.get("betas", range(_np(tempering.index).shape[-1]))]
+        stats["env_steps"] = _np(tempering.env_steps).astype(np.int64)
+        stats["level_acceptance_rate"] = _np(tempering.level_acceptance_rate)
+        stats["level_mean_return"] = _np(tempering.level_mean_return)
+        stats["replica_index"] = _np(tempering.index)
+        stats["swap_rate"] = _np(tempering.swap_rate)
+        stats["swap_accepted"] = _np(tempering.swap_accepted).astype(bool)
+        stats["round_trips"] = _np(tempering.round_trips)
+        for k in ("level_acceptance_rate", "level_mean_return", "replica_index"):
+            dims[k] = ["level"]
+        for k in ("swap_rate", "swap_accepted"):
+            dims[k] = ["pair"]
+        coords["level"] = betas
+        coords["pair"] = [f"{i}-{i + 1}" for i in range(len(betas) - 1)]
     if result.evaluations is not None:
         ev = result.evaluations
         posterior["eval_mean_return"] = _np(ev.mean_return)
         posterior["eval_solved"] = _np(ev.solved).astype(bool)
         posterior["eval_mean_length"] = _np(ev.mean_length)
 
-    coords = {"param": (model.policy.param_names() if model is not None
-                        else [f"theta_{j}" for j in range(theta.shape[-1])])}
-    idata = az.from_dict(posterior=posterior, sample_stats=stats, coords=coords,
-                         dims={"theta": ["param"]})
-    hyper = meta.get("hyperparameters", {})
-    moving = kernel == "cameo" and hyper.get("curiosity") is not None
+    coords["param"] = (model.policy.param_names() if model is not None
+                       else [f"theta_{j}" for j in range(theta.shape[-1])])
+    idata = az.from_dict(posterior=posterior, sample_stats=stats, coords=coords, dims=dims)
+    moving = kernel in ("cameo", "pt-cameo") and hyper.get("curiosity") is not None
     attrs = {
         "model": getattr(model, "name", meta.get("model") or "custom"),
         "model_options": json.dumps(_jsonable(getattr(model, "options", {})), sort_keys=True),
@@ -135,6 +154,9 @@ def to_inference_data(result, model=None, *, seed: int | None = None) -> az.Infe
         "solved_threshold": float(getattr(model, "solved_threshold", float("nan"))),
         "package_versions": json.dumps(package_versions(), sort_keys=True),
     }
+    if "tempering_adaptation" in meta:
+        attrs["tempering_adaptation"] = json.dumps(_jsonable(meta["tempering_adaptation"]), sort_keys=True)
+        attrs["adaptation_env_steps"] = int(meta.get("adaptation_env_steps", 0))
     for group in ("posterior", "sample_stats"):
         idata[group].attrs.update(attrs)
     return idata

@@ -22,7 +22,7 @@ from cameo_mcmc.envs.grids import GridWorld
 
 from . import behaviour as bh
 from . import plots
-from .summary import acceptance, moving_target_note, summary_table, theta_spread
+from .summary import acceptance, moving_target_note, round_trips, summary_table, tempering_table, theta_spread
 
 
 def model_from_idata(idata):
@@ -181,6 +181,22 @@ def report(idata, path: str | os.PathLike, *, comparison: list[dict] | None = No
     acc = acceptance(idata)
     parts.append("<p>Acceptance rate per chain: " + ", ".join(f"{a:.3f}" for a in acc) + "</p>")
 
+    levels = tempering_table(idata)
+    if len(levels):
+        trips = round_trips(idata)
+        parts.append("<h2>Parallel tempering</h2>")
+        parts.append(
+            f"<p>Non-reversible parallel tempering: {len(levels)} levels per chain, level k targets "
+            f"p(θ) E[exp(β_k G / T)]; the chains above are the β = 1 replicas. Swap rate: mean "
+            f"min(1, swap ratio) of each adjacent pair. Round trips (β_1 → β_K → β_1, a replica "
+            f"crossing the whole ladder and back) per chain: {', '.join(str(int(t)) for t in trips)} "
+            f"(total {int(trips.sum())}).</p>")
+        adapted = attrs.get("tempering_adaptation")
+        if adapted:
+            parts.append(f"<p>Ladder adaptation (preliminary rounds, draws discarded): "
+                         f"<code>{html.escape(adapted)}</code></p>")
+        parts.append(_table(levels))
+
     if model is not None:
         finals = chain_finals(idata, model, seed=seed)
         parts.append("<h2>Final policy of each chain</h2>")
@@ -246,7 +262,7 @@ def report(idata, path: str | os.PathLike, *, comparison: list[dict] | None = No
     if comparison:
         parts.append(f"<h2>{html.escape(str(attrs.get('kernel')))} vs MCwM</h2>")
         parts.append("<p>Same env-step budget for each kernel.</p>" + _table(comparison_table(comparison)))
-        if attrs.get("kernel") == "cameo":
+        if attrs.get("kernel") in ("cameo", "pt-cameo"):
             parts.append('<div class="note">CAMEO\'s target moves while its curiosity network '
                          'trains: its R-hat is that of an adaptive chain.</div>')
 

@@ -70,7 +70,7 @@ def theta_spread(idata: az.InferenceData) -> pd.DataFrame:
 def moving_target_note(idata: az.InferenceData) -> str:
     """The caveat next to CAMEO's R-hat: its target moves while Phi trains."""
     attrs = idata.posterior.attrs
-    if attrs.get("kernel") != "cameo":
+    if attrs.get("kernel") not in ("cameo", "pt-cameo"):
         return ""
     fa = int(attrs.get("freeze_after", -1))
     if not int(attrs.get("target_moves", 0)):
@@ -82,6 +82,28 @@ def moving_target_note(idata: az.InferenceData) -> str:
     return ("CAMEO's target moves while the curiosity network trains (adaptive MCMC, "
             "freeze_after not used): R-hat and ESS describe how the chains mix along a moving "
             "target, not convergence to a fixed posterior.")
+
+
+def tempering_table(idata: az.InferenceData) -> pd.DataFrame:
+    """Per level of a parallel-tempering run (``pt-*`` kernels): beta, the local moves'
+    acceptance, the mean return of the level's current point, and the swap rate of the pair
+    (level, level + 1), averaged over chains and draws."""
+    st = idata.sample_stats
+    if "swap_rate" not in st:
+        return pd.DataFrame()
+    betas = np.asarray(st["level"].values, float)
+    swap = st["swap_rate"].mean(("chain", "draw")).values
+    return pd.DataFrame({
+        "beta": betas,
+        "local acceptance": st["level_acceptance_rate"].mean(("chain", "draw")).values,
+        "mean return": st["level_mean_return"].mean(("chain", "draw")).values,
+        "swap rate to next": np.append(swap, np.nan),
+    }, index=pd.Index(range(len(betas)), name="level"))
+
+
+def round_trips(idata: az.InferenceData) -> np.ndarray:
+    """Round trips (beta_1 -> beta_K -> beta_1) completed per chain's ladder by the end."""
+    return idata.sample_stats["round_trips"].isel(draw=-1).values
 
 
 def acceptance(idata: az.InferenceData) -> np.ndarray:

@@ -14,6 +14,9 @@ from cameo_mcmc.priors import as_log_prior
 from cameo_mcmc.rollout import rollout
 
 
+KERNELS = ("cameo", "mcwm", "pm", "pt-pm", "pt-mcwm", "pt-cameo")
+
+
 @dataclass(frozen=True, eq=False)
 class Model:
     """``env``, ``policy``, ``prior`` (name, numpyro distribution or callable), ``defaults``
@@ -34,17 +37,23 @@ class Model:
 
     def algorithm(self, kernel: str | None = None, **hyper: Any):
         """The ``SamplingAlgorithm`` of ``kernel``: ``"cameo"`` (Algorithm 2), ``"mcwm"``
-        (Algorithm 1) or ``"pm"`` (exact pseudo-marginal); default ``defaults["kernel"]``,
-        else ``"cameo"``. ``hyper`` go to the kernel."""
+        (Algorithm 1), ``"pm"`` (exact pseudo-marginal), or parallel tempering over one of
+        them, ``"pt-pm"``, ``"pt-mcwm"``, ``"pt-cameo"`` (``tempering.tempered``: ``hyper``
+        may hold ``num_levels``, ``betas``, ``reference``; the ladder is not adapted here,
+        ``tempering.sample_tempered`` adapts it); default ``defaults["kernel"]``, else
+        ``"cameo"``. ``hyper`` go to the kernel."""
         from cameo_mcmc.cameo import cameo
         from cameo_mcmc.mcwm import mcwm
+        from cameo_mcmc.tempering import tempered
 
         kernel = kernel or self.defaults.get("kernel", "cameo")
         if kernel == "cameo":
             return cameo(self, **hyper)
         if kernel in ("mcwm", "pm"):
             return mcwm(self, refresh_current=kernel == "mcwm", **hyper)
-        raise ValueError(f"kernel must be one of ('cameo', 'mcwm', 'pm'), got {kernel!r}")
+        if kernel in KERNELS:
+            return tempered(self, kernel[3:], **hyper)
+        raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
 
     def solved(self, returns: Array) -> Array:
         """``returns [..., episode]`` (undiscounted, evaluation episodes) -> solved flag."""

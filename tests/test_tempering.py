@@ -1,0 +1,168 @@
+"""Non-reversible parallel tempering (``cameo_mcmc.tempering``): exact on a known bimodal
+target with a noisy estimator, the wrapped kernel step for step with one level, the DEO
+index process, the ladder adaptation, and the model kernels pt-pm / pt-mcwm / pt-cameo."""
+
+import arviz as az
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import cameo_mcmc as cm
+from cameo_mcmc import models
+from cameo_mcmc import tempering as pt
+from cameo_mcmc.pseudo_marginal import as_top_level_api as pseudo_marginal
+
+MODES, MODE_SD, PRIOR_SD, NOISE = 4.0, 0.4, 5.0, 1.0
+
+
+def _log_f(x):
+    """Equal mixture of N(-4, 0.4^2) and N(4, 0.4^2) (unnormalised), x of shape [1]."""
+    z = (x[0] - jnp.array([-MODES, MODES])) / MODE_SD
+    return jax.nn.logsumexp(-0.5 * z**2)
+
+
+def _log_terms(key, x, n=4):
+    """ell_i = log f(x) + s eps_i - s^2/2: mean_i exp(ell_i) is unbiased for f(x); at
+    level beta, mean exp(beta ell) is unbiased for f(x)^beta times a constant."""
+    eps = jax.random.normal(key, (n,))
+    return _log_f(x) + NOISE * eps - NOISE**2 / 2
+
+
+def _log_prior(x):
+    return -0.5 * jnp.sum((x / PRIOR_SD) ** 2)
+
+
+def _truth():
+    """Moments of the cold target p(x) f(x) by quadrature."""
+    grid = np.linspace(-12, 12, 200001)
+    z = np.stack([(grid + MODES) / MODE_SD, (grid - MODES) / MODE_SD])
+    dens = np.exp(-0.5 * z**2).sum(0) * np.exp(-0.5 * (grid / PRIOR_SD) ** 2)
+    dens /= dens.sum()
+    return {"x": (dens * grid).sum(), "x2": (dens * grid**2).sum(), "right": dens[grid > 0].sum()}
+
+
+def _z(draws, truth):
+    est = draws.mean()
+    mcse = float(az.mcse(az.convert_to_dataset(draws[None] if draws.ndim == 1 else draws)).to_array().values.squeeze())
+    return (est - truth) / mcse
+
+
+def test_bimodal_target_exact_where_a_single_pm_chain_is_stuck():
+    """The cold replicas of NRPT over the exact PM kernel match the moments and the mode
+    masses of a bimodal target (MCSE z-tests), while single PM chains with the same number
+    of estimator calls never leave the mode they start in. Fails on a swap ratio that uses
+    the wrong level's beta, a swap that exchanges theta without its stored estimate (the
+    extended target is then broken and the mode masses drift), or a cold level that is not
+    beta = 1."""
+    betas = np.array([0.01, 0.03, 0.1, 0.3, 0.6, 1.0])
+    K, C, S, burn = len(betas), 16, 3000, 500
+    algo = pt.as_top_level_api(_log_terms, 1.0, betas, logprior_fn=_log_prior)
+    x0 = jnp.full((C, 1), -MODES)
+    res = cm.sample(algo, jax.random.key(0), num_chains=C, num_steps=S, initial_positions=x0, progress=False)
+    x = np.asarray(res.positions)[:, burn:, 0]
+    truth = _truth()
+    for name, draws in (("x", x), ("x2", x**2), ("right", (x > 0).astype(float))):
+        z = _z(draws, truth[name])
+        assert abs(z) < 4.0, (name, draws.mean(), truth[name], z)
+    assert 0.1 < np.asarray(res.infos.swap_rate).mean() < 1.0
+    assert int(np.asarray(res.infos.round_trips)[:, -1].sum()) > 0
+
+    single = pseudo_marginal(lambda k, x: jax.nn.logsumexp(_log_terms(k, x)) - jnp.log(4.0), 1.0,
+                             logprior_fn=_log_prior)
+    one = cm.sample(single, jax.random.key(1), num_chains=C, num_steps=S * K, initial_positions=x0,
+                    progress=False)
+    assert float((np.asarray(one.positions)[..., 0] > 0).mean()) == 0.0
+
+
+def test_one_level_is_the_wrapped_kernel_step_for_step():
+    """betas = [1]: the wrapper's chain is the pseudo-marginal chain of log U = log-mean-exp
+    of the same terms, under the same keys (fails if the cold level's key is not the step's
+    key, or if the tempered estimate at beta = 1 is not the wrapped estimator's)."""
+    algo = pt.as_top_level_api(_log_terms, 0.8, [1.0], logprior_fn=_log_prior)
+    plain = pseudo_marginal(lambda k, x: jax.nn.logsumexp(_log_terms(k, x)) - jnp.log(4.0), 0.8,
+                            logprior_fn=_log_prior)
+    x0 = jnp.zeros((3, 1))
+    a = cm.sample(algo, jax.random.key(5), num_chains=3, num_steps=200, initial_positions=x0, progress=False)
+    b = cm.sample(plain, jax.random.key(5), num_chains=3, num_steps=200, initial_positions=x0, progress=False)
+    np.testing.assert_array_equal(np.asarray(a.positions), np.asarray(b.positions))
+    np.testing.assert_array_equal(np.asarray(a.infos.cold.proposal_log_estimate),
+                                  np.asarray(b.infos.proposal_log_estimate))
+
+
+@pytest.mark.parametrize("kernel", ["pm", "mcwm", "cameo"])
+def test_one_level_model_kernels_match_the_plain_kernels(kernel):
+    """pt-pm / pt-mcwm / pt-cameo with one level reproduce pm / mcwm / cameo on the cliff,
+    positions and env steps, step for step (curiosity on for cameo): the tempered kernels
+    are the plain ones at beta = 1, not copies that drift."""
+    model = models.get("cliff")
+    hyper = {"num_episodes": 4}
+    a = cm.sample(pt.tempered(model, kernel, betas=[1.0], **hyper), jax.random.key(3), num_chains=2,
+                  num_steps=15, progress=False)
+    b = cm.sample(model.algorithm(kernel, **hyper), jax.random.key(3), num_chains=2, num_steps=15,
+                  progress=False)
+    np.testing.assert_array_equal(np.asarray(a.positions), np.asarray(b.positions))
+    from cameo_mcmc.diagnostics.inference_data import env_steps
+
+    np.testing.assert_array_equal(env_steps(a.infos), env_steps(b.infos))
+
+
+def test_deo_index_process_is_ballistic():
+    """With every swap accepted (a constant target), the deterministic even/odd rounds move
+    a replica one level per step from one end to the other (non-reversible), so every
+    replica completes a round trip every 2K steps; a reversible or mis-paired scheme
+    diffuses and completes far fewer. Also: the index is always a permutation."""
+    K, S = 4, 16 * 4
+    algo = pt.as_top_level_api(lambda k, x: jnp.zeros(3), 1.0, pt.ladder(K, 0.1))
+    res = cm.sample(algo, jax.random.key(0), num_chains=1, num_steps=S, initial_positions=jnp.zeros((1, 1)),
+                    progress=False)
+    index = np.asarray(res.infos.index)[0]
+    assert all(sorted(row) == list(range(K)) for row in index)
+    np.testing.assert_array_equal(np.asarray(res.infos.swap_rate), 1.0)
+    level_of_0 = [int(np.where(row == 0)[0][0]) for row in index[:K - 1]]
+    assert level_of_0 == list(range(1, K))  # replica 0 climbs one level per step
+    assert int(np.asarray(res.infos.round_trips)[0, -1]) >= K * (S // (2 * K) - 1)
+
+
+def test_equalise_inverts_the_communication_barrier():
+    """Lambda = [0, 0.9, 1.0] on betas [0, 0.5, 1]: the middle level goes where Lambda = 0.5,
+    beta = 0.5 * 0.5 / 0.9 (an inverted interpolation would put it at 0.45 or 0.95)."""
+    new = pt.equalise([0.0, 0.5, 1.0], [0.9, 0.1])
+    np.testing.assert_allclose(new, [0.0, 0.25 / 0.9, 1.0], rtol=1e-6)
+    assert pt.communication_barrier([0.0, 0.5, 1.0], [0.9, 0.1])[-1] == pytest.approx(1.0)
+    five = pt.equalise(pt.ladder(8), np.full(7, 0.3), num_levels=5)
+    assert len(five) == 5 and five[-1] == 1.0 and np.all(np.diff(five) > 0)
+
+
+def test_adapt_returns_a_ladder_and_states_on_it():
+    """``adapt`` re-spaces the ladder and hands back chains whose stored estimates are at
+    the new betas (a state left at the old betas would make the sampling run's first swaps
+    and local moves use the wrong target)."""
+    model = models.get("cliff")
+    a = pt.adapt(model, jax.random.key(0), kernel="pm", num_chains=2, num_levels=4, rounds=2,
+                 num_steps=5, num_episodes=4)
+    assert len(a.betas) == 4 and a.betas[-1] == 1.0 and a.env_steps > 0 and len(a.history) == 2
+    np.testing.assert_allclose(np.asarray(a.state.betas), np.broadcast_to(a.betas, (2, 4)), rtol=1e-6)
+    terms = np.asarray(a.state.replicas.aux[1])  # [chain, level, N]
+    want = jax.nn.logsumexp(a.betas[None, :, None] * terms, axis=-1) - np.log(4.0)
+    np.testing.assert_allclose(np.asarray(a.state.replicas.log_estimate), want, rtol=1e-5, atol=1e-5)
+    algo = pt.tempered(model, "pm", betas=a.betas, num_episodes=4)
+    res = cm.sample(algo, jax.random.key(1), num_chains=2, num_steps=5, initial_state=a.state, progress=False)
+    assert np.asarray(res.infos.swap_rate).shape == (2, 5, 3)
+
+
+def test_bad_ladders_and_options():
+    """Ladders that do not end at 1, are not increasing, or put a flat prior at beta = 0
+    are refused up front, with the option named."""
+    model = models.get("cliff")
+    with pytest.raises(ValueError, match="betas"):
+        pt.tempered(model, "pm", betas=[0.5, 0.9])
+    with pytest.raises(ValueError, match="betas"):
+        pt.tempered(model, "pm", betas=[0.5, 0.2, 1.0])
+    with pytest.raises(ValueError, match="improper"):
+        pt.tempered(model, "pm", betas=[0.0, 1.0])
+    pt.tempered(model, "pm", betas=[0.0, 1.0], reference="normal:1")
+    with pytest.raises(ValueError, match="kernel"):
+        pt.tempered(model, "hmc")
+    with pytest.raises(ValueError, match="num_levels"):
+        pt.ladder(0)
