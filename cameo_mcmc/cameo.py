@@ -45,7 +45,8 @@ from blackjax.mcmc.random_walk import normal as normal_step
 from . import bootstrap as bs
 from . import curiosity as cur
 from . import hyperparameters as hp
-from .envs.base import Array, Environment, as_key
+from .envs.base import Array, Environment
+from .keys import as_key, stream
 from .estimators import log_mean_exp_utility
 from .mcwm import resolve
 from .policy import MLPPolicy
@@ -90,6 +91,7 @@ class CAMEOInfo(NamedTuple):
     curiosity_loss: Array  # Phi's training loss this step (NaN if not trained)
     curiosity_nonfinite: Array  # a non-finite Phi update was skipped
     curiosity_trained: Array
+    curiosity_reset: Array  # L was non-finite or beyond max_error: scored without L, Phi reset
     env_steps: Array  # int32, env steps simulated this step
 
 
@@ -152,9 +154,14 @@ def build_kernel(config: CAMEOConfig):
         rng_key = as_key(rng_key)
         T = config.temperature / inverse_temperature
         score_ = lambda phi, traj: score(config, phi, traj)  # noqa: E731
+
+        def broken(L, where=True):  # a blown-up Phi: L not finite or beyond max_error
+            if config.curiosity is None:
+                return jnp.bool_(False)
+            return where & ~jnp.all(jnp.isfinite(L) & (jnp.abs(L) <= config.curiosity.max_error))
         key_proposal, key_accept = jax.random.split(rng_key, 2)
-        key_estimate, key_refresh = jax.random.split(jax.random.fold_in(rng_key, 1), 2)
-        key_train = jax.random.fold_in(rng_key, 2)
+        key_estimate, key_refresh = jax.random.split(stream(rng_key, "estimate"), 2)  # as pseudo_marginal
+        key_train = stream(rng_key, "train")
 
         theta = state.position
         new_theta = theta + normal_step(config.sigma)(key_proposal, theta)
@@ -167,12 +174,21 @@ def build_kernel(config: CAMEOConfig):
             cur_traj = state.trajectories
         phi = state.curiosity
         G_cur, L_cur, R_cur = score_(phi, cur_traj)
-        log_u_cur = log_mean_exp_utility(R_cur, T)
         value = state.value
-
         if config.evaluation == "rollout":
             prop_traj = rollout(env, policy, new_theta, key_estimate, N)
             G_p, L_p, R_p = score_(phi, prop_traj)
+            reset = broken(L_cur) | broken(L_p)
+        else:
+            reset = broken(L_cur)
+        # A blown-up Phi: this step is scored on G alone (both points alike), Phi is reset below.
+        L_cur = jnp.where(reset, 0.0, L_cur)
+        R_cur = jnp.where(reset, mu * G_cur, R_cur)
+        log_u_cur = log_mean_exp_utility(R_cur, T)
+
+        if config.evaluation == "rollout":
+            L_p = jnp.where(reset, 0.0, L_p)
+            R_p = jnp.where(reset, mu * G_p, R_p)
             log_u_new = log_mean_exp_utility(R_p, T)
             prop_return = jnp.mean(prop_traj.returns(1.0))
             prop_error, prop_length = jnp.mean(L_p), _mean_length(prop_traj)
@@ -191,6 +207,10 @@ def build_kernel(config: CAMEOConfig):
                 ret_is = jnp.mean(G_td) if gamma == 1.0 else bs.is_mean(log_w, cur_traj.returns(1.0))
             fresh = rollout(env, policy, new_theta, key_estimate, N, active=fallback)
             G_f, L_f, R_f = score_(phi, fresh)
+            late = broken(L_f, fallback) & ~reset  # only the fallback episodes' L blew up
+            L_f, R_f = jnp.where(late, 0.0, L_f), jnp.where(late, mu * G_f, R_f)
+            log_u_cur = jnp.where(late, log_mean_exp_utility(mu * G_cur, T), log_u_cur)
+            reset = reset | late
             log_u_new = jnp.where(fallback, log_mean_exp_utility(R_f, T), log_u_is)
             prop_return = jnp.where(fallback, jnp.mean(fresh.returns(1.0)), ret_is)
             prop_error = jnp.where(fallback, jnp.mean(L_f), bs.is_mean(log_w, L_cur))
@@ -210,7 +230,10 @@ def build_kernel(config: CAMEOConfig):
         # Phi's update, after the MH test: on the proposal's episodes (paper) or the kept ones.
         phi_loss, phi_bad, trained = jnp.float32(jnp.nan), jnp.bool_(False), jnp.bool_(False)
         if phi is not None:
+            fresh_phi = cur.init(config.curiosity, stream(rng_key, "reset"), env.obs_size, A)
+            phi = jax.tree.map(lambda f, p: jnp.where(reset, f, p), fresh_phi, phi)
             enabled = jnp.bool_(True) if config.freeze_after is None else state.step < config.freeze_after
+            enabled = enabled & ~reset
             scored = jnp.concatenate([L_cur, L_p]) if config.evaluation == "rollout" else L_cur
             phi = cur.update_error_scale(config.curiosity, phi, scored, enabled)
             train_traj = prop_traj if config.curiosity.train_on == "proposal" else kept_traj
@@ -232,6 +255,7 @@ def build_kernel(config: CAMEOConfig):
             log_prior=state.log_prior, proposal_log_prior=new_log_prior,
             bootstrap_ess=ess, used_fallback=fallback,
             curiosity_loss=phi_loss, curiosity_nonfinite=phi_bad, curiosity_trained=trained,
+            curiosity_reset=reset,
             env_steps=steps_run.astype(jnp.int32),
         )
         return new_state, info

@@ -120,6 +120,16 @@ def _print_summary(idata, model) -> None:
     note = moving_target_note(idata)
     if note:
         print(f"note: {note}")
+    from cameo_mcmc.diagnostics.summary import round_trips, tempering_table
+
+    levels = tempering_table(idata)
+    if len(levels):
+        print("parallel tempering: levels (mean over chains and draws; swap rate of the pair "
+              "level, level + 1)")
+        with pd.option_context("display.width", 120, "display.precision", 3):
+            print(levels.to_string())
+        print(f"round trips per chain: {round_trips(idata).tolist()}; ladder adapted in "
+              f"{int(attrs.get('adaptation_env_steps', 0)):,} env steps (not in the draws)")
     from cameo_mcmc.diagnostics.report import chain_finals, goal_paths_table
 
     seed = attrs.get("seed")
@@ -214,7 +224,8 @@ def _run(args: argparse.Namespace) -> int:
         if kernel.startswith("pt-") and kernel != "pt-mcwm":  # the same kernel at one temperature
             baselines.insert(0, kernel[3:])
         for base in baselines:
-            print(f"{base} with the same budget ({budget:,} env steps, ladder adaptation included) "
+            label = {"mcwm": "MCwM", "pm": "exact PM", "cameo": "CAMEO"}[base]
+            print(f"{label} with the same budget ({budget:,} env steps, ladder adaptation included) "
                   f"for the report's comparison table")
             given = shared if base == "mcwm" else {k: v for k, v in hyper.items() if k not in TEMPERING_FLAGS}
             baseline = _sample(model, base, given, args.chains, None, args.seed, False, budget=budget)

@@ -21,8 +21,13 @@ for ``train_steps`` minibatch steps per MH step, and its parameters, optimiser s
 observation normaliser (running mean and variance, Chan et al.'s parallel update) are a
 pytree in the kernel state.
 
-A non-finite loss or update (e.g. a diverging learning rate) is not applied: Phi keeps its
-last finite parameters and the update reports ``nonfinite``.
+Phi's updates are bounded: Adam's step is clipped to a global norm of ``max_update_norm``
+(1.0; Adam's steps at the default learning rate are ~0.04, so it only binds when training
+diverges). A non-finite loss or update is not applied: Phi keeps its last finite
+parameters and the update reports ``nonfinite``. An L that is non-finite or larger than
+``max_error`` in magnitude is handled by the kernel (``cameo``): that step is scored
+without curiosity, Phi is reset to a fresh network, and the event is counted
+(``curiosity_reset``) and warned about once by ``sample``.
 """
 
 from __future__ import annotations
@@ -61,6 +66,8 @@ class Curiosity:
     aggregation: str = "mean"
     scale_rate: float = 0.05
     scale_floor: float = 0.1
+    max_update_norm: float = 1.0
+    max_error: float = 1e6
 
     def __post_init__(self):
         if self.aggregation not in AGGREGATIONS:
@@ -79,11 +86,15 @@ class Curiosity:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < (0 if name == "train_steps" else 1):
                 raise ValueError(f"curiosity {name} must be an integer >= {0 if name == 'train_steps' else 1}, got {v!r}")
+        for name in ("max_update_norm", "max_error"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v < float("inf"):
+                raise ValueError(f"curiosity {name} must be a finite number > 0, got {v!r}")
         if not self.min_var > 0:
             raise ValueError(f"curiosity min_var must be > 0, got {self.min_var!r}")
 
     def optimizer(self) -> optax.GradientTransformation:
-        return optax.adam(self.learning_rate)
+        return optax.chain(optax.adam(self.learning_rate), optax.clip_by_global_norm(self.max_update_norm))
 
 
 class CuriosityState(NamedTuple):

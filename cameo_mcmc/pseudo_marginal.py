@@ -17,8 +17,9 @@ A NaN or infinite proposal estimate rejects the proposal and is counted in the i
 ``random_walk.normal`` (sigma a scalar, a vector of per-component scales, or a covariance
 matrix). The MH test uses BlackJAX's ``static_binomial_sampling`` and the same split of
 ``rng_key`` into (proposal, accept) keys as ``blackjax.additive_step_random_walk``; the
-estimator keys come from ``fold_in(rng_key, 1)``, so with a zero-variance estimator the
-chain is step for step the chain of ``blackjax.normal_random_walk``.
+estimator keys come from an independent stream (``keys.stream(rng_key, "estimate")``), so
+with a zero-variance estimator the chain is step for step the chain of
+``blackjax.normal_random_walk``.
 """
 
 from __future__ import annotations
@@ -32,7 +33,8 @@ from blackjax.base import SamplingAlgorithm
 from blackjax.mcmc.proposal import static_binomial_sampling
 from blackjax.mcmc.random_walk import normal as normal_step
 
-from .envs.base import Array, as_key, is_concrete
+from .envs.base import Array, is_concrete
+from .keys import as_key, stream
 
 ArrayTree = Any
 
@@ -95,7 +97,7 @@ def build_kernel(refresh_current: bool = False, has_aux: bool = False) -> Callab
     ) -> tuple[PseudoMarginalState, PseudoMarginalInfo]:
         rng_key = as_key(rng_key)
         key_proposal, key_accept = jax.random.split(rng_key, 2)
-        key_estimate, key_refresh = jax.random.split(jax.random.fold_in(rng_key, 1), 2)
+        key_estimate, key_refresh = jax.random.split(stream(rng_key, "estimate"), 2)
 
         move = normal_step(sigma)(key_proposal, state.position)
         new_position = jax.tree.map(jnp.add, state.position, move)

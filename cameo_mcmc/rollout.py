@@ -21,7 +21,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .envs.base import Array, Environment, as_key
+from .envs.base import Array, Environment
+from .keys import as_key
 from .policy import MLPPolicy
 
 

@@ -9,7 +9,8 @@ import jax.numpy as jnp
 import numpy as np
 from blackjax.base import SamplingAlgorithm
 
-from .envs.base import Array, as_key
+from .envs.base import Array
+from .keys import as_key, stream
 
 
 class ModelSamplingAlgorithm(SamplingAlgorithm):
@@ -78,6 +79,19 @@ class _Progress:
 _COMPILED: dict = {}
 
 
+def _warn_resets(infos) -> None:
+    """One host-side warning when CAMEO's curiosity network blew up and was reset."""
+    reset = getattr(getattr(infos, "cold", infos), "curiosity_reset", None)
+    if reset is not None:
+        n = int(np.asarray(reset).sum())
+        if n:
+            import warnings
+
+            warnings.warn(f"the curiosity network blew up (L non-finite or beyond max_error) and was "
+                          f"reset {n} times; those steps were scored without curiosity "
+                          f"(infos.curiosity_reset; try a smaller learning_rate)", RuntimeWarning, stacklevel=3)
+
+
 def _compiled(run, key):
     if key is None:
         return jax.jit(run)
@@ -128,7 +142,7 @@ def sample(
         raise ValueError("evaluation_episodes needs a model kernel (mcwm or cameo)")
     rng_key = as_key(rng_key)
     k_pos, k_init, k_steps = jax.random.split(rng_key, 3)
-    k_eval = jax.random.fold_in(rng_key, 7)
+    k_eval = stream(rng_key, "evaluation")
     if initial_state is not None:
         initial_positions = initial_state.position
     if initial_positions is None:
@@ -198,6 +212,7 @@ def sample(
         jax.block_until_ready(positions)
     finally:
         bar.close()
+    _warn_resets(infos)
     metadata = {
         "kernel": getattr(algorithm, "kernel_name", "custom"),
         "hyperparameters": dict(getattr(algorithm, "hyperparameters", {})),

@@ -46,11 +46,11 @@ from blackjax.base import SamplingAlgorithm
 from .cameo import build_kernel as _cameo_kernel, configure as _cameo_configure
 from .cameo import init as _cameo_init, score as _cameo_score
 from .pseudo_marginal import build_kernel as _pm_kernel, check_sigma, init as _pm_init
-from .envs.base import Array, as_key
+from .envs.base import Array
+from .keys import as_key, stream
 from .priors import as_log_prior
 
 ArrayTree = Any
-_SALT = 0x7E3A  # fold_in(rng_key, _SALT) seeds the hotter levels' and the swap round's keys
 
 
 def log_mean_exp(terms: Array, beta: Array | float) -> Array:
@@ -104,8 +104,8 @@ class TemperingInfo(NamedTuple):
 def _level_keys(rng_key: Array, num_levels: int) -> tuple[Array, Array]:
     """Level K-1 (beta = 1) steps with ``rng_key`` itself, so one level is the wrapped
     kernel under the same key; the hotter levels and the swap round use
-    ``split(fold_in(rng_key, _SALT), K)``."""
-    others = jax.random.split(jax.random.fold_in(rng_key, _SALT), num_levels)
+    ``split(stream(rng_key, "tempering"), K)``."""
+    others = jax.random.split(stream(rng_key, "tempering"), num_levels)
     keys = jnp.concatenate([others[: num_levels - 1], rng_key[None]], axis=0)
     return keys, others[num_levels - 1]
 
@@ -383,7 +383,7 @@ def tempered(model, kernel: str = "pm", *, num_levels: int = 8, betas: Any = Non
         rng_key = as_key(rng_key)
         if K == 1:
             return init(replica, position[None], rng_key, betas_j)
-        k_pos = jax.random.fold_in(rng_key, _SALT + 1)
+        k_pos = stream(rng_key, "tempering-positions")
         hotter = jax.vmap(model.policy.init)(jax.random.split(k_pos, K - 1))
         return init(replica, jnp.concatenate([hotter, position[None]], axis=0), rng_key, betas_j)
 

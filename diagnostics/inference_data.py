@@ -108,6 +108,7 @@ def to_inference_data(result, model=None, *, seed: int | None = None) -> az.Infe
         stats["curiosity_loss"] = _np(info.curiosity_loss)
         stats["curiosity_nonfinite"] = _np(info.curiosity_nonfinite).astype(bool)
         stats["curiosity_trained"] = _np(info.curiosity_trained).astype(bool)
+        stats["curiosity_reset"] = _np(info.curiosity_reset).astype(bool)
     else:  # a generic pseudo-marginal kernel
         posterior["log_estimate"] = _where(acc, info.proposal_log_estimate, info.current_log_estimate)
         stats["log_prior"] = _where(acc, info.proposal_log_prior, info.current_log_prior)

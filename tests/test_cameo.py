@@ -1,5 +1,6 @@
 """The CAMEO kernel: reductions, the frozen-Phi exact chain, the bootstrap, robustness."""
 
+import warnings
 import jax
 import numpy as np
 import pytest
@@ -132,16 +133,38 @@ def test_bootstrap_runs_n_episodes_and_reports_ess(evaluation):
 
 
 def test_nonfinite_phi_does_not_poison_the_chain():
+    """A diverging Phi (learning rate 1e30, the user report) used to make every L infinite,
+    every step non-finite and the acceptance 0 from the first steps on, while Phi's
+    parameters stayed finite. Now Adam's steps are bounded, a blown-up L is scored without
+    curiosity and resets Phi (counted, warned once), and the chain keeps accepting."""
     m = models.get("gridworld")
     alg = cm.cameo(m, num_episodes=4, mu=0.2, curiosity=dict(learning_rate=1e30, train_steps=3))
-    res = run(alg, chains=2, steps=15)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = run(alg, chains=2, steps=40)
     for leaf in jax.tree.leaves(res.final_state.curiosity.params):
         assert np.isfinite(np.asarray(leaf)).all()
     info = res.infos
-    assert np.asarray(info.curiosity_nonfinite).any()
-    bad = ~np.isfinite(np.asarray(info.proposal_log_utility))
-    assert not np.asarray(info.is_accepted)[bad].any()
+    assert np.isfinite(np.asarray(info.proposal_log_utility)).mean() > 0.9
+    assert np.asarray(info.is_accepted)[:, 20:].mean() > 0.05
     assert np.isfinite(np.asarray(res.positions)).all()
+
+
+def test_forced_blow_up_resets_phi_and_acceptances_continue():
+    """max_error tiny: every step's L counts as blown up. Each step is then scored on G
+    alone (mu G), Phi is reset and not trained, the event is counted in the info, one
+    RuntimeWarning is raised by ``sample``, and the chain accepts as it would without
+    curiosity (fails if a blown-up L still rejected every proposal)."""
+    m = models.get("gridworld")
+    alg = cm.cameo(m, num_episodes=4, mu=1.0, curiosity_weight=1.0, curiosity=dict(max_error=1e-9))
+    with pytest.warns(RuntimeWarning, match="reset 60 times") as record:
+        res = cm.sample(alg, jax.random.key(0), num_chains=2, num_steps=30, progress=False)
+    assert len([w for w in record if "curiosity network" in str(w.message)]) == 1
+    info = res.infos
+    assert np.asarray(info.curiosity_reset).all() and not np.asarray(info.curiosity_trained).any()
+    assert np.asarray(info.is_accepted).mean() > 0.05
+    np.testing.assert_array_equal(np.asarray(info.current_curiosity_error), 0.0)
+    assert int(np.asarray(res.final_state.curiosity.num_updates).max()) == 0
 
 
 @pytest.mark.parametrize("name", models.NAMES)

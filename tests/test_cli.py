@@ -78,3 +78,26 @@ def test_compare_prints_and_writes_the_table(tmp_path, capsys):
     assert "solved_fraction" in out and "cameo" in out and "mcwm" in out
     assert (tmp_path / "compare.csv").exists()
     assert (tmp_path / "gridworld-cameo" / "report.html").exists()
+
+
+def test_run_parallel_tempering_reports_ladder_swaps_and_round_trips(tmp_path, capsys):
+    """``run --kernel pt-pm``: the ladder is adapted, the summary and the report show the
+    levels, swap rates and round trips, and the comparison holds the single-temperature PM
+    run and MCwM at the same env-step budget (adaptation included)."""
+    out = tmp_path / "pt"
+    assert main(["run", "cliff", "--kernel", "pt-pm", "--levels", "3", "--adapt-rounds", "1",
+                 "--chains", "2", "--steps", "6", "--num-episodes", "3", "--out", str(out),
+                 "--no-progress"]) == 0
+    text = capsys.readouterr().out
+    assert "pt-pm on cliff" in text and "round trips" in text and "swap rate" in text
+    assert "exact PM with the same budget" in text and "MCwM with the same budget" in text
+    html = (out / "report.html").read_text()
+    assert "Parallel tempering" in html and "Round trips" in html and "Ladder adaptation" in html
+    from cameo_mcmc.diagnostics import load
+
+    idata = load(out / "samples.nc")
+    assert idata.sample_stats["swap_rate"].shape == (2, 6, 2)
+    assert list(idata.sample_stats["level"].values)[-1] == 1.0
+    assert main(["run", "cliff", "--kernel", "pm", "--levels", "3", "--no-progress"]) == 2
+    assert "parallel-tempering option" in capsys.readouterr().err
+    assert main(["run", "cliff", "--kernel", "pt-pm", "--levels", "0", "--no-progress"]) == 2

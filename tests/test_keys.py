@@ -83,3 +83,18 @@ def test_subpackages_are_attributes():
     assert out.stdout.strip() == "ok", out.stderr
     with pytest.raises(AttributeError):
         importlib.import_module("cameo_mcmc").no_such_thing
+
+
+def test_named_streams_are_not_split_children():
+    """The old derivation: fold_in(key, 1) == split(key, 2)[1], so the estimator's keys were
+    children of the MH acceptance key. The named streams differ from every key of small
+    splits and from each other."""
+    from cameo_mcmc.keys import stream
+
+    key = jax.random.key(11)
+    data = lambda k: tuple(np.asarray(jax.random.key_data(k)).ravel())  # noqa: E731
+    assert data(jax.random.fold_in(key, 1)) == data(jax.random.split(key, 2)[1])  # the trap
+    children = {data(k) for n in (2, 3, 4, 8) for k in jax.random.split(key, n)}
+    names = ("estimate", "train", "reset", "evaluation", "tempering")
+    streams = {data(stream(key, n)) for n in names}
+    assert len(streams) == len(names) and not streams & children

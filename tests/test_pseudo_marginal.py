@@ -9,7 +9,10 @@ import pytest
 
 import cameo_mcmc as cm
 
-Z = 2.33
+# |z| bound per statistic: two-sided p = 0.003, so five statistics in one test raise a false
+# alarm ~1.3 % of the seeds (2.33 did ~8 %: it failed once the estimator keys moved to their
+# own stream); the bugs these tests guard against give z > 5.
+Z = 3.0
 MEAN = np.array([1.0, -0.5])
 COV = np.array([[1.0, 0.8], [0.8, 2.0]])
 PREC = np.linalg.inv(COV)

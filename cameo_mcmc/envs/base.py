@@ -22,22 +22,6 @@ def is_concrete(x: Any) -> bool:
     return not isinstance(x, jax.core.Tracer)
 
 
-def as_key(key: Any, name: str = "rng_key") -> Array:
-    """A typed PRNG key array from a typed key (``jax.random.key``) or a raw uint32 key
-    (``jax.random.PRNGKey``, trailing axis of the key data): ``wrap_key_data`` of the raw
-    key, so both kinds give identical draws. Anything else is a ``ValueError``."""
-    if isinstance(key, jax.Array) and jax.dtypes.issubdtype(key.dtype, jax.dtypes.prng_key):
-        return key
-    arr = jnp.asarray(key) if not isinstance(key, jax.Array) else key
-    if arr.dtype == jnp.uint32 and arr.ndim >= 1:
-        try:
-            return jax.random.wrap_key_data(arr)
-        except (TypeError, ValueError):
-            pass
-    raise ValueError(f"{name} must be a jax.random.key or a raw jax.random.PRNGKey, got dtype "
-                     f"{arr.dtype} and shape {tuple(arr.shape)}")
-
-
 class Environment:
     """Base class: subclasses are frozen dataclasses and define the methods below.
 
