@@ -188,7 +188,7 @@ def _sample_tempered(model, kernel, hyper, chains, steps, seed, progress):
     if opts.get("reference") in ("none", "None"):
         opts["reference"] = None
     result = sample_tempered(model, jax.random.key(seed), kernel=kernel[3:], num_chains=chains,
-                             num_steps=steps, progress=progress, **opts, **hyper)
+                             num_steps=steps, progress=progress, **{**opts, **hyper})
     return to_inference_data(result, model, seed=seed)
 
 
@@ -217,8 +217,11 @@ def _run(args: argparse.Namespace) -> int:
 
         from cameo_mcmc.diagnostics.report import comparison_row, comparison_table
 
+        import json
+
         budget = _env_steps(idata) + int(idata.posterior.attrs.get("adaptation_env_steps", 0))
-        shared = {k: hyper[k] for k in ("sigma", "temperature", "num_episodes", "gamma")}
+        used = json.loads(idata.posterior.attrs.get("hyperparameters", "{}"))  # the run's, defaults included
+        shared = {k: used.get(k, hyper[k]) for k in ("sigma", "temperature", "num_episodes", "gamma")}
         comparison = [comparison_row(idata, model, seed=args.seed)]
         baselines = ["mcwm"]
         if kernel.startswith("pt-") and kernel != "pt-mcwm":  # the same kernel at one temperature
@@ -227,7 +230,8 @@ def _run(args: argparse.Namespace) -> int:
             label = {"mcwm": "MCwM", "pm": "exact PM", "cameo": "CAMEO"}[base]
             print(f"{label} with the same budget ({budget:,} env steps, ladder adaptation included) "
                   f"for the report's comparison table")
-            given = shared if base == "mcwm" else {k: v for k, v in hyper.items() if k not in TEMPERING_FLAGS}
+            given = shared if base == "mcwm" else {
+                **{k: v for k, v in hyper.items() if k not in TEMPERING_FLAGS}, **shared}
             baseline = _sample(model, base, given, args.chains, None, args.seed, False, budget=budget)
             comparison.append(comparison_row(baseline, model, seed=args.seed))
         with pd.option_context("display.width", 160, "display.precision", 3):

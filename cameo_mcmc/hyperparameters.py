@@ -39,7 +39,8 @@ def unit_interval(name: str, value: Any) -> float:
 
 
 def scale(name: str, value: Any):
-    """A proposal scale: a number > 0 or an array of them (checked by pseudo_marginal)."""
+    """A proposal scale: a number > 0, a vector of them, or a scale matrix S (covariance
+    S S^T; checked by ``pseudo_marginal.check_sigma``)."""
     if np.ndim(value) == 0:
         return positive(name, value)
     arr = np.asarray(value, np.float64)

@@ -14,8 +14,9 @@ is available, ``log_estimate_fn(rng_key, x) -> log L_hat(x)``:
 
 A NaN or infinite proposal estimate rejects the proposal and is counted in the info
 (``is_nonfinite``). Proposals are ``x' = x + sigma * N(0, I)`` from BlackJAX's
-``random_walk.normal`` (sigma a scalar, a vector of per-component scales, or a covariance
-matrix). The MH test uses BlackJAX's ``static_binomial_sampling`` and the same split of
+``random_walk.normal`` (sigma a scalar, a vector of per-component scales, or a square
+*scale* matrix S: the move is S z with z ~ N(0, I), so its covariance is S S^T, BlackJAX's
+semantics; pass the Cholesky factor of the covariance you want). The MH test uses BlackJAX's ``static_binomial_sampling`` and the same split of
 ``rng_key`` into (proposal, accept) keys as ``blackjax.additive_step_random_walk``; the
 estimator keys come from an independent stream (``keys.stream(rng_key, "estimate")``), so
 with a zero-variance estimator the chain is step for step the chain of
@@ -53,6 +54,7 @@ class PseudoMarginalInfo(NamedTuple):
     acceptance_rate: Array  # min(1, exp(log MH ratio)); 0 for a non-finite proposal
     is_accepted: Array
     is_nonfinite: Array  # the proposal's estimate (or prior) was NaN or +-inf
+    current_nonfinite: Array  # the current point's estimate (refreshed or stored) was not finite
     current_log_estimate: Array  # the estimate the test used for the current point
     proposal_log_estimate: Array
     proposal_log_prior: Array
@@ -82,7 +84,19 @@ def init(
     rng_key = as_key(rng_key)
     log_est, aux = _call(log_estimate_fn, has_aux, rng_key, position)
     log_prior = jnp.asarray(logprior_fn(position) if logprior_fn else 0.0, jnp.float32)
+    check_initial_estimate(log_est, log_prior)
     return PseudoMarginalState(position, log_est, log_prior, aux)
+
+
+def check_initial_estimate(log_estimate: Array, log_prior: Array) -> None:
+    """At a concrete init (not inside jit/vmap): a NaN or -inf initial estimate or prior
+    would freeze the exact chain forever (every ratio NaN or rejected): say so."""
+    if is_concrete(log_estimate) and is_concrete(log_prior):
+        e, p = np.asarray(log_estimate), np.asarray(log_prior)
+        if not (np.all(np.isfinite(e)) and np.all(np.isfinite(p))):
+            raise ValueError(
+                f"the initial position's log-estimate is {e} and log-prior {p}: a chain started "
+                f"there never moves; start inside the prior's support where the estimator is finite")
 
 
 def build_kernel(refresh_current: bool = False, has_aux: bool = False) -> Callable:
@@ -123,6 +137,7 @@ def build_kernel(refresh_current: bool = False, has_aux: bool = False) -> Callab
             acceptance_rate=p_accept,
             is_accepted=accepted,
             is_nonfinite=nonfinite,
+            current_nonfinite=~jnp.isfinite(current.log_estimate) | ~jnp.isfinite(current.log_prior),
             current_log_estimate=current.log_estimate,
             proposal_log_estimate=new_log_est,
             proposal_log_prior=new_log_prior,
@@ -137,7 +152,8 @@ def build_kernel(refresh_current: bool = False, has_aux: bool = False) -> Callab
 
 
 def check_sigma(sigma: Any) -> Array:
-    """sigma > 0: a scalar, a vector of positive scales, or a positive-definite matrix."""
+    """sigma > 0: a scalar, a vector of positive scales, or a non-singular square scale
+    matrix S (moves S z, covariance S S^T)."""
     if not is_concrete(sigma):
         return sigma
     s = np.asarray(sigma, dtype=np.float64)
@@ -145,8 +161,10 @@ def check_sigma(sigma: Any) -> Array:
         raise ValueError(f"sigma must be a scalar, a vector or a matrix, got shape {s.shape}")
     if s.ndim < 2 and not (np.all(np.isfinite(s)) and np.all(s > 0)):
         raise ValueError(f"sigma must be > 0 (and finite), got {sigma!r}")
-    if s.ndim == 2 and not np.all(np.linalg.eigvalsh((s + s.T) / 2) > 0):
-        raise ValueError("sigma as a matrix must be positive definite")
+    if s.ndim == 2 and (s.shape[0] != s.shape[1] or not np.all(np.isfinite(s))
+                        or np.linalg.matrix_rank(s) < s.shape[0]):
+        raise ValueError(f"sigma as a matrix is a scale matrix S (moves S z, covariance S S^T): it "
+                         f"must be square, finite and non-singular, got shape {s.shape}")
     return jnp.asarray(s, jnp.float32)
 
 

@@ -10,6 +10,7 @@ import numpy as np
 from blackjax.base import SamplingAlgorithm
 
 from .envs.base import Array
+from .envs.base import is_concrete
 from .keys import as_key, stream
 
 
@@ -77,6 +78,22 @@ class _Progress:
 
 
 _COMPILED: dict = {}
+_ACTIVE_BAR: list = [None]  # the bar of the sample() call now running (one at a time per process)
+
+
+def _progress_update(i) -> None:
+    """The compiled program's progress callback: a module-level function, so the program
+    does not close over a per-call bar and is reused by every call (bar or no bar)."""
+    bar = _ACTIVE_BAR[0]
+    if bar is not None:
+        bar.update(i)
+
+
+def _initial_log_target(states):
+    """Log-estimate + log-prior of each chain's starting state (pseudo-marginal kernels), or None."""
+    if hasattr(states, "log_estimate") and hasattr(states, "log_prior"):
+        return states.log_estimate + states.log_prior
+    return None
 
 
 def _warn_resets(infos) -> None:
@@ -158,6 +175,9 @@ def sample(
             f"initial_positions must have leading dimension num_chains={num_chains}, "
             f"got shape {initial_positions.shape}"
         )
+    if is_concrete(initial_positions) and not bool(jnp.all(jnp.isfinite(initial_positions))):
+        bad = np.unique(np.nonzero(~np.isfinite(np.asarray(initial_positions)))[0]).tolist()
+        raise ValueError(f"initial_positions has NaN or infinite values (chains {bad})")
     if model is not None:
         model.policy.check_theta(initial_positions)
         if initial_positions.ndim != 2:
@@ -167,10 +187,11 @@ def sample(
             )
 
     bar = _Progress(num_steps, getattr(algorithm, "kernel_name", "sampling"), progress)
-    # Without a progress bar nothing per-call is closed over: the compiled program is reused
-    # by later calls with the same algorithm and sizes (e.g. budgeted runs in segments).
-    cache_key = None if progress else (algorithm.init, algorithm.step, num_chains, num_steps,
-                                       int(evaluation_episodes), initial_state is None)
+    every = bar.every
+    # Nothing per-call is closed over (the bar is reached through _progress_update): the
+    # compiled program is reused by later calls with the same algorithm and sizes.
+    cache_key = (algorithm.init, algorithm.step, num_chains, num_steps, int(evaluation_episodes),
+                 initial_state is None, bool(progress))
 
     def run(initial_positions, k_init, k_steps, initial_state, k_eval):
         if initial_state is None:
@@ -195,23 +216,31 @@ def sample(
                 evals = jax.vmap(evaluate)(states.position, eval_keys)
             if progress:
                 jax.lax.cond(
-                    (k % bar.every == 0) | (k == num_steps - 1),
-                    lambda: jax.debug.callback(bar.update, k),
+                    (k % every == 0) | (k == num_steps - 1),
+                    lambda: jax.debug.callback(_progress_update, k),
                     lambda: None,
                 )
             return states, (states.position, infos, evals)
 
+        start = _initial_log_target(states)
         final, (positions, infos, evals) = jax.lax.scan(one_step, states, jnp.arange(num_steps))
         swap = lambda x: jnp.swapaxes(x, 0, 1)  # noqa: E731  [draw, chain] -> [chain, draw]
         return (jax.tree.map(swap, positions), jax.tree.map(swap, infos),
-                jax.tree.map(swap, evals), final)
+                jax.tree.map(swap, evals), final, start)
 
+    _ACTIVE_BAR[0] = bar
     try:
-        positions, infos, evals, final = _compiled(run, cache_key)(
+        positions, infos, evals, final, start = _compiled(run, cache_key)(
             initial_positions, k_init, k_steps, initial_state, k_eval)
         jax.block_until_ready(positions)
     finally:
+        _ACTIVE_BAR[0] = None
         bar.close()
+    if start is not None and not np.all(np.isfinite(np.asarray(start))):
+        bad = np.nonzero(~np.isfinite(np.asarray(start)))[0].tolist()
+        raise ValueError(f"chains {bad} started where the log-estimate or log-prior is not finite "
+                         f"(NaN or -inf): they could never move; give initial_positions inside the "
+                         f"prior's support where the estimator is finite")
     _warn_resets(infos)
     metadata = {
         "kernel": getattr(algorithm, "kernel_name", "custom"),

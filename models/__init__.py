@@ -108,7 +108,11 @@ _GRID_DEFAULT = dict(
     env=dict(obs=_GRID_OBS, pit="restart"),
     prior="flat",
     defaults=dict(kernel="pm", num_steps=8000, mu=1.0, curiosity_weight=1.0, refresh_current=False,
-                  curiosity=dict(aggregation="standardised")),
+                  curiosity=dict(aggregation="standardised"),
+                  # --kernel pt-*: 12 levels from a N(0, 1) reference (beta_1 = 0) to the
+                  # T = 0.5 target, 2000 steps after 3 adaptation rounds (tempering.sample_tempered).
+                  tempering=dict(num_levels=12, reference="normal:1", num_steps=2000, rounds=3,
+                                 temperature=0.5)),
 )
 
 # preset="default" on cartpole: the box prior held the balancing policies back (tuning

@@ -164,3 +164,47 @@ def test_bad_sigma(sigma):
 def test_bad_estimator():
     with pytest.raises(ValueError, match="log_estimate_fn"):
         cm.pseudo_marginal(None, 1.0)
+
+
+def test_non_finite_starts_fail_with_the_cause_named():
+    """A NaN initial position used to be accepted and a NaN initial estimate froze the chain
+    without a word; both are now ValueErrors naming the cause (and the chains)."""
+    est = noisy(_std_normal, 0.5)
+    alg = cm.pseudo_marginal(est, 1.0)
+    with pytest.raises(ValueError, match="initial_positions has NaN"):
+        cm.sample(alg, jax.random.key(0), num_chains=2, num_steps=3,
+                  initial_positions=jnp.array([[0.0], [jnp.nan]]), progress=False)
+    nan_at_pos = cm.pseudo_marginal(lambda k, x: jnp.where(x[0] > 5, jnp.nan, est(k, x)), 1.0)
+    with pytest.raises(ValueError, match=r"chains \[1\] started where the log-estimate"):
+        cm.sample(nan_at_pos, jax.random.key(0), num_chains=2, num_steps=3,
+                  initial_positions=jnp.array([[0.0], [6.0]]), progress=False)
+    with pytest.raises(ValueError, match="never moves"):
+        nan_at_pos.init(jnp.array([6.0]), jax.random.key(0))
+
+
+def test_non_finite_current_estimates_are_counted():
+    """MCwM re-estimates the current point: a NaN there rejects the step and is now counted
+    (``current_nonfinite``), where before only the proposal's were."""
+    est = noisy(_std_normal, 0.5)
+    flaky = lambda k, x: jnp.where(jax.random.uniform(jax.random.fold_in(k, 9)) < 0.2, jnp.nan, est(k, x))  # noqa: E731
+    alg = cm.pseudo_marginal(flaky, 1.0, refresh_current=True)
+    res = cm.sample(alg, jax.random.key(1), num_chains=2, num_steps=200,
+                    initial_positions=jnp.zeros((2, 1)), progress=False)
+    cur_bad = np.asarray(res.infos.current_nonfinite)
+    assert 0.1 < cur_bad.mean() < 0.3
+    assert not np.asarray(res.infos.is_accepted)[cur_bad].any()
+
+
+def test_sigma_matrix_is_a_scale_matrix_as_in_blackjax():
+    """A matrix sigma is BlackJAX's scale S (moves S z, covariance S S^T), as the docstring
+    now says; it was documented as a covariance and validated as one (a lower-triangular
+    Cholesky factor whose symmetric part is indefinite was refused). The empirical move
+    covariance is S S^T, not S; a singular or non-square S is refused."""
+    S = jnp.array([[1.0, 0.0], [3.0, 1.0]])  # symmetric part indefinite, a valid factor
+    alg = cm.pseudo_marginal(lambda k, x: 0.0, S)  # flat target: every move accepted
+    st = alg.init(jnp.zeros(2), jax.random.key(0))
+    moves = jax.vmap(lambda k: alg.step(k, st)[0].position)(jax.random.split(jax.random.key(1), 20000))
+    np.testing.assert_allclose(np.cov(np.asarray(moves).T), np.asarray(S @ S.T), atol=0.25)
+    for bad in (jnp.array([[1.0, 2.0], [2.0, 4.0]]), jnp.ones((2, 3))):
+        with pytest.raises(ValueError, match="scale matrix"):
+            cm.pseudo_marginal(lambda k, x: 0.0, bad)

@@ -120,3 +120,20 @@ def test_sample_budget_spends_the_budget_in_segments():
     np.testing.assert_array_equal(res.positions[:, -1], res.final_state.position)
     capped = cm.sample_budget(alg, jax.random.key(0), num_chains=2, budget=10**9, segment=10, max_steps=30)
     assert capped.positions.shape[1] == 30 and capped.metadata["env_steps"] < 10**9
+
+
+def test_progress_bar_does_not_recompile():
+    """``sample(progress=True)`` (the default) closed over a fresh tqdm bar on every call, so
+    every call compiled the program again; now the bar is reached through a module-level
+    callback and the compiled program is cached like the bar-less one."""
+    import cameo_mcmc as cm
+    from cameo_mcmc import models
+    from cameo_mcmc import sampler
+
+    algo = models.get("cliff").algorithm("pm", num_episodes=2)
+    sampler._COMPILED.clear()
+    for seed in (0, 1):
+        cm.sample(algo, jax.random.key(seed), num_chains=2, num_steps=3, progress=True)
+    assert len(sampler._COMPILED) == 1
+    (fn,) = sampler._COMPILED.values()
+    assert fn._cache_size() == 1
