@@ -156,18 +156,20 @@ def _sample(model, kernel: str, hyper: dict, chains: int, steps: int | None, see
     import cameo_mcmc as cm
     from cameo_mcmc.diagnostics import to_inference_data
 
+    # Bad input is found while the algorithm is built (before any sampling): a one-line
+    # error, exit 2. A ValueError raised while sampling is a bug of ours: a traceback.
+    if kernel.startswith("pt-") and budget is None:
+        return _sample_tempered(model, kernel, hyper, chains, steps, seed, progress)
     try:
-        if kernel.startswith("pt-") and budget is None:
-            return _sample_tempered(model, kernel, hyper, chains, steps, seed, progress)
         algorithm = _algorithm(model, kernel, hyper)
-        if budget is None:
-            steps = steps or model.defaults["num_steps"]
-            result = cm.sample(algorithm, jax.random.key(seed), num_chains=chains, num_steps=steps,
-                               progress=progress)
-            return to_inference_data(result, model, seed=seed)
-        return _sample_budget(algorithm, model, chains, seed, budget, progress)
     except ValueError as e:
         raise CLIError(str(e)) from None
+    if budget is None:
+        steps = steps or model.defaults["num_steps"]
+        result = cm.sample(algorithm, jax.random.key(seed), num_chains=chains, num_steps=steps,
+                           progress=progress)
+        return to_inference_data(result, model, seed=seed)
+    return _sample_budget(algorithm, model, chains, seed, budget, progress)
 
 
 def _sample_tempered(model, kernel, hyper, chains, steps, seed, progress):
@@ -176,7 +178,7 @@ def _sample_tempered(model, kernel, hyper, chains, steps, seed, progress):
     import jax
 
     from cameo_mcmc.diagnostics import to_inference_data
-    from cameo_mcmc.tempering import sample_tempered
+    from cameo_mcmc.tempering import sample_tempered, tempered
 
     hyper = _kernel_hyper(model, kernel, hyper)
     opts = dict(model.defaults.get("tempering", {}))
@@ -187,6 +189,11 @@ def _sample_tempered(model, kernel, hyper, chains, steps, seed, progress):
             opts[k] = hyper.pop(k)
     if opts.get("reference") in ("none", "None"):
         opts["reference"] = None
+    try:  # validate every option before the adaptation runs
+        kw = {**opts, **hyper}
+        tempered(model, kernel[3:], **{k: v for k, v in kw.items() if k != "rounds"})
+    except (ValueError, TypeError) as e:
+        raise CLIError(str(e)) from None
     result = sample_tempered(model, jax.random.key(seed), kernel=kernel[3:], num_chains=chains,
                              num_steps=steps, progress=progress, **{**opts, **hyper})
     return to_inference_data(result, model, seed=seed)
@@ -209,6 +216,9 @@ def _run(args: argparse.Namespace) -> int:
     model = _model(args.model, args.preset, args.prior, args.pit)
     hyper = {k: getattr(args, k) for k in HYPER_FLAGS + ("aggregation",) + TEMPERING_FLAGS}
     kernel = args.kernel or model.defaults.get("kernel", "cameo")
+    _validate(model, kernel, hyper)
+    out = args.out or os.path.join("runs", f"{model.name}-{kernel}")
+    _check_output_folder(out, args.force)
     idata = _sample(model, kernel, hyper, args.chains, args.steps, args.seed, not args.no_progress)
     _print_summary(idata, model)
     comparison = None
@@ -236,11 +246,37 @@ def _run(args: argparse.Namespace) -> int:
             comparison.append(comparison_row(baseline, model, seed=args.seed))
         with pd.option_context("display.width", 160, "display.precision", 3):
             print(comparison_table(comparison).to_string(index=False))
-    out = args.out or os.path.join("runs", f"{model.name}-{kernel}")
     samples = save(idata, os.path.join(out, "samples.nc"))
     html = report(idata, os.path.join(out, "report.html"), seed=args.seed, comparison=comparison)
     print(f"wrote {samples} and {html}")
     return 0
+
+
+def _validate(model, kernel: str, hyper: dict) -> None:
+    """Build the algorithm once (no tracing) so that bad options fail before anything runs."""
+    try:
+        given = _kernel_hyper(model, kernel, hyper)
+        if kernel.startswith("pt-"):
+            given.pop("rounds", None)
+        model.algorithm(kernel, **given)
+    except ValueError as e:
+        raise CLIError(str(e)) from None
+
+
+def _check_output_folder(out: str, force: bool) -> None:
+    """Before sampling: ``out`` must be a folder we can write, and must not hold a run
+    unless ``--force`` (a run is never overwritten silently, nor lost to a late error)."""
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise CLIError(f"--out {out} is a file, not a folder")
+    existing = [f for f in ("samples.nc", "report.html") if os.path.exists(os.path.join(out, f))]
+    if existing and not force:
+        raise CLIError(f"{out} already holds a run ({', '.join(existing)}); pass --force to "
+                       f"overwrite it or choose another --out")
+    parent = os.path.abspath(out)
+    while not os.path.exists(parent):
+        parent = os.path.dirname(parent)
+    if not os.path.isdir(parent) or not os.access(parent, os.W_OK | os.X_OK):
+        raise CLIError(f"--out {out}: cannot create or write in {parent}")
 
 
 def _report(args: argparse.Namespace) -> int:
@@ -414,9 +450,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--chains", type=int, default=4, help="number of chains (default 4)")
     run.add_argument("--steps", type=int, default=None,
                      help="MH steps per chain (default: the model's, e.g. 200 for cartpole)")
-    run.add_argument("--seed", type=int, default=0)
+    run.add_argument("--seed", type=int, default=0, help="integer >= 0 (default 0)")
     run.add_argument("--out", default=None,
                      help="folder for samples.nc and report.html (default runs/MODEL-KERNEL)")
+    run.add_argument("--force", action="store_true", help="overwrite a run already in --out")
     _hyper_flags(run)
     run.add_argument("--no-compare", action="store_true",
                      help="skip the MCwM run with the same env-step budget for the report's table")
@@ -460,6 +497,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = build_parser()
     args = ap.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)
+    seed = getattr(args, "seed", 0)
+    if seed is not None and not 0 <= seed < 2**63:
+        return _fail(f"--seed must be an integer >= 0 (a run's seed is what reproduces it), got {seed}")
     for name in ("chains", "episodes", "steps", "num_levels", "rounds"):
         value = getattr(args, name, 1)
         if value is not None and value < 1:

@@ -92,6 +92,7 @@ def to_inference_data(result, model=None, *, seed: int | None = None) -> az.Infe
         posterior["log_utility"] = _where(acc, info.proposal_log_estimate, info.current_log_estimate)
         posterior["mean_length"] = _where(acc, prop.mean_length, cur.mean_length)
         stats["proposal_mean_return"] = _np(prop.mean_return)
+        stats["current_nonfinite"] = _np(info.current_nonfinite).astype(bool)
         stats["log_prior"] = _where(acc, info.proposal_log_prior, info.current_log_prior)
         stats["env_steps"] = env_steps(info)
     elif hasattr(info, "current_curiosity_error"):  # cameo

@@ -119,7 +119,8 @@ def comparison_row(idata, model, *, seed: int = 0, summary: dict | None = None) 
     names = [n for n in ("mean_return", "log_utility") if n in idata.posterior]
     rhat = az.rhat(idata.posterior[names])
     ess = float(az.ess(idata.posterior[["mean_return"]], method="bulk")["mean_return"])
-    steps = int(idata.sample_stats["env_steps"].values.sum())
+    # Env steps of the draws, plus a parallel-tempering run's ladder adaptation.
+    steps = int(idata.sample_stats["env_steps"].values.sum()) + int(idata.posterior.attrs.get("adaptation_env_steps", 0))
     half = idata.posterior.sizes["draw"] // 2
     return {
         "model": model.name, "kernel": idata.posterior.attrs.get("kernel"), "env_steps": steps,

@@ -101,3 +101,25 @@ def test_run_parallel_tempering_reports_ladder_swaps_and_round_trips(tmp_path, c
     assert main(["run", "cliff", "--kernel", "pm", "--levels", "3", "--no-progress"]) == 2
     assert "parallel-tempering option" in capsys.readouterr().err
     assert main(["run", "cliff", "--kernel", "pt-pm", "--levels", "0", "--no-progress"]) == 2
+
+
+def test_run_output_is_checked_before_sampling(tmp_path, capsys):
+    """``--out`` naming a file failed with a traceback after sampling, and an existing run
+    was overwritten silently; both are now one-line errors (exit 2) before any sampling,
+    ``--force`` overwrites; a negative seed is refused."""
+    f = tmp_path / "a_file"
+    f.write_text("x")
+    args = ["run", "cliff", "--kernel", "pm", "--chains", "1", "--steps", "2", "--num-episodes", "2",
+            "--no-progress", "--no-compare"]
+    assert main(args + ["--out", str(f)]) == 2
+    assert "is a file" in capsys.readouterr().err
+    run_dir = tmp_path / "run"
+    assert main(args + ["--out", str(run_dir)]) == 0
+    before = (run_dir / "samples.nc").stat().st_mtime_ns
+    assert main(args + ["--out", str(run_dir)]) == 2
+    assert "--force" in capsys.readouterr().err
+    assert (run_dir / "samples.nc").stat().st_mtime_ns == before
+    assert main(args + ["--out", str(run_dir), "--force"]) == 0
+    assert main(args + ["--out", str(tmp_path / "s"), "--seed", "-1"]) == 2
+    assert "--seed must be an integer >= 0" in capsys.readouterr().err
+    assert not (tmp_path / "s").exists()
