@@ -200,11 +200,14 @@ def build_kernel(config: CAMEOConfig):
             if config.evaluation == "bootstrap":
                 log_u_is = bs.log_is_utility(log_w, R_cur, T, config.self_normalised)
                 ret_is = bs.is_mean(log_w, cur_traj.returns(1.0))
+                err_is = bs.is_mean(log_w, L_cur)  # the IS estimate the target used
             else:  # "td": first-order return estimate on theta's episodes
                 value = bs.fit_value(cur_traj, gamma)
                 G_td = bs.td_first_order_returns(policy, new_theta, cur_traj, value, gamma)
+                # The proposal's L is theta's L, unweighted (zeroth order): what is reported too.
                 log_u_is = log_mean_exp_utility(mu * G_td + lam * L_cur, T)
                 ret_is = jnp.mean(G_td) if gamma == 1.0 else bs.is_mean(log_w, cur_traj.returns(1.0))
+                err_is = jnp.mean(L_cur)
             fresh = rollout(env, policy, new_theta, key_estimate, N, active=fallback)
             G_f, L_f, R_f = score_(phi, fresh)
             late = broken(L_f, fallback) & ~reset  # only the fallback episodes' L blew up
@@ -213,7 +216,7 @@ def build_kernel(config: CAMEOConfig):
             reset = reset | late
             log_u_new = jnp.where(fallback, log_mean_exp_utility(R_f, T), log_u_is)
             prop_return = jnp.where(fallback, jnp.mean(fresh.returns(1.0)), ret_is)
-            prop_error = jnp.where(fallback, jnp.mean(L_f), bs.is_mean(log_w, L_cur))
+            prop_error = jnp.where(fallback, jnp.mean(L_f), err_is)
             prop_length = jnp.where(fallback, _mean_length(fresh),
                                     bs.is_mean(log_w, cur_traj.lengths.astype(jnp.float32)))
             # The proposal's own episodes if it got some, else theta's (the IS sample).

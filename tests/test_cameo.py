@@ -132,6 +132,20 @@ def test_bootstrap_runs_n_episodes_and_reports_ess(evaluation):
     assert 0 < fb.mean() < 1
 
 
+def test_td_reports_the_curiosity_its_target_used():
+    """Under evaluation="td" the proposal's log-utility uses theta's L unweighted, while the
+    reported proposal_curiosity_error was the importance-weighted mean: the figure in the
+    report was not the one in the MH ratio. Without fallback they are now the same number
+    (the current point's mean L); the old IS-weighted figure differs."""
+    m = models.get("gridworld")
+    res = run(cm.cameo(m, evaluation="td", num_episodes=8, mu=0.5), chains=3, steps=30)
+    info = res.infos
+    nofb = ~np.asarray(info.used_fallback)
+    assert nofb.mean() > 0.15
+    np.testing.assert_array_equal(np.asarray(info.proposal_curiosity_error)[nofb],
+                                  np.asarray(info.current_curiosity_error)[nofb])
+
+
 def test_nonfinite_phi_does_not_poison_the_chain():
     """A diverging Phi (learning rate 1e30, the user report) used to make every L infinite,
     every step non-finite and the acceptance 0 from the first steps on, while Phi's
