@@ -149,7 +149,8 @@ def _print_summary(idata, model) -> None:
 
 
 def _sample(model, kernel: str, hyper: dict, chains: int, steps: int | None, seed: int,
-            progress: bool, budget: int | None = None):
+            progress: bool, budget: int | None = None, checkpoint: str | None = None,
+            checkpoint_every: int | None = None):
     """Sample; with ``budget`` (env steps) run in segments until the budget is spent."""
     import jax
 
@@ -159,20 +160,27 @@ def _sample(model, kernel: str, hyper: dict, chains: int, steps: int | None, see
     # Bad input is found while the algorithm is built (before any sampling): a one-line
     # error, exit 2. A ValueError raised while sampling is a bug of ours: a traceback.
     if kernel.startswith("pt-") and budget is None:
-        return _sample_tempered(model, kernel, hyper, chains, steps, seed, progress)
+        return _sample_tempered(model, kernel, hyper, chains, steps, seed, progress,
+                                checkpoint, checkpoint_every)
     try:
         algorithm = _algorithm(model, kernel, hyper)
     except ValueError as e:
         raise CLIError(str(e)) from None
     if budget is None:
         steps = steps or model.defaults["num_steps"]
-        result = cm.sample(algorithm, jax.random.key(seed), num_chains=chains, num_steps=steps,
-                           progress=progress)
+        try:
+            result = cm.sample(algorithm, jax.random.key(seed), num_chains=chains, num_steps=steps,
+                               progress=progress, checkpoint=checkpoint, checkpoint_every=checkpoint_every)
+        except ValueError as e:
+            if checkpoint is not None and "checkpoint" in str(e):  # a foreign or truncated file
+                raise CLIError(str(e)) from None
+            raise
         return to_inference_data(result, model, seed=seed)
     return _sample_budget(algorithm, model, chains, seed, budget, progress)
 
 
-def _sample_tempered(model, kernel, hyper, chains, steps, seed, progress):
+def _sample_tempered(model, kernel, hyper, chains, steps, seed, progress, checkpoint=None,
+                     checkpoint_every=None):
     """Adapt the ladder, then sample on it (``tempering.sample_tempered``); the options not
     given come from ``model.defaults["tempering"]``."""
     import jax
@@ -195,7 +203,8 @@ def _sample_tempered(model, kernel, hyper, chains, steps, seed, progress):
     except (ValueError, TypeError) as e:
         raise CLIError(str(e)) from None
     result = sample_tempered(model, jax.random.key(seed), kernel=kernel[3:], num_chains=chains,
-                             num_steps=steps, progress=progress, **{**opts, **hyper})
+                             num_steps=steps, progress=progress, checkpoint=checkpoint,
+                             checkpoint_every=checkpoint_every, **{**opts, **hyper})
     return to_inference_data(result, model, seed=seed)
 
 
@@ -210,24 +219,60 @@ def _sample_budget(algorithm, model, chains, seed, budget, progress):
     return to_inference_data(result, model, seed=seed)
 
 
+RUN_FILE = "run.json"  # a checkpointed run's arguments, for --resume
+RUN_ARGS = ("model", "kernel", "preset", "prior", "pit", "chains", "steps", "seed", "no_compare",
+            "checkpoint_every") + HYPER_FLAGS + ("aggregation",) + TEMPERING_FLAGS
+
+
+def _resume_args(args: argparse.Namespace) -> argparse.Namespace:
+    """``run --resume DIR``: the arguments the run was started with (DIR/run.json)."""
+    import json
+
+    path = os.path.join(args.resume, RUN_FILE)
+    try:
+        with open(path) as f:
+            saved = json.load(f)
+    except (OSError, ValueError) as e:
+        raise CLIError(f"--resume {args.resume}: no readable {RUN_FILE} ({type(e).__name__}); "
+                       f"was the run started with --checkpoint-every?") from None
+    for k in RUN_ARGS:
+        setattr(args, k, saved.get(k))
+    args.out, args.force = args.resume, True
+    return args
+
+
 def _run(args: argparse.Namespace) -> int:
+    import json
+
     from cameo_mcmc.diagnostics import report, save
 
+    if args.resume:
+        if args.model is not None:
+            raise CLIError("--resume DIR takes the run's own arguments: give no MODEL")
+        args = _resume_args(args)
+    elif args.model is None:
+        raise CLIError("give a MODEL (cartpole, acrobot, cliff, gridworld) or --resume DIR")
     model = _model(args.model, args.preset, args.prior, args.pit)
     hyper = {k: getattr(args, k) for k in HYPER_FLAGS + ("aggregation",) + TEMPERING_FLAGS}
     kernel = args.kernel or model.defaults.get("kernel", "cameo")
     _validate(model, kernel, hyper)
     out = args.out or os.path.join("runs", f"{model.name}-{kernel}")
     _check_output_folder(out, args.force)
-    idata = _sample(model, kernel, hyper, args.chains, args.steps, args.seed, not args.no_progress)
+    checkpoint = None
+    if args.checkpoint_every is not None:
+        checkpoint = out
+        if not args.resume:
+            os.makedirs(out, exist_ok=True)
+            with open(os.path.join(out, RUN_FILE), "w") as f:
+                json.dump({k: getattr(args, k) for k in RUN_ARGS}, f, indent=1)
+    idata = _sample(model, kernel, hyper, args.chains, args.steps, args.seed, not args.no_progress,
+                    checkpoint=checkpoint, checkpoint_every=args.checkpoint_every)
     _print_summary(idata, model)
     comparison = None
     if kernel != "mcwm" and not args.no_compare:
         import pandas as pd
 
         from cameo_mcmc.diagnostics.report import comparison_row, comparison_table
-
-        import json
 
         budget = _env_steps(idata) + int(idata.posterior.attrs.get("adaptation_env_steps", 0))
         used = json.loads(idata.posterior.attrs.get("hyperparameters", "{}"))  # the run's, defaults included
@@ -434,7 +479,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(func=_demo)
 
     run = sub.add_parser("run", help="sample a model, print a summary, write samples.nc and report.html")
-    run.add_argument("model", help="cartpole, acrobot, cliff or gridworld")
+    run.add_argument("model", nargs="?", default=None, help="cartpole, acrobot, cliff or gridworld")
     run.add_argument("--kernel", choices=KERNELS, default=None,
                      help="cameo (Algorithm 2), mcwm (Algorithm 1), pm (exact pseudo-marginal), or "
                           "non-reversible parallel tempering over one of them (pt-pm, pt-mcwm, pt-cameo); "
@@ -454,6 +499,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", default=None,
                      help="folder for samples.nc and report.html (default runs/MODEL-KERNEL)")
     run.add_argument("--force", action="store_true", help="overwrite a run already in --out")
+    run.add_argument("--checkpoint-every", dest="checkpoint_every", type=int, default=None,
+                     help="write the chains' full state and draws to OUT/checkpoint.npz every K steps "
+                          "(atomic); resume an interrupted run with --resume OUT")
+    run.add_argument("--resume", default=None, metavar="DIR",
+                     help="continue the checkpointed run in DIR with its own arguments")
     _hyper_flags(run)
     run.add_argument("--no-compare", action="store_true",
                      help="skip the MCwM run with the same env-step budget for the report's table")
@@ -500,7 +550,7 @@ def main(argv: list[str] | None = None) -> int:
     seed = getattr(args, "seed", 0)
     if seed is not None and not 0 <= seed < 2**63:
         return _fail(f"--seed must be an integer >= 0 (a run's seed is what reproduces it), got {seed}")
-    for name in ("chains", "episodes", "steps", "num_levels", "rounds"):
+    for name in ("chains", "episodes", "steps", "num_levels", "rounds", "checkpoint_every"):
         value = getattr(args, name, 1)
         if value is not None and value < 1:
             return _fail(f"{_flag(name)} must be >= 1")

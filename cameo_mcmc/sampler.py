@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import os
 from typing import Any, NamedTuple
 
 import jax
@@ -89,6 +91,58 @@ def _progress_update(i) -> None:
         bar.update(i)
 
 
+def _run_meta(algorithm, rng_key, num_chains, num_steps, evaluation_episodes) -> dict:
+    return {"kernel": getattr(algorithm, "kernel_name", "custom"),
+            "hyperparameters": json.dumps(getattr(algorithm, "hyperparameters", {}), sort_keys=True, default=repr),
+            "num_chains": num_chains, "num_steps": num_steps, "evaluation_episodes": evaluation_episodes,
+            "rng_key": np.asarray(jax.random.key_data(rng_key)).ravel().tolist()}
+
+
+def _write_checkpoint(folder, algorithm, rng_key, num_chains, num_steps, evaluation_episodes, done,
+                      states, parts, initial_positions) -> None:
+    from . import checkpoint as ckpt
+
+    cat = lambda *xs: np.concatenate([np.asarray(x) for x in xs], axis=1)  # noqa: E731
+    draws = {"positions": cat(*[p[0] for p in parts]),
+             "infos": jax.tree.map(cat, *[p[1] for p in parts])}
+    if parts[0][2] is not None:
+        draws["evaluations"] = jax.tree.map(cat, *[p[2] for p in parts])
+    meta = {**_run_meta(algorithm, rng_key, num_chains, num_steps, evaluation_episodes), "step": done}
+    ckpt.save(folder, meta, {"state": states, "initial_positions": initial_positions, **draws})
+
+
+def _resume(folder, algorithm, rng_key, num_chains, num_steps, evaluation_episodes, initial_positions,
+            k_init, initial_state):
+    """(state, steps done, draws so far, initial positions) from ``folder``'s checkpoint, or
+    a fresh start when there is none."""
+    from . import checkpoint as ckpt
+
+    if not ckpt.exists(folder):
+        return initial_state, 0, [], initial_positions
+    meta, saved = ckpt.load(folder)
+    want = _run_meta(algorithm, rng_key, num_chains, num_steps, evaluation_episodes)
+    diff = [k for k in want if meta.get(k) != want[k]]
+    if diff:
+        raise ValueError(f"{ckpt.path_of(folder)} is a checkpoint of another run (its {', '.join(diff)} "
+                         f"differ); it was left untouched: use another folder or the same arguments")
+    init_shape = jax.eval_shape(jax.vmap(algorithm.init), initial_positions,
+                                jax.random.split(k_init, num_chains))
+    state = ckpt.restore(init_shape if initial_state is None else initial_state, saved["state"], "state")
+    positions0 = ckpt.restore(initial_positions, saved["initial_positions"], "initial positions")
+    done = int(meta["step"])
+    # The draws so far, shaped like one segment's output (the info's structure from the kernel).
+    info_shape = jax.eval_shape(lambda k, s: jax.vmap(algorithm.step)(jax.random.split(k, num_chains), s)[1],
+                                rng_key, init_shape)
+    info_template = jax.tree.map(lambda x: jax.ShapeDtypeStruct((num_chains, done) + x.shape[1:], x.dtype),
+                                 info_shape)
+    infos = ckpt.restore(info_template, saved["infos"], "draws")
+    positions = jnp.asarray(saved["positions"][0])
+    evals = None
+    if "evaluations" in saved:
+        evals = Evaluation(*[jnp.asarray(x) for x in saved["evaluations"]])
+    return state, done, [(positions, infos, evals)], positions0
+
+
 def _initial_log_target(states):
     """Log-estimate + log-prior of each chain's starting state (pseudo-marginal kernels), or None."""
     if hasattr(states, "log_estimate") and hasattr(states, "log_prior"):
@@ -129,6 +183,8 @@ def sample(
     progress: bool = True,
     evaluation_episodes: int = 0,
     initial_state: Any = None,
+    checkpoint: str | None = None,
+    checkpoint_every: int | None = None,
 ) -> SampleResult:
     """Run ``num_chains`` chains of ``num_steps`` steps each, one compiled program.
 
@@ -143,6 +199,14 @@ def sample(
     mean length (``result.evaluations``), at the cost of E more episodes per step and chain.
     ``initial_state`` (e.g. a previous result's ``final_state``) continues those chains,
     curiosity network included, instead of initialising new ones.
+
+    ``checkpoint="DIR"`` with ``checkpoint_every=K``: the chains run in compiled segments of
+    K steps and after each the full kernel state (Phi's weights, optimiser state,
+    normalisers, stored episodes), the step index, the key and the draws so far are written
+    to ``DIR/checkpoint.npz`` atomically (``cameo_mcmc.checkpoint``). A call whose DIR already
+    holds a checkpoint of the same run (same kernel, sizes and ``rng_key``) resumes from it:
+    the result is bitwise the uninterrupted run's (step k always uses the keys of step k).
+    A checkpoint of another run, or a truncated file, is a ``ValueError`` and is left as is.
     """
     import time
 
@@ -158,6 +222,12 @@ def sample(
     if evaluation_episodes and model is None:
         raise ValueError("evaluation_episodes needs a model kernel (mcwm or cameo)")
     rng_key = as_key(rng_key)
+    if (checkpoint is None) != (checkpoint_every is None):
+        raise ValueError("checkpoint (a folder) and checkpoint_every (steps) go together")
+    if checkpoint is not None:
+        checkpoint_every = _check_count("checkpoint_every", checkpoint_every)
+        if os.path.exists(checkpoint) and not os.path.isdir(checkpoint):
+            raise ValueError(f"checkpoint must be a folder, {checkpoint} is a file")
     k_pos, k_init, k_steps = jax.random.split(rng_key, 3)
     k_eval = stream(rng_key, "evaluation")
     if initial_state is not None:
@@ -188,59 +258,88 @@ def sample(
 
     bar = _Progress(num_steps, getattr(algorithm, "kernel_name", "sampling"), progress)
     every = bar.every
-    # Nothing per-call is closed over (the bar is reached through _progress_update): the
-    # compiled program is reused by later calls with the same algorithm and sizes.
-    cache_key = (algorithm.init, algorithm.step, num_chains, num_steps, int(evaluation_episodes),
-                 initial_state is None, bool(progress))
 
-    def run(initial_positions, k_init, k_steps, initial_state, k_eval):
-        if initial_state is None:
-            states = jax.vmap(algorithm.init)(initial_positions, jax.random.split(k_init, num_chains))
-        else:
-            states = initial_state
+    def program(length: int, fresh: bool):
+        """The compiled scan over steps [start, start + length). Nothing per-call is closed
+        over (the bar is reached through _progress_update): later calls with the same
+        algorithm and sizes reuse it."""
 
-        def one_step(states, k):
-            keys = jax.random.split(jax.random.fold_in(k_steps, k), num_chains)
-            states, infos = jax.vmap(algorithm.step)(keys, states)
-            evals = None
-            if evaluation_episodes:
-                from .rollout import rollout
+        def run(initial_positions, k_init, k_steps, states, k_eval, start):
+            if fresh:
+                states = jax.vmap(algorithm.init)(initial_positions, jax.random.split(k_init, num_chains))
 
-                def evaluate(theta, key):
-                    traj = rollout(model.env, model.policy, theta, key, int(evaluation_episodes))
-                    ret = traj.returns(1.0)
-                    return Evaluation(jnp.mean(ret), model.solved(ret),
-                                      jnp.mean(traj.lengths.astype(jnp.float32)))
+            def one_step(states, k):
+                keys = jax.random.split(jax.random.fold_in(k_steps, k), num_chains)
+                states, infos = jax.vmap(algorithm.step)(keys, states)
+                evals = None
+                if evaluation_episodes:
+                    from .rollout import rollout
 
-                eval_keys = jax.random.split(jax.random.fold_in(k_eval, k), num_chains)
-                evals = jax.vmap(evaluate)(states.position, eval_keys)
-            if progress:
-                jax.lax.cond(
-                    (k % every == 0) | (k == num_steps - 1),
-                    lambda: jax.debug.callback(_progress_update, k),
-                    lambda: None,
-                )
-            return states, (states.position, infos, evals)
+                    def evaluate(theta, key):
+                        traj = rollout(model.env, model.policy, theta, key, int(evaluation_episodes))
+                        ret = traj.returns(1.0)
+                        return Evaluation(jnp.mean(ret), model.solved(ret),
+                                          jnp.mean(traj.lengths.astype(jnp.float32)))
 
-        start = _initial_log_target(states)
-        final, (positions, infos, evals) = jax.lax.scan(one_step, states, jnp.arange(num_steps))
-        swap = lambda x: jnp.swapaxes(x, 0, 1)  # noqa: E731  [draw, chain] -> [chain, draw]
-        return (jax.tree.map(swap, positions), jax.tree.map(swap, infos),
-                jax.tree.map(swap, evals), final, start)
+                    eval_keys = jax.random.split(jax.random.fold_in(k_eval, k), num_chains)
+                    evals = jax.vmap(evaluate)(states.position, eval_keys)
+                if progress:
+                    jax.lax.cond(
+                        (k % every == 0) | (k == num_steps - 1),
+                        lambda: jax.debug.callback(_progress_update, k),
+                        lambda: None,
+                    )
+                return states, (states.position, infos, evals)
 
+            start_target = _initial_log_target(states)
+            final, (positions, infos, evals) = jax.lax.scan(
+                one_step, states, start + jnp.arange(length))
+            swap = lambda x: jnp.swapaxes(x, 0, 1)  # noqa: E731  [draw, chain] -> [chain, draw]
+            return (jax.tree.map(swap, positions), jax.tree.map(swap, infos),
+                    jax.tree.map(swap, evals), final, start_target)
+
+        key = (algorithm.init, algorithm.step, num_chains, num_steps, int(evaluation_episodes),
+               bool(progress), length, fresh)
+        return _compiled(run, key)
+
+    # The run: one segment, or segments of checkpoint_every steps with a checkpoint after each.
+    seg_len = num_steps if checkpoint is None else checkpoint_every
+    done, parts, states = 0, [], initial_state
+    if checkpoint is not None:
+        states, done, parts, initial_positions = _resume(
+            checkpoint, algorithm, rng_key, num_chains, num_steps, int(evaluation_episodes),
+            initial_positions, k_init, states)
     _ACTIVE_BAR[0] = bar
     try:
-        positions, infos, evals, final, start = _compiled(run, cache_key)(
-            initial_positions, k_init, k_steps, initial_state, k_eval)
-        jax.block_until_ready(positions)
+        if progress and done and bar.bar is not None:
+            bar.bar.update(done)
+        while done < num_steps:
+            length = min(seg_len, num_steps - done)
+            fresh = states is None
+            positions, infos, evals, final, start = program(length, fresh)(
+                initial_positions, k_init, k_steps, states, k_eval, jnp.int32(done))
+            jax.block_until_ready(positions)
+            if fresh and start is not None and not np.all(np.isfinite(np.asarray(start))):
+                bad = np.nonzero(~np.isfinite(np.asarray(start)))[0].tolist()
+                raise ValueError(f"chains {bad} started where the log-estimate or log-prior is not finite "
+                                 f"(NaN or -inf): they could never move; give initial_positions inside the "
+                                 f"prior's support where the estimator is finite")
+            parts.append((positions, infos, evals))
+            states, done = final, done + length
+            if checkpoint is not None:
+                _write_checkpoint(checkpoint, algorithm, rng_key, num_chains, num_steps,
+                                  int(evaluation_episodes), done, states, parts, initial_positions)
     finally:
         _ACTIVE_BAR[0] = None
         bar.close()
-    if start is not None and not np.all(np.isfinite(np.asarray(start))):
-        bad = np.nonzero(~np.isfinite(np.asarray(start)))[0].tolist()
-        raise ValueError(f"chains {bad} started where the log-estimate or log-prior is not finite "
-                         f"(NaN or -inf): they could never move; give initial_positions inside the "
-                         f"prior's support where the estimator is finite")
+    final = states
+    cat = lambda *xs: jnp.concatenate(xs, axis=1)  # noqa: E731
+    if len(parts) == 1:
+        positions, infos, evals = parts[0]
+    else:
+        positions = cat(*[p[0] for p in parts])
+        infos = jax.tree.map(cat, *[p[1] for p in parts])
+        evals = None if parts[0][2] is None else jax.tree.map(cat, *[p[2] for p in parts])
     _warn_resets(infos)
     metadata = {
         "kernel": getattr(algorithm, "kernel_name", "custom"),

@@ -486,12 +486,15 @@ def adapt(model, rng_key: Array, *, kernel: str = "pm", num_chains: int, num_lev
 def sample_tempered(model, rng_key: Array, *, kernel: str = "pm", num_chains: int, num_steps: int,
                     num_levels: int = 8, rounds: int = 3, round_steps: int = 50, betas: Any = None,
                     min_beta: float = 1e-3, reference: Any = None, progress: bool = False,
-                    evaluation_episodes: int = 0, **hyper: Any):
+                    evaluation_episodes: int = 0, checkpoint: str | None = None,
+                    checkpoint_every: int | None = None, **hyper: Any):
     """``adapt`` the ladder (``rounds`` preliminary rounds, keys ``fold_in(rng_key, 0)``),
     then ``sample`` ``num_steps`` on the fixed ladder from the adapted chains (key
     ``fold_in(rng_key, 1)``). ``metadata["tempering_adaptation"]`` records the rounds and
     their env steps; ``metadata["adaptation_env_steps"]`` is what to add to the sampling
-    run's env steps when comparing budgets."""
+    run's env steps when comparing budgets. ``checkpoint``/``checkpoint_every`` checkpoint
+    the sampling run (``sample``'s); on resume the adaptation is recomputed (deterministic,
+    same keys, same ladder) and the sampling run continues from its checkpoint."""
     from .sampler import sample
 
     if betas is None:
@@ -502,7 +505,8 @@ def sample_tempered(model, rng_key: Array, *, kernel: str = "pm", num_chains: in
               betas=betas, rounds=rounds, num_steps=round_steps, reference=reference, **hyper)
     algo = tempered(model, kernel, betas=a.betas, reference=reference, **hyper)
     res = sample(algo, jax.random.fold_in(rng_key, 1), num_chains=num_chains, num_steps=num_steps,
-                 progress=progress, evaluation_episodes=evaluation_episodes, initial_state=a.state)
+                 progress=progress, evaluation_episodes=evaluation_episodes, initial_state=a.state,
+                 checkpoint=checkpoint, checkpoint_every=checkpoint_every)
     adaptation = {"rounds": a.history, "env_steps": a.env_steps, "barrier": a.barrier,
                   "suggested_levels": a.suggested_levels, "round_steps": int(round_steps)}
     return res._replace(metadata={**res.metadata, "tempering_adaptation": adaptation,
