@@ -9,14 +9,22 @@ from cameo_mcmc import models
 
 
 def test_mcwm_runs_2n_episodes_and_reports_returns():
+    """Each MCwM step runs N episodes for the proposal and N *fresh* ones for the current
+    point: each estimate's env steps are N x its mean length, and the current point's
+    estimate is not the one the chain kept from the previous step (a kernel that forgot to
+    refresh, i.e. exact PM, fails; "2N episodes of at least one step" did not)."""
     m = models.get("cliff")
     res = cm.sample(cm.mcwm(m, num_episodes=4), jax.random.key(0), num_chains=2, num_steps=10,
                     progress=False)
     info = res.infos
     assert (np.asarray(info.num_estimates) == 2).all()
-    steps = np.asarray(info.proposal_aux.env_steps) + np.asarray(info.current_aux.env_steps)
-    assert (steps >= 8).all()  # 2N episodes of at least one step
-    assert np.isfinite(np.asarray(info.current_log_estimate)).all()
+    for aux in (info.proposal_aux, info.current_aux):
+        np.testing.assert_allclose(np.asarray(aux.env_steps), 4 * np.asarray(aux.mean_length), rtol=1e-6)
+    acc = np.asarray(info.is_accepted)
+    kept = np.where(acc, np.asarray(info.proposal_log_estimate), np.asarray(info.current_log_estimate))
+    cur = np.asarray(info.current_log_estimate)
+    assert (cur[:, 1:] != kept[:, :-1]).mean() > 0.5  # refreshed, not the stored estimate
+    assert np.isfinite(cur).all()
 
 
 def test_exact_variant_runs_n_episodes():

@@ -52,7 +52,13 @@ def test_model_kernels_draw_initial_positions_from_the_policy():
     res = cm.sample(cm.mcwm(model, num_episodes=2), jax.random.key(0), num_chains=2, num_steps=3,
                     progress=False)
     assert res.initial_positions.shape == (2, model.policy.num_params)
-    assert 0.2 < float(jnp.std(res.initial_positions)) < 1.0  # N(0, 0.5^2)
+    # theta_0 ~ N(0, sigma_p^2 I) with sigma_p = 0.5: the sd of 2 x D draws within 15 % of 0.5
+    # (0.2 < sd < 1 also passed a policy drawn at sigma 0.25 or 0.9), and they are the policy's
+    # own draws from the positions key (a sampler that drew with another key or scale fails).
+    assert abs(float(jnp.std(res.initial_positions)) - 0.5) < 0.075
+    k_pos = jax.random.split(jax.random.key(0), 3)[0]
+    want = jax.vmap(model.policy.init)(jax.random.split(k_pos, 2))
+    np.testing.assert_array_equal(np.asarray(res.initial_positions), np.asarray(want))
 
 
 def test_bad_input():

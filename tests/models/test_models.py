@@ -17,7 +17,11 @@ def test_models_have_what_the_kernels_need(name):
     d = m.defaults
     assert d["num_episodes"] == 20 and d["sigma"] > 0 and d["temperature"] > 0
     assert 0 < d["gamma"] <= 1
-    assert d["num_steps"] == {"cartpole": 200, "acrobot": 500}.get(name, d["num_steps"])
+    # The paper's K on the control tasks; the grids' default K = 8000 (models/__init__.py):
+    # the old line compared the grids' K with itself and could not fail.
+    assert d["num_steps"] == {"cartpole": 200, "acrobot": 500, "cliff": 8000, "gridworld": 8000}[name]
+    assert models.get(name, preset="paper").defaults["num_steps"] == {
+        "cartpole": 200, "acrobot": 500, "cliff": 500, "gridworld": 500}[name]
 
 
 def test_solved_thresholds():
