@@ -79,10 +79,20 @@ def test_phi_learns_and_moves_the_target_when_not_frozen():
 
 
 def test_freeze_after_stops_training_at_step_k():
+    """Training stops at step k in fact, not only in the flag: Phi's parameters, Adam's
+    state, normaliser and error scale after 7 steps equal those after 12 (a kernel that
+    reported trained=False but still applied updates, or kept moving the normaliser or the
+    running scale, fails), and they did change during the first 7 steps."""
     m = models.get("gridworld")
-    res = run(cm.cameo(m, num_episodes=4, freeze_after=7), chains=2, steps=12)
+    alg = cm.cameo(m, num_episodes=4, freeze_after=7, curiosity=dict(aggregation="standardised"))
+    res = run(alg, chains=2, steps=12)
     trained = np.asarray(res.infos.curiosity_trained)
     assert trained[:, :7].all() and not trained[:, 7:].any()
+    at7 = run(alg, chains=2, steps=7).final_state.curiosity
+    at12 = res.final_state.curiosity
+    for a, b in zip(jax.tree.leaves(at7), jax.tree.leaves(at12)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    np.testing.assert_array_equal(np.asarray(at7.num_updates), 7 * 5)  # 5 Adam steps per MH step
 
 
 def test_is_estimate_agrees_with_fresh_rollouts():
