@@ -533,7 +533,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--out", default=None, help="folder for reproduction.md/.html/.json "
                     "(default runs/reproduction[-quick])")
     rp.add_argument("--models", nargs="+", default=None, help="subset of the four problems")
-    rp.add_argument("--groups", nargs="+", default=None, help="subset of: paper default ablation")
+    rp.add_argument("--groups", nargs="+", default=None, help="subset of: paper default ablation tempering")
     rp.add_argument("--seed", type=int, default=2026, help="study seed (default 2026; defaults were tuned on 0-3)")
     rp.add_argument("--no-progress", action="store_true")
     rp.set_defaults(func=_reproduce)

@@ -46,6 +46,7 @@ class Variant:
     env: dict = field(default_factory=dict)
     hyper: dict = field(default_factory=dict)
     group: str = "paper"
+    budget_of: str | None = None  # run at the env-step budget this row's label spent (same model)
 
     def build(self):
         from cameo_mcmc import models
@@ -65,6 +66,8 @@ class Sizes:
     max_steps: int  # MH-step cap on the grids (reported when it binds)
     main_job_runs: int  # independent runs of the README's main job
     main_job_steps: int | None  # None: the model's default K
+    tempering_steps: int | None = None  # pt-* rows: MH steps after adaptation (None: the model's)
+    tempering_rounds: int | None = None  # ... and adaptation rounds (None: the model's)
 
 
 FULL = Sizes(seeds=8, grid_budget={"cliff": 4_000_000, "gridworld": 400_000},
@@ -72,7 +75,8 @@ FULL = Sizes(seeds=8, grid_budget={"cliff": 4_000_000, "gridworld": 400_000},
              late_policies=16, late_episodes=20, max_steps=6000, main_job_runs=8, main_job_steps=None)
 QUICK = Sizes(seeds=2, grid_budget={"cliff": 20_000, "gridworld": 10_000},
               control_steps={"cartpole": 10, "acrobot": 10}, eval_episodes=10,
-              late_policies=4, late_episodes=5, max_steps=200, main_job_runs=1, main_job_steps=10)
+              late_policies=4, late_episodes=5, max_steps=200, main_job_runs=1, main_job_steps=10,
+              tempering_steps=5, tempering_rounds=1)
 
 _LAMBDA_STD = dict(mu=1.0, curiosity_weight=1.0, curiosity=dict(aggregation="standardised"))
 
@@ -122,8 +126,17 @@ def variants(grids: tuple[str, ...] = ("cliff", "gridworld"),
             # pit
             Variant("pit: terminal (ours before)", g, "cameo", env=dict(pit="terminal"),
                     group="ablation: pit"),
+            # parallel tempering at its own budget, and the single chains at that budget and T
+            Variant(PT_LABEL, g, "pt-pm", group="tempering"),
+            Variant("exact PM, T = 0.5, pt-pm's budget", g, "pm", hyper=dict(temperature=0.5),
+                    group="tempering", budget_of=PT_LABEL),
+            Variant("MCwM, T = 0.5, pt-pm's budget", g, "mcwm", hyper=dict(temperature=0.5),
+                    group="tempering", budget_of=PT_LABEL),
         ]
     return out
+
+
+PT_LABEL = "pt-pm: NRPT over exact PM (12 levels, N(0, 1) reference, T = 0.5)"
 
 
 # ---------------------------------------------------------------------------- statistics
@@ -158,8 +171,11 @@ def mean_interval(x, level: float = 0.90) -> tuple[float, float, float]:
 # ---------------------------------------------------------------------------- one variant
 
 
-def run_variant(v: Variant, sizes: Sizes, seed: int) -> dict[str, Any]:
-    """Sample the variant's chains and score them; per-chain figures and their summaries."""
+def run_variant(v: Variant, sizes: Sizes, seed: int, budget: int | None = None) -> dict[str, Any]:
+    """Sample the variant's chains and score them; per-chain figures and their summaries.
+    ``budget``: env steps per chain instead of the grid's (rows with ``budget_of``); pt-*
+    rows run ``tempering.sample_tempered`` with the model's tempering defaults, and their
+    env steps include the ladder adaptation."""
     import cameo_mcmc as cm
     from cameo_mcmc.diagnostics.behaviour import (cosine_similarity, final_policies,
                                                   mean_offdiagonal, path_risk, retained)
@@ -169,7 +185,21 @@ def run_variant(v: Variant, sizes: Sizes, seed: int) -> dict[str, Any]:
     t0 = time.perf_counter()
     model, algo = v.build()
     key = jax.random.key(seed)
-    if v.model in sizes.grid_budget:
+    if v.kernel.startswith("pt-"):
+        from cameo_mcmc.tempering import sample_tempered
+
+        opts = dict(model.defaults.get("tempering", {}))
+        steps = sizes.tempering_steps or opts.pop("num_steps", model.defaults["num_steps"])
+        opts.pop("num_steps", None)
+        if sizes.tempering_rounds:
+            opts["rounds"] = sizes.tempering_rounds
+        result = sample_tempered(model, key, kernel=v.kernel[3:], num_chains=sizes.seeds, num_steps=steps,
+                                 **{**opts, **v.hyper})
+        algo.hyperparameters.update(result.metadata["hyperparameters"])
+    elif budget is not None:
+        result = cm.sample_budget(algo, key, num_chains=sizes.seeds, budget=sizes.seeds * budget,
+                                  segment=100)
+    elif v.model in sizes.grid_budget:
         result = cm.sample_budget(algo, key, num_chains=sizes.seeds, budget=sizes.seeds * sizes.grid_budget[v.model],
                                   max_steps=sizes.max_steps)
     else:
@@ -205,7 +235,8 @@ def run_variant(v: Variant, sizes: Sizes, seed: int) -> dict[str, Any]:
     out: dict[str, Any] = dict(
         label=v.label, model=v.model, kernel=v.kernel, preset=v.preset, prior=str(model.prior),
         group=v.group, env=dict(model.options), hyper=_jsonable(algo.hyperparameters),
-        chains=sizes.seeds, env_steps=int(env_steps(result.infos).sum()),
+        chains=sizes.seeds,
+        env_steps=int(env_steps(result.infos).sum()) + int((result.metadata or {}).get("adaptation_env_steps", 0)),
         mh_steps=int(positions.shape[1]), wall_s=time.perf_counter() - t0, per_chain=per_chain,
         solved=wilson(int(solved.sum()), sizes.seeds),
         best_episode_solved=wilson(int(np.sum(per_chain["best_episode_solved"])), sizes.seeds),
@@ -299,6 +330,14 @@ def targets(rows: list[dict], job: dict | None) -> list[dict]:
         k = int(round(cp["solved"][0] * cp["chains"]))
         add(f"cartpole: >= 6 of 8 chains solved by K = {cp['mh_steps']} ({cp['preset']} preset)",
             f"{k} of {cp['chains']}", k >= 6)
+    pt = _find(rows, "cliff", PT_LABEL)
+    if pt is not None:
+        k = int(round(pt["solved"][0] * pt["chains"]))
+        one = _find(rows, "cliff", "exact PM, T = 0.5, pt-pm's budget")
+        beside = "" if one is None else (f"; single-temperature exact PM at the same budget and T: "
+                                         f"{int(round(one['solved'][0] * one['chains']))} of {one['chains']}")
+        add(f"cliff: pt-pm solves >= 7 of 8 chains ({pt['env_steps'] // pt['chains'] / 1e6:.0f}M env "
+            f"steps a chain, adaptation included)", f"{k} of {pt['chains']}{beside}", k >= 7)
     ac = _find(rows, "acrobot", "acrobot: MCwM (paper)")
     if ac is not None:
         add("acrobot: mean final return over 8 chains >= -80 at K = 500", _fmt(ac["final_mean_return"]),
@@ -480,7 +519,7 @@ def write(rows: list[dict], out: str, *, command: str, sizes: Sizes, seed: int, 
     return paths
 
 
-GROUPS = ("paper", "default", "ablation")
+GROUPS = ("paper", "default", "ablation", "tempering")
 
 
 def rewrite(folder: str) -> dict:
@@ -509,7 +548,11 @@ def reproduce(out: str, *, quick: bool = False, seed: int = 2026, models_: tuple
     rows = []
     todo = [v for v in variants(grids, controls) if v.group.startswith(tuple(groups))]
     for i, v in enumerate(todo):
-        rows.append(run_variant(v, sizes, seed))
+        budget = None
+        if v.budget_of is not None:
+            ref = [r for r in rows if r["model"] == v.model and r["label"] == v.budget_of]
+            budget = ref[0]["env_steps"] // ref[0]["chains"] if ref else None
+        rows.append(run_variant(v, sizes, seed, budget))
         if progress:
             r = rows[-1]
             print(f"[{i + 1}/{len(todo)}] {v.model:9} {v.label:55} solved {_fmt(r['solved'], True):18} "

@@ -83,3 +83,18 @@ def test_reproduce_quick_end_to_end(tmp_path, capsys):
     rp.rewrite(str(out))
     assert (out / "reproduction.md").read_text() == md
     assert main(["reproduce", "--quick", "--models", "nope"]) == 2
+
+
+def test_reproduce_quick_tempering_rows(tmp_path):
+    """The study's tempering group: pt-pm, then exact PM and MCwM at pt-pm's env-step budget
+    (adaptation included) and its T; fails if the baselines ran at another budget."""
+    out = tmp_path / "rep"
+    assert main(["reproduce", "--quick", "--models", "gridworld", "--groups", "tempering",
+                 "--out", str(out), "--no-progress"]) == 0
+    rows = json.loads((out / "reproduction.json").read_text())["rows"]
+    assert [r["kernel"] for r in rows] == ["pt-pm", "pm", "mcwm"]
+    pt_steps = rows[0]["env_steps"]
+    assert rows[0]["hyper"]["temperature"] == 0.5 and len(rows[0]["hyper"]["betas"]) == 12
+    for r in rows[1:]:
+        assert r["hyper"]["temperature"] == 0.5
+        assert pt_steps <= r["env_steps"] <= pt_steps * 1.5 + 10_000
