@@ -116,6 +116,24 @@ def test_is_estimate_agrees_with_fresh_rollouts():
     assert 100 < float(bs.effective_sample_size(log_w)) < 4000
 
 
+@pytest.mark.parametrize("seed", [1, 2])
+def test_td_estimator_tracks_the_proposal_return(seed):
+    """At theta' != theta the first-order TD estimate on theta's episodes moves from
+    E_theta[G] towards E_theta'[G] (4000 episodes each): it lands within 40 % of their gap
+    from E_theta'[G]. A dropped or sign-flipped correction (the estimate at theta' = theta,
+    where it is zero by construction, cannot see either) fails."""
+    m = models.get("cliff")
+    theta = m.policy.init(jax.random.key(seed))
+    theta_new = theta + 0.15 * jax.random.normal(jax.random.key(10 + seed), theta.shape)
+    traj = cm.rollout(m.env, m.policy, theta, jax.random.key(1), 4000)
+    v = bs.fit_value(traj, 0.9)
+    td = float(np.mean(bs.td_first_order_returns(m.policy, theta_new, traj, v, 0.9)))
+    here = float(np.mean(traj.returns(0.9)))
+    there = float(np.mean(cm.rollout(m.env, m.policy, theta_new, jax.random.key(2), 4000).returns(0.9)))
+    assert abs(there - here) > 1.0
+    assert abs(td - there) < 0.4 * abs(there - here), (here, there, td)
+
+
 def test_td_estimator_is_exact_at_theta_and_returns_to_go():
     m = models.get("cliff")
     theta = m.policy.init(jax.random.key(0))
@@ -200,10 +218,20 @@ def test_all_models_sample_under_cameo(name):
 
 
 def test_state_action_inputs_and_accepted_training():
+    """inputs="state_action": Phi's prediction, hence L, depends on the actions (the same
+    states with other actions give other errors; a Phi that ignored the one-hot action,
+    which the old shape-only check allowed, fails), and train_on="accepted" trains on the
+    kept point's episodes."""
     m = models.get("gridworld")
     res = run(cm.cameo(m, num_episodes=3, curiosity=dict(inputs="state_action", train_on="accepted")),
               chains=2, steps=5)
     assert res.final_state.curiosity.params["W1"].shape == (2, m.env.obs_size + 4, 150)
+    cfg = cur.Curiosity(inputs="state_action")
+    phi = cur.init(cfg, jax.random.key(0), m.env.obs_size, 4)
+    traj = cm.rollout(m.env, m.policy, m.policy.init(jax.random.key(1)), jax.random.key(2), 4)
+    other = traj._replace(actions=(traj.actions + 1) % 4)
+    assert not np.allclose(np.asarray(cur.errors(cfg, phi, traj, 4)), np.asarray(cur.errors(cfg, phi, other, 4)))
+    assert np.asarray(res.infos.curiosity_trained).all()
 
 
 @pytest.mark.parametrize(
