@@ -52,6 +52,23 @@ def test_diversity_numbers():
     assert bh.behaviour_logdet(v_same) < -20
 
 
+def test_risk_profile_on_known_returns():
+    """The risk profile of hand-made episodes: CVaR 10 % is the mean of the worst tenth, the
+    failure probability the share of failed episodes, the quantiles numpy's. The old bounds
+    (cvar <= mean, 0 <= p <= 1) held for any input: a CVaR over the best tenth or a failure
+    rate over the wrong axis passed them; here they fail."""
+    returns = np.array([np.arange(1.0, 21.0), np.r_[np.full(18, 5.0), -100.0, -50.0]])
+    failed = np.zeros((2, 20), bool)
+    failed[1, 18:] = True
+    b = bh.PolicyBehaviour(returns, np.full((2, 20), 7.0), failed, np.full((2, 4), 0.25))
+    prof = bh.risk_profile(b, alpha=0.1)
+    np.testing.assert_allclose(prof["cvar10"], [1.5, -75.0])
+    np.testing.assert_allclose(prof["mean"], [10.5, (18 * 5 - 150) / 20])
+    np.testing.assert_allclose(prof["failure_prob"], [0.0, 0.1])
+    np.testing.assert_allclose(prof["q05"], np.quantile(returns, 0.05, axis=1))
+    np.testing.assert_allclose(prof["path_length"], [7.0, 7.0])
+
+
 def test_risk_profile_and_behaviour_summary(grid_run):
     model, result = grid_run
     idata = dg.to_inference_data(result, model)
@@ -59,7 +76,6 @@ def test_risk_profile_and_behaviour_summary(grid_run):
     assert 0 < s["retained"] <= 30
     prof = s["profile"]
     assert (prof["cvar10"] <= prof["mean"] + 1e-9).all() and (prof["q05"] <= prof["q95"]).all()
-    assert ((prof["failure_prob"] >= 0) & (prof["failure_prob"] <= 1)).all()
     assert s["shortest_paths"] == 8 and 0 <= s["distinct_shortest_paths"] <= 8
     assert s["behaviour"].visits.shape == (s["retained"], 16)
     np.testing.assert_allclose(s["behaviour"].visits.sum(1), 1.0)
