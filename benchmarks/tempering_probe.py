@@ -1,6 +1,6 @@
 """The probes behind the grids' parallel-tempering defaults (``models/__init__.py``).
 
-    python benchmarks/tempering_probe.py pt REFERENCE LEVELS STEPS T   # NRPT over exact PM
+    python benchmarks/tempering_probe.py pt REFERENCE LEVELS STEPS T [POWER]  # NRPT over exact PM
     python benchmarks/tempering_probe.py pm T BUDGET                    # single-temperature PM
 
 Cliff, 8 chains, tuning seeds 1 and 2; REFERENCE "-" for none (the flat prior at every level,
@@ -34,8 +34,9 @@ def main(argv):
         if argv[0] == "pt":
             ref, K, steps, T = argv[1], int(argv[2]), int(argv[3]), float(argv[4])
             ref = None if ref == "-" else ref
+            power = float(argv[5]) if len(argv) > 5 else 1.0
             r = pt.sample_tempered(model, jax.random.key(seed), kernel="pm", num_chains=8, num_steps=steps,
-                                   num_levels=K, reference=ref, temperature=T)
+                                   num_levels=K, reference=ref, temperature=T, reference_power=power)
             spent = (env_steps(r.infos).sum() + r.metadata["adaptation_env_steps"]) / 8
             extra = (f"swap {np.asarray(r.infos.swap_rate).mean((0, 1)).round(2).tolist()} "
                      f"round trips {np.asarray(r.infos.round_trips)[:, -1].tolist()}")

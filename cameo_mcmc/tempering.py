@@ -4,9 +4,11 @@ over the pseudo-marginal, MCwM and CAMEO kernels.
 K replicas sit on a ladder 0 <= beta_1 < ... < beta_K = 1 of inverse temperatures on the
 utility. Level k targets
 
-    pi_k(theta) ∝ p(theta) q(theta)^(1 - beta_k) E[exp(beta_k G / T)]
+    pi_k(theta) ∝ p(theta) q(theta)^((1 - beta_k)^a) E[exp(beta_k G / T)]
 
-(``q`` an optional proper *reference*, none by default: the prior is untempered), and its
+(``q`` an optional proper *reference*, none by default: the prior is untempered; a = 1 is
+Syed et al.'s linear path, ``reference_power`` a > 1 fades the reference faster near
+beta = 1, where a flat prior lets the cold replica's |theta| grow), and its
 replica is moved by the wrapped kernel with the estimator log U_k = logsumexp(beta_k G_i / T)
 - log N over N episodes. Every step is (1) one local move at every level, then (2) a
 deterministic swap round: at even steps the pairs (1, 2), (3, 4), ..., at odd steps (2, 3),
@@ -169,7 +171,8 @@ def build_kernel(replica: Replica) -> Callable:
             is_accepted=cold_info.is_accepted, is_nonfinite=cold_info.is_nonfinite,
             level_acceptance_rate=infos.acceptance_rate, swap_rate=rate,
             swap_proposed=proposed, swap_accepted=accepted, index=index,
-            level_mean_return=jax.vmap(replica.mean_return)(replicas), round_trips=jnp.sum(trips), env_steps=_env_steps(infos).astype(jnp.int32))
+            level_mean_return=jax.vmap(replica.mean_return)(replicas), round_trips=jnp.sum(trips),
+            env_steps=_env_steps(infos).astype(jnp.int32))
         return new_state, info
 
     return kernel
@@ -213,12 +216,15 @@ def ladder(num_levels: int, min_beta: float = 1e-3) -> np.ndarray:
 # --- the pseudo-marginal / MCwM replica ------------------------------------------------------
 
 
-def _level_prior(logprior_fn, reference_fn):
+def _level_prior(logprior_fn, reference_fn, reference_power: float = 1.0):
+    """log p(x) + (1 - beta)^a log q(x): a = 1 is the linear path of Syed et al.; a > 1 lets
+    the reference fade faster towards beta = 1 (every level is still a proper target and the
+    beta = 1 level is the target itself, so exactness is unchanged)."""
     def at(beta):
         def log_p(x):
             lp = jnp.asarray(logprior_fn(x) if logprior_fn is not None else 0.0, jnp.float32)
             if reference_fn is not None:
-                lp = lp + (1.0 - beta) * reference_fn(x)
+                lp = lp + (1.0 - beta) ** reference_power * reference_fn(x)
             return lp
         return log_p
     return at
@@ -232,13 +238,14 @@ def pseudo_marginal_replica(
     logprior_fn: Callable | None = None,
     reference_fn: Callable | None = None,
     has_aux: bool = False,
+    reference_power: float = 1.0,
 ) -> Replica:
     """``log_terms_fn(key, x) -> ell [N]`` (or ``(ell, aux)``): log-terms whose mean of
     exp is an unbiased likelihood estimate (ell_i = G_i / T for episodes). Level beta
     estimates with mean exp(beta ell) and keeps ell in the state (``aux = (aux, ell)``)."""
     sigma = check_sigma(sigma)
     kernel = _pm_kernel(bool(refresh_current), has_aux=True)
-    level_prior = _level_prior(logprior_fn, reference_fn)
+    level_prior = _level_prior(logprior_fn, reference_fn, reference_power)
 
     def estimator(beta):
         def estimate(key, x):
@@ -305,11 +312,12 @@ def as_top_level_api(
 # --- CAMEO replicas ---------------------------------------------------------------------------
 
 
-def cameo_replica(config, logprior_fn: Callable, reference_fn: Callable | None = None) -> Replica:
+def cameo_replica(config, logprior_fn: Callable, reference_fn: Callable | None = None,
+                  reference_power: float = 1.0) -> Replica:
     """CAMEO at level beta: U = exp(beta R / T); Phi (and the step count that freezes it)
     stays with the level, the replica (theta, its episodes, the TD value) travels."""
     kernel = _cameo_kernel(config)
-    level_prior = _level_prior(logprior_fn, reference_fn)
+    level_prior = _level_prior(logprior_fn, reference_fn, reference_power)
 
     def init_fn(position, key, beta):
         return _cameo_init(config, position, key, level_prior(beta))
@@ -342,14 +350,16 @@ def _is_improper(prior: Any) -> bool:
 
 
 def tempered(model, kernel: str = "pm", *, num_levels: int = 8, betas: Any = None,
-             min_beta: float = 1e-3, reference: Any = None, **hyper: Any):
+             min_beta: float = 1e-3, reference: Any = None, reference_power: float = 1.0,
+             **hyper: Any):
     """NRPT over ``kernel`` ("pm": exact pseudo-marginal, "mcwm", "cameo") on ``model``, a
     ``SamplingAlgorithm`` for ``sample`` whose chains are the beta = 1 replicas.
 
     ``betas`` (increasing, ending at 1) or ``num_levels`` levels of a geometric ladder from
     ``min_beta`` (then ``adapt`` for equal swap rates); ``reference``: a proper prior spec
-    (e.g. ``"normal:2"``) q, level k targeting p q^(1 - beta_k) E[exp(beta_k G / T)] (None:
-    the prior untempered; a flat prior then needs beta_1 > 0). ``hyper`` go to the kernel
+    (e.g. ``"normal:2"``) q, level k targeting p q^((1 - beta_k)^a) E[exp(beta_k G / T)] with
+    a = ``reference_power`` (1: the linear path; None: the prior untempered, and a flat prior
+    then needs beta_1 > 0). ``hyper`` go to the kernel
     (defaults: the model's). The hotter levels start from the policy's init draws."""
     from .estimators import UtilityEstimator
     from .mcwm import MCWM_HYPERPARAMETERS, resolve
@@ -357,20 +367,24 @@ def tempered(model, kernel: str = "pm", *, num_levels: int = 8, betas: Any = Non
 
     if kernel not in KERNELS:
         raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
+    if isinstance(reference_power, bool) or not isinstance(reference_power, (int, float)) \
+            or not 0 < reference_power < float("inf"):
+        raise ValueError(f"reference_power must be a finite number > 0, got {reference_power!r}")
     b = check_betas(ladder(num_levels, min_beta) if betas is None else betas)
     reference_fn = None if reference is None else as_log_prior(reference)
     if reference is not None and _is_improper(reference):
         raise ValueError("reference must be a proper distribution (e.g. 'normal:2' or 'box'), not 'flat'")
     if kernel == "cameo":
         config, prior, record = _cameo_configure(model, **hyper)
-        replica = cameo_replica(config, as_log_prior(prior), reference_fn)
+        replica = cameo_replica(config, as_log_prior(prior), reference_fn, reference_power)
     else:
         h = resolve(model, {**hyper, "refresh_current": kernel == "mcwm"}, MCWM_HYPERPARAMETERS, kernel)
         prior = h.pop("prior", None) or model.prior
         estimator = UtilityEstimator(model.env, model.policy, h["num_episodes"], h["temperature"], h["gamma"])
         replica = pseudo_marginal_replica(
             estimator.log_terms, h["sigma"], refresh_current=kernel == "mcwm",
-            logprior_fn=as_log_prior(prior), reference_fn=reference_fn, has_aux=True)
+            logprior_fn=as_log_prior(prior), reference_fn=reference_fn, has_aux=True,
+            reference_power=reference_power)
         record = {**h, "prior": prior if isinstance(prior, str) else repr(prior)}
     if b[0] == 0.0 and reference is None and _is_improper(prior):
         raise ValueError("beta_1 = 0 with the flat prior is an improper level: give beta_1 > 0 "
@@ -388,6 +402,7 @@ def tempered(model, kernel: str = "pm", *, num_levels: int = 8, betas: Any = Non
         return init(replica, jnp.concatenate([hotter, position[None]], axis=0), rng_key, betas_j)
 
     record = {**record, "betas": [float(x) for x in b], "num_levels": K,
+              "reference_power": float(reference_power),
               "reference": None if reference is None else
               (reference if isinstance(reference, str) else repr(reference))}
     algorithm = with_model(SamplingAlgorithm(init_fn, build_kernel(replica)), model, f"pt-{kernel}", record)

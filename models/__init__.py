@@ -65,6 +65,20 @@ gridworld exact PM 7/8, CAMEO 7/8, MCwM 4/8; the paper presets 0-1/8.
   keeps ``cameo-mcmc run cliff`` under 40 s with the MCwM comparison and the report.
 - cartpole (seeds 1, 2, 8 chains, K = 200, MCwM): box prior 1/8 solved, flat 3/8 and 2/8;
   T = 5, 25, 100 worse; exact PM no better.
+- Parallel tempering on the grids (``defaults["tempering"]``, ``--kernel pt-pm``;
+  ``python benchmarks/tempering_probe.py pt REF K STEPS T [POWER]``, cliff, 8 chains, tuning
+  seeds 1 and 2, 2000 steps after 3 adaptation rounds unless said, ~50M env steps a chain):
+  T = 1: no reference (flat prior, beta_1 = 1e-3), K = 8: 6 and 4 solved (4000 steps: 6, 6;
+  the flat prior lets every level's |theta| grow, so even the hot levels freeze on a
+  deterministic policy); N(0, 1) reference from beta_1 = 0: K = 8 6 and 5, K = 12 7 and 6,
+  K = 16 4 and 4; N(0, 2): 4 and 6; prior normal:3 at every level: 1 and 0 (the target
+  itself then prefers stochastic policies). T = 0.5 (a sharper target; the baselines are
+  run at the same T): N(0, 1), K = 12: 7 and 7; no reference: 8 and 5; single-temperature
+  exact PM at T = 0.5 with the same env steps: 3 (seed 1). Reference power 2 (the reference
+  fading as (1 - beta)^2): 6 (seed 1). Default: N(0, 1) reference, K = 12, T = 0.5, power 1.
+  The swap rate of the top pair stays near 0 (the cold replica's |theta| grows under the
+  flat prior and the reference prices it at the next level): the cold chain gains from the
+  ladder through rare swaps; the study's figures are in ``docs/tempering-cliff.txt``.
 
 ``solved(returns)``: the mean undiscounted return of evaluation episodes reaches
 gymnasium's threshold (CartPole-v1 475, Acrobot-v1 -100) or, on the grids, the optimal

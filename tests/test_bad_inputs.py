@@ -68,6 +68,7 @@ API = [
     ("flat prior at beta 0", lambda: pt.tempered(CLIFF, "pm", betas=[0.0, 1.0]), "improper"),
     ("num_levels 0", lambda: pt.tempered(CLIFF, "pm", num_levels=0), "num_levels"),
     ("flat reference", lambda: pt.tempered(CLIFF, "pm", reference="flat"), "reference"),
+    ("reference_power 0", lambda: pt.tempered(CLIFF, "pm", reference="normal:1", reference_power=0), "reference_power"),
 ]
 
 

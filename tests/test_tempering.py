@@ -166,3 +166,22 @@ def test_bad_ladders_and_options():
         pt.tempered(model, "hmc")
     with pytest.raises(ValueError, match="num_levels"):
         pt.ladder(0)
+
+
+def test_reference_path_prices_each_level():
+    """With a reference q, level k's stored log-prior is log p + (1 - beta_k)^a log q at the
+    replica's theta, after init and after swaps (a swap that kept the sender's prior term,
+    or a power applied to beta instead of 1 - beta, fails)."""
+    from cameo_mcmc.priors import as_log_prior
+
+    model = models.get("cliff")
+    q = as_log_prior("normal:1")
+    for power in (1.0, 2.0):
+        algo = pt.tempered(model, "pm", betas=[0.0, 0.3, 1.0], reference="normal:1", reference_power=power,
+                           num_episodes=2)
+        res = cm.sample(algo, jax.random.key(0), num_chains=2, num_steps=6, progress=False)
+        st = res.final_state
+        theta = np.asarray(st.replicas.position)  # [chain, level, D]
+        want = (1.0 - np.asarray(st.betas)) ** power * np.asarray(jax.vmap(jax.vmap(q))(theta))
+        np.testing.assert_allclose(np.asarray(st.replicas.log_prior), want, rtol=1e-5, atol=1e-5)
+        assert np.asarray(res.infos.swap_accepted).any()
