@@ -185,3 +185,24 @@ def test_reference_path_prices_each_level():
         want = (1.0 - np.asarray(st.betas)) ** power * np.asarray(jax.vmap(jax.vmap(q))(theta))
         np.testing.assert_allclose(np.asarray(st.replicas.log_prior), want, rtol=1e-5, atol=1e-5)
         assert np.asarray(res.infos.swap_accepted).any()
+
+
+def test_pt_cameo_keeps_phi_with_its_level():
+    """pt-cameo: a swap moves (theta, episodes) and leaves each level's Phi where it is.
+    With Phi frozen from the start (freeze_after=0), level k's Phi after many swaps is still
+    level k's initial Phi; a wrapper that moved Phi with the replica would have permuted
+    them. The swap log-ratio is scored with each level's own Phi (finite rates in (0, 1])."""
+    model = models.get("gridworld")
+    algo = pt.tempered(model, "cameo", betas=[0.05, 0.3, 1.0], num_episodes=3, freeze_after=0)
+    res = cm.sample(algo, jax.random.key(2), num_chains=2, num_steps=12, progress=False)
+    assert np.asarray(res.infos.swap_accepted).any()
+    moved = np.asarray(res.infos.index)[:, -1]
+    assert (moved != np.arange(3)).any()  # replicas did change levels
+    init_state = jax.vmap(algo.init)(res.initial_positions,
+                                     jax.random.split(jax.random.split(jax.random.key(2), 3)[1], 2))
+    for a, b in zip(jax.tree.leaves(init_state.replicas.curiosity.params),
+                    jax.tree.leaves(res.final_state.replicas.curiosity.params)):
+        # (allclose: the init inside the compiled program rounds a little differently)
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-7)
+    rate = np.asarray(res.infos.swap_rate)
+    assert np.isfinite(rate).all() and (rate >= 0).all() and (rate <= 1).all()
