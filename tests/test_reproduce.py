@@ -85,6 +85,7 @@ def test_reproduce_quick_end_to_end(tmp_path, capsys):
     assert main(["reproduce", "--quick", "--models", "nope"]) == 2
 
 
+@pytest.mark.slow
 def test_reproduce_quick_tempering_rows(tmp_path):
     """The study's tempering group: pt-pm, then exact PM and MCwM at pt-pm's env-step budget
     (adaptation included) and its T; fails if the baselines ran at another budget."""
