@@ -160,6 +160,20 @@ def test_bootstrap_runs_n_episodes_and_reports_ess(evaluation):
     assert 0 < fb.mean() < 1
 
 
+@pytest.mark.parametrize("evaluation", ["bootstrap", "td"])
+def test_bootstrap_ess_follows_the_proposal_distance(evaluation):
+    """The IS weights' ESS is ~N when theta' is theta (sigma 1e-4: no fallback) and far below
+    N for a distant proposal from the stochastic initial policy (sigma 5, first step: fallback;
+    later steps can agree again, two near-deterministic policies weigh each other's episodes
+    at ~1). The check "fallback == ess < 0.5 N" only restated the rule; an ESS of
+    unnormalised weights, or of the wrong ratio, fails here."""
+    m = models.get("cliff")
+    near = run(cm.cameo(m, evaluation=evaluation, num_episodes=8, sigma=1e-4), chains=2, steps=8).infos
+    far = run(cm.cameo(m, evaluation=evaluation, num_episodes=8, sigma=5.0), chains=2, steps=8).infos
+    assert np.asarray(near.bootstrap_ess).min() > 7.9 and not np.asarray(near.used_fallback).any()
+    assert (np.asarray(far.bootstrap_ess)[:, 0] < 4).all() and np.asarray(far.used_fallback)[:, 0].all()
+
+
 def test_td_reports_the_curiosity_its_target_used():
     """Under evaluation="td" the proposal's log-utility uses theta's L unweighted, while the
     reported proposal_curiosity_error was the importance-weighted mean: the figure in the
