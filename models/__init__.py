@@ -35,8 +35,9 @@ kernel (``defaults["kernel"] = "pm"``: ``cameo-mcmc run cliff`` runs it); CAMEO,
 for, runs with mu = 1 and ``curiosity_weight=1`` on the standardised L (G keeps its
 temperature), exact (``refresh_current=False``), K = 8000. On cartpole the default prior is
 flat. Evidence (tuning seeds 0-3); the figures on seeds not tuned on are the study's,
-``docs/reproduction.md`` (seed 2026): cliff exact PM 4/8 solved, CAMEO 3/8, MCwM 0/8;
-gridworld exact PM 7/8, CAMEO 7/8, MCwM 4/8; the paper presets 0-1/8.
+``docs/reproduction.md`` (seed 2026, rerun after the key streams changed): cliff exact PM
+3/8 solved, CAMEO 1/8, MCwM 1/8, pt-pm 8/8 (exact PM at its budget and T = 0.5: 6/8);
+gridworld exact PM, CAMEO and MCwM 7/8 each; the paper presets 0-2/8.
 
 - ``cameo-mcmc reproduce --seed 0 --models cliff gridworld`` (``docs/tuning-seed0.txt``;
   8 chains per row, 4M env steps per cliff chain, capped at 6000 MH steps): cliff, final policy solved in mean for
