@@ -116,7 +116,7 @@ def test_is_estimate_agrees_with_fresh_rollouts():
     assert 100 < float(bs.effective_sample_size(log_w)) < 4000
 
 
-@pytest.mark.parametrize("seed", [1, 2])
+@pytest.mark.parametrize("seed", [1, pytest.param(2, marks=pytest.mark.slow)])
 def test_td_estimator_tracks_the_proposal_return(seed):
     """At theta' != theta the first-order TD estimate on theta's episodes moves from
     E_theta[G] towards E_theta'[G] (4000 episodes each): it lands within 40 % of their gap
@@ -160,7 +160,7 @@ def test_bootstrap_runs_n_episodes_and_reports_ess(evaluation):
     assert 0 < fb.mean() < 1
 
 
-@pytest.mark.parametrize("evaluation", ["bootstrap", "td"])
+@pytest.mark.parametrize("evaluation", ["bootstrap", pytest.param("td", marks=pytest.mark.slow)])
 def test_bootstrap_ess_follows_the_proposal_distance(evaluation):
     """The IS weights' ESS is ~N when theta' is theta (sigma 1e-4: no fallback) and far below
     N for a distant proposal from the stochastic initial policy (sigma 5, first step: fallback;

@@ -29,7 +29,7 @@ def _assert_bitwise(a, b):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
 
 
-@pytest.mark.parametrize("kernel", ["cameo", "pm"])
+@pytest.mark.parametrize("kernel", ["cameo", pytest.param("pm", marks=pytest.mark.slow)])
 def test_resume_after_a_crash_is_bitwise_the_uninterrupted_run(kernel, tmp_path, monkeypatch):
     """A run that dies after its first checkpoint, resumed, gives bitwise the positions,
     infos, evaluations and final state (Phi, optimiser, normaliser, stored episodes) of the
@@ -115,6 +115,7 @@ def test_truncated_or_foreign_checkpoints_are_refused_and_left_intact(tmp_path):
         cm.sample(algo, jax.random.key(0), num_chains=1, num_steps=2, progress=False, checkpoint=str(tmp_path))
 
 
+@pytest.mark.slow
 def test_cli_checkpoint_then_resume(tmp_path, capsys):
     """``run --checkpoint-every K`` writes run.json and checkpoint.npz; ``run --resume DIR``
     finishes the run with its own arguments and writes the samples and the report."""

@@ -46,7 +46,11 @@ ENTRY_POINTS = {
 }
 
 
-@pytest.mark.parametrize("name", sorted(ENTRY_POINTS))
+SLOW_KEYS = ("mcwm init+step", "sample_budget", "pt-pm init+step")  # same code paths as pm / sample
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW_KEYS else n
+                                  for n in sorted(ENTRY_POINTS)])
 def test_raw_and_typed_keys_agree(model, name):
     """Each entry point accepts a raw PRNGKey and gives what wrap_key_data of it gives (the
     old crash: ``ValueError: Cannot broadcast to shape with fewer dimensions`` in rollout)."""

@@ -90,7 +90,7 @@ def test_one_level_is_the_wrapped_kernel_step_for_step():
                                   np.asarray(b.infos.proposal_log_estimate))
 
 
-@pytest.mark.parametrize("kernel", ["pm", "mcwm", "cameo"])
+@pytest.mark.parametrize("kernel", ["pm", pytest.param("mcwm", marks=pytest.mark.slow), "cameo"])
 def test_one_level_model_kernels_match_the_plain_kernels(kernel):
     """pt-pm / pt-mcwm / pt-cameo with one level reproduce pm / mcwm / cameo on the cliff,
     positions and env steps, step for step (curiosity on for cameo): the tempered kernels
@@ -168,6 +168,7 @@ def test_bad_ladders_and_options():
         pt.ladder(0)
 
 
+@pytest.mark.slow
 def test_reference_path_prices_each_level():
     """With a reference q, level k's stored log-prior is log p + (1 - beta_k)^a log q at the
     replica's theta, after init and after swaps (a swap that kept the sender's prior term,
@@ -187,6 +188,7 @@ def test_reference_path_prices_each_level():
         assert np.asarray(res.infos.swap_accepted).any()
 
 
+@pytest.mark.slow
 def test_pt_cameo_keeps_phi_with_its_level():
     """pt-cameo: a swap moves (theta, episodes) and leaves each level's Phi where it is.
     With Phi frozen from the start (freeze_after=0), level k's Phi after many swaps is still
