@@ -342,7 +342,6 @@ def cameo_replica(config, logprior_fn: Callable, reference_fn: Callable | None =
 # --- models: pt-pm, pt-mcwm, pt-cameo -----------------------------------------------------------
 
 KERNELS = ("pm", "mcwm", "cameo")
-TEMPERING_OPTIONS = ("num_levels", "betas", "min_beta", "reference")
 
 
 def _is_improper(prior: Any) -> bool:
