@@ -6,6 +6,7 @@ from .cameo import cameo
 from .curiosity import Curiosity
 from .mcwm import mcwm
 from .policy import MLPPolicy
+from .portfolio import load as load_portfolio, load_policy, portfolio, save as save_portfolio
 from .priors import box_log_prior
 from .pseudo_marginal import as_top_level_api as pseudo_marginal
 from .rollout import Trajectories, rollout
@@ -26,7 +27,7 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = [
-    "Curiosity", "EpisodeSummary", "MLPPolicy", "cameo", "SampleResult", "Trajectories", "UtilityEstimator",
+    "Curiosity", "EpisodeSummary", "MLPPolicy", "load_policy", "load_portfolio", "portfolio", "save_portfolio", "cameo", "SampleResult", "Trajectories", "UtilityEstimator",
     "box_log_prior", "diagnostics", "envs", "models", "tempering", "log_mean_exp_utility", "mcwm", "pseudo_marginal", "rollout",
     "sample", "sample_budget", "__version__",
 ]

@@ -324,22 +324,57 @@ def _check_output_folder(out: str, force: bool) -> None:
         raise CLIError(f"--out {out}: cannot create or write in {parent}")
 
 
-def _report(args: argparse.Namespace) -> int:
-    from cameo_mcmc.diagnostics import load, model_from_idata, report
+def _load_run(path: str):
+    """A run folder (with samples.nc) or a samples file -> (path of the file, InferenceData)."""
+    from cameo_mcmc.diagnostics import load
 
-    path = args.run
     nc = os.path.join(path, "samples.nc") if os.path.isdir(path) else path
     if os.path.isdir(path) and not os.path.exists(nc):
         raise CLIError(f"run folder {path} has no samples.nc")
     try:
-        idata = load(nc)
+        return nc, load(nc)
     except ValueError as e:
         raise CLIError(str(e)) from None
+
+
+def _report(args: argparse.Namespace) -> int:
+    from cameo_mcmc.diagnostics import model_from_idata, report
+
+    nc, idata = _load_run(args.run)
     out = args.out or os.path.join(os.path.dirname(os.path.abspath(nc)), "report.html")
     model = model_from_idata(idata)
     if model is not None:
         _print_summary(idata, model)
     print(f"wrote {report(idata, out)}")
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    import cameo_mcmc as cm
+    from cameo_mcmc.diagnostics import model_from_idata
+
+    _, idata = _load_run(args.run)
+    model = model_from_idata(idata)
+    if model is None:
+        raise CLIError(f"{args.run}: the run's model is not one of cameo_mcmc.models")
+    if os.path.isdir(args.out):
+        raise CLIError(f"--out {args.out} is a folder; give the portfolio's file name (e.g. portfolio.nc)")
+    try:
+        ds = cm.portfolio(idata, model, solved=args.solved, distinct=args.distinct,
+                          min_distance=args.min_distance, num_episodes=args.episodes,
+                          burn_in=args.burn_in, max_policies=args.max_policies, seed=args.seed)
+    except ValueError as e:
+        raise CLIError(str(e)) from None
+    a = ds.attrs
+    print(f"{a['candidates']} retained policies scored on {a['num_episodes']} fresh episodes each "
+          f"({a['candidates_solved']} solve in mean); {ds.sizes['policy']} distinct by "
+          f"{a['distinct']}{' among the solved' if args.solved else ''}:")
+    cols = [c for c in ("chain", "draw", "mean_return", "q05", "cvar10", "failure_prob", "path_length",
+                        "solved", "path") if c in ds]
+    if ds.sizes["policy"]:
+        print(ds[cols].to_dataframe().drop(columns=["param"], errors="ignore").to_string(
+            float_format=lambda v: f"{v:.3g}"))
+    print(f"wrote {cm.save_portfolio(ds, args.out)} (cameo_mcmc.load_policy(FILE, i) -> policy(obs) -> action)")
     return 0
 
 
@@ -515,6 +550,23 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", default=None, help="where to write the report (default: next to the samples)")
     rep.set_defaults(func=_report)
 
+    ex = sub.add_parser("export", help="the distinct retained policies of a run, with their risk "
+                        "profiles, as a NetCDF portfolio (cameo_mcmc.load_policy replays them)")
+    ex.add_argument("run", help="a run folder (with samples.nc) or a samples NetCDF file")
+    ex.add_argument("--out", required=True, help="the portfolio file to write (NetCDF)")
+    ex.add_argument("--solved", action="store_true", help="only policies that solve the task in mean")
+    ex.add_argument("--distinct", choices=("path", "visits", "theta", "none"), default=None,
+                    help="one policy per greedy path (grids' default), per visitation law at "
+                         "Jensen-Shannon distance >= --min-distance (control tasks' default), per theta, or all")
+    ex.add_argument("--min-distance", dest="min_distance", type=float, default=0.2,
+                    help="--distinct visits: the smallest JS distance between kept policies (default 0.2)")
+    ex.add_argument("--episodes", type=int, default=100, help="fresh episodes per policy (default 100)")
+    ex.add_argument("--burn-in", dest="burn_in", type=float, default=0.5,
+                    help="fraction of the draws discarded (default 0.5)")
+    ex.add_argument("--max-policies", dest="max_policies", type=int, default=None)
+    ex.add_argument("--seed", type=int, default=0, help="seed of the evaluation episodes")
+    ex.set_defaults(func=_export)
+
     cmp_ = sub.add_parser("compare", help="CAMEO against MCwM with the same env-step budget")
     cmp_.add_argument("models", nargs="+", help="one or more models")
     cmp_.add_argument("--budget", type=int, default=None,
@@ -550,7 +602,7 @@ def main(argv: list[str] | None = None) -> int:
     seed = getattr(args, "seed", 0)
     if seed is not None and not 0 <= seed < 2**63:
         return _fail(f"--seed must be an integer >= 0 (a run's seed is what reproduces it), got {seed}")
-    for name in ("chains", "episodes", "steps", "num_levels", "rounds", "checkpoint_every"):
+    for name in ("chains", "episodes", "steps", "num_levels", "rounds", "checkpoint_every", "max_policies"):
         value = getattr(args, name, 1)
         if value is not None and value < 1:
             return _fail(f"{_flag(name)} must be >= 1")

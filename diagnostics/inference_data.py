@@ -17,12 +17,13 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from importlib import metadata as importlib_metadata
 from typing import Any
 
 import arviz as az
 import numpy as np
+
+from cameo_mcmc.files import atomic_write
 
 PACKAGES = ("cameo-mcmc", "jax", "jaxlib", "blackjax", "numpyro", "arviz", "gymnasium", "optax", "numpy")
 
@@ -166,19 +167,7 @@ def to_inference_data(result, model=None, *, seed: int | None = None) -> az.Infe
 
 def save(idata: az.InferenceData, path: str | os.PathLike) -> str:
     """Write NetCDF atomically: a temporary file in the same folder, then a rename."""
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".nc", dir=folder)
-    os.close(fd)
-    try:
-        idata.to_netcdf(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
-    return path
+    return atomic_write(path, idata.to_netcdf, ".nc")
 
 
 def load(path: str | os.PathLike) -> az.InferenceData:

@@ -10,7 +10,6 @@ import html
 import io
 import json
 import os
-import tempfile
 from typing import Any
 
 import jax
@@ -19,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from cameo_mcmc.envs.grids import GridWorld
+from cameo_mcmc.files import atomic_write
 
 from . import behaviour as bh
 from . import plots
@@ -269,11 +269,9 @@ def report(idata, path: str | os.PathLike, *, comparison: list[dict] | None = No
 
     doc = (f"<!doctype html><html><head><meta charset='utf-8'><title>cameo-mcmc report</title>"
            f"<style>{CSS}</style></head><body>{''.join(parts)}{LOAD_CHECK}</body></html>")
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".html", dir=folder)
-    with os.fdopen(fd, "w", encoding="utf-8") as f:
-        f.write(doc)
-    os.replace(tmp, path)
-    return path
+
+    def write(tmp: str) -> None:
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(doc)
+
+    return atomic_write(path, write, ".html")

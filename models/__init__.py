@@ -167,6 +167,8 @@ def get(name: str, *, preset: str = "default", prior: Any = None,
     else:
         threshold = grid_optimal_return(env) + env.move_reward  # within one move of optimal
     options = dict(env_kwargs, preset=preset)
+    if tuple(hidden) != (8,):
+        options["hidden"] = [int(h) for h in hidden]
     if isinstance(prior, str):
         options["prior"] = prior
     model = Model(name=name, env=env, policy=policy, prior=prior, defaults=defaults,

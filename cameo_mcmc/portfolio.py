@@ -1,0 +1,260 @@
+"""A portfolio of distinct retained policies: keep them, reload them, replay them in gymnasium.
+
+The point of sampling optimal policies is to use the different ones. ``portfolio(idata, model)``
+takes the retained policies of a run (the accepted points after a burn-in, DESIGN section 5),
+scores each on fresh episodes, keeps one policy per *behaviour* and returns an
+``xarray.Dataset``:
+
+- ``theta[policy, param]`` and where it came from (``chain``, ``draw``);
+- its risk profile from ``num_episodes`` fresh episodes: ``mean_return``, quantiles
+  ``q05 .. q95``, ``cvar10`` (mean of the worst 10 % of episodes), ``failure_prob`` (cliff or
+  pit, the pole fell, the acrobot never swung up), ``path_length``, ``solved`` (the model's
+  test on the mean) and the episodes' ``returns[policy, episode]``;
+- its behaviour descriptor ``visits[policy, feature]`` (state-visitation law: grid cells, or
+  an 8 x 8 histogram of cart position x pole angle / cos theta1 x cos theta2) and on the grids
+  its greedy ``path`` (cells, gymnasium numbering).
+
+Deduplication (``distinct``): ``"path"`` (grids: one policy per greedy path), ``"visits"``
+(greedy, best mean return first: a policy joins when its Jensen-Shannon distance of
+visitation to every policy already kept is at least ``min_distance``), ``"theta"`` (distinct
+parameter vectors) or ``"none"``. The representative of a behaviour is its best-scoring
+policy. ``save`` writes NetCDF (h5netcdf, atomic, no pickle); ``load`` reads it back;
+``load_policy(file, i)`` gives a callable ``policy(obs) -> action`` that plays in gymnasium.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+FORMAT = "cameo-mcmc portfolio 1"
+DISTINCT = ("path", "visits", "theta", "none")
+PROFILE = ("mean", "q05", "q25", "median", "q75", "q95", "cvar10", "failure_prob", "path_length")
+
+
+def _candidates(idata, burn_in: float, max_candidates: int):
+    """(chain, draw) of every accepted point after ``burn_in``, evenly thinned."""
+    acc = np.asarray(idata.sample_stats["is_accepted"].values, bool)
+    start = int(burn_in * acc.shape[1])
+    chain, draw = np.nonzero(acc[:, start:])
+    draw = draw + start
+    if len(chain) > max_candidates:
+        pick = np.linspace(0, len(chain) - 1, max_candidates).astype(int)
+        chain, draw = chain[pick], draw[pick]
+    return chain, draw
+
+
+def default_distinct(model) -> str:
+    """``"path"`` on the grids, ``"visits"`` on the control tasks."""
+    from cameo_mcmc.envs.grids import GridWorld
+
+    return "path" if isinstance(model.env, GridWorld) else "visits"
+
+
+def _js_matrix(visits: np.ndarray) -> np.ndarray:
+    from scipy.spatial.distance import jensenshannon
+
+    m = len(visits)
+    d = np.zeros((m, m))
+    for i in range(m):
+        for j in range(i + 1, m):
+            d[i, j] = d[j, i] = jensenshannon(visits[i], visits[j], base=2)
+    return np.nan_to_num(d)
+
+
+def _select(order: np.ndarray, distinct: str, *, thetas, visits, paths, min_distance: float) -> list[int]:
+    """Indices of the kept policies, in ``order`` (best first), one per behaviour."""
+    if distinct == "none":
+        return list(order)
+    kept: list[int] = []
+    if distinct in ("path", "theta"):
+        seen = set()
+        for i in order:
+            key = paths[i] if distinct == "path" else thetas[i].tobytes()
+            if key not in seen:
+                seen.add(key)
+                kept.append(int(i))
+        return kept
+    from scipy.spatial.distance import jensenshannon
+
+    for i in order:
+        if all(np.nan_to_num(jensenshannon(visits[i], visits[j], base=2)) >= min_distance for j in kept):
+            kept.append(int(i))
+    return kept
+
+
+def portfolio(idata, model=None, *, solved: bool = False, distinct: str | None = None,
+              min_distance: float = 0.2, num_episodes: int = 100, burn_in: float = 0.5,
+              max_candidates: int = 400, max_policies: int | None = None, seed: int = 0):
+    """The distinct retained policies of a run, best mean return first (module docstring).
+
+    ``model`` defaults to the run's own (rebuilt from ``idata``'s attrs). ``solved=True`` keeps
+    only the policies whose fresh episodes solve the task in mean. Evaluation episodes use
+    ``jax.random.key(seed)``; the candidates are the accepted draws after ``burn_in`` (a
+    fraction of the draws), evenly thinned to ``max_candidates``.
+    """
+    import jax
+    import xarray as xr
+
+    from cameo_mcmc.diagnostics import behaviour as bh
+    from cameo_mcmc.diagnostics.report import model_from_idata
+    from cameo_mcmc.envs.grids import GridWorld
+
+    if model is None:
+        model = model_from_idata(idata)
+        if model is None:
+            raise ValueError("the run's model is not one of cameo_mcmc.models: pass model=")
+    distinct = distinct or default_distinct(model)
+    if distinct not in DISTINCT:
+        raise ValueError(f"distinct must be one of {DISTINCT}, got {distinct!r}")
+    grid = isinstance(model.env, GridWorld)
+    if distinct == "path" and not grid:
+        raise ValueError(f"distinct='path' needs a grid (cliff, gridworld); {model.name} has no "
+                         f"greedy path: use 'visits'")
+    if not 0.0 <= burn_in < 1.0:
+        raise ValueError(f"burn_in must be in [0, 1), got {burn_in!r}")
+    if not (isinstance(num_episodes, int) and num_episodes >= 1):
+        raise ValueError(f"num_episodes must be an integer >= 1, got {num_episodes!r}")
+    if not 0.0 <= min_distance <= 1.0:
+        raise ValueError(f"min_distance (a Jensen-Shannon distance) must be in [0, 1], got {min_distance!r}")
+
+    chain, draw = _candidates(idata, burn_in, max_candidates)
+    positions = np.asarray(idata.posterior["theta"].values, np.float32)
+    thetas = positions[chain, draw]
+    b = bh.evaluate_policies(model, thetas, jax.random.key(seed), num_episodes)
+    prof = bh.risk_profile(b)
+    is_solved = np.asarray(model.solved(b.returns), bool) if len(thetas) else np.zeros(0, bool)
+    paths = ([" ".join(map(str, p)) for p in bh.greedy_paths(model.env, model.policy, thetas)]
+             if grid else [""] * len(thetas))
+    order = np.argsort(-prof["mean"], kind="stable")
+    if solved:
+        order = order[is_solved[order]]
+    kept = _select(order, distinct, thetas=thetas, visits=b.visits, paths=paths, min_distance=min_distance)
+    if max_policies is not None:
+        kept = kept[:max_policies]
+    k = np.asarray(kept, int)
+
+    data = {
+        "theta": (("policy", "param"), thetas[k]),
+        "chain": (("policy",), chain[k].astype(np.int32)),
+        "draw": (("policy",), draw[k].astype(np.int32)),
+        "solved": (("policy",), is_solved[k].astype(np.int8)),
+        "returns": (("policy", "episode"), np.asarray(b.returns, np.float32)[k]),
+        "visits": (("policy", "feature"), np.asarray(b.visits, np.float32)[k]),
+    }
+    for name in PROFILE:
+        data["mean_return" if name == "mean" else name] = (("policy",), np.asarray(prof[name], np.float64)[k])
+    if grid:
+        data["path"] = (("policy",), np.asarray([paths[i] for i in k], dtype=object).astype(str))
+    attrs_in = idata.posterior.attrs
+    hyper = json.loads(attrs_in.get("hyperparameters", "{}"))
+    attrs = {
+        "format": FORMAT,
+        "model": model.name,
+        "model_options": json.dumps(getattr(model, "options", {}), sort_keys=True),
+        "kernel": str(attrs_in.get("kernel", "custom")),
+        "hyperparameters": attrs_in.get("hyperparameters", "{}"),
+        "temperature": float(hyper.get("temperature", float("nan"))),
+        "run_seed": int(attrs_in.get("seed", -1)),
+        "obs_size": int(model.policy.obs_size), "num_actions": int(model.policy.num_actions),
+        "hidden": json.dumps(list(model.policy.hidden)),
+        "distinct": distinct, "min_distance": float(min_distance), "solved_only": int(bool(solved)),
+        "num_episodes": int(num_episodes), "evaluation_seed": int(seed), "burn_in": float(burn_in),
+        "candidates": int(len(thetas)), "candidates_solved": int(is_solved.sum()),
+        "solved_threshold": float(model.solved_threshold),
+    }
+    coords = {"policy": np.arange(len(k)), "param": model.policy.param_names(),
+              "episode": np.arange(num_episodes)}
+    return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def save(ds, path: str | os.PathLike) -> str:
+    """Write a portfolio as NetCDF atomically (a temporary file, then a rename)."""
+    from .files import atomic_write
+
+    return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"), ".nc")
+
+
+def load(path: str | os.PathLike):
+    """Read a portfolio written by ``save`` (or ``cameo-mcmc export``): an ``xarray.Dataset``."""
+    import xarray as xr
+
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise ValueError(f"no portfolio file at {path}")
+    try:
+        with xr.open_dataset(path, engine="h5netcdf") as ds:
+            ds = ds.load()
+    except Exception as e:  # noqa: BLE001 - corrupt or foreign file
+        raise ValueError(f"{path} is not a readable NetCDF portfolio ({type(e).__name__})") from None
+    if ds.attrs.get("format") != FORMAT or "theta" not in ds:
+        raise ValueError(f"{path} is not a cameo-mcmc portfolio (no format attribute {FORMAT!r})")
+    return ds
+
+
+@dataclass
+class GymnasiumPolicy:
+    """A retained policy as a callable for gymnasium: ``action = policy(obs)``.
+
+    ``obs`` is what gymnasium's env returns (a Box vector, or a Discrete cell index on the
+    grids, converted to the observation the policy was sampled with). ``greedy=True`` plays
+    the most probable action; otherwise an action is drawn by inverse CDF of u ~ U(0, 1), one
+    ``numpy.random.default_rng(seed)`` draw per call, the rule our rollouts use.
+    """
+
+    theta: np.ndarray
+    model: Any
+    greedy: bool = False
+    seed: int | None = None
+    info: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.theta = np.asarray(self.theta, np.float32)
+        self.rng = np.random.default_rng(self.seed)
+        from cameo_mcmc.envs.grids import GridWorld
+
+        self._cells = None
+        if isinstance(self.model.env, GridWorld):
+            import jax.numpy as jnp
+
+            env = self.model.env
+            self._cells = np.stack([np.asarray(env.observe(env.from_index(jnp.int32(s))))
+                                    for s in range(env.num_cells)]).astype(np.float32)
+
+    def observation(self, obs) -> np.ndarray:
+        """gymnasium's observation -> the policy's input."""
+        if self._cells is not None and np.ndim(obs) == 0:
+            return self._cells[int(obs)]
+        return np.asarray(obs, np.float32).reshape(-1)
+
+    def probs(self, obs) -> np.ndarray:
+        """pi_theta(. | obs) in float32, as our JAX forward pass computes it."""
+        logits = np.asarray(self.model.policy.numpy_logits(self.theta, self.observation(obs)), np.float32)
+        z = np.exp(logits - logits.max())
+        return z / z.sum()
+
+    def __call__(self, obs) -> int:
+        p = self.probs(obs)
+        if self.greedy:
+            return int(np.argmax(p))
+        u = self.rng.random()
+        return int(min(np.sum(u > np.cumsum(p)[:-1]), len(p) - 1))
+
+
+def load_policy(path_or_portfolio, i: int = 0, *, greedy: bool = False, seed: int | None = None) -> GymnasiumPolicy:
+    """Policy ``i`` of a saved portfolio (a path or a Dataset) as ``policy(obs) -> action``."""
+    from cameo_mcmc import models
+
+    ds = path_or_portfolio if hasattr(path_or_portfolio, "attrs") else load(path_or_portfolio)
+    n = ds.sizes["policy"]
+    if not (isinstance(i, (int, np.integer)) and -n <= i < n):
+        raise ValueError(f"i must be a policy index in [0, {n}), got {i!r} (the portfolio holds {n})")
+    model = models.get(ds.attrs["model"], **json.loads(ds.attrs.get("model_options", "{}")))
+    info = {k: ds[k].values[i].item() for k in ("chain", "draw", "mean_return", "cvar10", "failure_prob")}
+    if "path" in ds:
+        info["path"] = str(ds["path"].values[i])
+    return GymnasiumPolicy(ds["theta"].values[i], model, greedy=greedy, seed=seed, info=info)
