@@ -38,7 +38,7 @@ def _demo(args: argparse.Namespace) -> int:
 KERNELS = ("cameo", "mcwm", "pm", "pt-pm", "pt-mcwm", "pt-cameo")  # models.model.KERNELS
 TEMPERING_FLAGS = ("num_levels", "reference", "rounds")
 HYPER_FLAGS = ("sigma", "temperature", "num_episodes", "gamma", "mu", "evaluation", "freeze_after",
-               "curiosity_weight")
+               "curiosity_weight", "correlation")
 CAMEO_FLAGS = ("mu", "evaluation", "freeze_after", "curiosity_weight", "aggregation")
 
 
@@ -81,6 +81,8 @@ def _kernel_hyper(model, kernel: str, hyper: dict) -> dict:
     for k in CAMEO_FLAGS if base != "cameo" else ():
         if k in hyper:
             raise CLIError(f"{_flag(k)} is a CAMEO option, not one of {kernel}")
+    if "correlation" in hyper and kernel != "pm":
+        raise CLIError(f"--correlation is the exact pseudo-marginal kernel's (--kernel pm), not {kernel}'s")
     for k in TEMPERING_FLAGS if base == kernel else ():
         if k in hyper:
             raise CLIError(f"{_flag(k)} is a parallel-tempering option (--kernel pt-pm|pt-mcwm|pt-cameo)")
@@ -469,7 +471,7 @@ def _bench(args: argparse.Namespace) -> int:
     import subprocess
 
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    scripts = [os.path.join(root, "benchmarks", f) for f in ("rollouts.py", "mh_step.py")]
+    scripts = [os.path.join(root, "benchmarks", f) for f in ("rollouts.py", "mh_step.py", "correlated_pm.py")]
     if not all(os.path.exists(p) for p in scripts):
         raise CLIError("the benchmarks/ folder is not next to the package (run from a source checkout)")
     for p in scripts:
@@ -494,6 +496,9 @@ def _hyper_flags(p: argparse.ArgumentParser) -> None:
                    help="CAMEO: lambda in R = mu G + lambda L (default: the preset's; paper: 1 - mu)")
     p.add_argument("--aggregation", choices=("mean", "sum", "standardised"), default=None,
                    help="CAMEO: how Phi's per-step errors make L")
+    p.add_argument("--correlation", type=float, default=None,
+                   help="pm: rho in [0, 1) of the correlated pseudo-marginal kernel (episodes' action "
+                        "uniforms moved by Crank-Nicolson; default: uncorrelated)")
     p.add_argument("--preset", choices=("default", "paper"), default="default",
                    help="the model's preset: default (the study's best) or paper (the paper as we read it)")
     p.add_argument("--prior", default=None, help="box, box:WIDTH, normal:SCALE or flat (default: the preset's)")
@@ -578,7 +583,7 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--no-progress", action="store_true")
     cmp_.set_defaults(func=_compare)
 
-    bench = sub.add_parser("bench", help="run the benchmarks (rollouts, MH steps) from a source checkout")
+    bench = sub.add_parser("bench", help="run the benchmarks (rollouts, MH steps, correlated PM) from a source checkout")
     rp = sub.add_parser("reproduce", help="the reproduction study: the paper's claims and the "
                         "ablations over seeds, at one env-step budget per problem")
     rp.add_argument("--quick", action="store_true", help="small sizes (minutes): a smoke run, not evidence")

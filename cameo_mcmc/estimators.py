@@ -12,6 +12,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+from jax.scipy.special import ndtr
 
 from .envs.base import Array, Environment
 from .policy import MLPPolicy
@@ -66,3 +67,18 @@ class UtilityEstimator(NamedTuple):
         """``log_estimate_fn`` for ``pseudo_marginal(..., has_aux=True)``."""
         log_u, traj = self.estimate(rng_key, theta)
         return log_u, summarize(traj, self.gamma)
+
+    @property
+    def noise_shape(self) -> tuple[int, int]:
+        """The correlated kernel's auxiliary noise: one N(0, 1) per episode and time step."""
+        return (self.num_episodes, self.env.max_steps)
+
+    def correlated(self, rng_key: Array, theta: Array, noise: Array) -> tuple[Array, EpisodeSummary]:
+        """``log_estimate_fn`` for the correlated kernel (``pseudo_marginal(..., correlation=)``):
+        the action uniforms are Phi(noise) (common random numbers for theta and theta'); the
+        resets and env steps draw from ``rng_key``, fresh each step (on the grids they are
+        deterministic, so the noise is all the estimator's randomness)."""
+        traj = rollout(self.env, self.policy, theta, rng_key, self.num_episodes,
+                       action_uniforms=ndtr(noise))
+        g = traj.returns(self.gamma)
+        return log_mean_exp_utility(g, self.temperature), summarize(traj, self.gamma)

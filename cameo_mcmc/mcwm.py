@@ -17,7 +17,8 @@ from .priors import as_log_prior
 from .pseudo_marginal import as_top_level_api as pseudo_marginal
 from .sampler import ModelSamplingAlgorithm, with_model
 
-MCWM_HYPERPARAMETERS = ("sigma", "temperature", "num_episodes", "gamma", "refresh_current", "prior")
+MCWM_HYPERPARAMETERS = ("sigma", "temperature", "num_episodes", "gamma", "refresh_current", "prior",
+                        "correlation")
 
 
 def resolve(model, hyper: dict, allowed: tuple[str, ...], kernel: str) -> dict:
@@ -36,7 +37,10 @@ def mcwm(model, **hyper: Any) -> ModelSamplingAlgorithm:
     Hyperparameters (defaults from ``model.defaults``): ``sigma``, ``temperature``,
     ``num_episodes``, ``gamma``, ``refresh_current`` (default True, the paper's MCwM;
     False gives the exact pseudo-marginal chain with N episodes per step) and ``prior``
-    (default: the model's).
+    (default: the model's). ``correlation`` (rho in [0, 1), exact kernel only) gives the
+    correlated pseudo-marginal chain: the episodes' action uniforms are an N(0, I) auxiliary
+    variable moved by Crank-Nicolson with correlation rho (``pseudo_marginal``,
+    ``UtilityEstimator.correlated``), so theta and theta' are scored with common random numbers.
     """
     hyper.setdefault("refresh_current", True)
     h = resolve(model, hyper, MCWM_HYPERPARAMETERS, "mcwm")
@@ -45,9 +49,13 @@ def mcwm(model, **hyper: Any) -> ModelSamplingAlgorithm:
     estimator = UtilityEstimator(
         model.env, model.policy, h["num_episodes"], h["temperature"], h["gamma"]
     )
+    rho = h.get("correlation")
+    if rho is not None and h["refresh_current"]:
+        raise ValueError("correlation is for the exact kernel (pm, refresh_current=False), not MCwM")
     algorithm = pseudo_marginal(
-        estimator, h["sigma"], refresh_current=bool(h["refresh_current"]),
-        logprior_fn=log_prior, has_aux=True,
+        estimator if rho is None else estimator.correlated, h["sigma"],
+        refresh_current=bool(h["refresh_current"]), logprior_fn=log_prior, has_aux=True,
+        correlation=rho, noise_shape=None if rho is None else estimator.noise_shape,
     )
     name = "mcwm" if h["refresh_current"] else "pm"
     return with_model(algorithm, model, name, {**h, "prior": _prior_name(prior)})

@@ -12,6 +12,15 @@ is available, ``log_estimate_fn(rng_key, x) -> log L_hat(x)``:
   N(0, 1) target comes out at 1.45, tests/test_pseudo_marginal.py), but it does not stick
   after a lucky over-estimate.
 
+``correlation=rho`` is the correlated pseudo-marginal kernel (Deligiannidis, Doucet & Pitt
+2018): the estimator's random numbers are an explicit auxiliary variable ``noise`` ~ N(0, I)
+(shape ``noise_shape``), kept in the state, and the proposal moves it by Crank-Nicolson,
+``noise' = rho * noise + sqrt(1 - rho^2) * eps``, a move reversible with respect to N(0, I),
+so the chain targets p(x) L_hat(x, u) N(u; 0, I), whose x-marginal is pi(x) (exact, as the
+uncorrelated kernel). The estimator is then ``log_estimate_fn(rng_key, x, noise)``: ``noise``
+is the correlated part of its randomness (common random numbers for x and x'), ``rng_key``
+any remaining, fresh each step. rho = 0 draws fresh noise: the uncorrelated kernel in law.
+
 A NaN or infinite proposal estimate rejects the proposal and is counted in the info
 (``is_nonfinite``). Proposals are ``x' = x + sigma * N(0, I)`` from BlackJAX's
 ``random_walk.normal`` (sigma a scalar, a vector of per-component scales, or a square
@@ -48,6 +57,7 @@ class PseudoMarginalState(NamedTuple):
     log_estimate: Array
     log_prior: Array
     aux: Any
+    noise: Any = ()  # correlated PM: the estimator's auxiliary N(0, I) variable at the point
 
 
 class PseudoMarginalInfo(NamedTuple):
@@ -64,8 +74,8 @@ class PseudoMarginalInfo(NamedTuple):
     num_estimates: Array  # estimator calls this step: 1 (exact) or 2 (MCwM)
 
 
-def _call(log_estimate_fn, has_aux, key, position):
-    out = log_estimate_fn(key, position)
+def _call(log_estimate_fn, has_aux, key, position, noise=None):
+    out = log_estimate_fn(key, position) if noise is None else log_estimate_fn(key, position, noise)
     if has_aux:
         log_est, aux = out
     else:
@@ -79,13 +89,16 @@ def init(
     log_estimate_fn: Callable,
     logprior_fn: Callable | None = None,
     has_aux: bool = False,
+    noise_shape: tuple[int, ...] | None = None,
 ) -> PseudoMarginalState:
-    """Estimate the likelihood at the initial position (one estimator call)."""
+    """Estimate the likelihood at the initial position (one estimator call); with
+    ``noise_shape`` (correlated PM) the auxiliary noise is drawn N(0, I) first."""
     rng_key = as_key(rng_key)
-    log_est, aux = _call(log_estimate_fn, has_aux, rng_key, position)
+    noise = None if noise_shape is None else jax.random.normal(stream(rng_key, "noise"), noise_shape)
+    log_est, aux = _call(log_estimate_fn, has_aux, rng_key, position, noise)
     log_prior = jnp.asarray(logprior_fn(position) if logprior_fn else 0.0, jnp.float32)
     check_initial_estimate(log_est, log_prior)
-    return PseudoMarginalState(position, log_est, log_prior, aux)
+    return PseudoMarginalState(position, log_est, log_prior, aux, () if noise is None else noise)
 
 
 def check_initial_estimate(log_estimate: Array, log_prior: Array) -> None:
@@ -99,8 +112,13 @@ def check_initial_estimate(log_estimate: Array, log_prior: Array) -> None:
                 f"there never moves; start inside the prior's support where the estimator is finite")
 
 
-def build_kernel(refresh_current: bool = False, has_aux: bool = False) -> Callable:
-    """Return ``kernel(rng_key, state, log_estimate_fn, logprior_fn, sigma)``."""
+def build_kernel(refresh_current: bool = False, has_aux: bool = False,
+                 correlation: float | None = None) -> Callable:
+    """Return ``kernel(rng_key, state, log_estimate_fn, logprior_fn, sigma)``; with
+    ``correlation`` the state carries ``noise`` and the estimator takes it (module docstring)."""
+    if correlation is not None and refresh_current:
+        raise ValueError("correlation is for the exact kernel (refresh_current=False): MCwM "
+                         "re-estimates the current point, which has no stored noise to correlate with")
 
     def kernel(
         rng_key: Array,
@@ -115,7 +133,12 @@ def build_kernel(refresh_current: bool = False, has_aux: bool = False) -> Callab
 
         move = normal_step(sigma)(key_proposal, state.position)
         new_position = jax.tree.map(jnp.add, state.position, move)
-        new_log_est, new_aux = _call(log_estimate_fn, has_aux, key_estimate, new_position)
+        if correlation is None:
+            new_noise = None
+        else:  # Crank-Nicolson: reversible w.r.t. N(0, I), so the ratio has no noise term
+            eps = jax.random.normal(stream(rng_key, "noise"), jnp.shape(state.noise))
+            new_noise = correlation * state.noise + jnp.sqrt(1.0 - correlation**2) * eps
+        new_log_est, new_aux = _call(log_estimate_fn, has_aux, key_estimate, new_position, new_noise)
         new_log_prior = jnp.asarray(
             logprior_fn(new_position) if logprior_fn else 0.0, jnp.float32
         )
@@ -129,7 +152,8 @@ def build_kernel(refresh_current: bool = False, has_aux: bool = False) -> Callab
         nonfinite = ~jnp.isfinite(new_log_est) | jnp.isnan(new_log_prior) | (new_log_prior == jnp.inf)
         log_ratio = (new_log_est + new_log_prior) - (current.log_estimate + current.log_prior)
         log_ratio = jnp.where(nonfinite | jnp.isnan(log_ratio), -jnp.inf, log_ratio)
-        proposed = PseudoMarginalState(new_position, new_log_est, new_log_prior, new_aux)
+        proposed = PseudoMarginalState(new_position, new_log_est, new_log_prior, new_aux,
+                                       () if new_noise is None else new_noise)
         new_state, (accepted, p_accept, _) = static_binomial_sampling(
             key_accept, log_ratio, current, proposed
         )
@@ -168,6 +192,25 @@ def check_sigma(sigma: Any) -> Array:
     return jnp.asarray(s, jnp.float32)
 
 
+def check_correlation(correlation: Any, noise_shape: Any) -> tuple[float | None, tuple[int, ...] | None]:
+    """rho in [0, 1) (None: the uncorrelated kernel) and the noise's shape, required with it."""
+    if correlation is None:
+        if noise_shape is not None:
+            raise ValueError("noise_shape is the correlated kernel's: pass correlation= too")
+        return None, None
+    if isinstance(correlation, bool) or not isinstance(correlation, (int, float, np.floating)) \
+            or not 0.0 <= float(correlation) < 1.0:
+        raise ValueError(f"correlation must be a number in [0, 1) (rho of the Crank-Nicolson move), got {correlation!r}")
+    try:
+        shape = tuple(int(d) for d in noise_shape)
+    except TypeError:
+        raise ValueError(f"correlation needs noise_shape, the shape of the estimator's N(0, I) "
+                         f"noise (a tuple of ints), got {noise_shape!r}") from None
+    if any(d < 1 for d in shape):
+        raise ValueError(f"noise_shape must have positive sizes, got {shape}")
+    return float(correlation), shape
+
+
 def as_top_level_api(
     log_estimate_fn: Callable,
     sigma: Any,
@@ -175,8 +218,13 @@ def as_top_level_api(
     refresh_current: bool = False,
     logprior_fn: Callable | None = None,
     has_aux: bool = False,
+    correlation: float | None = None,
+    noise_shape: tuple[int, ...] | None = None,
 ) -> SamplingAlgorithm:
     """Pseudo-marginal random-walk MH as a ``blackjax.base.SamplingAlgorithm``.
+
+    ``correlation`` (rho in [0, 1)) with ``noise_shape`` gives the correlated kernel: then
+    ``log_estimate_fn(rng_key, position, noise)`` with ``noise ~ N(0, I)`` of ``noise_shape``.
 
     ``init(position, rng_key)`` estimates the likelihood at ``position``;
     ``step(rng_key, state)`` makes one MH step. With ``has_aux=True``
@@ -188,10 +236,11 @@ def as_top_level_api(
     if logprior_fn is not None and not callable(logprior_fn):
         raise ValueError("logprior_fn must be a callable position -> log-prior, or None")
     sigma = check_sigma(sigma)
-    kernel = build_kernel(bool(refresh_current), has_aux)
+    correlation, noise_shape = check_correlation(correlation, noise_shape)
+    kernel = build_kernel(bool(refresh_current), has_aux, correlation)
 
     def init_fn(position: ArrayTree, rng_key: Array) -> PseudoMarginalState:
-        return init(position, rng_key, log_estimate_fn, logprior_fn, has_aux)
+        return init(position, rng_key, log_estimate_fn, logprior_fn, has_aux, noise_shape)
 
     def step_fn(rng_key: Array, state: PseudoMarginalState):
         return kernel(rng_key, state, log_estimate_fn, logprior_fn, sigma)

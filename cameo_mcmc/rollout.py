@@ -91,6 +91,7 @@ def rollout(
     *,
     chunk_size: int | None = None,
     active: Array | bool = True,
+    action_uniforms: Array | None = None,
 ) -> Trajectories:
     """Run ``num_episodes`` independent episodes of pi_theta in ``env``.
 
@@ -105,6 +106,12 @@ def rollout(
     ``max(10, max_steps // 10)``, was measured on CartPole at 8 chains x 20 episodes: 3x
     faster than the fixed scan on prior-draw thetas (~20-step episodes), within ~20 % of it
     on balancing thetas (500-step episodes); see ``benchmarks/rollouts.py``.
+
+    ``action_uniforms`` (``[num_episodes, max_steps]`` in [0, 1)) are the uniforms that pick
+    the actions (inverse CDF of pi_theta(. | s_t)); by default they are drawn from ``key``,
+    and passing those same draws gives the same episodes. Given explicitly, they are the
+    common random numbers of the correlated pseudo-marginal kernel; resets and env steps
+    still draw from ``key``.
     """
     _check_inputs(env, policy, theta, num_episodes)
     key = as_key(key, "key")
@@ -117,17 +124,40 @@ def rollout(
             raise ValueError("active is not supported for host-side (gymnasium) environments")
         return _host_rollout(env, policy, theta, key, int(num_episodes))
     active = jnp.asarray(active, bool).reshape(())
-    return _jax_rollout(env, policy, theta, key, active, int(num_episodes),
+    if action_uniforms is not None:
+        if np.shape(action_uniforms) != (num_episodes, env.max_steps):
+            raise ValueError(f"action_uniforms must have shape [num_episodes, max_steps] = "
+                             f"{(num_episodes, env.max_steps)}, got {np.shape(action_uniforms)}")
+        action_uniforms = jnp.asarray(action_uniforms, jnp.float32)
+    return _jax_rollout(env, policy, theta, key, active, action_uniforms, int(num_episodes),
                         min(chunk_size, env.max_steps))
 
 
-@partial(jax.jit, static_argnums=(0, 1, 5, 6))
-def _jax_rollout(env, policy, theta, key, active, num_episodes, chunk_size):
-    out = _batched(env, policy, num_episodes, chunk_size)(theta[None], key[None], active[None])
+def action_uniforms(env: Environment, key: Array, num_episodes: int,
+                    chunk_size: int | None = None) -> Array:
+    """The uniforms ``rollout(env, policy, theta, key, num_episodes)`` draws for its actions,
+    ``[num_episodes, max_steps]``."""
+    chunk_size = min(chunk_size or default_chunk_size(env), env.max_steps)
+    k_act = jax.random.split(as_key(key, "key"), 3)[1]
+    return _uniforms(k_act, num_episodes, env.max_steps, chunk_size)[:, : env.max_steps]
+
+
+def _uniforms(k_act, num_episodes, max_steps, chunk_size):
+    n_chunks = -(-max_steps // chunk_size)
+    return jax.random.uniform(k_act, (n_chunks * chunk_size, num_episodes)).T
+
+
+@partial(jax.jit, static_argnums=(0, 1, 6, 7))
+def _jax_rollout(env, policy, theta, key, active, uniforms, num_episodes, chunk_size):
+    if uniforms is None:
+        out = _batched(env, policy, num_episodes, chunk_size)(theta[None], key[None], active[None])
+    else:
+        out = _batched(env, policy, num_episodes, chunk_size, given=True)(
+            theta[None], key[None], active[None], uniforms[None])
     return jax.tree.map(lambda x: x[0], out)
 
 
-def _batched(env, policy, num_episodes, chunk_size):
+def _batched(env, policy, num_episodes, chunk_size, given=False):
     """The rollout of B thetas at once, ``f(thetas [B, D], keys [B]) -> Trajectories [B, ...]``.
 
     Chains are a batch dimension *inside* the early-exit test, so "all episodes done" stays
@@ -137,25 +167,27 @@ def _batched(env, policy, num_episodes, chunk_size):
     """
 
     @jax.custom_batching.custom_vmap
-    def f(thetas, keys, active):
-        return _rollout_chains(env, policy, thetas, keys, active, num_episodes, chunk_size)
+    def f(thetas, keys, active, *uniforms):
+        return _rollout_chains(env, policy, thetas, keys, active, num_episodes, chunk_size,
+                               uniforms[0] if given else None)
 
     @f.def_vmap
-    def rule(axis_size, in_batched, thetas, keys, active):
+    def rule(axis_size, in_batched, *args):
         args = [
             x if batched else jnp.broadcast_to(x, (axis_size, *x.shape))
-            for x, batched in zip((thetas, keys, active), in_batched)
+            for x, batched in zip(args, in_batched)
         ]
-        thetas, keys, active = args
+        thetas, keys, active = args[:3]
         inner = thetas.shape[1]
-        out = f(thetas.reshape(-1, thetas.shape[-1]), keys.reshape(-1), active.reshape(-1))
+        rest = [u.reshape(-1, *u.shape[2:]) for u in args[3:]]
+        out = f(thetas.reshape(-1, thetas.shape[-1]), keys.reshape(-1), active.reshape(-1), *rest)
         out = jax.tree.map(lambda x: x.reshape(axis_size, inner, *x.shape[1:]), out)
         return out, jax.tree.map(lambda _: True, out)
 
     return f
 
 
-def _rollout_chains(env, policy, thetas, keys, active, num_episodes, chunk_size):
+def _rollout_chains(env, policy, thetas, keys, active, num_episodes, chunk_size, given_uniforms=None):
     B, E, T, C = thetas.shape[0], num_episodes, env.max_steps, chunk_size
     n_chunks = -(-T // C)
     split3 = jax.vmap(lambda k: jax.random.split(k, 3))(keys)
@@ -189,8 +221,11 @@ def _rollout_chains(env, policy, thetas, keys, active, num_episodes, chunk_size)
 
     # One uniform per (step, episode), drawn up front: the chunking (early exit) does not
     # change which actions are drawn, and one draw is cheaper than one per chunk or step.
-    uniforms = jax.vmap(lambda k: jax.random.uniform(k, (n_chunks * C, E)))(k_act)
-    uniforms = jnp.moveaxis(uniforms, 1, 0)  # [T_pad, B, E]
+    if given_uniforms is None:
+        uniforms = jax.vmap(lambda k: _uniforms(k, E, T, C))(k_act)  # [B, E, T_pad]
+    else:  # [B, E, T]; the padding steps never run (episodes end at max_steps)
+        uniforms = jnp.pad(given_uniforms, ((0, 0), (0, 0), (0, n_chunks * C - T)), constant_values=0.5)
+    uniforms = jnp.moveaxis(uniforms, 2, 0)  # [T_pad, B, E]
 
     def run_chunk(inner, i):
         ts = i * C + jnp.arange(C)

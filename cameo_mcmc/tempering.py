@@ -377,7 +377,8 @@ def tempered(model, kernel: str = "pm", *, num_levels: int = 8, betas: Any = Non
         config, prior, record = _cameo_configure(model, **hyper)
         replica = cameo_replica(config, as_log_prior(prior), reference_fn, reference_power)
     else:
-        h = resolve(model, {**hyper, "refresh_current": kernel == "mcwm"}, MCWM_HYPERPARAMETERS, kernel)
+        allowed = tuple(k for k in MCWM_HYPERPARAMETERS if k != "correlation")  # not for tempered levels
+        h = resolve(model, {**hyper, "refresh_current": kernel == "mcwm"}, allowed, kernel)
         prior = h.pop("prior", None) or model.prior
         estimator = UtilityEstimator(model.env, model.policy, h["num_episodes"], h["temperature"], h["gamma"])
         replica = pseudo_marginal_replica(

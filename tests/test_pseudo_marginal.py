@@ -208,3 +208,50 @@ def test_sigma_matrix_is_a_scale_matrix_as_in_blackjax():
     for bad in (jnp.array([[1.0, 2.0], [2.0, 4.0]]), jnp.ones((2, 3))):
         with pytest.raises(ValueError, match="scale matrix"):
             cm.pseudo_marginal(lambda k, x: 0.0, bad)
+
+
+# Correlated PM on a latent-variable model: y | x, w ~ N(x + w, 1), w ~ N(0, S_W^2), so
+# p(y | x) = N(y; x, 1 + S_W^2); with x ~ N(0, 1) the posterior is N(y / (V + 1), V / (V + 1)),
+# V = 1 + S_W^2. The estimator averages N(y; x + S_W z_i, 1) over the noise z (n draws).
+Y, S_W, N_Z = 1.5, 2.0, 4
+V = 1.0 + S_W**2
+
+
+def _latent_estimator(key, x, noise):
+    d = Y - x[0] - S_W * noise
+    return jax.scipy.special.logsumexp(-0.5 * d**2) - jnp.log(N_Z) - 0.5 * jnp.log(2 * jnp.pi)
+
+
+def test_correlated_kernel_recovers_the_latent_variable_posterior():
+    """MCSE z-tests of the posterior mean and variance at rho = 0.9 and 0.99 (guards a noise
+    move that is not reversible w.r.t. N(0, I), e.g. u' = u + sqrt(1 - rho^2) eps: z ~ 20; an
+    accepted point that keeps its old noise sticks and fails the ESS check, 360 < 1000), and
+    the correlation's purpose: the spread of the log-ratio at a fixed x shrinks as rho -> 1."""
+    prior = lambda x: -0.5 * jnp.sum(x**2)  # noqa: E731
+    mean, var = Y / (V + 1), V / (V + 1)
+    for rho in (0.9, 0.99):
+        alg = cm.pseudo_marginal(_latent_estimator, 1.5, logprior_fn=prior, correlation=rho,
+                                 noise_shape=(N_Z,))
+        res = run(alg, [0.0], chains=16, steps=10_000, seed=2)
+        x = np.asarray(res.positions[:, 1000:, 0], np.float64)
+        for f, truth in ((x, mean), ((x - mean) ** 2, var)):
+            z = abs(f.mean() - truth) / float(az.mcse(f, method="mean"))
+            assert z < Z, (rho, truth, f.mean(), z)
+        assert float(az.ess(x)) > 1000
+    # The log-ratio at x' = x: independent noise vs the CN move.
+    u = jax.random.normal(jax.random.key(0), (2000, N_Z))
+    eps = jax.random.normal(jax.random.key(1), (2000, N_Z))
+    est = jax.vmap(lambda n: _latent_estimator(None, jnp.zeros(1), n))
+    sd = {rho: float(jnp.std(est(rho * u + np.sqrt(1 - rho**2) * eps) - est(u))) for rho in (0.0, 0.99)}
+    assert sd[0.99] < 0.2 * sd[0.0], sd
+
+
+def test_correlation_options_are_checked():
+    with pytest.raises(ValueError, match=r"correlation must be a number in \[0, 1\)"):
+        cm.pseudo_marginal(_latent_estimator, 1.0, correlation=1.0, noise_shape=(2,))
+    with pytest.raises(ValueError, match="needs noise_shape"):
+        cm.pseudo_marginal(_latent_estimator, 1.0, correlation=0.5)
+    with pytest.raises(ValueError, match="exact kernel"):
+        cm.pseudo_marginal(_latent_estimator, 1.0, correlation=0.5, noise_shape=(2,), refresh_current=True)
+    with pytest.raises(ValueError, match="exact kernel"):
+        cm.mcwm(cm.models.get("gridworld"), correlation=0.5)

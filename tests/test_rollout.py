@@ -8,6 +8,7 @@ from scipy import stats
 
 import cameo_mcmc as cm
 from cameo_mcmc import envs
+from cameo_mcmc.rollout import action_uniforms
 
 
 def setup(name, seed=0, **kw):
@@ -126,3 +127,23 @@ def test_inactive_chains_run_no_episodes():
         np.testing.assert_array_equal(one.actions, tr.actions[c])
     none = cm.rollout(env, policy, thetas[0], keys[0], 4, active=False)
     assert int(none.lengths.sum()) == 0
+
+
+def test_given_action_uniforms_reproduce_the_default_draws():
+    """Passing the uniforms rollout would draw (``action_uniforms``) gives the same episodes,
+    alone and vmapped over chains; other uniforms change them (guards a transposed or shifted
+    [episode, time] layout, or padding that leaks into the episodes, in the correlated PM path)."""
+    env = cm.envs.make("cliff")  # 100 steps in chunks of 7: the last chunk is padded
+    policy = cm.MLPPolicy.for_env(env)
+    thetas = jax.vmap(policy.init)(jax.random.split(jax.random.key(0), 3))
+    keys = jax.random.split(jax.random.key(1), 3)
+    u = jax.vmap(lambda k: action_uniforms(env, k, 5, chunk_size=7))(keys)
+    plain = jax.vmap(lambda th, k: cm.rollout(env, policy, th, k, 5, chunk_size=7))(thetas, keys)
+    given = jax.vmap(lambda th, k, uu: cm.rollout(env, policy, th, k, 5, chunk_size=7,
+                                                  action_uniforms=uu))(thetas, keys, u)
+    for a, b in zip(plain, given):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    other = cm.rollout(env, policy, thetas[0], keys[0], 5, action_uniforms=1.0 - u[0])
+    assert not np.array_equal(np.asarray(other.actions), np.asarray(plain.actions[0]))
+    with pytest.raises(ValueError, match="action_uniforms must have shape"):
+        cm.rollout(env, policy, thetas[0], keys[0], 5, action_uniforms=u[0, :, :-1])
