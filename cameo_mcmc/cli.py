@@ -150,6 +150,77 @@ def _print_summary(idata, model) -> None:
             print(paths.to_string(index=False))
 
 
+def _print_noise(idata, model, seed: int) -> None:
+    """The sd of log U_N at the chains' final theta against the efficient range (issue 12.3)."""
+    import json
+
+    import jax
+    import numpy as np
+
+    from cameo_mcmc.tuning import EFFICIENT_SD, log_estimate_sd_model
+
+    used = json.loads(idata.posterior.attrs.get("hyperparameters", "{}"))
+    n, t = int(used.get("num_episodes", model.defaults["num_episodes"])), float(used.get("temperature", 1.0))
+    final = idata.posterior["theta"].values[:, -1]
+    sd = log_estimate_sd_model(model, final, jax.random.fold_in(jax.random.key(seed), 7), (n,), 16,
+                               temperature=t, gamma=float(used.get("gamma", 1.0)))[0]
+    lo, hi = EFFICIENT_SD
+    print(f"estimator noise: sd of log U_N (N = {n}, T = {t:g}) at the chains' final theta over 16 "
+          f"fresh estimates: median {np.median(sd):.3g} (min {sd.min():.3g}, max {sd.max():.3g}); "
+          f"the efficient range (Doucet et al. 2015) is {lo:g}-{hi:g}")
+    if np.median(sd) > 2 * hi:
+        print(f"warning: far above the efficient range: an exact pseudo-marginal chain sticks after a "
+              f"lucky over-estimate. `cameo-mcmc tune {model.name}` measures the sd against N; when it "
+              f"does not fall with N (returns spread over many units of T) raise T or use --correlation")
+    elif np.median(sd) < lo / 2:
+        print(f"note: far below the efficient range: fewer episodes per estimate would do "
+              f"(`cameo-mcmc tune {model.name}`)")
+
+
+def _tune(args: argparse.Namespace) -> int:
+    import jax
+    import numpy as np
+
+    from cameo_mcmc.tuning import tune_num_episodes
+
+    if args.run:
+        _, idata = _load_run(args.run)
+        from cameo_mcmc.diagnostics import model_from_idata
+
+        model = model_from_idata(idata)
+        if model is None or model.name != args.model:
+            raise CLIError(f"--run {args.run} is not a run of {args.model}")
+        where = f"retained policies of {args.run}"
+    else:
+        model = _model(args.model, args.preset, args.prior, args.pit)
+        print(f"a short MCwM run ({args.chains} chains x {args.steps} steps, the model's defaults) "
+              f"for representative theta", flush=True)
+        idata = _sample(model, "mcwm", {}, args.chains, args.steps, args.seed, False)
+        where = "the second half of that run"
+    theta = idata.posterior["theta"].values
+    half = theta[:, theta.shape[1] // 2:].reshape(-1, theta.shape[-1])
+    thetas = half[np.linspace(0, len(half) - 1, min(args.thetas, len(half))).astype(int)]
+    temperature = args.temperature if args.temperature is not None else model.defaults["temperature"]
+    try:
+        choice = tune_num_episodes(model, thetas, rng_key=jax.random.key(args.seed), candidates=args.candidates,
+                                   num_repeats=args.repeats, temperature=temperature)
+    except ValueError as e:
+        raise CLIError(str(e)) from None
+    lo, hi = choice.target_sd
+    print(f"sd of log U_N over {args.repeats} independent estimates at {len(thetas)} theta from {where} "
+          f"(T = {temperature:g}); efficient range {lo:g}-{hi:g} (Doucet et al. 2015)")
+    print(choice.table().to_string(float_format=lambda v: f"{v:.3g}"))
+    if choice.reached:
+        print(f"chosen N = {choice.num_episodes}: the smallest with median sd <= {hi:g} "
+              f"(the model's default is {model.defaults['num_episodes']})")
+    else:
+        print(f"no candidate reaches sd <= {hi:g}: the returns spread over many units of T, so the "
+              f"log-estimate tracks the best of N episodes and more episodes do not calm it; raise T, "
+              f"or score theta and theta' with common random numbers (--kernel pm --correlation RHO). "
+              f"Largest candidate: N = {choice.num_episodes}")
+    return 0
+
+
 def _sample(model, kernel: str, hyper: dict, chains: int, steps: int | None, seed: int,
             progress: bool, budget: int | None = None, checkpoint: str | None = None,
             checkpoint_every: int | None = None):
@@ -270,6 +341,7 @@ def _run(args: argparse.Namespace) -> int:
     idata = _sample(model, kernel, hyper, args.chains, args.steps, args.seed, not args.no_progress,
                     checkpoint=checkpoint, checkpoint_every=args.checkpoint_every)
     _print_summary(idata, model)
+    _print_noise(idata, model, args.seed)
     comparison = None
     if kernel != "mcwm" and not args.no_compare:
         import pandas as pd
@@ -572,6 +644,23 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--seed", type=int, default=0, help="seed of the evaluation episodes")
     ex.set_defaults(func=_export)
 
+    tn = sub.add_parser("tune", help="choose N (episodes per estimate) from the sd of log U_N at "
+                        "representative theta (Doucet et al. 2015's efficient range)")
+    tn.add_argument("model", help="cartpole, acrobot, cliff or gridworld")
+    tn.add_argument("--run", default=None, help="take theta from this run's second half (default: a "
+                    "short MCwM run)")
+    tn.add_argument("--chains", type=int, default=4, help="chains of the short run (default 4)")
+    tn.add_argument("--steps", type=int, default=50, help="steps of the short run (default 50)")
+    tn.add_argument("--thetas", type=int, default=8, help="representative theta (default 8)")
+    tn.add_argument("--repeats", type=int, default=32, help="estimates per theta and N (default 32)")
+    tn.add_argument("--candidates", type=int, nargs="+", default=[1, 2, 5, 10, 20, 50, 100, 200])
+    tn.add_argument("--temperature", type=float, default=None, help="T (default: the model's)")
+    tn.add_argument("--preset", choices=("default", "paper"), default="default")
+    tn.add_argument("--prior", default=None)
+    tn.add_argument("--pit", choices=("terminal", "restart"), default=None)
+    tn.add_argument("--seed", type=int, default=0)
+    tn.set_defaults(func=_tune)
+
     cmp_ = sub.add_parser("compare", help="CAMEO against MCwM with the same env-step budget")
     cmp_.add_argument("models", nargs="+", help="one or more models")
     cmp_.add_argument("--budget", type=int, default=None,
@@ -607,7 +696,8 @@ def main(argv: list[str] | None = None) -> int:
     seed = getattr(args, "seed", 0)
     if seed is not None and not 0 <= seed < 2**63:
         return _fail(f"--seed must be an integer >= 0 (a run's seed is what reproduces it), got {seed}")
-    for name in ("chains", "episodes", "steps", "num_levels", "rounds", "checkpoint_every", "max_policies"):
+    for name in ("chains", "episodes", "steps", "num_levels", "rounds", "checkpoint_every", "max_policies",
+                 "thetas", "repeats"):
         value = getattr(args, name, 1)
         if value is not None and value < 1:
             return _fail(f"{_flag(name)} must be >= 1")

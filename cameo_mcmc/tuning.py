@@ -1,0 +1,127 @@
+"""Choosing N, the episodes per estimate, from the noise of the log-estimate.
+
+The exact pseudo-marginal chain mixes well when the sd of log U_N at the points it visits is
+about 1.0-1.7 (Doucet, Pitt, Deligiannidis & Kohn 2015, "Efficient implementation of Markov
+chain Monte Carlo when using an unbiased likelihood estimator": optimal near 1.2 for a good
+proposal, 1.0-1.7 across their settings). Far above, a lucky over-estimate makes the chain
+stick (the symptom on cartpole at N = 20, T = 1); far below, episodes are wasted.
+
+``tune_num_episodes(model, thetas)`` measures that sd at representative thetas (e.g. the
+draws of a short run) for candidate N and returns the smallest N whose sd (median over the
+thetas) is at most the upper end of the range. For a model, one pool of
+``num_repeats x max(candidates)`` fresh episodes per theta serves every N: the estimate at N
+uses ``num_repeats`` disjoint groups of N of them (log U_N = logsumexp(G_i / T) - log N).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, NamedTuple, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .estimators import log_mean_exp_utility
+from .keys import as_key
+from .rollout import rollout
+
+EFFICIENT_SD = (1.0, 1.7)
+CANDIDATES = (1, 2, 5, 10, 20, 50, 100, 200)
+
+
+class NumEpisodesChoice(NamedTuple):
+    num_episodes: int  # the choice: the smallest candidate with sd <= target_sd[1]
+    reached: bool  # whether some candidate reached the range (else the largest is returned)
+    candidates: tuple[int, ...]
+    sd: np.ndarray  # [candidate, theta]: sd of log U_N over the repeats
+    target_sd: tuple[float, float]
+
+    def table(self):
+        """A ``pandas.DataFrame``, one row per N: the median, min and max over the thetas of
+        the sd of log U_N, and where the median falls against the efficient range."""
+        import pandas as pd
+
+        med = np.median(self.sd, axis=1)
+        lo, hi = self.target_sd
+        where = np.where(med > hi, "above", np.where(med < lo, "below", "in range"))
+        return pd.DataFrame({"N": self.candidates, "sd_median": med, "sd_min": self.sd.min(axis=1),
+                             "sd_max": self.sd.max(axis=1), "range": where,
+                             "chosen": [n == self.num_episodes for n in self.candidates]}).set_index("N")
+
+
+def check_target_sd(target_sd: Any) -> tuple[float, float]:
+    try:
+        lo, hi = (float(v) for v in target_sd)
+    except (TypeError, ValueError):
+        raise ValueError(f"target_sd must be a pair (low, high) of sds, got {target_sd!r}") from None
+    if not 0 < lo < hi < np.inf:
+        raise ValueError(f"target_sd must satisfy 0 < low < high, got {target_sd!r}")
+    return lo, hi
+
+
+def log_estimate_sd_model(model, thetas, key, candidates: Sequence[int], num_repeats: int, *,
+                          temperature: float, gamma: float) -> np.ndarray:
+    """``[candidate, theta]`` sd of log U_N, from one pool of episodes per theta."""
+    n_max = max(candidates)
+    pool = num_repeats * n_max
+
+    @jax.jit
+    def returns(theta, k):
+        return rollout(model.env, model.policy, theta, k, pool).returns(gamma)
+
+    keys = jax.random.split(key, len(thetas))
+    out = np.zeros((len(candidates), len(thetas)))
+    for j, theta in enumerate(np.asarray(thetas, np.float32)):
+        g = returns(jnp.asarray(theta), keys[j])
+        for i, n in enumerate(candidates):
+            log_u = log_mean_exp_utility(g[: num_repeats * n].reshape(num_repeats, n), temperature)
+            out[i, j] = float(jnp.std(log_u, ddof=1))
+    return out
+
+
+def log_estimate_sd_fn(log_estimate_fn: Callable, thetas, key, candidates: Sequence[int],
+                       num_repeats: int) -> np.ndarray:
+    """The same for any ``log_estimate_fn(rng_key, theta, num_episodes) -> log U_N``."""
+    out = np.zeros((len(candidates), len(thetas)))
+    for i, n in enumerate(candidates):
+        f = jax.jit(jax.vmap(jax.vmap(lambda k, th: log_estimate_fn(k, th, n), (0, None)), (0, 0)))
+        keys = jax.random.split(jax.random.fold_in(key, n), (len(thetas), num_repeats))
+        out[i] = np.asarray(jnp.std(f(keys, jnp.asarray(thetas)), axis=1, ddof=1))
+    return out
+
+
+def tune_num_episodes(target, thetas, *, rng_key=None, target_sd: tuple[float, float] = EFFICIENT_SD,
+                      candidates: Sequence[int] = CANDIDATES, num_repeats: int = 32,
+                      temperature: float | None = None, gamma: float | None = None) -> NumEpisodesChoice:
+    """The smallest N in ``candidates`` whose sd of log U_N, median over ``thetas``
+    (``[M, D]``), is at most ``target_sd[1]`` (module docstring).
+
+    ``target``: a model (``cameo_mcmc.models.get``; its temperature and gamma unless given), or
+    a function ``log_estimate_fn(rng_key, theta, num_episodes) -> log-estimate``.
+    ``rng_key`` defaults to ``jax.random.key(0)``. When no candidate reaches the range the
+    largest is returned with ``reached=False``: returns that spread over many units of T need
+    more episodes than any candidate, a larger T or a correlated kernel.
+    """
+    lo, hi = check_target_sd(target_sd)
+    cands = tuple(sorted({int(n) for n in candidates}))
+    if not cands or cands[0] < 1:
+        raise ValueError(f"candidates must be integers >= 1, got {candidates!r}")
+    if isinstance(num_repeats, bool) or not isinstance(num_repeats, int) or num_repeats < 2:
+        raise ValueError(f"num_repeats must be an integer >= 2 (an sd needs two estimates), got {num_repeats!r}")
+    thetas = np.asarray(thetas, np.float32)
+    if thetas.ndim == 1:
+        thetas = thetas[None]
+    if thetas.ndim != 2 or len(thetas) == 0:
+        raise ValueError(f"thetas must be [M, num_params] with M >= 1, got shape {thetas.shape}")
+    key = jax.random.key(0) if rng_key is None else as_key(rng_key, "rng_key")
+    if callable(target) and not hasattr(target, "env"):
+        sd = log_estimate_sd_fn(target, thetas, key, cands, num_repeats)
+    else:
+        target.policy.check_theta(thetas)
+        t = float(target.defaults["temperature"] if temperature is None else temperature)
+        g = float(target.defaults.get("gamma", 1.0) if gamma is None else gamma)
+        sd = log_estimate_sd_model(target, thetas, key, cands, num_repeats, temperature=t, gamma=g)
+    med = np.median(sd, axis=1)
+    ok = np.nonzero(med <= hi)[0]
+    chosen = cands[int(ok[0])] if len(ok) else cands[-1]
+    return NumEpisodesChoice(chosen, bool(len(ok)), cands, sd, (lo, hi))
