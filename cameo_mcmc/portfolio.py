@@ -55,19 +55,9 @@ def default_distinct(model) -> str:
     return "path" if isinstance(model.env, GridWorld) else "visits"
 
 
-def _js_matrix(visits: np.ndarray) -> np.ndarray:
-    from scipy.spatial.distance import jensenshannon
-
-    m = len(visits)
-    d = np.zeros((m, m))
-    for i in range(m):
-        for j in range(i + 1, m):
-            d[i, j] = d[j, i] = jensenshannon(visits[i], visits[j], base=2)
-    return np.nan_to_num(d)
-
-
-def _select(order: np.ndarray, distinct: str, *, thetas, visits, paths, min_distance: float) -> list[int]:
-    """Indices of the kept policies, in ``order`` (best first), one per behaviour."""
+def select(order: np.ndarray, distinct: str, *, thetas, visits, paths, min_distance: float) -> list[int]:
+    """Indices of the kept policies, in ``order`` (best first), one per behaviour (``distinct``:
+    see the module docstring; ``thetas`` is needed for "theta", ``paths`` for "path")."""
     if distinct == "none":
         return list(order)
     kept: list[int] = []
@@ -133,7 +123,7 @@ def portfolio(idata, model=None, *, solved: bool = False, distinct: str | None =
     order = np.argsort(-prof["mean"], kind="stable")
     if solved:
         order = order[is_solved[order]]
-    kept = _select(order, distinct, thetas=thetas, visits=b.visits, paths=paths, min_distance=min_distance)
+    kept = select(order, distinct, thetas=thetas, visits=b.visits, paths=paths, min_distance=min_distance)
     if max_policies is not None:
         kept = kept[:max_policies]
     k = np.asarray(kept, int)

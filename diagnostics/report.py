@@ -93,6 +93,46 @@ def goal_paths_table(env, paths) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["moves", "kind", "policies", "cells"])
 
 
+def behaviour_section(model, s: dict, seed: int = 0) -> str:
+    """"What the policies do": distinct grid paths drawn, or for the control tasks one episode
+    of each distinct policy in state space and a GIF of the most different pair."""
+    from . import behaviour_views as bv
+
+    env = model.env
+    parts = ["<h2>What the policies do</h2>"]
+    if isinstance(env, GridWorld):
+        at_goal = [p for p in s["paths"] if p[-1] == env.goal]
+        uniq = sorted(set(at_goal), key=lambda p: (len(p), p))
+        if not uniq:
+            return parts[0] + "<p>No retained policy's greedy path reaches the goal.</p>"
+        parts.append(f"<p>Each distinct greedy path to the goal among the retained policies "
+                     f"({len(uniq)}; at most 12 drawn).</p>")
+        parts.append(_img(bv.paths_figure(env, uniq, [at_goal.count(p) for p in uniq]),
+                          "Distinct goal paths of the retained policies (hazards in red)"))
+        return "".join(parts)
+    prof, visits = s["profile"], s["behaviour"].visits
+    order = np.argsort(-prof["mean"], kind="stable")
+    idx = bv.distinct(order, visits)
+    labels = [f"#{i}: mean {prof['mean'][i]:.0f}, fails {prof['failure_prob'][i]:.0%}" for i in idx]
+    eps = bv.episodes(model, s["thetas"][idx], jax.random.fold_in(jax.random.key(seed), 12))
+    parts.append(f"<p>{len(idx)} distinct behaviours among the {s['retained']} analysed policies (one per "
+                 f"visitation law at Jensen-Shannon distance ≥ 0.2, best mean return first, as "
+                 f"<code>cameo-mcmc export</code> selects them); one fresh episode of each.</p>")
+    parts.append(_img(bv.trajectories_figure(model, eps, labels),
+                      "State-space trajectories of the distinct policies"))
+    if len(idx) < 2:
+        parts.append("<p>Only one distinct behaviour: no pair to animate.</p>")
+        return "".join(parts)
+    a, b, d = bv.most_different_pair(visits, idx)
+    gif = bv.animation_gif(model, eps[idx.index(a)], eps[idx.index(b)],
+                           (labels[idx.index(a)], labels[idx.index(b)]))
+    alt = f"The most different pair (JS distance of visitation {d:.2f}), one episode each"
+    parts.append(f'<figure><img alt="{html.escape(alt)}" class="animation" '
+                 f'src="data:image/gif;base64,{base64.b64encode(gif).decode("ascii")}">'
+                 f"<figcaption>{html.escape(alt)}</figcaption></figure>")
+    return "".join(parts)
+
+
 def _png(fig) -> str:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=90)
@@ -260,6 +300,8 @@ def report(idata, path: str | os.PathLike, *, comparison: list[dict] | None = No
             parts.append(_img(plots.risk_scatter(prof), "Risk profile of each retained policy"))
             parts.append(_img(plots.cosine_heatmap(s["similarity"]),
                               "Cosine similarity between retained θ (paper Figs. 2 and 4)"))
+            if model.name in ("cartpole", "acrobot") or "paths" in s:
+                parts.append(behaviour_section(model, s, seed))
     if comparison:
         parts.append(f"<h2>{html.escape(str(attrs.get('kernel')))} vs MCwM</h2>")
         parts.append("<p>Same env-step budget for each kernel.</p>" + _table(comparison_table(comparison)))
