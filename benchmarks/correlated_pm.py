@@ -10,7 +10,7 @@ the mean return and the median bulk ESS over theta's components (ArviZ), each pe
 steps, and the final policies' mean return on 50 fresh episodes (mixing is worth nothing if
 the chains sit somewhere worse).
 
-    python benchmarks/correlated_pm.py [--quick] [--models cartpole cliff gridworld] [--seed 0]
+    python benchmarks/correlated_pm.py [--quick] [--models cartpole cliff gridworld] [--seed 0] [--sigma S]
 """
 
 from __future__ import annotations
@@ -29,8 +29,8 @@ SIZES = {"cartpole": (8, 200), "cliff": (8, 2000), "gridworld": (8, 1000), "acro
 QUICK = {"cartpole": (4, 60), "cliff": (4, 400), "gridworld": (4, 300), "acrobot": (2, 40)}
 
 
-def one(model, rho, chains, steps, seed):
-    alg = cm.mcwm(model, refresh_current=False, correlation=rho)
+def one(model, rho, chains, steps, seed, sigma=None):
+    alg = cm.mcwm(model, refresh_current=False, correlation=rho, sigma=sigma)
     t0 = time.perf_counter()
     res = cm.sample(alg, jax.random.key(seed), num_chains=chains, num_steps=steps, progress=False)
     wall = time.perf_counter() - t0
@@ -59,8 +59,10 @@ def main() -> None:
     ap.add_argument("--models", nargs="+", default=["cartpole", "cliff", "gridworld"])
     ap.add_argument("--rhos", nargs="+", type=float, default=[0.9, 0.99])
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--sigma", type=float, default=None, help="proposal scale (default: the model's)")
     args = ap.parse_args()
-    print(f"jax {jax.__version__} on {jax.devices()[0].platform}; ESS over the second half of the draws")
+    print(f"jax {jax.__version__} on {jax.devices()[0].platform}; ESS over the second half of the draws; "
+          f"sigma {'the models' if args.sigma is None else args.sigma}")
     header = (f"{'model':10} {'rho':>5} {'accept':>7} {'sd logratio':>11} {'env steps':>11} "
               f"{'ESS(G)/1k':>10} {'ESS(th)/1k':>10} {'final G':>8} {'solved':>7} {'wall s':>7}")
     print(header + "\n" + "-" * len(header))
@@ -68,7 +70,7 @@ def main() -> None:
         model = models.get(name)
         chains, steps = (QUICK if args.quick else SIZES)[name]
         for rho in [None, *args.rhos]:
-            r = one(model, rho, chains, steps, args.seed)
+            r = one(model, rho, chains, steps, args.seed, args.sigma)
             print(f"{name:10} {r['rho']:>5} {r['acceptance']:7.3f} {r['sd_log_ratio']:11.3g} "
                   f"{r['env_steps']:11,d} {r['ess_return_per_1k']:10.3g} {r['ess_theta_per_1k']:10.3g} "
                   f"{r['final_return']:8.1f} {r['solved']:>3d}/{chains:<3d} {r['wall_s']:7.1f}", flush=True)

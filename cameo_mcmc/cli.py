@@ -162,10 +162,11 @@ def _print_noise(idata, model, seed: int) -> None:
     used = json.loads(idata.posterior.attrs.get("hyperparameters", "{}"))
     n, t = int(used.get("num_episodes", model.defaults["num_episodes"])), float(used.get("temperature", 1.0))
     final = idata.posterior["theta"].values[:, -1]
-    sd = log_estimate_sd_model(model, final, jax.random.fold_in(jax.random.key(seed), 7), (n,), 16,
-                               temperature=t, gamma=float(used.get("gamma", 1.0)))[0]
+    repeats = max(16, 100 // n)  # a pool of 100 episodes (the final policies' size) when N <= 6
+    sd = log_estimate_sd_model(model, final, jax.random.fold_in(jax.random.key(seed), 7), (n,), repeats,
+                               temperature=t, gamma=float(used.get("gamma", 1.0)), pool_episodes=100)[0]
     lo, hi = EFFICIENT_SD
-    print(f"estimator noise: sd of log U_N (N = {n}, T = {t:g}) at the chains' final theta over 16 "
+    print(f"estimator noise: sd of log U_N (N = {n}, T = {t:g}) at the chains' final theta over {repeats} "
           f"fresh estimates: median {np.median(sd):.3g} (min {sd.min():.3g}, max {sd.max():.3g}); "
           f"the efficient range (Doucet et al. 2015) is {lo:g}-{hi:g}")
     if np.median(sd) > 2 * hi:
@@ -543,7 +544,7 @@ def _bench(args: argparse.Namespace) -> int:
     import subprocess
 
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    scripts = [os.path.join(root, "benchmarks", f) for f in ("rollouts.py", "mh_step.py", "correlated_pm.py")]
+    scripts = [os.path.join(root, "benchmarks", f) for f in ("rollouts.py", "mh_step.py", "correlated_pm.py", "devices.py")]
     if not all(os.path.exists(p) for p in scripts):
         raise CLIError("the benchmarks/ folder is not next to the package (run from a source checkout)")
     for p in scripts:
@@ -672,7 +673,7 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--no-progress", action="store_true")
     cmp_.set_defaults(func=_compare)
 
-    bench = sub.add_parser("bench", help="run the benchmarks (rollouts, MH steps, correlated PM) from a source checkout")
+    bench = sub.add_parser("bench", help="run the benchmarks (rollouts, MH steps, correlated PM, 1 vs all devices) from a source checkout")
     rp = sub.add_parser("reproduce", help="the reproduction study: the paper's claims and the "
                         "ablations over seeds, at one env-step budget per problem")
     rp.add_argument("--quick", action="store_true", help="small sizes (minutes): a smoke run, not evidence")

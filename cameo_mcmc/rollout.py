@@ -14,7 +14,7 @@ an episode is masked: the state is frozen there, rewards and log-probabilities a
 
 from __future__ import annotations
 
-from functools import partial
+from functools import lru_cache, partial
 from typing import Any, NamedTuple
 
 import jax
@@ -131,6 +131,14 @@ def rollout(
         action_uniforms = jnp.asarray(action_uniforms, jnp.float32)
     return _jax_rollout(env, policy, theta, key, active, action_uniforms, int(num_episodes),
                         min(chunk_size, env.max_steps))
+
+
+@lru_cache(maxsize=64)
+def batched_rollout(env: Environment, policy: MLPPolicy, num_episodes: int):
+    """``jit(vmap(rollout))``: ``f(thetas [M, D], keys [M]) -> Trajectories [M, E, ...]``, one
+    compiled program per (env, policy, num_episodes), cached, so evaluation code that runs
+    again (reports, summaries, portfolios) does not compile again."""
+    return jax.jit(jax.vmap(lambda th, k: rollout(env, policy, th, k, num_episodes)))
 
 
 def action_uniforms(env: Environment, key: Array, num_episodes: int,

@@ -173,6 +173,50 @@ def _compiled(run, key):
     return _COMPILED[key]
 
 
+CHAINS = "chains"  # the mesh axis the chains are sharded over
+
+
+def chain_devices(devices: Any, num_chains: int) -> list:
+    """The devices the chains run on: ``devices`` (None: ``jax.devices()``, every device of the
+    run, all processes' under ``jax.distributed``), cut to the largest count that divides
+    ``num_chains`` (each device runs the same number of chains)."""
+    devs = list(jax.devices() if devices is None else devices)
+    if not devs:
+        raise ValueError("devices must name at least one device")
+    n = max(d for d in range(1, len(devs) + 1) if num_chains % d == 0)
+    return devs[:n]
+
+
+def _chain_keys(key, num_chains: int, sharded: bool):
+    """``split(key, num_chains)``, or this device's slice of it inside the sharded program:
+    chain c gets the same key on any number of devices."""
+    keys = jax.random.split(key, num_chains)
+    if not sharded:
+        return keys
+    local = num_chains // jax.lax.axis_size(CHAINS)
+    return jax.lax.dynamic_slice_in_dim(keys, jax.lax.axis_index(CHAINS) * local, local)
+
+
+def _to_global(x, mesh, chain_axis: bool):
+    """A host value as a global array: the chain axis split over the mesh, or replicated
+    (every process computed the same value from the same key)."""
+    if isinstance(x, jax.Array) and not x.is_fully_addressable:
+        return x
+    x = np.asarray(x)
+    spec = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec(CHAINS) if chain_axis
+                                      else jax.sharding.PartitionSpec())
+    return jax.make_array_from_callback(x.shape, spec, lambda idx: x[idx])
+
+
+def _gather(tree):
+    """Every process gets the whole of each output (multi-process runs)."""
+    if jax.process_count() == 1:
+        return tree
+    from jax.experimental import multihost_utils
+
+    return jax.tree.map(lambda x: multihost_utils.process_allgather(x, tiled=True), tree)
+
+
 def sample(
     algorithm: SamplingAlgorithm,
     rng_key: Array,
@@ -185,6 +229,7 @@ def sample(
     initial_state: Any = None,
     checkpoint: str | None = None,
     checkpoint_every: int | None = None,
+    devices: Any = None,
 ) -> SampleResult:
     """Run ``num_chains`` chains of ``num_steps`` steps each, one compiled program.
 
@@ -207,6 +252,14 @@ def sample(
     holds a checkpoint of the same run (same kernel, sizes and ``rng_key``) resumes from it:
     the result is bitwise the uninterrupted run's (step k always uses the keys of step k).
     A checkpoint of another run, or a truncated file, is a ``ValueError`` and is left as is.
+
+    ``devices`` (default ``jax.devices()``: all of them) shards the chain axis over a 1-D
+    mesh with ``jax.shard_map``: each device runs its share of the chains as its own program
+    (its own early exit), chain c uses the same keys on any number of devices, so the draws
+    are the one-device draws (tested on 2 host devices). The chains go to the largest number
+    of the devices that divides ``num_chains``. Under ``jax.distributed.initialize`` (one
+    process per host) every process calls ``sample`` with the same arguments; the devices
+    are all processes' and every process gets the whole result.
     """
     import time
 
@@ -256,6 +309,13 @@ def sample(
                 f"got shape {initial_positions.shape}"
             )
 
+    devs = chain_devices(devices, num_chains)
+    sharded = len(devs) > 1
+    if sharded and checkpoint is not None and jax.process_count() > 1:
+        raise ValueError("checkpoints are written by one process: with several processes "
+                         "(jax.distributed) run without checkpoint=, or on one process")
+    mesh = jax.sharding.Mesh(np.asarray(devs), (CHAINS,)) if sharded else None
+    impl = jax.random.key_impl(rng_key)
     bar = _Progress(num_steps, getattr(algorithm, "kernel_name", "sampling"), progress)
     every = bar.every
 
@@ -265,11 +325,13 @@ def sample(
         algorithm and sizes reuse it."""
 
         def run(initial_positions, k_init, k_steps, states, k_eval, start):
+            # keys travel as raw key data (what a global array can hold), typed again here
+            k_init, k_steps, k_eval = (jax.random.wrap_key_data(k, impl=impl) for k in (k_init, k_steps, k_eval))
             if fresh:
-                states = jax.vmap(algorithm.init)(initial_positions, jax.random.split(k_init, num_chains))
+                states = jax.vmap(algorithm.init)(initial_positions, _chain_keys(k_init, num_chains, sharded))
 
             def one_step(states, k):
-                keys = jax.random.split(jax.random.fold_in(k_steps, k), num_chains)
+                keys = _chain_keys(jax.random.fold_in(k_steps, k), num_chains, sharded)
                 states, infos = jax.vmap(algorithm.step)(keys, states)
                 evals = None
                 if evaluation_episodes:
@@ -281,7 +343,7 @@ def sample(
                         return Evaluation(jnp.mean(ret), model.solved(ret),
                                           jnp.mean(traj.lengths.astype(jnp.float32)))
 
-                    eval_keys = jax.random.split(jax.random.fold_in(k_eval, k), num_chains)
+                    eval_keys = _chain_keys(jax.random.fold_in(k_eval, k), num_chains, sharded)
                     evals = jax.vmap(evaluate)(states.position, eval_keys)
                 if progress:
                     jax.lax.cond(
@@ -299,8 +361,14 @@ def sample(
                     jax.tree.map(swap, evals), final, start_target)
 
         key = (algorithm.init, algorithm.step, num_chains, num_steps, int(evaluation_episodes),
-               bool(progress), length, fresh)
-        return _compiled(run, key)
+               bool(progress), length, fresh, tuple(devs) if sharded else None, str(impl))
+        if not sharded:
+            return _compiled(run, key)
+        chain, rep = jax.sharding.PartitionSpec(CHAINS), jax.sharding.PartitionSpec()
+        states_spec = None if fresh else chain
+        local = jax.shard_map(run, mesh=mesh, in_specs=(chain, rep, rep, states_spec, rep, rep),
+                              out_specs=chain, check_vma=False)
+        return _compiled(local, key)
 
     # The run: one segment, or segments of checkpoint_every steps with a checkpoint after each.
     seg_len = num_steps if checkpoint is None else checkpoint_every
@@ -316,8 +384,12 @@ def sample(
         while done < num_steps:
             length = min(seg_len, num_steps - done)
             fresh = states is None
-            positions, infos, evals, final, start = program(length, fresh)(
-                initial_positions, k_init, k_steps, states, k_eval, jnp.int32(done))
+            args = (initial_positions, *(jax.random.key_data(k) for k in (k_init, k_steps)), states,
+                    jax.random.key_data(k_eval), jnp.int32(done))
+            if sharded and jax.process_count() > 1:  # global arrays from every process's copy
+                args = tuple(jax.tree.map(lambda x, c=c: _to_global(x, mesh, c), a)
+                             for a, c in zip(args, (True, False, False, True, False, False)))
+            positions, infos, evals, final, start = _gather(program(length, fresh)(*args))
             jax.block_until_ready(positions)
             if fresh and start is not None and not np.all(np.isfinite(np.asarray(start))):
                 bad = np.nonzero(~np.isfinite(np.asarray(start)))[0].tolist()

@@ -23,7 +23,7 @@ import numpy as np
 
 from .estimators import log_mean_exp_utility
 from .keys import as_key
-from .rollout import rollout
+from .rollout import batched_rollout
 
 EFFICIENT_SD = (1.0, 1.7)
 CANDIDATES = (1, 2, 5, 10, 20, 50, 100, 200)
@@ -60,19 +60,16 @@ def check_target_sd(target_sd: Any) -> tuple[float, float]:
 
 
 def log_estimate_sd_model(model, thetas, key, candidates: Sequence[int], num_repeats: int, *,
-                          temperature: float, gamma: float) -> np.ndarray:
-    """``[candidate, theta]`` sd of log U_N, from one pool of episodes per theta."""
+                          temperature: float, gamma: float, pool_episodes: int = 0) -> np.ndarray:
+    """``[candidate, theta]`` sd of log U_N, from one pool of episodes per theta (of
+    ``max(num_repeats * max(candidates), pool_episodes)`` episodes: a pool size already
+    compiled elsewhere saves a compilation)."""
     n_max = max(candidates)
-    pool = num_repeats * n_max
-
-    @jax.jit
-    def returns(theta, k):
-        return rollout(model.env, model.policy, theta, k, pool).returns(gamma)
-
+    pool = batched_rollout(model.env, model.policy, max(num_repeats * n_max, pool_episodes))
     keys = jax.random.split(key, len(thetas))
     out = np.zeros((len(candidates), len(thetas)))
-    for j, theta in enumerate(np.asarray(thetas, np.float32)):
-        g = returns(jnp.asarray(theta), keys[j])
+    for j, theta in enumerate(np.asarray(thetas, np.float32)):  # one theta at a time: memory
+        g = pool(jnp.asarray(theta)[None], keys[j:j + 1]).returns(gamma)[0]
         for i, n in enumerate(candidates):
             log_u = log_mean_exp_utility(g[: num_repeats * n].reshape(num_repeats, n), temperature)
             out[i, j] = float(jnp.std(log_u, ddof=1))

@@ -8,6 +8,7 @@ distribution (quantiles, CVaR at 10 %), the failure probability and the path len
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import NamedTuple
 
 import jax
@@ -16,7 +17,7 @@ import numpy as np
 from scipy.spatial.distance import jensenshannon
 
 from cameo_mcmc.envs.grids import MOVES, GridWorld, shortest_paths
-from cameo_mcmc.rollout import rollout
+from cameo_mcmc.rollout import batched_rollout
 
 
 def retained(positions: np.ndarray, accepted: np.ndarray, burn_in: float = 0.5,
@@ -74,8 +75,7 @@ def evaluate_policies(model, thetas: np.ndarray, rng_key, num_episodes: int = 50
     if M == 0:
         return PolicyBehaviour(np.zeros((0, num_episodes)), np.zeros((0, num_episodes)),
                                np.zeros((0, num_episodes), bool), np.zeros((0, 0)))
-    run = jax.jit(jax.vmap(lambda th, k: rollout(env, policy, th, k, num_episodes)))
-    traj = run(jnp.asarray(thetas), jax.random.split(rng_key, M))
+    traj = batched_rollout(env, policy, num_episodes)(jnp.asarray(thetas), jax.random.split(rng_key, M))
     returns = np.asarray(traj.returns(1.0))
     lengths = np.asarray(traj.lengths)
     term = np.asarray(traj.terminated)
@@ -145,6 +145,13 @@ def greedy_paths(env: GridWorld, policy, thetas: np.ndarray) -> list[tuple[int, 
     """``greedy_path`` of many thetas at once (one vmapped scan)."""
     if len(thetas) == 0:
         return []
+    cells = np.asarray(_greedy_cells(env, policy)(jnp.asarray(thetas)))
+    return [tuple([env.start] + [int(c) for c in row if c >= 0]) for row in cells]
+
+
+@lru_cache(maxsize=16)
+def _greedy_cells(env: GridWorld, policy):
+    """The jitted greedy walk of many thetas (cached: one compilation per env and policy)."""
 
     def one(theta):
         def body(carry, _):
@@ -158,8 +165,7 @@ def greedy_paths(env: GridWorld, policy, thetas: np.ndarray) -> list[tuple[int, 
                                 length=env.max_steps)
         return cells
 
-    cells = np.asarray(jax.jit(jax.vmap(one))(jnp.asarray(thetas)))
-    return [tuple([env.start] + [int(c) for c in row if c >= 0]) for row in cells]
+    return jax.jit(jax.vmap(one))
 
 
 def count_shortest_paths(env: GridWorld) -> tuple[int, int]:
@@ -202,8 +208,7 @@ def final_policies(model, thetas: np.ndarray, rng_key, num_episodes: int = 100):
 
     thetas = np.asarray(thetas)
     keys = jax.random.split(rng_key, len(thetas))
-    traj = jax.jit(jax.vmap(lambda th, k: rollout(model.env, model.policy, th, k, num_episodes)))(
-        jnp.asarray(thetas), keys)
+    traj = batched_rollout(model.env, model.policy, num_episodes)(jnp.asarray(thetas), keys)
     ret = np.asarray(traj.returns(1.0))
     grid = isinstance(model.env, GridWorld)
     best_threshold = model.solved_threshold

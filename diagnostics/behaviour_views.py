@@ -22,7 +22,7 @@ import numpy as np  # noqa: E402
 from scipy.spatial.distance import jensenshannon  # noqa: E402
 
 from cameo_mcmc.envs.grids import GridWorld  # noqa: E402
-from cameo_mcmc.rollout import rollout  # noqa: E402
+from cameo_mcmc.rollout import batched_rollout  # noqa: E402
 
 COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 
@@ -52,7 +52,7 @@ def most_different_pair(visits: np.ndarray, idx: list[int]) -> tuple[int, int, f
 def episodes(model, thetas: np.ndarray, rng_key) -> list[np.ndarray]:
     """One episode per theta: its observations ``[length + 1, obs_size]`` (the final one included)."""
     keys = jax.random.split(rng_key, len(thetas))
-    traj = jax.jit(jax.vmap(lambda th, k: rollout(model.env, model.policy, th, k, 1)))(np.asarray(thetas), keys)
+    traj = batched_rollout(model.env, model.policy, 1)(np.asarray(thetas), keys)
     obs, mask, final = np.asarray(traj.obs[:, 0]), np.asarray(traj.mask[:, 0]), np.asarray(traj.final_obs[:, 0])
     return [np.concatenate([obs[i][mask[i]], final[i][None]]) for i in range(len(thetas))]
 

@@ -36,11 +36,15 @@ def test_bad_input_is_one_line_and_status_2(capsys):
     assert "CAMEO option" in capsys.readouterr().err
 
 
-def test_help_on_every_command():
-    for args in ([], ["demo"], ["run"], ["report"], ["compare"], ["bench"], ["reproduce"]):
-        r = subprocess.run([sys.executable, "-m", "cameo_mcmc.cli", *args, "--help"],
-                           capture_output=True, text=True)
-        assert r.returncode == 0 and "usage" in r.stdout
+def test_help_on_every_command(capsys):
+    r = subprocess.run([sys.executable, "-m", "cameo_mcmc.cli", "--help"], capture_output=True, text=True)
+    assert r.returncode == 0 and "usage" in r.stdout  # the module runs as a program
+    for args in (["demo"], ["run"], ["report"], ["export"], ["tune"], ["compare"], ["bench"], ["reproduce"]):
+        try:
+            main([*args, "--help"])
+        except SystemExit as e:
+            assert e.code == 0, args
+        assert "usage: cameo-mcmc " + args[0] in capsys.readouterr().out
 
 
 def test_run_writes_samples_and_report_then_report_rebuilds(tmp_path, capsys):

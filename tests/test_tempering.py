@@ -90,7 +90,8 @@ def test_one_level_is_the_wrapped_kernel_step_for_step():
                                   np.asarray(b.infos.proposal_log_estimate))
 
 
-@pytest.mark.parametrize("kernel", ["pm", pytest.param("mcwm", marks=pytest.mark.slow), "cameo"])
+@pytest.mark.parametrize("kernel", ["pm", pytest.param("mcwm", marks=pytest.mark.slow),
+                                    pytest.param("cameo", marks=pytest.mark.slow)])
 def test_one_level_model_kernels_match_the_plain_kernels(kernel):
     """pt-pm / pt-mcwm / pt-cameo with one level reproduce pm / mcwm / cameo on the cliff,
     positions and env steps, step for step (curiosity on for cameo): the tempered kernels
