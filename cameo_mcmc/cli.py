@@ -343,16 +343,17 @@ def _run(args: argparse.Namespace) -> int:
                     checkpoint=checkpoint, checkpoint_every=args.checkpoint_every)
     _print_summary(idata, model)
     _print_noise(idata, model, args.seed)
-    comparison = None
+    comparison, summary = None, None
     if kernel != "mcwm" and not args.no_compare:
         import pandas as pd
 
-        from cameo_mcmc.diagnostics.report import comparison_row, comparison_table
+        from cameo_mcmc.diagnostics.report import behaviour_summary, comparison_row, comparison_table
 
         budget = _env_steps(idata) + int(idata.posterior.attrs.get("adaptation_env_steps", 0))
         used = json.loads(idata.posterior.attrs.get("hyperparameters", "{}"))  # the run's, defaults included
         shared = {k: used.get(k, hyper[k]) for k in ("sigma", "temperature", "num_episodes", "gamma")}
-        comparison = [comparison_row(idata, model, seed=args.seed)]
+        summary = behaviour_summary(idata, model, seed=args.seed)  # the report's too
+        comparison = [comparison_row(idata, model, seed=args.seed, summary=summary)]
         baselines = ["mcwm"]
         if kernel.startswith("pt-") and kernel != "pt-mcwm":  # the same kernel at one temperature
             baselines.insert(0, kernel[3:])
@@ -367,7 +368,8 @@ def _run(args: argparse.Namespace) -> int:
         with pd.option_context("display.width", 160, "display.precision", 3):
             print(comparison_table(comparison).to_string(index=False))
     samples = save(idata, os.path.join(out, "samples.nc"))
-    html = report(idata, os.path.join(out, "report.html"), seed=args.seed, comparison=comparison)
+    html = report(idata, os.path.join(out, "report.html"), seed=args.seed, comparison=comparison,
+                  summary=summary)
     print(f"wrote {samples} and {html}")
     return 0
 

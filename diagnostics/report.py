@@ -197,8 +197,10 @@ window.addEventListener('load', function () {
 
 
 def report(idata, path: str | os.PathLike, *, comparison: list[dict] | None = None,
-           num_episodes: int = 30, max_policies: int = 100, seed: int = 0) -> str:
-    """Write the HTML report of ``idata`` to ``path`` (atomically) and return the path."""
+           num_episodes: int = 30, max_policies: int = 100, seed: int = 0,
+           summary: dict | None = None) -> str:
+    """Write the HTML report of ``idata`` to ``path`` (atomically) and return the path.
+    ``summary``: a ``behaviour_summary`` of this run already computed (same sizes and seed)."""
     attrs = idata.posterior.attrs
     model = model_from_idata(idata)
     parts = [f"<h1>cameo-mcmc: {html.escape(str(attrs.get('kernel')))} on "
@@ -263,8 +265,8 @@ def report(idata, path: str | os.PathLike, *, comparison: list[dict] | None = No
     if model is None:
         parts.append("<p>Unknown model: no behavioural analysis.</p>")
     else:
-        s = behaviour_summary(idata, model, num_episodes=num_episodes, max_policies=max_policies,
-                              seed=seed)
+        s = summary if summary is not None else behaviour_summary(
+            idata, model, num_episodes=num_episodes, max_policies=max_policies, seed=seed)
         if s["retained"] == 0:
             parts.append("<p>No accepted point after burn-in: no retained policy to analyse.</p>")
         else:

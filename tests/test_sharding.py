@@ -31,15 +31,29 @@ def _same(a, b):
     return a, b
 
 
-@pytest.mark.parametrize("model,kernel", [("cartpole", "mcwm"),
+@pytest.fixture(scope="module")
+def one_device(tmp_path_factory):
+    """Gridworld MCwM, 4 chains x 12 steps on one device: the reference draws."""
+    out = tmp_path_factory.mktemp("one") / "one.npz"
+    p = _run(out, "gridworld", "mcwm", 4, 12, "one")
+    assert p.wait(timeout=300) == 0, p.stdout.read()
+    return out
+
+
+@pytest.mark.parametrize("model,kernel", [("gridworld", "mcwm"),
+                                          pytest.param("cartpole", "mcwm", marks=pytest.mark.slow),
                                           pytest.param("gridworld", "cameo", marks=pytest.mark.slow)])
-def test_two_devices_give_the_one_device_draws(tmp_path, model, kernel):
+def test_two_devices_give_the_one_device_draws(tmp_path, model, kernel, one_device):
     """XLA_FLAGS=--xla_force_host_platform_device_count=2: 4 chains on both devices (each runs
     2, shard_map) make the same moves as 4 chains on one device (guards chains getting another
     chain's keys, e.g. split(key, local chains) on each device, or a cross-device early exit
     that changes what a chain simulates: either changes the accept decisions)."""
     one, two = tmp_path / "one.npz", tmp_path / "two.npz"
+    if (model, kernel) == ("gridworld", "mcwm"):
+        one = one_device
     for out, devices in ((one, "one"), (two, "all")):
+        if out.exists():
+            continue
         p = _run(out, model, kernel, 4, 12, devices)
         assert p.wait(timeout=300) == 0, p.stdout.read()
     a, b = _same(one, two)
@@ -52,7 +66,7 @@ def _free_port():
         return s.getsockname()[1]
 
 
-def test_two_processes_under_jax_distributed_agree_with_one(tmp_path):
+def test_two_processes_under_jax_distributed_agree_with_one(tmp_path, one_device):
     """Two local processes (jax.distributed.initialize, CPU collectives through gloo), one
     device each, sample 2 x 2 chains together; the draws equal one process sampling the 4."""
     port = _free_port()
@@ -61,7 +75,5 @@ def test_two_processes_under_jax_distributed_agree_with_one(tmp_path):
              for i in range(2)]
     for p in procs:
         assert p.wait(timeout=300) == 0, p.stdout.read()
-    single = _run(tmp_path / "single.npz", "gridworld", "mcwm", 4, 12, "one")
-    assert single.wait(timeout=300) == 0, single.stdout.read()
-    a, _ = _same(tmp_path / "p0.npz", tmp_path / "single.npz")
+    a, _ = _same(tmp_path / "p0.npz", one_device)
     assert int(a["processes"]) == 2 and int(a["sharded"]) == 2

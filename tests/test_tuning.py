@@ -25,8 +25,8 @@ def test_picks_the_smallest_n_in_range_on_a_known_log_variance():
     np.testing.assert_allclose(np.median(choice.sd, 1), 4.0 / np.sqrt(CANDIDATES), rtol=0.12)
     table = choice.table()
     assert table.loc[8, "chosen"] and table.loc[8, "range"] == "in range" and table.loc[4, "range"] == "above"
-    assert tune_num_episodes(_synthetic(1.0), np.zeros(2), candidates=CANDIDATES).num_episodes == 1
-    high = tune_num_episodes(_synthetic(40.0), np.zeros(2), candidates=CANDIDATES)
+    assert tune_num_episodes(_synthetic(1.0), np.zeros(2), candidates=(1, 4)).num_episodes == 1
+    high = tune_num_episodes(_synthetic(40.0), np.zeros(2), candidates=(1, 64))
     assert not high.reached and high.num_episodes == 64
 
 
