@@ -1,6 +1,8 @@
 import subprocess
 import sys
 
+import pytest
+
 from cameo_mcmc.cli import main
 
 
@@ -75,6 +77,7 @@ def test_report_and_compare_bad_input(tmp_path, capsys):
     assert main(["run", "cliff", "--kernel", "mcwm", "--mu", "0.3", "--no-progress"]) == 2
 
 
+@pytest.mark.slow  # run's comparison takes the same path (sample_at_budget, comparison_row)
 def test_compare_prints_and_writes_the_table(tmp_path, capsys):
     assert main(["compare", "gridworld", "--budget", "20000", "--chains", "2", "--no-progress",
                  "--out", str(tmp_path)]) == 0

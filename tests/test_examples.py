@@ -29,6 +29,7 @@ def test_numpyro_mcmc(capsys):
     assert "acceptance per chain" in capsys.readouterr().out
 
 
+@pytest.mark.slow  # CAMEO on the cliff: the kernel's own tests cover it; run with -m slow
 def test_cameo_cliff(tmp_path, capsys):
     idata = load("cameo_cliff").main(["--steps", "30", "--chains", "2", "--out", str(tmp_path)])
     assert (tmp_path / "samples.nc").exists()

@@ -52,6 +52,7 @@ def test_claim_verdicts_follow_the_figures():
     assert acro == ["not reproduced"]
 
 
+@pytest.mark.slow  # a minute of sampling; the study's pieces are the tests above
 def test_reproduce_quick_end_to_end(tmp_path, capsys):
     """`cameo-mcmc reproduce --quick` on a subset: the files, the claims and targets tables,
     per-chain figures from real chains at one env-step budget for every grid row, and the

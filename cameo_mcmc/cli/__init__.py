@@ -1,0 +1,168 @@
+"""The ``cameo-mcmc`` command line: the parser and ``main``; one module per group of commands."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .common import CLIError, KERNELS, fail, flag_of
+from .results import compare_command, export_command, report_command
+from .run import run_command
+from .tools import bench_command, demo_command, reproduce_command
+from .tune import tune_command
+
+
+def hyper_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--sigma", type=float, default=None, help="proposal scale sigma_p")
+    p.add_argument("--temperature", type=float, default=None, help="T in exp(R / T)")
+    p.add_argument("--num-episodes", dest="num_episodes", type=int, default=None, help="N")
+    p.add_argument("--gamma", type=float, default=None, help="discount factor")
+    p.add_argument("--mu", type=float, default=None, help="CAMEO: weight of the extrinsic return")
+    p.add_argument("--evaluation", choices=("rollout", "bootstrap", "td"), default=None,
+                   help="CAMEO: how the proposal is scored")
+    p.add_argument("--freeze-after", dest="freeze_after", type=int, default=None,
+                   help="CAMEO: stop training the curiosity network after this step")
+    p.add_argument("--curiosity-weight", dest="curiosity_weight", type=float, default=None,
+                   help="CAMEO: lambda in R = mu G + lambda L (default: the preset's; paper: 1 - mu)")
+    p.add_argument("--aggregation", choices=("mean", "sum", "standardised"), default=None,
+                   help="CAMEO: how Phi's per-step errors make L")
+    p.add_argument("--correlation", type=float, default=None,
+                   help="pm: rho in [0, 1) of the correlated pseudo-marginal kernel (episodes' action "
+                        "uniforms moved by Crank-Nicolson; default: uncorrelated)")
+    p.add_argument("--preset", choices=("default", "paper"), default="default",
+                   help="the model's preset: default (the study's best) or paper (the paper as we read it)")
+    p.add_argument("--prior", default=None, help="box, box:WIDTH, normal:SCALE or flat (default: the preset's)")
+    p.add_argument("--pit", choices=("terminal", "restart"), default=None,
+                   help="grids: a hazard ends the episode, or sends back to the start (default: the preset's)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="cameo-mcmc",
+        description="Sample many optimal RL policies with Metropolis-Hastings (CAMEO).",
+    )
+    sub = ap.add_subparsers(dest="command", required=True)
+    demo = sub.add_parser("demo", help="roll out random policies on the four environments")
+    demo.add_argument("--chains", type=int, default=8, help="policies per env (default 8)")
+    demo.add_argument("--episodes", type=int, default=20, help="episodes per policy (default 20)")
+    demo.add_argument("--seed", type=int, default=0)
+    demo.set_defaults(func=demo_command)
+
+    run = sub.add_parser("run", help="sample a model, print a summary, write samples.nc and report.html")
+    run.add_argument("model", nargs="?", default=None, help="cartpole, acrobot, cliff or gridworld")
+    run.add_argument("--kernel", choices=KERNELS, default=None,
+                     help="cameo (Algorithm 2), mcwm (Algorithm 1), pm (exact pseudo-marginal), or "
+                          "non-reversible parallel tempering over one of them (pt-pm, pt-mcwm, pt-cameo); "
+                          "default: the model's (models.get(MODEL).defaults['kernel'], chosen by the "
+                          "reproduction study)")
+    run.add_argument("--levels", dest="num_levels", type=int, default=None,
+                     help="pt-*: number of temperature levels (default: the model's)")
+    run.add_argument("--reference", default=None,
+                     help="pt-*: proper reference q at the hot end, e.g. normal:1, or none "
+                          "(default: the model's)")
+    run.add_argument("--adapt-rounds", dest="rounds", type=int, default=None,
+                     help="pt-*: preliminary rounds that adapt the ladder (default: the model's)")
+    run.add_argument("--chains", type=int, default=4, help="number of chains (default 4)")
+    run.add_argument("--steps", type=int, default=None,
+                     help="MH steps per chain (default: the model's, e.g. 200 for cartpole)")
+    run.add_argument("--seed", type=int, default=0, help="integer >= 0 (default 0)")
+    run.add_argument("--out", default=None,
+                     help="folder for samples.nc and report.html (default runs/MODEL-KERNEL)")
+    run.add_argument("--force", action="store_true", help="overwrite a run already in --out")
+    run.add_argument("--checkpoint-every", dest="checkpoint_every", type=int, default=None,
+                     help="write the chains' full state and draws to OUT/checkpoint.npz every K steps "
+                          "(atomic); resume an interrupted run with --resume OUT")
+    run.add_argument("--resume", default=None, metavar="DIR",
+                     help="continue the checkpointed run in DIR with its own arguments")
+    hyper_flags(run)
+    run.add_argument("--no-compare", action="store_true",
+                     help="skip the MCwM run with the same env-step budget for the report's table")
+    run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.set_defaults(func=run_command)
+
+    rep = sub.add_parser("report", help="rebuild report.html from a saved run")
+    rep.add_argument("run", help="a run folder (with samples.nc) or a samples NetCDF file")
+    rep.add_argument("--out", default=None, help="where to write the report (default: next to the samples)")
+    rep.set_defaults(func=report_command)
+
+    ex = sub.add_parser("export", help="the distinct retained policies of a run, with their risk "
+                        "profiles, as a NetCDF portfolio (cameo_mcmc.load_policy replays them)")
+    ex.add_argument("run", help="a run folder (with samples.nc) or a samples NetCDF file")
+    ex.add_argument("--out", required=True, help="the portfolio file to write (NetCDF)")
+    ex.add_argument("--solved", action="store_true", help="only policies that solve the task in mean")
+    ex.add_argument("--distinct", choices=("path", "visits", "theta", "none"), default=None,
+                    help="one policy per greedy path (grids' default), per visitation law at "
+                         "Jensen-Shannon distance >= --min-distance (control tasks' default), per theta, or all")
+    ex.add_argument("--min-distance", dest="min_distance", type=float, default=0.2,
+                    help="--distinct visits: the smallest JS distance between kept policies (default 0.2)")
+    ex.add_argument("--episodes", type=int, default=100, help="fresh episodes per policy (default 100)")
+    ex.add_argument("--burn-in", dest="burn_in", type=float, default=0.5,
+                    help="fraction of the draws discarded (default 0.5)")
+    ex.add_argument("--max-policies", dest="max_policies", type=int, default=None)
+    ex.add_argument("--seed", type=int, default=0, help="seed of the evaluation episodes")
+    ex.set_defaults(func=export_command)
+
+    tn = sub.add_parser("tune", help="choose N (episodes per estimate) from the sd of log U_N at "
+                        "representative theta (Doucet et al. 2015's efficient range)")
+    tn.add_argument("model", help="cartpole, acrobot, cliff or gridworld")
+    tn.add_argument("--run", default=None, help="take theta from this run's second half (default: a "
+                    "short MCwM run)")
+    tn.add_argument("--chains", type=int, default=4, help="chains of the short run (default 4)")
+    tn.add_argument("--steps", type=int, default=50, help="steps of the short run (default 50)")
+    tn.add_argument("--thetas", type=int, default=8, help="representative theta (default 8)")
+    tn.add_argument("--repeats", type=int, default=32, help="estimates per theta and N (default 32)")
+    tn.add_argument("--candidates", type=int, nargs="+", default=[1, 2, 5, 10, 20, 50, 100, 200])
+    tn.add_argument("--temperature", type=float, default=None, help="T (default: the model's)")
+    tn.add_argument("--preset", choices=("default", "paper"), default="default")
+    tn.add_argument("--prior", default=None)
+    tn.add_argument("--pit", choices=("terminal", "restart"), default=None)
+    tn.add_argument("--seed", type=int, default=0)
+    tn.set_defaults(func=tune_command)
+
+    cmp_ = sub.add_parser("compare", help="CAMEO against MCwM with the same env-step budget")
+    cmp_.add_argument("models", nargs="+", help="one or more models")
+    cmp_.add_argument("--budget", type=int, default=None,
+                      help="env steps per kernel and model (default: about a quarter of the model's "
+                           "default MCwM run)")
+    cmp_.add_argument("--chains", type=int, default=4)
+    cmp_.add_argument("--seed", type=int, default=0)
+    cmp_.add_argument("--out", default=None, help="folder for compare.csv/json and per-run reports")
+    cmp_.add_argument("--no-progress", action="store_true")
+    cmp_.set_defaults(func=compare_command)
+
+    bench = sub.add_parser("bench", help="run the benchmarks (rollouts, MH steps, correlated PM, 1 vs all devices) from a source checkout")
+    rp = sub.add_parser("reproduce", help="the reproduction study: the paper's claims and the "
+                        "ablations over seeds, at one env-step budget per problem")
+    rp.add_argument("--quick", action="store_true", help="small sizes (minutes): a smoke run, not evidence")
+    rp.add_argument("--out", default=None, help="folder for reproduction.md/.html/.json "
+                    "(default runs/reproduction[-quick])")
+    rp.add_argument("--models", nargs="+", default=None, help="subset of the four problems")
+    rp.add_argument("--groups", nargs="+", default=None, help="subset of: paper default ablation tempering")
+    rp.add_argument("--seed", type=int, default=2026, help="study seed (default 2026; defaults were tuned on 0-3)")
+    rp.add_argument("--no-progress", action="store_true")
+    rp.set_defaults(func=reproduce_command)
+
+    bench.add_argument("--quick", action="store_true", help="fewer repetitions")
+    bench.set_defaults(func=bench_command)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
+    seed = getattr(args, "seed", 0)
+    if seed is not None and not 0 <= seed < 2**63:
+        return fail(f"--seed must be an integer >= 0 (a run's seed is what reproduces it), got {seed}")
+    for name in ("chains", "episodes", "steps", "num_levels", "rounds", "checkpoint_every", "max_policies",
+                 "thetas", "repeats"):
+        value = getattr(args, name, 1)
+        if value is not None and value < 1:
+            return fail(f"{flag_of(name)} must be >= 1")
+    try:
+        return args.func(args)
+    except CLIError as e:
+        return fail(str(e))
+
+
+__all__ = ["CLIError", "build_parser", "main"]

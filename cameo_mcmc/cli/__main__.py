@@ -1,0 +1,7 @@
+"""``python -m cameo_mcmc.cli``."""
+
+import sys
+
+from . import main
+
+sys.exit(main())

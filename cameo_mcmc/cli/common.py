@@ -1,0 +1,239 @@
+"""Shared by the commands: errors, models, kernels' flags, sampling and the printed summary."""
+
+from __future__ import annotations
+
+import os
+import sys
+
+
+
+KERNELS = ("cameo", "mcwm", "pm", "pt-pm", "pt-mcwm", "pt-cameo")  # models.model.KERNELS
+
+
+TEMPERING_FLAGS = ("num_levels", "reference", "rounds")
+
+
+HYPER_FLAGS = ("sigma", "temperature", "num_episodes", "gamma", "mu", "evaluation", "freeze_after",
+               "curiosity_weight", "correlation")
+
+
+CAMEO_FLAGS = ("mu", "evaluation", "freeze_after", "curiosity_weight", "aggregation")
+
+
+class CLIError(Exception):
+    """Bad input: one line on stderr, exit status 2."""
+
+
+def fail(message: str) -> int:
+    print(f"cameo-mcmc: error: {message}", file=sys.stderr)
+    return 2
+
+
+def get_model(name: str, preset: str = "default", prior: str | None = None, pit: str | None = None):
+    from cameo_mcmc import models
+
+    if name not in models.NAMES:
+        raise CLIError(f"unknown model {name!r}; choose from {', '.join(models.NAMES)}")
+    kw = {}
+    if pit is not None:
+        if name not in ("cliff", "gridworld"):
+            raise CLIError(f"--pit is a grid option (cliff, gridworld), not one of {name}")
+        kw["pit"] = pit
+    try:
+        return models.get(name, preset=preset, prior=prior, **kw)
+    except ValueError as e:
+        raise CLIError(str(e)) from None
+
+
+def flag_of(name: str) -> str:
+    return "--" + {"num_levels": "levels", "rounds": "adapt-rounds"}.get(name, name).replace("_", "-")
+
+
+def kernel_hyper(model, kernel: str, hyper: dict) -> dict:
+    """The flags given (not None), checked against the kernel (pt-X takes X's flags)."""
+    hyper = {k: v for k, v in hyper.items() if v is not None}
+    base = kernel[3:] if kernel.startswith("pt-") else kernel
+    if base == "cameo" and "aggregation" in hyper:
+        hyper["curiosity"] = {**(model.defaults.get("curiosity") or {}),
+                              "aggregation": hyper.pop("aggregation")}
+    for k in CAMEO_FLAGS if base != "cameo" else ():
+        if k in hyper:
+            raise CLIError(f"{flag_of(k)} is a CAMEO option, not one of {kernel}")
+    if "correlation" in hyper and kernel != "pm":
+        raise CLIError(f"--correlation is the exact pseudo-marginal kernel's (--kernel pm), not {kernel}'s")
+    for k in TEMPERING_FLAGS if base == kernel else ():
+        if k in hyper:
+            raise CLIError(f"{flag_of(k)} is a parallel-tempering option (--kernel pt-pm|pt-mcwm|pt-cameo)")
+    return hyper
+
+
+def build_algorithm(model, kernel: str, hyper: dict):
+    return model.algorithm(kernel, **kernel_hyper(model, kernel, hyper))
+
+
+def total_env_steps(idata) -> int:
+    return int(idata.sample_stats["env_steps"].values.sum())
+
+
+def print_summary(idata, model) -> None:
+    import json
+
+    import pandas as pd
+
+    from cameo_mcmc.diagnostics import moving_target_note, summary_table
+
+    attrs = idata.posterior.attrs
+    print(f"{attrs['kernel']} on {attrs['model']}: {attrs['num_chains']} chains x "
+          f"{attrs['num_steps']} steps, {total_env_steps(idata):,} env steps, "
+          f"{float(attrs['wall_time_s']):.1f} s (compilation included)")
+    print(f"hyperparameters: {attrs['hyperparameters']}")
+    acc = idata.sample_stats["is_accepted"].values
+    ret = idata.posterior["mean_return"].values
+    header = f"{'chain':>5} {'acceptance':>10} {'retained':>8} {'final return':>12} {'best return':>11}"
+    print(header)
+    print("-" * len(header))
+    for c in range(acc.shape[0]):
+        print(f"{c:5d} {acc[c].mean():10.3f} {int(acc[c].sum()):8d} {ret[c, -1]:12.2f} {ret[c].max():11.2f}")
+    table = summary_table(idata)[["mean", "sd", "mcse_mean", "ess_bulk", "ess_tail", "r_hat", "flag"]]
+    with pd.option_context("display.width", 120, "display.precision", 3):
+        print(table.to_string())
+    note = moving_target_note(idata)
+    if note:
+        print(f"note: {note}")
+    from cameo_mcmc.diagnostics.summary import round_trips, tempering_table
+
+    levels = tempering_table(idata)
+    if len(levels):
+        print("parallel tempering: levels (mean over chains and draws; swap rate of the pair "
+              "level, level + 1)")
+        with pd.option_context("display.width", 120, "display.precision", 3):
+            print(levels.to_string())
+        print(f"round trips per chain: {round_trips(idata).tolist()}; ladder adapted in "
+              f"{int(attrs.get('adaptation_env_steps', 0)):,} env steps (not in the draws)")
+    from cameo_mcmc.diagnostics.report import chain_finals, goal_paths_table
+
+    seed = attrs.get("seed")
+    finals = chain_finals(idata, model, seed=int(seed) if str(seed).lstrip("-").isdigit() else 0)
+    temperature = json.loads(attrs.get("hyperparameters", "{}")).get("temperature")
+    print(f"final policy of each chain on 100 fresh episodes (solved: mean return >= "
+          f"{model.solved_threshold:g}; T = {temperature})")
+    with pd.option_context("display.width", 120, "display.precision", 3):
+        print(finals.to_string())
+    print(f"solved in mean: {int(finals['solved_in_mean'].sum())}/{len(finals)} chains; "
+          f"in their best episode: {int(finals['solved_best_episode'].sum())}/{len(finals)}")
+    if "greedy_path" in finals:
+        paths = goal_paths_table(model.env, finals.attrs["paths"])
+        print("goal paths of the final policies:" + ("" if len(paths) else " none"))
+        if len(paths):
+            print(paths.to_string(index=False))
+
+
+def sample_model(model, kernel: str, hyper: dict, chains: int, steps: int | None, seed: int,
+            progress: bool, budget: int | None = None, checkpoint: str | None = None,
+            checkpoint_every: int | None = None):
+    """Sample; with ``budget`` (env steps) run in segments until the budget is spent."""
+    import jax
+
+    import cameo_mcmc as cm
+    from cameo_mcmc.diagnostics import to_inference_data
+
+    # Bad input is found while the algorithm is built (before any sampling): a one-line
+    # error, exit 2. A ValueError raised while sampling is a bug of ours: a traceback.
+    if kernel.startswith("pt-") and budget is None:
+        return sample_tempered_model(model, kernel, hyper, chains, steps, seed, progress,
+                                checkpoint, checkpoint_every)
+    try:
+        algorithm = build_algorithm(model, kernel, hyper)
+    except ValueError as e:
+        raise CLIError(str(e)) from None
+    if budget is None:
+        steps = steps or model.defaults["num_steps"]
+        try:
+            result = cm.sample(algorithm, jax.random.key(seed), num_chains=chains, num_steps=steps,
+                               progress=progress, checkpoint=checkpoint, checkpoint_every=checkpoint_every)
+        except ValueError as e:
+            if checkpoint is not None and "checkpoint" in str(e):  # a foreign or truncated file
+                raise CLIError(str(e)) from None
+            raise
+        return to_inference_data(result, model, seed=seed)
+    return sample_at_budget(algorithm, model, chains, seed, budget, progress)
+
+
+def sample_tempered_model(model, kernel, hyper, chains, steps, seed, progress, checkpoint=None,
+                     checkpoint_every=None):
+    """Adapt the ladder, then sample on it (``tempering.sample_tempered``); the options not
+    given come from ``model.defaults["tempering"]``."""
+    import jax
+
+    from cameo_mcmc.diagnostics import to_inference_data
+    from cameo_mcmc.tempering import sample_tempered, tempered
+
+    hyper = kernel_hyper(model, kernel, hyper)
+    opts = dict(model.defaults.get("tempering", {}))
+    steps = steps or opts.pop("num_steps", None) or model.defaults["num_steps"]
+    opts.pop("num_steps", None)
+    for k in TEMPERING_FLAGS:
+        if k in hyper:
+            opts[k] = hyper.pop(k)
+    if opts.get("reference") in ("none", "None"):
+        opts["reference"] = None
+    try:  # validate every option before the adaptation runs
+        kw = {**opts, **hyper}
+        tempered(model, kernel[3:], **{k: v for k, v in kw.items() if k != "rounds"})
+    except (ValueError, TypeError) as e:
+        raise CLIError(str(e)) from None
+    result = sample_tempered(model, jax.random.key(seed), kernel=kernel[3:], num_chains=chains,
+                             num_steps=steps, progress=progress, checkpoint=checkpoint,
+                             checkpoint_every=checkpoint_every, **{**opts, **hyper})
+    return to_inference_data(result, model, seed=seed)
+
+
+def sample_at_budget(algorithm, model, chains, seed, budget, progress):
+    import jax
+
+    import cameo_mcmc as cm
+    from cameo_mcmc.diagnostics import to_inference_data
+
+    result = cm.sample_budget(algorithm, jax.random.key(seed), num_chains=chains, budget=budget,
+                              progress=progress)
+    return to_inference_data(result, model, seed=seed)
+
+
+def validate(model, kernel: str, hyper: dict) -> None:
+    """Build the algorithm once (no tracing) so that bad options fail before anything runs."""
+    try:
+        given = kernel_hyper(model, kernel, hyper)
+        if kernel.startswith("pt-"):
+            given.pop("rounds", None)
+        model.algorithm(kernel, **given)
+    except ValueError as e:
+        raise CLIError(str(e)) from None
+
+
+def check_output_folder(out: str, force: bool) -> None:
+    """Before sampling: ``out`` must be a folder we can write, and must not hold a run
+    unless ``--force`` (a run is never overwritten silently, nor lost to a late error)."""
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise CLIError(f"--out {out} is a file, not a folder")
+    existing = [f for f in ("samples.nc", "report.html") if os.path.exists(os.path.join(out, f))]
+    if existing and not force:
+        raise CLIError(f"{out} already holds a run ({', '.join(existing)}); pass --force to "
+                       f"overwrite it or choose another --out")
+    parent = os.path.abspath(out)
+    while not os.path.exists(parent):
+        parent = os.path.dirname(parent)
+    if not os.path.isdir(parent) or not os.access(parent, os.W_OK | os.X_OK):
+        raise CLIError(f"--out {out}: cannot create or write in {parent}")
+
+
+def load_run(path: str):
+    """A run folder (with samples.nc) or a samples file -> (path of the file, InferenceData)."""
+    from cameo_mcmc.diagnostics import load
+
+    nc = os.path.join(path, "samples.nc") if os.path.isdir(path) else path
+    if os.path.isdir(path) and not os.path.exists(nc):
+        raise CLIError(f"run folder {path} has no samples.nc")
+    try:
+        return nc, load(nc)
+    except ValueError as e:
+        raise CLIError(str(e)) from None

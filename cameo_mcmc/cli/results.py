@@ -1,0 +1,109 @@
+"""``cameo-mcmc report``, ``export`` (a portfolio) and ``compare`` (kernels at one env-step budget)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+from .common import CLIError, get_model, load_run, print_summary, sample_model
+
+
+def report_command(args: argparse.Namespace) -> int:
+    from cameo_mcmc.diagnostics import model_from_idata, report
+
+    nc, idata = load_run(args.run)
+    out = args.out or os.path.join(os.path.dirname(os.path.abspath(nc)), "report.html")
+    model = model_from_idata(idata)
+    if model is not None:
+        print_summary(idata, model)
+    print(f"wrote {report(idata, out)}")
+    return 0
+
+
+def export_command(args: argparse.Namespace) -> int:
+    import cameo_mcmc as cm
+    from cameo_mcmc.diagnostics import model_from_idata
+
+    _, idata = load_run(args.run)
+    model = model_from_idata(idata)
+    if model is None:
+        raise CLIError(f"{args.run}: the run's model is not one of cameo_mcmc.models")
+    if os.path.isdir(args.out):
+        raise CLIError(f"--out {args.out} is a folder; give the portfolio's file name (e.g. portfolio.nc)")
+    try:
+        ds = cm.portfolio(idata, model, solved=args.solved, distinct=args.distinct,
+                          min_distance=args.min_distance, num_episodes=args.episodes,
+                          burn_in=args.burn_in, max_policies=args.max_policies, seed=args.seed)
+    except ValueError as e:
+        raise CLIError(str(e)) from None
+    a = ds.attrs
+    print(f"{a['candidates']} retained policies scored on {a['num_episodes']} fresh episodes each "
+          f"({a['candidates_solved']} solve in mean); {ds.sizes['policy']} distinct by "
+          f"{a['distinct']}{' among the solved' if args.solved else ''}:")
+    cols = [c for c in ("chain", "draw", "mean_return", "q05", "cvar10", "failure_prob", "path_length",
+                        "solved", "path") if c in ds]
+    if ds.sizes["policy"]:
+        print(ds[cols].to_dataframe().drop(columns=["param"], errors="ignore").to_string(
+            float_format=lambda v: f"{v:.3g}"))
+    print(f"wrote {cm.save_portfolio(ds, args.out)} (cameo_mcmc.load_policy(FILE, i) -> policy(obs) -> action)")
+    return 0
+
+
+def compare_command(args: argparse.Namespace) -> int:
+    import json
+
+    from cameo_mcmc.diagnostics import report, save
+    from cameo_mcmc.diagnostics.report import comparison_row
+
+    models_ = [get_model(name) for name in args.models]
+    if args.budget is not None and args.budget < 1:
+        raise CLIError("--budget must be >= 1 env step")
+    rows = []
+    for model in models_:
+        budget = args.budget or default_budget(model, args.chains)
+        one_step = one_step_cost(model, args.chains)
+        if budget < one_step:
+            raise CLIError(f"--budget {budget} is smaller than one step on {model.name} "
+                           f"(~{one_step} env steps for {args.chains} chains)")
+        runs = {}
+        for kernel in ("cameo", "mcwm"):
+            idata = sample_model(model, kernel, {}, args.chains, None, args.seed, not args.no_progress,
+                            budget=budget)
+            runs[kernel] = idata
+            rows.append(comparison_row(idata, model, seed=args.seed))
+        if args.out:
+            for kernel, idata in runs.items():
+                folder = os.path.join(args.out, f"{model.name}-{kernel}")
+                save(idata, os.path.join(folder, "samples.nc"))
+                report(idata, os.path.join(folder, "report.html"), seed=args.seed,
+                       comparison=rows[-2:])
+    import pandas as pd
+
+    from cameo_mcmc.diagnostics.report import comparison_table
+
+    table = comparison_table(rows)
+    with pd.option_context("display.width", 160, "display.precision", 3):
+        print(table.to_string(index=False))
+    if args.out:
+        os.makedirs(args.out, exist_ok=True)
+        table.to_csv(os.path.join(args.out, "compare.csv"), index=False)
+        with open(os.path.join(args.out, "compare.json"), "w") as f:
+            json.dump(rows, f, indent=1, default=float)
+        print(f"wrote {os.path.join(args.out, 'compare.csv')}")
+    return 0
+
+
+def default_budget(model, chains: int) -> int:
+    """About the default number of MCwM steps' worth of env steps."""
+    return int(one_step_cost(model, chains) * model.defaults["num_steps"] / 4)
+
+
+def one_step_cost(model, chains: int) -> int:
+    """A rough env-step cost of one MCwM step (2N episodes of prior-draw length)."""
+    import jax
+
+    import cameo_mcmc as cm
+
+    theta = model.policy.init(jax.random.key(0))
+    traj = cm.rollout(model.env, model.policy, theta, jax.random.key(1), model.defaults["num_episodes"])
+    return int(2 * chains * int(traj.lengths.sum()))

@@ -1,0 +1,120 @@
+"""``cameo-mcmc run``: sample a model, print the summary, write samples.nc and report.html."""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+from .common import (CLIError, HYPER_FLAGS, TEMPERING_FLAGS, check_output_folder, get_model, print_summary,
+                     sample_model, total_env_steps, validate)
+
+
+RUN_FILE = "run.json"  # a checkpointed run's arguments, for --resume
+
+
+RUN_ARGS = ("model", "kernel", "preset", "prior", "pit", "chains", "steps", "seed", "no_compare",
+            "checkpoint_every") + HYPER_FLAGS + ("aggregation",) + TEMPERING_FLAGS
+
+
+def resume_args(args: argparse.Namespace) -> argparse.Namespace:
+    """``run --resume DIR``: the arguments the run was started with (DIR/run.json)."""
+    import json
+
+    path = os.path.join(args.resume, RUN_FILE)
+    try:
+        with open(path) as f:
+            saved = json.load(f)
+    except (OSError, ValueError) as e:
+        raise CLIError(f"--resume {args.resume}: no readable {RUN_FILE} ({type(e).__name__}); "
+                       f"was the run started with --checkpoint-every?") from None
+    for k in RUN_ARGS:
+        setattr(args, k, saved.get(k))
+    args.out, args.force = args.resume, True
+    return args
+
+
+def run_command(args: argparse.Namespace) -> int:
+    import json
+
+    from cameo_mcmc.diagnostics import report, save
+
+    if args.resume:
+        if args.model is not None:
+            raise CLIError("--resume DIR takes the run's own arguments: give no MODEL")
+        args = resume_args(args)
+    elif args.model is None:
+        raise CLIError("give a MODEL (cartpole, acrobot, cliff, gridworld) or --resume DIR")
+    model = get_model(args.model, args.preset, args.prior, args.pit)
+    hyper = {k: getattr(args, k) for k in HYPER_FLAGS + ("aggregation",) + TEMPERING_FLAGS}
+    kernel = args.kernel or model.defaults.get("kernel", "cameo")
+    validate(model, kernel, hyper)
+    out = args.out or os.path.join("runs", f"{model.name}-{kernel}")
+    check_output_folder(out, args.force)
+    checkpoint = None
+    if args.checkpoint_every is not None:
+        checkpoint = out
+        if not args.resume:
+            os.makedirs(out, exist_ok=True)
+            with open(os.path.join(out, RUN_FILE), "w") as f:
+                json.dump({k: getattr(args, k) for k in RUN_ARGS}, f, indent=1)
+    idata = sample_model(model, kernel, hyper, args.chains, args.steps, args.seed, not args.no_progress,
+                    checkpoint=checkpoint, checkpoint_every=args.checkpoint_every)
+    print_summary(idata, model)
+    print_noise(idata, model, args.seed)
+    comparison, summary = None, None
+    if kernel != "mcwm" and not args.no_compare:
+        import pandas as pd
+
+        from cameo_mcmc.diagnostics.report import behaviour_summary, comparison_row, comparison_table
+
+        budget = total_env_steps(idata) + int(idata.posterior.attrs.get("adaptation_env_steps", 0))
+        used = json.loads(idata.posterior.attrs.get("hyperparameters", "{}"))  # the run's, defaults included
+        shared = {k: used.get(k, hyper[k]) for k in ("sigma", "temperature", "num_episodes", "gamma")}
+        summary = behaviour_summary(idata, model, seed=args.seed)  # the report's too
+        comparison = [comparison_row(idata, model, seed=args.seed, summary=summary)]
+        baselines = ["mcwm"]
+        if kernel.startswith("pt-") and kernel != "pt-mcwm":  # the same kernel at one temperature
+            baselines.insert(0, kernel[3:])
+        for base in baselines:
+            label = {"mcwm": "MCwM", "pm": "exact PM", "cameo": "CAMEO"}[base]
+            print(f"{label} with the same budget ({budget:,} env steps, ladder adaptation included) "
+                  f"for the report's comparison table")
+            given = shared if base == "mcwm" else {
+                **{k: v for k, v in hyper.items() if k not in TEMPERING_FLAGS}, **shared}
+            baseline = sample_model(model, base, given, args.chains, None, args.seed, False, budget=budget)
+            comparison.append(comparison_row(baseline, model, seed=args.seed))
+        with pd.option_context("display.width", 160, "display.precision", 3):
+            print(comparison_table(comparison).to_string(index=False))
+    samples = save(idata, os.path.join(out, "samples.nc"))
+    html = report(idata, os.path.join(out, "report.html"), seed=args.seed, comparison=comparison,
+                  summary=summary)
+    print(f"wrote {samples} and {html}")
+    return 0
+
+
+def print_noise(idata, model, seed: int) -> None:
+    """The sd of log U_N at the chains' final theta against the efficient range (issue 12.3)."""
+    import json
+
+    import jax
+    import numpy as np
+
+    from cameo_mcmc.tuning import EFFICIENT_SD, log_estimate_sd_model
+
+    used = json.loads(idata.posterior.attrs.get("hyperparameters", "{}"))
+    n, t = int(used.get("num_episodes", model.defaults["num_episodes"])), float(used.get("temperature", 1.0))
+    final = idata.posterior["theta"].values[:, -1]
+    repeats = max(16, 100 // n)  # a pool of 100 episodes (the final policies' size) when N <= 6
+    sd = log_estimate_sd_model(model, final, jax.random.fold_in(jax.random.key(seed), 7), (n,), repeats,
+                               temperature=t, gamma=float(used.get("gamma", 1.0)), pool_episodes=100)[0]
+    lo, hi = EFFICIENT_SD
+    print(f"estimator noise: sd of log U_N (N = {n}, T = {t:g}) at the chains' final theta over {repeats} "
+          f"fresh estimates: median {np.median(sd):.3g} (min {sd.min():.3g}, max {sd.max():.3g}); "
+          f"the efficient range (Doucet et al. 2015) is {lo:g}-{hi:g}")
+    if np.median(sd) > 2 * hi:
+        print(f"warning: far above the efficient range: an exact pseudo-marginal chain sticks after a "
+              f"lucky over-estimate. `cameo-mcmc tune {model.name}` measures the sd against N; when it "
+              f"does not fall with N (returns spread over many units of T) raise T or use --correlation")
+    elif np.median(sd) < lo / 2:
+        print(f"note: far below the efficient range: fewer episodes per estimate would do "
+              f"(`cameo-mcmc tune {model.name}`)")
