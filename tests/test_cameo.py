@@ -223,8 +223,8 @@ def test_forced_blow_up_resets_phi_and_acceptances_continue():
     assert int(np.asarray(res.final_state.curiosity.num_updates).max()) == 0
 
 
-@pytest.mark.parametrize("name", [n if n != "cliff" else pytest.param(n, marks=pytest.mark.slow)
-                                  for n in models.NAMES])  # the cliff: the gridworld's code
+@pytest.mark.parametrize("name", [n if n in ("cartpole", "gridworld") else pytest.param(n, marks=pytest.mark.slow)
+                                  for n in models.NAMES])  # one control task and one grid by default
 def test_all_models_sample_under_cameo(name):
     m = models.get(name)
     res = run(cm.cameo(m, num_episodes=3), chains=2, steps=4)

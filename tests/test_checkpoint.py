@@ -29,7 +29,10 @@ def _assert_bitwise(a, b):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
 
 
-@pytest.mark.parametrize("kernel", ["cameo", pytest.param("pm", marks=pytest.mark.slow)])
+# Slow: a minute of compiling segmented CAMEO programs; the default suite resumes bitwise in
+# test_kill_9_mid_run_then_resume (pm). Run with -m slow after touching the kernel states.
+@pytest.mark.slow
+@pytest.mark.parametrize("kernel", ["cameo", "pm"])
 def test_resume_after_a_crash_is_bitwise_the_uninterrupted_run(kernel, tmp_path, monkeypatch):
     """A run that dies after its first checkpoint, resumed, gives bitwise the positions,
     infos, evaluations and final state (Phi, optimiser, normaliser, stored episodes) of the

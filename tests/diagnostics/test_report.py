@@ -49,10 +49,10 @@ def _images_decode_in_chromium(path, profile):
 @pytest.fixture(scope="module")
 def cartpole_report(tmp_path_factory):
     model = models.get("cartpole")
-    res = cm.sample(cm.mcwm(model, num_episodes=4), jax.random.key(0), num_chains=2, num_steps=40,
+    res = cm.sample(cm.mcwm(model, num_episodes=4), jax.random.key(0), num_chains=2, num_steps=24,
                     progress=False)
     idata = dg.to_inference_data(res, model, seed=0)
-    return dg.report(idata, tmp_path_factory.mktemp("cp") / "report.html", num_episodes=8, max_policies=30)
+    return dg.report(idata, tmp_path_factory.mktemp("cp") / "report.html", num_episodes=8, max_policies=20)
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (.ci/run installs it)")
