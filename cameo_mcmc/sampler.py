@@ -17,22 +17,39 @@ from .keys import as_key, stream
 
 
 class ModelSamplingAlgorithm(SamplingAlgorithm):
-    """A ``SamplingAlgorithm`` that also knows the model it samples (``mcwm``, ``cameo``).
+    """A ``SamplingAlgorithm`` that also knows the model it samples (``mcwm``, ``cameo``, ``pt-*``).
 
-    It is still the ``(init, step)`` NamedTuple BlackJAX users expect; the extra
-    attributes let ``sample`` draw initial positions from the model's policy and let the
-    diagnostics record the kernel and its hyperparameters.
+    It is still the ``(init, step)`` NamedTuple BlackJAX users expect (unpacking, indexing,
+    ``blackjax`` utilities); ``model``, ``kernel_name``, ``hyperparameters`` and, for parallel
+    tempering, ``replica`` are declared constructor arguments that ``_replace`` carries over
+    (a plain NamedTuple subclass with attributes set afterwards lost them there). They let
+    ``sample`` draw initial positions from the model's policy and the diagnostics record
+    the kernel and its hyperparameters.
     """
 
     model: Any
     kernel_name: str
     hyperparameters: dict
+    replica: Any
+
+    _META = ("model", "kernel_name", "hyperparameters", "replica")
+
+    def __new__(cls, init, step, model=None, kernel_name: str = "custom",
+                hyperparameters: dict | None = None, replica: Any = None):
+        self = super().__new__(cls, init, step)
+        self.model, self.kernel_name = model, kernel_name
+        self.hyperparameters, self.replica = dict(hyperparameters or {}), replica
+        return self
+
+    def _replace(self, **changes):
+        meta = {k: changes.pop(k, getattr(self, k)) for k in self._META}
+        base = SamplingAlgorithm(self.init, self.step)._replace(**changes)
+        return ModelSamplingAlgorithm(base.init, base.step, **meta)
 
 
-def with_model(algorithm: SamplingAlgorithm, model, kernel_name: str, hyperparameters: dict):
-    out = ModelSamplingAlgorithm(algorithm.init, algorithm.step)
-    out.model, out.kernel_name, out.hyperparameters = model, kernel_name, dict(hyperparameters)
-    return out
+def with_model(algorithm: SamplingAlgorithm, model, kernel_name: str, hyperparameters: dict,
+               replica: Any = None) -> ModelSamplingAlgorithm:
+    return ModelSamplingAlgorithm(algorithm.init, algorithm.step, model, kernel_name, hyperparameters, replica)
 
 
 class Evaluation(NamedTuple):

@@ -405,8 +405,8 @@ def tempered(model, kernel: str = "pm", *, num_levels: int = 8, betas: Any = Non
               "reference_power": float(reference_power),
               "reference": None if reference is None else
               (reference if isinstance(reference, str) else repr(reference))}
-    algorithm = with_model(SamplingAlgorithm(init_fn, build_kernel(replica)), model, f"pt-{kernel}", record)
-    algorithm.replica = replica
+    algorithm = with_model(SamplingAlgorithm(init_fn, build_kernel(replica)), model, f"pt-{kernel}", record,
+                           replica=replica)
     return algorithm
 
 

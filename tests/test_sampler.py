@@ -1,5 +1,6 @@
 """The multi-chain driver."""
 
+import blackjax
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -143,3 +144,18 @@ def test_progress_bar_does_not_recompile():
     assert len(sampler._COMPILED) == 1
     (fn,) = sampler._COMPILED.values()
     assert fn._cache_size() == 1
+
+
+def test_model_algorithm_keeps_its_model_through_replace():
+    """``_replace`` on a model kernel (e.g. to wrap its step) used to return a bare NamedTuple
+    without the model, so ``sample`` then asked for initial positions and the diagnostics lost
+    the kernel's name; the metadata are now constructor arguments that ``_replace`` carries."""
+    model = models.get("gridworld")
+    algo = cm.mcwm(model, num_episodes=2)
+    wrapped = algo._replace(step=lambda k, s: algo.step(k, s))
+    assert wrapped.model is model and wrapped.kernel_name == "mcwm"
+    assert wrapped.hyperparameters == algo.hyperparameters
+    init, step = wrapped  # still the (init, step) pair
+    assert init is algo.init and isinstance(wrapped, blackjax.base.SamplingAlgorithm)
+    res = cm.sample(wrapped, jax.random.key(0), num_chains=1, num_steps=2, progress=False)
+    assert res.metadata["kernel"] == "mcwm"
