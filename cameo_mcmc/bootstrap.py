@@ -44,7 +44,7 @@ def log_weights(policy: MLPPolicy, theta_new: Array, traj: Trajectories) -> Arra
 
 
 def step_log_ratios(policy: MLPPolicy, theta_new: Array, traj: Trajectories) -> Array:
-    """log rho_t per step, ``[E, T]`` (0 where masked)."""
+    """log rho_t per step, ``[E, H]`` (0 where masked)."""
     lp_new = policy.log_prob(theta_new, traj.obs, traj.actions)
     return jnp.where(traj.mask, lp_new - traj.log_probs, 0.0)
 
@@ -82,7 +82,7 @@ def init_value(obs_size: int) -> LinearValue:
 
 
 def returns_to_go(traj: Trajectories, gamma: float) -> Array:
-    """sum_{k>=t} gamma^(k-t) r_k over valid steps, ``[E, T]``."""
+    """sum_{k>=t} gamma^(k-t) r_k over valid steps, ``[E, H]``."""
 
     def back(carry, x):
         r, m = x
@@ -110,13 +110,13 @@ def td_first_order_returns(
     policy: MLPPolicy, theta_new: Array, traj: Trajectories, value: LinearValue, gamma: float
 ) -> Array:
     """G_hat_i(theta') = G_i + sum_t gamma^t (rho_t - 1) delta_t, ``[E]`` (see module doc)."""
-    T = traj.rewards.shape[-1]
+    H = traj.rewards.shape[-1]
     rho = jnp.exp(step_log_ratios(policy, theta_new, traj))
     v = value(traj.obs)
     v_next = value(traj.next_obs())
-    last = jnp.arange(T)[None, :] == (traj.lengths[:, None] - 1)
+    last = jnp.arange(H)[None, :] == (traj.lengths[:, None] - 1)
     terminal = last & traj.terminated[:, None]
     delta = traj.rewards + gamma * jnp.where(terminal, 0.0, v_next) - v
-    disc = gamma ** jnp.arange(T, dtype=jnp.float32)
+    disc = gamma ** jnp.arange(H, dtype=jnp.float32)
     correction = jnp.sum(jnp.where(traj.mask, disc * (rho - 1.0) * delta, 0.0), axis=-1)
     return traj.returns(gamma) + correction

@@ -43,7 +43,7 @@ from blackjax.mcmc.proposal import static_binomial_sampling
 from blackjax.mcmc.random_walk import normal as normal_step
 
 from . import bootstrap as bs
-from . import curiosity as cur
+from . import curiosity as curiosity_net
 from . import hyperparameters as hp
 from .envs.base import Array, Environment
 from .keys import as_key, stream
@@ -67,7 +67,7 @@ class CAMEOState(NamedTuple):
     position: Array  # theta [D]
     log_prior: Array
     trajectories: Trajectories  # the current point's N episodes (behaviour policy pi_theta)
-    curiosity: cur.CuriosityState | None  # Phi's parameters, optimiser state, normaliser
+    curiosity: curiosity_net.CuriosityState | None  # Phi's parameters, optimiser state, normaliser
     value: bs.LinearValue  # V of pi_theta for evaluation="td" (refitted every step)
     step: Array  # int32, MH steps taken (for freeze_after)
 
@@ -107,7 +107,7 @@ class CAMEOConfig:
     curiosity_weight: float  # lambda in R = mu G + lambda L (1 - mu: the paper's)
     refresh_current: bool
     evaluation: str
-    curiosity: cur.Curiosity | None
+    curiosity: curiosity_net.Curiosity | None
     freeze_after: int | None
     ess_threshold: float
     self_normalised: bool
@@ -123,17 +123,17 @@ def init(config: CAMEOConfig, position: Array, rng_key: Array, logprior_fn) -> C
     traj = rollout(config.env, config.policy, position, k_roll, config.num_episodes)
     phi = None
     if config.curiosity is not None:
-        phi = cur.init(config.curiosity, k_phi, config.env.obs_size, config.env.num_actions)
+        phi = curiosity_net.init(config.curiosity, k_phi, config.env.obs_size, config.env.num_actions)
     return CAMEOState(
         position, jnp.asarray(logprior_fn(position), jnp.float32), traj, phi,
         bs.init_value(config.env.obs_size), jnp.int32(0),
     )
 
 
-def score(config: CAMEOConfig, phi: cur.CuriosityState | None, traj: Trajectories):
+def score(config: CAMEOConfig, phi: curiosity_net.CuriosityState | None, traj: Trajectories):
     """(G, L, R = mu G + lambda L) of each episode in ``traj``, L under ``phi``."""
     G = traj.returns(config.gamma)
-    L = (cur.errors(config.curiosity, phi, traj, config.env.num_actions) if phi is not None
+    L = (curiosity_net.errors(config.curiosity, phi, traj, config.env.num_actions) if phi is not None
          else jnp.zeros(G.shape[-1]))
     return G, L, config.mu * G + config.curiosity_weight * L
 
@@ -152,7 +152,7 @@ def build_kernel(config: CAMEOConfig):
     def kernel(rng_key: Array, state: CAMEOState, logprior_fn,
                inverse_temperature: Array | float = 1.0) -> tuple[CAMEOState, CAMEOInfo]:
         rng_key = as_key(rng_key)
-        T = config.temperature / inverse_temperature
+        temperature = config.temperature / inverse_temperature
         score_ = lambda phi, traj: score(config, phi, traj)  # noqa: E731
 
         def broken(L, where=True):  # a blown-up Phi: L not finite or beyond max_error
@@ -184,12 +184,12 @@ def build_kernel(config: CAMEOConfig):
         # A blown-up Phi: this step is scored on G alone (both points alike), Phi is reset below.
         L_cur = jnp.where(reset, 0.0, L_cur)
         R_cur = jnp.where(reset, mu * G_cur, R_cur)
-        log_u_cur = log_mean_exp_utility(R_cur, T)
+        log_u_cur = log_mean_exp_utility(R_cur, temperature)
 
         if config.evaluation == "rollout":
             L_p = jnp.where(reset, 0.0, L_p)
             R_p = jnp.where(reset, mu * G_p, R_p)
-            log_u_new = log_mean_exp_utility(R_p, T)
+            log_u_new = log_mean_exp_utility(R_p, temperature)
             prop_return = jnp.mean(prop_traj.returns(1.0))
             prop_error, prop_length = jnp.mean(L_p), _mean_length(prop_traj)
             ess, fallback = jnp.float32(jnp.nan), jnp.bool_(False)
@@ -198,23 +198,23 @@ def build_kernel(config: CAMEOConfig):
             ess = bs.effective_sample_size(log_w)
             fallback = ess < config.ess_threshold * N
             if config.evaluation == "bootstrap":
-                log_u_is = bs.log_is_utility(log_w, R_cur, T, config.self_normalised)
+                log_u_is = bs.log_is_utility(log_w, R_cur, temperature, config.self_normalised)
                 ret_is = bs.is_mean(log_w, cur_traj.returns(1.0))
                 err_is = bs.is_mean(log_w, L_cur)  # the IS estimate the target used
             else:  # "td": first-order return estimate on theta's episodes
                 value = bs.fit_value(cur_traj, gamma)
                 G_td = bs.td_first_order_returns(policy, new_theta, cur_traj, value, gamma)
                 # The proposal's L is theta's L, unweighted (zeroth order): what is reported too.
-                log_u_is = log_mean_exp_utility(mu * G_td + lam * L_cur, T)
+                log_u_is = log_mean_exp_utility(mu * G_td + lam * L_cur, temperature)
                 ret_is = jnp.mean(G_td) if gamma == 1.0 else bs.is_mean(log_w, cur_traj.returns(1.0))
                 err_is = jnp.mean(L_cur)
             fresh = rollout(env, policy, new_theta, key_estimate, N, active=fallback)
             G_f, L_f, R_f = score_(phi, fresh)
             late = broken(L_f, fallback) & ~reset  # only the fallback episodes' L blew up
             L_f, R_f = jnp.where(late, 0.0, L_f), jnp.where(late, mu * G_f, R_f)
-            log_u_cur = jnp.where(late, log_mean_exp_utility(mu * G_cur, T), log_u_cur)
+            log_u_cur = jnp.where(late, log_mean_exp_utility(mu * G_cur, temperature), log_u_cur)
             reset = reset | late
-            log_u_new = jnp.where(fallback, log_mean_exp_utility(R_f, T), log_u_is)
+            log_u_new = jnp.where(fallback, log_mean_exp_utility(R_f, temperature), log_u_is)
             prop_return = jnp.where(fallback, jnp.mean(fresh.returns(1.0)), ret_is)
             prop_error = jnp.where(fallback, jnp.mean(L_f), err_is)
             prop_length = jnp.where(fallback, _mean_length(fresh),
@@ -233,14 +233,14 @@ def build_kernel(config: CAMEOConfig):
         # Phi's update, after the MH test: on the proposal's episodes (paper) or the kept ones.
         phi_loss, phi_bad, trained = jnp.float32(jnp.nan), jnp.bool_(False), jnp.bool_(False)
         if phi is not None:
-            fresh_phi = cur.init(config.curiosity, stream(rng_key, "reset"), env.obs_size, A)
+            fresh_phi = curiosity_net.init(config.curiosity, stream(rng_key, "reset"), env.obs_size, A)
             phi = jax.tree.map(lambda f, p: jnp.where(reset, f, p), fresh_phi, phi)
             enabled = jnp.bool_(True) if config.freeze_after is None else state.step < config.freeze_after
             enabled = enabled & ~reset
             scored = jnp.concatenate([L_cur, L_p]) if config.evaluation == "rollout" else L_cur
-            phi = cur.update_error_scale(config.curiosity, phi, scored, enabled)
+            phi = curiosity_net.update_error_scale(config.curiosity, phi, scored, enabled)
             train_traj = prop_traj if config.curiosity.train_on == "proposal" else kept_traj
-            phi, upd = cur.update(config.curiosity, phi, key_train, train_traj, A, enabled)
+            phi, upd = curiosity_net.update(config.curiosity, phi, key_train, train_traj, A, enabled)
             phi_loss, phi_bad, trained = upd.loss, upd.nonfinite, enabled
 
         steps_run = jnp.sum(cur_traj.lengths) * fresh_current
@@ -266,16 +266,16 @@ def build_kernel(config: CAMEOConfig):
     return kernel
 
 
-def _curiosity_config(value: Any) -> cur.Curiosity | None:
+def _curiosity_config(value: Any) -> curiosity_net.Curiosity | None:
     if value is None or value is False:
         return None
     if value is True:
-        return cur.Curiosity()
-    if isinstance(value, cur.Curiosity):
+        return curiosity_net.Curiosity()
+    if isinstance(value, curiosity_net.Curiosity):
         return value
     if isinstance(value, dict):
         try:
-            return cur.Curiosity(**value)
+            return curiosity_net.Curiosity(**value)
         except TypeError as e:
             raise ValueError(f"bad curiosity option: {e}") from None
     raise ValueError(f"curiosity must be a Curiosity, a dict of its options, True or None, got {value!r}")
@@ -288,7 +288,7 @@ def configure(model, **hyper: Any) -> tuple[CAMEOConfig, Any, dict]:
     # The model's default applies to "rollout"; bootstrap and td always refresh the current point.
     hyper.setdefault("refresh_current", model.defaults.get("refresh_current", True)
                      if hyper["evaluation"] == "rollout" else True)
-    hyper.setdefault("curiosity", model.defaults.get("curiosity", cur.Curiosity()))
+    hyper.setdefault("curiosity", model.defaults.get("curiosity", curiosity_net.Curiosity()))
     hyper.setdefault("ess_threshold", 0.5)
     hyper.setdefault("self_normalised", True)
     curiosity_given = hyper["curiosity"]

@@ -25,9 +25,9 @@ def masked_time_mean(fn: Callable, params, xs: tuple, mask: Array, chunk: int) -
     ``fn(params, *slices)`` maps time slices ``[E, c, ...]`` of each array in ``xs`` to
     ``[E, c]``; ``params`` is a pytree (e.g. network weights) shared by the episodes.
     """
-    T = mask.shape[-1]
-    c = max(1, min(chunk, T))
-    n_chunks = -(-T // c)
+    H = mask.shape[-1]
+    c = max(1, min(chunk, H))
+    n_chunks = -(-H // c)
 
     @jax.custom_batching.custom_vmap
     def total(params, xs, mask):
@@ -55,9 +55,9 @@ def _rule(fn, c, n_chunks, axis_size, in_batched, params, xs, mask):
 
 
 def _total(fn, c, n_chunks, params, xs, mask):
-    """Batched over a leading chain axis B: params [B, ...], xs [B, E, T, ...], mask [B, E, T]."""
-    T = mask.shape[-1]
-    pad = n_chunks * c - T
+    """Batched over a leading chain axis B: params [B, ...], xs [B, E, H, ...], mask [B, E, H]."""
+    H = mask.shape[-1]
+    pad = n_chunks * c - H
     if pad:
         xs = jax.tree.map(lambda x: jnp.pad(x, [(0, 0), (0, 0), (0, pad)] + [(0, 0)] * (x.ndim - 3)), xs)
         mask = jnp.pad(mask, [(0, 0), (0, 0), (0, pad)])

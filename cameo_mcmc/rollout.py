@@ -28,18 +28,19 @@ from .policy import MLPPolicy
 
 
 class Trajectories(NamedTuple):
-    """A batch of episodes, ``[episode, time]`` with time = ``env.max_steps``.
+    """A batch of episodes, ``[episode, time]``: H = ``env.max_steps`` time steps (H is the
+    horizon in the code; T is always the temperature).
 
     ``obs[e, t]`` is the observation the action ``actions[e, t]`` was taken in;
     ``mask[e, t]`` marks the steps that happened. After an episode ends ``obs`` repeats its
     last observation, and ``final_obs[e]`` is the observation after its last step.
     """
 
-    obs: Array  # [E, T, obs_size] float32
-    actions: Array  # [E, T] int32, 0 where masked
-    rewards: Array  # [E, T] float32, 0 where masked
-    log_probs: Array  # [E, T] float32, log pi_theta(a_t | s_t), 0 where masked
-    mask: Array  # [E, T] bool
+    obs: Array  # [E, H, obs_size] float32
+    actions: Array  # [E, H] int32, 0 where masked
+    rewards: Array  # [E, H] float32, 0 where masked
+    log_probs: Array  # [E, H] float32, log pi_theta(a_t | s_t), 0 where masked
+    mask: Array  # [E, H] bool
     terminated: Array  # [E] bool: ended by the task
     truncated: Array  # [E] bool: cut at max_steps
     final_obs: Array  # [E, obs_size]
@@ -51,12 +52,12 @@ class Trajectories(NamedTuple):
 
     def returns(self, gamma: float = 1.0) -> Array:
         """Discounted return G = sum_t gamma^t r_t over the valid steps, ``[E]``."""
-        T = self.rewards.shape[-1]
-        discount = jnp.asarray(gamma, jnp.float32) ** jnp.arange(T, dtype=jnp.float32)
+        H = self.rewards.shape[-1]
+        discount = jnp.asarray(gamma, jnp.float32) ** jnp.arange(H, dtype=jnp.float32)
         return jnp.sum(jnp.where(self.mask, self.rewards, 0.0) * discount, axis=-1)
 
     def next_obs(self) -> Array:
-        """s_{t+1} for every step, ``[E, T, obs_size]`` (valid where ``mask``)."""
+        """s_{t+1} for every step, ``[E, H, obs_size]`` (valid where ``mask``)."""
         return jnp.concatenate([self.obs[..., 1:, :], self.final_obs[..., None, :]], axis=-2)
 
 
@@ -196,8 +197,8 @@ def _batched(env, policy, num_episodes, chunk_size, given=False):
 
 
 def _rollout_chains(env, policy, thetas, keys, active, num_episodes, chunk_size, given_uniforms=None):
-    B, E, T, C = thetas.shape[0], num_episodes, env.max_steps, chunk_size
-    n_chunks = -(-T // C)
+    B, E, H, C = thetas.shape[0], num_episodes, env.max_steps, chunk_size
+    n_chunks = -(-H // C)
     split3 = jax.vmap(lambda k: jax.random.split(k, 3))(keys)
     k_reset, k_act, k_env = split3[:, 0], split3[:, 1], split3[:, 2]
     reset_keys = jax.vmap(lambda k: jax.random.split(k, E))(k_reset)
@@ -230,10 +231,10 @@ def _rollout_chains(env, policy, thetas, keys, active, num_episodes, chunk_size,
     # One uniform per (step, episode), drawn up front: the chunking (early exit) does not
     # change which actions are drawn, and one draw is cheaper than one per chunk or step.
     if given_uniforms is None:
-        uniforms = jax.vmap(lambda k: _uniforms(k, E, T, C))(k_act)  # [B, E, T_pad]
-    else:  # [B, E, T]; the padding steps never run (episodes end at max_steps)
-        uniforms = jnp.pad(given_uniforms, ((0, 0), (0, 0), (0, n_chunks * C - T)), constant_values=0.5)
-    uniforms = jnp.moveaxis(uniforms, 2, 0)  # [T_pad, B, E]
+        uniforms = jax.vmap(lambda k: _uniforms(k, E, H, C))(k_act)  # [B, E, H_pad]
+    else:  # [B, E, H]; the padding steps never run (episodes end at max_steps)
+        uniforms = jnp.pad(given_uniforms, ((0, 0), (0, 0), (0, n_chunks * C - H)), constant_values=0.5)
+    uniforms = jnp.moveaxis(uniforms, 2, 0)  # [H_pad, B, E]
 
     def run_chunk(inner, i):
         ts = i * C + jnp.arange(C)
@@ -253,7 +254,7 @@ def _rollout_chains(env, policy, thetas, keys, active, num_episodes, chunk_size,
     (_, final_obs, _), outs = jax.lax.scan(chunk, init, jnp.arange(n_chunks))
     bufs = tuple(x.reshape(n_chunks * C, *x.shape[2:]) for x in outs)
     terminated, truncated = bufs[5].any(0), bufs[6].any(0)
-    obs, actions, rewards, log_probs, mask = (jnp.moveaxis(b[:T], 0, 2) for b in bufs[:5])
+    obs, actions, rewards, log_probs, mask = (jnp.moveaxis(b[:H], 0, 2) for b in bufs[:5])
     # Chunks skipped by the early exit hold zeros: after the end, obs is the final obs.
     obs = jnp.where(mask[..., None], obs, final_obs[:, :, None, :])
     return Trajectories(obs, actions, rewards, log_probs, mask, terminated, truncated, final_obs)
@@ -261,16 +262,16 @@ def _rollout_chains(env, policy, thetas, keys, active, num_episodes, chunk_size,
 
 def _host_rollout(env, policy, theta, key, num_episodes):
     """Episodes in gymnasium on the host, through ``jax.pure_callback``."""
-    E, T, O = num_episodes, env.max_steps, env.obs_size
+    E, H, O = num_episodes, env.max_steps, env.obs_size
     k_seed, k_act = jax.random.split(key)
     seeds = jax.random.randint(k_seed, (E,), 0, np.iinfo(np.int32).max, jnp.int32)
-    uniforms = jax.random.uniform(k_act, (E, T), jnp.float32)
+    uniforms = jax.random.uniform(k_act, (E, H), jnp.float32)
     shapes = (
-        jax.ShapeDtypeStruct((E, T, O), jnp.float32),
-        jax.ShapeDtypeStruct((E, T), jnp.int32),
-        jax.ShapeDtypeStruct((E, T), jnp.float32),
-        jax.ShapeDtypeStruct((E, T), jnp.float32),
-        jax.ShapeDtypeStruct((E, T), jnp.bool_),
+        jax.ShapeDtypeStruct((E, H, O), jnp.float32),
+        jax.ShapeDtypeStruct((E, H), jnp.int32),
+        jax.ShapeDtypeStruct((E, H), jnp.float32),
+        jax.ShapeDtypeStruct((E, H), jnp.float32),
+        jax.ShapeDtypeStruct((E, H), jnp.bool_),
         jax.ShapeDtypeStruct((E,), jnp.bool_),
         jax.ShapeDtypeStruct((E,), jnp.bool_),
         jax.ShapeDtypeStruct((E, O), jnp.float32),

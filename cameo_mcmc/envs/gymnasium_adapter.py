@@ -81,19 +81,19 @@ class GymnasiumEnv(Environment):
     def run_episodes(self, logits_fn, theta: np.ndarray, seeds: np.ndarray, uniforms: np.ndarray):
         """Host side: ``len(seeds)`` episodes, actions by inverse CDF of ``uniforms[e, t]``."""
         env = self._env()
-        E, T = uniforms.shape
-        obs_buf = np.zeros((E, T, self.obs_size), np.float32)
+        E, H = uniforms.shape
+        obs_buf = np.zeros((E, H, self.obs_size), np.float32)
         final_obs = np.zeros((E, self.obs_size), np.float32)
-        actions = np.zeros((E, T), np.int32)
-        rewards = np.zeros((E, T), np.float32)
-        log_probs = np.zeros((E, T), np.float32)
-        mask = np.zeros((E, T), bool)
+        actions = np.zeros((E, H), np.int32)
+        rewards = np.zeros((E, H), np.float32)
+        log_probs = np.zeros((E, H), np.float32)
+        mask = np.zeros((E, H), bool)
         terminated = np.zeros(E, bool)
         truncated = np.zeros(E, bool)
         for e in range(E):
             obs, _ = env.reset(seed=int(seeds[e]))
             obs = self._obs(obs)
-            for t in range(T):
+            for t in range(H):
                 obs_buf[e, t] = obs
                 logits = np.asarray(logits_fn(theta, obs), np.float64)
                 logp = logits - logits.max()
@@ -103,9 +103,9 @@ class GymnasiumEnv(Environment):
                 obs, r, term, trunc, _ = env.step(a)
                 obs = self._obs(obs)
                 actions[e, t], rewards[e, t], log_probs[e, t], mask[e, t] = a, r, logp[a], True
-                if term or trunc or t == T - 1:
+                if term or trunc or t == H - 1:
                     terminated[e] = bool(term)
-                    truncated[e] = bool(trunc) or (t == T - 1 and not term)
+                    truncated[e] = bool(trunc) or (t == H - 1 and not term)
                     obs_buf[e, t + 1 :] = obs
                     break
             final_obs[e] = obs
