@@ -39,12 +39,12 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 from blackjax.base import SamplingAlgorithm
-from blackjax.mcmc.proposal import static_binomial_sampling
 from blackjax.mcmc.random_walk import normal as normal_step
 
 from . import bootstrap as bs
 from . import curiosity as curiosity_net
 from . import hyperparameters as hp
+from .acceptance import metropolis_hastings
 from .envs.base import Array, Environment
 from .keys import as_key, stream
 from .estimators import log_mean_exp_utility
@@ -222,11 +222,9 @@ def build_kernel(config: CAMEOConfig):
             # The proposal's own episodes if it got some, else theta's (the IS sample).
             prop_traj = jax.tree.map(lambda f, c: jnp.where(fallback, f, c), fresh, cur_traj)
 
-        nonfinite = ~jnp.isfinite(log_u_new) | jnp.isnan(new_log_prior) | (new_log_prior == jnp.inf)
-        log_ratio = (log_u_new + new_log_prior) - (log_u_cur + state.log_prior)
-        log_ratio = jnp.where(nonfinite | jnp.isnan(log_ratio), -jnp.inf, log_ratio)
-        (new_position, new_lp), (accepted, p_accept, _) = static_binomial_sampling(
-            key_accept, log_ratio, (theta, state.log_prior), (new_theta, new_log_prior))
+        (new_position, new_lp), accepted, p_accept, nonfinite = metropolis_hastings(
+            key_accept, log_u_new, new_log_prior, log_u_cur, state.log_prior,
+            (theta, state.log_prior), (new_theta, new_log_prior))
         pick = lambda a, b: jax.tree.map(lambda x, y: jnp.where(accepted, x, y), a, b)  # noqa: E731
         kept_traj = pick(prop_traj, cur_traj)
 

@@ -25,7 +25,8 @@ A NaN or infinite proposal estimate rejects the proposal and is counted in the i
 (``is_nonfinite``). Proposals are ``x' = x + sigma * N(0, I)`` from BlackJAX's
 ``random_walk.normal`` (sigma a scalar, a vector of per-component scales, or a square
 *scale* matrix S: the move is S z with z ~ N(0, I), so its covariance is S S^T, BlackJAX's
-semantics; pass the Cholesky factor of the covariance you want). The MH test uses BlackJAX's ``static_binomial_sampling`` and the same split of
+semantics; pass the Cholesky factor of the covariance you want). The MH test (``acceptance.metropolis_hastings``, shared with CAMEO) uses BlackJAX's
+``static_binomial_sampling`` and the same split of
 ``rng_key`` into (proposal, accept) keys as ``blackjax.additive_step_random_walk``; the
 estimator keys come from an independent stream (``keys.stream(rng_key, "estimate")``), so
 with a zero-variance estimator the chain is step for step the chain of
@@ -40,9 +41,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from blackjax.base import SamplingAlgorithm
-from blackjax.mcmc.proposal import static_binomial_sampling
 from blackjax.mcmc.random_walk import normal as normal_step
 
+from .acceptance import metropolis_hastings
 from .envs.base import Array, is_concrete
 from .keys import as_key, stream
 
@@ -149,14 +150,11 @@ def build_kernel(refresh_current: bool = False, has_aux: bool = False,
         else:
             current = state
 
-        nonfinite = ~jnp.isfinite(new_log_est) | jnp.isnan(new_log_prior) | (new_log_prior == jnp.inf)
-        log_ratio = (new_log_est + new_log_prior) - (current.log_estimate + current.log_prior)
-        log_ratio = jnp.where(nonfinite | jnp.isnan(log_ratio), -jnp.inf, log_ratio)
         proposed = PseudoMarginalState(new_position, new_log_est, new_log_prior, new_aux,
                                        () if new_noise is None else new_noise)
-        new_state, (accepted, p_accept, _) = static_binomial_sampling(
-            key_accept, log_ratio, current, proposed
-        )
+        new_state, accepted, p_accept, nonfinite = metropolis_hastings(
+            key_accept, new_log_est, new_log_prior, current.log_estimate, current.log_prior,
+            current, proposed)
         info = PseudoMarginalInfo(
             acceptance_rate=p_accept,
             is_accepted=accepted,

@@ -1,0 +1,27 @@
+"""The Metropolis-Hastings acceptance shared by every kernel (PM, MCwM, CAMEO, tempered levels).
+
+For a proposal with log-estimate and log-prior (l', p') against the current point's (l, p):
+log alpha = (l' + p') - (l + p), accepted with probability min(1, exp(log alpha)) by BlackJAX's
+``static_binomial_sampling``. A proposal whose estimate is NaN or +-inf, or whose prior is NaN
+or +inf, is rejected and flagged (DESIGN section 8: rejected and counted, never accepted).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import jax.numpy as jnp
+from blackjax.mcmc.proposal import static_binomial_sampling
+
+from .envs.base import Array
+
+
+def metropolis_hastings(key: Array, new_log_estimate: Array, new_log_prior: Array,
+                        log_estimate: Array, log_prior: Array, current: Any, proposed: Any):
+    """``(kept, accepted, acceptance_rate, nonfinite)``: ``kept`` is ``proposed`` or ``current``
+    (any pytrees of the same structure)."""
+    nonfinite = ~jnp.isfinite(new_log_estimate) | jnp.isnan(new_log_prior) | (new_log_prior == jnp.inf)
+    log_ratio = (new_log_estimate + new_log_prior) - (log_estimate + log_prior)
+    log_ratio = jnp.where(nonfinite | jnp.isnan(log_ratio), -jnp.inf, log_ratio)
+    kept, (accepted, p_accept, _) = static_binomial_sampling(key, log_ratio, current, proposed)
+    return kept, accepted, p_accept, nonfinite
