@@ -30,6 +30,7 @@ from scipy.special import logsumexp
 
 import cameo_mcmc as cm
 from cameo_mcmc import models
+from cameo_mcmc.keys import stream
 from cameo_mcmc.controllers import cartpole_balancer
 
 GYM_IDS = {"cartpole": "CartPole-v1", "acrobot": "Acrobot-v1"}
@@ -78,7 +79,7 @@ def jax_step_and_bare(model, thetas, reps, kernel="mcwm", sigma=None):
 
     def bare_one(key, theta, active):
         key_proposal, _ = jax.random.split(key)
-        key_estimate, key_refresh = jax.random.split(jax.random.fold_in(key, 1))
+        key_estimate, key_refresh = jax.random.split(stream(key, "estimate"))  # the kernels' key use
         proposal = theta + sigma * jax.random.normal(key_proposal, theta.shape)
         a = cm.rollout(model.env, model.policy, proposal, key_estimate, N, active=active)
         b = cm.rollout(model.env, model.policy, theta, key_refresh, N)

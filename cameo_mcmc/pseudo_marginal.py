@@ -139,16 +139,21 @@ def build_kernel(refresh_current: bool = False, has_aux: bool = False,
         else:  # Crank-Nicolson: reversible w.r.t. N(0, I), so the ratio has no noise term
             eps = jax.random.normal(stream(rng_key, "noise"), jnp.shape(state.noise))
             new_noise = correlation * state.noise + jnp.sqrt(1.0 - correlation**2) * eps
-        new_log_est, new_aux = _call(log_estimate_fn, has_aux, key_estimate, new_position, new_noise)
+        if refresh_current:
+            # MCwM: a fresh estimate for the current point too, in the same vmapped call as the
+            # proposal's (one batched pass: for our rollouts one early-exit loop over 2N episodes)
+            both = jax.tree.map(lambda a, b: jnp.stack([a, b]), new_position, state.position)
+            est, aux = jax.vmap(lambda k, x: _call(log_estimate_fn, has_aux, k, x))(
+                jnp.stack([key_estimate, key_refresh]), both)
+            (new_log_est, cur_log_est), (new_aux, cur_aux) = (est[0], est[1]), (
+                jax.tree.map(lambda x: x[0], aux), jax.tree.map(lambda x: x[1], aux))
+            current = state._replace(log_estimate=cur_log_est, aux=cur_aux)
+        else:
+            new_log_est, new_aux = _call(log_estimate_fn, has_aux, key_estimate, new_position, new_noise)
+            current = state
         new_log_prior = jnp.asarray(
             logprior_fn(new_position) if logprior_fn else 0.0, jnp.float32
         )
-
-        if refresh_current:  # MCwM: a fresh estimate for the current point too
-            cur_log_est, cur_aux = _call(log_estimate_fn, has_aux, key_refresh, state.position)
-            current = state._replace(log_estimate=cur_log_est, aux=cur_aux)
-        else:
-            current = state
 
         proposed = PseudoMarginalState(new_position, new_log_est, new_log_prior, new_aux,
                                        () if new_noise is None else new_noise)
