@@ -115,6 +115,7 @@ def print_noise(idata, model, seed: int) -> None:
         print(f"warning: far above the efficient range: an exact pseudo-marginal chain sticks after a "
               f"lucky over-estimate. `cameo-mcmc tune {model.name}` measures the sd against N; when it "
               f"does not fall with N (returns spread over many units of T) raise T or use --correlation")
-    elif np.median(sd) < lo / 2:
-        print(f"note: far below the efficient range: fewer episodes per estimate would do "
-              f"(`cameo-mcmc tune {model.name}`)")
+    elif np.all(sd == 0):
+        print("note: the final policies are deterministic (every episode the same): the sd at them says "
+              "nothing about the points the chains passed through; `cameo-mcmc tune "
+              f"{model.name} --run OUT` measures it along the run")
