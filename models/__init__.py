@@ -63,7 +63,7 @@ gridworld exact PM, CAMEO and MCwM 7/8 each; the paper presets 0-2/8.
 - K for the grids' default kernel (``grid_probes.py long``: exact PM, cliff, seeds 1-3,
   8 chains each, final policy at step K on 100 episodes): K = 2000, 4000, 8000, 16000
   solved 6, 8, 10, 10 of 24 chains (chains do leave the plateau now and then); K = 8000
-  keeps ``cameo-mcmc run cliff`` under 40 s with the MCwM comparison and the report.
+  keeps ``cameo-mcmc run cliff`` near a minute with the MCwM comparison and the report (55 s here).
 - cartpole (seeds 1, 2, 8 chains, K = 200, MCwM): box prior 1/8 solved, flat 3/8 and 2/8;
   T = 5, 25, 100 worse; exact PM no better.
 - Parallel tempering on the grids (``defaults["tempering"]``, ``--kernel pt-pm``;
