@@ -52,9 +52,12 @@ class UtilityEstimator(NamedTuple):
     temperature: float
     gamma: float
 
-    def estimate(self, rng_key: Array, theta: Array) -> tuple[Array, Trajectories]:
-        """The log-estimate and the episodes it came from (for curiosity or the bootstrap)."""
-        traj = rollout(self.env, self.policy, theta, rng_key, self.num_episodes)
+    def estimate(self, rng_key: Array, theta: Array,
+                 action_uniforms: Array | None = None) -> tuple[Array, Trajectories]:
+        """The log-estimate and the episodes it came from (for curiosity or the bootstrap);
+        ``action_uniforms`` as in ``rollout`` (the correlated kernel's common random numbers)."""
+        traj = rollout(self.env, self.policy, theta, rng_key, self.num_episodes,
+                       action_uniforms=action_uniforms)
         return log_mean_exp_utility(traj.returns(self.gamma), self.temperature), traj
 
     def log_terms(self, rng_key: Array, theta: Array) -> tuple[Array, EpisodeSummary]:
@@ -78,7 +81,5 @@ class UtilityEstimator(NamedTuple):
         the action uniforms are Phi(noise) (common random numbers for theta and theta'); the
         resets and env steps draw from ``rng_key``, fresh each step (on the grids they are
         deterministic, so the noise is all the estimator's randomness)."""
-        traj = rollout(self.env, self.policy, theta, rng_key, self.num_episodes,
-                       action_uniforms=ndtr(noise))
-        g = traj.returns(self.gamma)
-        return log_mean_exp_utility(g, self.temperature), summarize(traj, self.gamma)
+        log_u, traj = self.estimate(rng_key, theta, ndtr(noise))
+        return log_u, summarize(traj, self.gamma)

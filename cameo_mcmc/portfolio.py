@@ -36,18 +36,6 @@ DISTINCT = ("path", "visits", "theta", "none")
 PROFILE = ("mean", "q05", "q25", "median", "q75", "q95", "cvar10", "failure_prob", "path_length")
 
 
-def _candidates(idata, burn_in: float, max_candidates: int):
-    """(chain, draw) of every accepted point after ``burn_in``, evenly thinned."""
-    acc = np.asarray(idata.sample_stats["is_accepted"].values, bool)
-    start = int(burn_in * acc.shape[1])
-    chain, draw = np.nonzero(acc[:, start:])
-    draw = draw + start
-    if len(chain) > max_candidates:
-        pick = np.linspace(0, len(chain) - 1, max_candidates).astype(int)
-        chain, draw = chain[pick], draw[pick]
-    return chain, draw
-
-
 def default_distinct(model) -> str:
     """``"path"`` on the grids, ``"visits"`` on the control tasks."""
     from cameo_mcmc.envs.grids import GridWorld
@@ -112,7 +100,7 @@ def portfolio(idata, model=None, *, solved: bool = False, distinct: str | None =
     if not 0.0 <= min_distance <= 1.0:
         raise ValueError(f"min_distance (a Jensen-Shannon distance) must be in [0, 1], got {min_distance!r}")
 
-    chain, draw = _candidates(idata, burn_in, max_candidates)
+    chain, draw = bh.retained_index(idata.sample_stats["is_accepted"].values, burn_in, max_candidates)
     positions = np.asarray(idata.posterior["theta"].values, np.float32)
     thetas = positions[chain, draw]
     b = bh.evaluate_policies(model, thetas, jax.random.key(seed), num_episodes)

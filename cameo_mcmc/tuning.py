@@ -20,8 +20,8 @@ from typing import Any, Callable, NamedTuple, Sequence
 import jax
 import jax.numpy as jnp
 import numpy as np
+from scipy.special import logsumexp
 
-from .estimators import log_mean_exp_utility
 from .keys import as_key
 from .rollout import batched_rollout
 
@@ -69,10 +69,10 @@ def log_estimate_sd_model(model, thetas, key, candidates: Sequence[int], num_rep
     keys = jax.random.split(key, len(thetas))
     out = np.zeros((len(candidates), len(thetas)))
     for j, theta in enumerate(np.asarray(thetas, np.float32)):  # one theta at a time: memory
-        g = pool(jnp.asarray(theta)[None], keys[j:j + 1]).returns(gamma)[0]
-        for i, n in enumerate(candidates):
-            log_u = log_mean_exp_utility(g[: num_repeats * n].reshape(num_repeats, n), temperature)
-            out[i, j] = float(jnp.std(log_u, ddof=1))
+        g = np.asarray(pool(jnp.asarray(theta)[None], keys[j:j + 1]).returns(gamma)[0], np.float64)
+        for i, n in enumerate(candidates):  # host arithmetic on one copy of the returns
+            log_u = logsumexp(g[: num_repeats * n].reshape(num_repeats, n) / temperature, axis=1) - np.log(n)
+            out[i, j] = float(np.std(log_u, ddof=1))
     return out
 
 

@@ -20,16 +20,25 @@ from cameo_mcmc.envs.grids import MOVES, GridWorld, shortest_paths
 from cameo_mcmc.rollout import batched_rollout
 
 
+def retained_index(accepted: np.ndarray, burn_in: float = 0.5,
+                   max_policies: int = 200) -> tuple[np.ndarray, np.ndarray]:
+    """(chain, draw) of the accepted points after ``burn_in`` (a fraction of the draws), in
+    chain-then-draw order, evenly thinned to at most ``max_policies``."""
+    accepted = np.asarray(accepted, bool)
+    start = int(burn_in * accepted.shape[1])
+    chain, draw = np.nonzero(accepted[:, start:])
+    if len(chain) > max_policies:
+        pick = np.linspace(0, len(chain) - 1, max_policies).astype(int)
+        chain, draw = chain[pick], draw[pick]
+    return chain, draw + start
+
+
 def retained(positions: np.ndarray, accepted: np.ndarray, burn_in: float = 0.5,
              max_policies: int = 200) -> np.ndarray:
     """Accepted thetas after ``burn_in`` (a fraction of the draws), evenly thinned to at most
     ``max_policies``; ``[M, D]`` (possibly empty)."""
-    positions, accepted = np.asarray(positions), np.asarray(accepted, bool)
-    start = int(burn_in * positions.shape[1])
-    kept = positions[:, start:][accepted[:, start:]]
-    if len(kept) > max_policies:
-        kept = kept[np.linspace(0, len(kept) - 1, max_policies).astype(int)]
-    return kept
+    chain, draw = retained_index(accepted, burn_in, max_policies)
+    return np.asarray(positions)[chain, draw]
 
 
 def cosine_similarity(thetas: np.ndarray) -> np.ndarray:

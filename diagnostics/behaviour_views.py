@@ -33,9 +33,8 @@ def distinct(order: np.ndarray, visits: np.ndarray, paths=None, *, max_policies:
     (a distinct greedy path on the grids, else visitation JS distance >= ``min_distance``)."""
     from cameo_mcmc.portfolio import select
 
-    if paths is not None:
-        return select(order, "path", thetas=None, visits=visits, paths=paths, min_distance=min_distance)[:max_policies]
-    return select(order, "visits", thetas=None, visits=visits, paths=None, min_distance=min_distance)[:max_policies]
+    how = "visits" if paths is None else "path"
+    return select(order, how, thetas=None, visits=visits, paths=paths, min_distance=min_distance)[:max_policies]
 
 
 def most_different_pair(visits: np.ndarray, idx: list[int]) -> tuple[int, int, float]:

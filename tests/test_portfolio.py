@@ -105,6 +105,12 @@ def test_solved_filter_and_bad_inputs(tmp_path, cartpole_run):
     idata = dg.load(cartpole_run / "samples.nc")
     ds = cm.portfolio(idata, solved=True, num_episodes=5)
     assert np.all(ds["solved"].values == 1)
+    # Without deduplication the filter keeps exactly the candidates that solve (and only
+    # those): a filter that dropped everything, or nothing, fails here.
+    every = cm.portfolio(idata, distinct="none", num_episodes=5)
+    only = cm.portfolio(idata, solved=True, distinct="none", num_episodes=5)
+    assert every.sizes["policy"] == every.attrs["candidates"]
+    assert only.sizes["policy"] == int(every["solved"].sum()) == every.attrs["candidates_solved"]
     assert json.loads(ds.attrs["model_options"])["preset"] == "default"
     with pytest.raises(ValueError, match="distinct='path' needs a grid"):
         cm.portfolio(idata, distinct="path")
