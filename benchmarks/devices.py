@@ -25,6 +25,7 @@ def main() -> None:
     ap.add_argument("--model", default="cartpole")
     ap.add_argument("--steps", type=int, default=None)
     ap.add_argument("--reps", type=int, default=None)
+    ap.add_argument("--summary", help="append the headline figures to this file (cameo-mcmc bench)")
     args = ap.parse_args()
     if "jax" in sys.modules:
         raise RuntimeError("run as a script: the device count is set before JAX starts")
@@ -35,6 +36,7 @@ def main() -> None:
 
     import cameo_mcmc as cm
     from cameo_mcmc import models
+    from summary import record
 
     steps = args.steps or (10 if args.quick else 40)
     reps = args.reps or (2 if args.quick else 3)
@@ -58,6 +60,8 @@ def main() -> None:
                 ts.append(time.perf_counter() - t0)
             times[label] = sorted(ts)[len(ts) // 2]
         print(f"{chains:7d} {times['one']:11.3f} {times['all']:12.3f} {times['one'] / times['all']:8.2f}x", flush=True)
+        record(args.summary, f"sample {args.model} MCwM, {chains} chains: 1 device / {len(devs)} devices",
+               times["one"] / times["all"], goal=">= 1.4x" if len(devs) == 2 else "")
 
 
 if __name__ == "__main__":

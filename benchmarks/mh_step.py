@@ -32,6 +32,7 @@ import cameo_mcmc as cm
 from cameo_mcmc import models
 from cameo_mcmc.keys import stream
 from cameo_mcmc.controllers import cartpole_balancer
+from summary import record
 
 GYM_IDS = {"cartpole": "CartPole-v1", "acrobot": "Acrobot-v1"}
 
@@ -146,6 +147,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--chains", type=int, default=8)
+    ap.add_argument("--summary", help="append the headline figures to this file (cameo-mcmc bench)")
     args = ap.parse_args(argv)
     reps = 5 if args.quick else 11
     gym_steps = 1 if args.quick else 3
@@ -167,6 +169,9 @@ def main(argv=None):
             print(f"{name:9} {where:10} {n:11d} {t_step * 1e3:9.2f} {t_bare * 1e3:9.2f} "
                   f"{t_step / t_bare:9.2f} {t_gym * 1e3:9.0f} {t_gym / t_step:9.0f}"
                   f"   (gym: {n_gym:.0f} env steps/step)")
+            record(args.summary, f"MCwM step {name} {where}: / bare rollouts", t_step / t_bare, goal="~1x")
+            record(args.summary, f"MCwM step {name} {where}: gymnasium Alg. 1 / step", t_gym / t_step,
+                   goal=">= 100x")
 
     print("\nCAMEO steps (curiosity network trained 5 Adam steps of 256 transitions per MH step):")
     head = (f"{'model':9} {'theta':10} {'kernel':16} {'sigma':>5} {'env st/step':>11} {'step ms':>9} "
@@ -187,6 +192,9 @@ def main(argv=None):
                 rows.append((name, where, f"{kernel}@{s}", n, t_step, t_bare, float("nan")))
                 print(f"{name:9} {where:10} {kernel:16} {s:5.2f} {n:11d} {t_step * 1e3:9.2f} "
                       f"{t_bare * 1e3:9.2f} {t_step / t_bare:9.2f} {t_step / t_mcwm:9.2f} {fb:8.2f}")
+                if kernel == "cameo-rollout" and s == sigma:
+                    record(args.summary, f"CAMEO step {name} {where} (Phi 150 units): / bare", t_step / t_bare,
+                           goal="<= 3x" if (name, where) == ("cartpole", "balancing") else "")
     return rows
 
 

@@ -34,6 +34,7 @@ import numpy as np
 
 import cameo_mcmc as cm
 from cameo_mcmc.controllers import cartpole_balancer
+from summary import record
 
 GYM_IDS = {"cartpole": "CartPole-v1", "acrobot": "Acrobot-v1"}
 
@@ -117,6 +118,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="1 gymnasium repetition, 3 JAX ones")
     ap.add_argument("--envs", nargs="+", default=["cartpole", "acrobot"], choices=list(GYM_IDS))
+    ap.add_argument("--summary", help="append the headline figures to this file (cameo-mcmc bench)")
     args = ap.parse_args(argv)
     reps = 3 if args.quick else 7
     print(f"jax {jax.__version__} on {jax.devices()[0].platform}, {len(jax.devices())} device(s); "
@@ -144,6 +146,13 @@ def main(argv=None):
             print(f"{name:9} {f'{chains} x 20':>12} {loop:10.3g} {sync:10.3g} {jx:10.3g} "
                   f"{jx / loop:8.0f} {jx / sync:8.0f} {x2:11.3g} {x2 / loop:8.0f} {x2 / sync:8.0f}"
                   f"   (mean episode {s_jax / (chains * 20):.0f} steps)")
+            if chains == 8:
+                record(args.summary, f"rollouts {name} 8x20: jax / gymnasium loop", jx / loop,
+                       goal=">= 500x" if name == "cartpole" else "")
+                record(args.summary, f"rollouts {name} 8x20: jax / SyncVectorEnv", jx / sync,
+                       goal=">= 200x" if name == "cartpole" else "")
+                if two:
+                    record(args.summary, f"rollouts {name} 8x20 over 2 devices: / loop", x2 / loop)
 
     print("\nEarly exit on prior-draw CartPole thetas (short episodes), 8 chains x 20 episodes:")
     env = cm.envs.make("cartpole")

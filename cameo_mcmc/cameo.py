@@ -29,6 +29,15 @@ f(theta) ∝ p(theta) E[exp((mu G + (1 - mu) L_Phi) / T)] — the way to obtain 
 well-defined stationary law (sample with Phi learning, then freeze and sample again).
 With mu = 1 and no curiosity the kernel is the MCwM kernel of ``cameo_mcmc.mcwm``, step for
 step under the same keys.
+
+The code follows those steps: ``build_kernel``'s ``kernel`` is Algorithm 2 in a few lines
+(propose, ``evaluate``, ``acceptance.metropolis_hastings``, ``train_curiosity``), and the
+evaluation strategies (``EVALUATION_STRATEGIES``: ``fresh_rollouts``, ``importance_sampled``)
+share one signature, ``(config, keys, theta, theta', stored episodes, Phi, T) -> Evaluation``.
+``fresh_rollouts`` simulates theta and theta' in one batched rollout and scores the 2N
+episodes in one Phi pass. Work that cannot change the chain is not done: with lambda = 0 no
+Phi exists; once frozen, Phi's training is skipped (not masked) when no chain trains;
+episodes are carried in the state only where the kernel reuses them.
 """
 
 from __future__ import annotations
@@ -45,6 +54,7 @@ from . import bootstrap as bs
 from . import curiosity as curiosity_net
 from . import hyperparameters as hp
 from .acceptance import metropolis_hastings
+from .batching import when_any
 from .envs.base import Array, Environment
 from .keys import as_key, stream
 from .estimators import log_mean_exp_utility
@@ -66,9 +76,9 @@ CAMEO_HYPERPARAMETERS = (
 class CAMEOState(NamedTuple):
     position: Array  # theta [D]
     log_prior: Array
-    trajectories: Trajectories  # the current point's N episodes (behaviour policy pi_theta)
-    curiosity: curiosity_net.CuriosityState | None  # Phi's parameters, optimiser state, normaliser
-    value: bs.LinearValue  # V of pi_theta for evaluation="td" (refitted every step)
+    trajectories: Trajectories | None  # the current point's N episodes, where the kernel reuses
+    # them (refresh_current=False; tempering's swaps): None otherwise (no dead state)
+    curiosity: curiosity_net.CuriosityState | None  # Phi (None when lambda = 0 or no network)
     step: Array  # int32, MH steps taken (for freeze_after)
 
 
@@ -107,10 +117,15 @@ class CAMEOConfig:
     curiosity_weight: float  # lambda in R = mu G + lambda L (1 - mu: the paper's)
     refresh_current: bool
     evaluation: str
-    curiosity: curiosity_net.Curiosity | None
+    curiosity: curiosity_net.Curiosity | None  # None when lambda = 0: Phi could not matter
     freeze_after: int | None
     ess_threshold: float
     self_normalised: bool
+    store_trajectories: bool = False  # keep the accepted episodes even when refreshing
+
+    @property
+    def keeps_trajectories(self) -> bool:
+        return (not self.refresh_current) or self.store_trajectories
 
 
 def _mean_length(traj: Trajectories) -> Array:
@@ -118,24 +133,172 @@ def _mean_length(traj: Trajectories) -> Array:
 
 
 def init(config: CAMEOConfig, position: Array, rng_key: Array, logprior_fn) -> CAMEOState:
-    """N episodes at ``position`` and a fresh Phi."""
+    """A fresh Phi, and N episodes at ``position`` where the kernel keeps episodes."""
     k_roll, k_phi = jax.random.split(as_key(rng_key))
-    traj = rollout(config.env, config.policy, position, k_roll, config.num_episodes)
+    traj = None
+    if config.keeps_trajectories:
+        traj = rollout(config.env, config.policy, position, k_roll, config.num_episodes)
     phi = None
     if config.curiosity is not None:
         phi = curiosity_net.init(config.curiosity, k_phi, config.env.obs_size, config.env.num_actions)
-    return CAMEOState(
-        position, jnp.asarray(logprior_fn(position), jnp.float32), traj, phi,
-        bs.init_value(config.env.obs_size), jnp.int32(0),
-    )
+    return CAMEOState(position, jnp.asarray(logprior_fn(position), jnp.float32), traj, phi, jnp.int32(0))
 
 
 def score(config: CAMEOConfig, phi: curiosity_net.CuriosityState | None, traj: Trajectories):
-    """(G, L, R = mu G + lambda L) of each episode in ``traj``, L under ``phi``."""
+    """(G, L, R = mu G + lambda L) of each episode in ``traj`` (leading axes ``[..., E]``:
+    one Phi pass over all of them), L under ``phi``."""
     G = traj.returns(config.gamma)
-    L = (curiosity_net.errors(config.curiosity, phi, traj, config.env.num_actions) if phi is not None
-         else jnp.zeros(G.shape[-1]))
+    if phi is None:
+        L = jnp.zeros(G.shape)
+    else:
+        flat = jax.tree.map(lambda x: x.reshape(-1, *x.shape[G.ndim:]), traj)
+        L = curiosity_net.errors(config.curiosity, phi, flat, config.env.num_actions).reshape(G.shape)
     return G, L, config.mu * G + config.curiosity_weight * L
+
+
+# --- the evaluation strategies: (theta, theta') -> both points' log U ------------------------
+
+
+class Estimate(NamedTuple):
+    """One point's log U and the episodes' means it reports."""
+
+    log_utility: Array
+    mean_return: Array
+    curiosity_error: Array
+    mean_length: Array
+
+
+class Evaluation(NamedTuple):
+    """What an evaluation strategy returns for one MH step."""
+
+    current: Estimate
+    proposal: Estimate
+    current_trajectories: Trajectories  # theta's episodes (fresh or stored)
+    proposal_trajectories: Trajectories  # theta''s own, or theta's under IS without fallback
+    scored_errors: Array  # the L of the episodes scored (fed to Phi's error scale)
+    curiosity_reset: Array  # a blown-up L: scored on G alone, Phi to be reset
+    bootstrap_ess: Array
+    used_fallback: Array
+    env_steps: Array
+
+
+def _blown_up(config: CAMEOConfig, L: Array, where: Array | bool = True) -> Array:
+    """Phi diverged: L not finite or beyond ``max_error`` (``where``: only where it counts)."""
+    if config.curiosity is None:
+        return jnp.bool_(False)
+    return where & ~jnp.all(jnp.isfinite(L) & (jnp.abs(L) <= config.curiosity.max_error))
+
+
+def _estimate(config, G, L, R, traj, temperature, reset) -> Estimate:
+    """log U = logsumexp(R / T) - log N, scored on G alone if Phi blew up this step."""
+    L, R = jnp.where(reset, 0.0, L), jnp.where(reset, config.mu * G, R)
+    return Estimate(log_mean_exp_utility(R, temperature), jnp.mean(traj.returns(1.0)),
+                    jnp.mean(L), _mean_length(traj))
+
+
+def fresh_rollouts(config: CAMEOConfig, keys, theta, new_theta, stored, phi, temperature) -> Evaluation:
+    """Algorithm 2 as written: N fresh episodes of theta' and (refreshing) of theta, simulated
+    in one batched rollout and scored by the same Phi in one pass over the 2N episodes."""
+    env, policy, N = config.env, config.policy, config.num_episodes
+    key_estimate, key_refresh = keys
+    if stored is None:  # the proposal first, as MCwM's batched call (same keys, same episodes)
+        both = jax.vmap(lambda th, k: rollout(env, policy, th, k, N))(
+            jnp.stack([new_theta, theta]), jnp.stack([key_estimate, key_refresh]))
+        steps = jnp.sum(both.lengths)
+    else:
+        fresh = rollout(env, policy, new_theta, key_estimate, N)
+        both = jax.tree.map(lambda a, b: jnp.stack([a, b]), fresh, stored)
+        steps = jnp.sum(fresh.lengths)
+    G, L, R = score(config, phi, both)
+    reset = _blown_up(config, L)
+    prop_traj, cur_traj = (jax.tree.map(lambda x: x[i], both) for i in (0, 1))
+    return Evaluation(
+        current=_estimate(config, G[1], L[1], R[1], cur_traj, temperature, reset),
+        proposal=_estimate(config, G[0], L[0], R[0], prop_traj, temperature, reset),
+        current_trajectories=cur_traj, proposal_trajectories=prop_traj,
+        scored_errors=jnp.concatenate([L[1], L[0]]), curiosity_reset=reset,
+        bootstrap_ess=jnp.float32(jnp.nan), used_fallback=jnp.bool_(False), env_steps=steps)
+
+
+def importance_sampled(config: CAMEOConfig, keys, theta, new_theta, stored, phi, temperature) -> Evaluation:
+    """Sec. IV-B: N fresh episodes of theta score theta' too, by importance sampling
+    (``"bootstrap"``) or the first-order TD estimator (``"td"``); where the weights' ESS is
+    below ``ess_threshold * N`` the proposal gets N fresh episodes of its own (the fallback)."""
+    env, policy, N, mu, lam, gamma = (config.env, config.policy, config.num_episodes,
+                                      config.mu, config.curiosity_weight, config.gamma)
+    key_estimate, key_refresh = keys
+    cur_traj = rollout(env, policy, theta, key_refresh, N)
+    G_cur, L_cur, R_cur = score(config, phi, cur_traj)
+    reset = _blown_up(config, L_cur)
+    L_cur, R_cur = jnp.where(reset, 0.0, L_cur), jnp.where(reset, mu * G_cur, R_cur)
+
+    log_w = bs.log_weights(policy, new_theta, cur_traj)
+    ess = bs.effective_sample_size(log_w)
+    fallback = ess < config.ess_threshold * N
+    if config.evaluation == "bootstrap":
+        log_u_is = bs.log_is_utility(log_w, R_cur, temperature, config.self_normalised)
+        ret_is = bs.is_mean(log_w, cur_traj.returns(1.0))
+        err_is = bs.is_mean(log_w, L_cur)  # the IS estimate the target used
+    else:  # "td": first-order return estimate on theta's episodes, V refitted every step
+        value = bs.fit_value(cur_traj, gamma)
+        G_td = bs.td_first_order_returns(policy, new_theta, cur_traj, value, gamma)
+        # The proposal's L is theta's L, unweighted (zeroth order): what is reported too.
+        log_u_is = log_mean_exp_utility(mu * G_td + lam * L_cur, temperature)
+        ret_is = jnp.mean(G_td) if gamma == 1.0 else bs.is_mean(log_w, cur_traj.returns(1.0))
+        err_is = jnp.mean(L_cur)
+
+    fresh = rollout(env, policy, new_theta, key_estimate, N, active=fallback)
+    G_f, L_f, R_f = score(config, phi, fresh)
+    late = _blown_up(config, L_f, fallback) & ~reset  # only the fallback episodes' L blew up
+    reset = reset | late
+    current = _estimate(config, G_cur, L_cur, R_cur, cur_traj, temperature, late)
+    own = _estimate(config, G_f, L_f, R_f, fresh, temperature, late)
+    importance = Estimate(log_u_is, ret_is, err_is, bs.is_mean(log_w, cur_traj.lengths.astype(jnp.float32)))
+    return Evaluation(
+        current=current,
+        proposal=jax.tree.map(lambda f, i: jnp.where(fallback, f, i), own, importance),
+        current_trajectories=cur_traj,
+        proposal_trajectories=jax.tree.map(lambda f, c: jnp.where(fallback, f, c), fresh, cur_traj),
+        scored_errors=L_cur, curiosity_reset=reset,
+        bootstrap_ess=ess, used_fallback=fallback,
+        env_steps=jnp.sum(cur_traj.lengths) + jnp.sum(fresh.lengths))
+
+
+EVALUATION_STRATEGIES = {"rollout": fresh_rollouts, "bootstrap": importance_sampled, "td": importance_sampled}
+
+
+# --- Phi's update --------------------------------------------------------------------------
+
+
+def train_curiosity(config: CAMEOConfig, rng_key: Array, phi, step: Array, ev: Evaluation,
+                    accepted: Array):
+    """Phi after the MH test (``(phi, loss, nonfinite, trained)``): reset if it blew up,
+    error scale and weights trained on the proposal's episodes (the paper) or the accepted
+    point's, unless frozen (``freeze_after``). The training is skipped, not masked, once no
+    chain trains (``batching.when_any``)."""
+    cfg, A = config.curiosity, config.env.num_actions
+    fresh_phi = curiosity_net.init(cfg, stream(rng_key, "reset"), config.env.obs_size, A)
+    phi = jax.tree.map(lambda f, p: jnp.where(ev.curiosity_reset, f, p), fresh_phi, phi)
+    enabled = jnp.bool_(True) if config.freeze_after is None else step < config.freeze_after
+    enabled = enabled & ~ev.curiosity_reset
+    phi = curiosity_net.update_error_scale(cfg, phi, ev.scored_errors, enabled)
+    if cfg.train_on == "proposal":
+        traj = ev.proposal_trajectories
+    else:
+        traj = jax.tree.map(lambda p, c: jnp.where(accepted, p, c),
+                            ev.proposal_trajectories, ev.current_trajectories)
+
+    def train(phi, key, traj, enabled):
+        return curiosity_net.update(cfg, phi, key, traj, A, enabled)
+
+    def frozen(phi, key, traj, enabled):
+        return phi, curiosity_net.CuriosityUpdate(jnp.float32(jnp.nan), jnp.bool_(False))
+
+    phi, upd = when_any(enabled, train, frozen, phi, stream(rng_key, "train"), traj, enabled)
+    return phi, upd.loss, upd.nonfinite, enabled
+
+
+# --- the kernel ------------------------------------------------------------------------------
 
 
 def build_kernel(config: CAMEOConfig):
@@ -144,120 +307,44 @@ def build_kernel(config: CAMEOConfig):
     ``inverse_temperature`` beta tempers the utility: U = exp(beta R / T) (the temperature
     T / beta), what a parallel-tempering level runs (``cameo_mcmc.tempering``); beta = 1 is
     the kernel above, bit for bit."""
-    env, policy, N, mu, gamma = (config.env, config.policy, config.num_episodes,
-                                 config.mu, config.gamma)
-    lam = config.curiosity_weight
-    A = env.num_actions
+    evaluate = EVALUATION_STRATEGIES[config.evaluation]
 
     def kernel(rng_key: Array, state: CAMEOState, logprior_fn,
                inverse_temperature: Array | float = 1.0) -> tuple[CAMEOState, CAMEOInfo]:
+        """Algorithm 2: propose, evaluate both points, accept, train Phi."""
         rng_key = as_key(rng_key)
-        temperature = config.temperature / inverse_temperature
-        score_ = lambda phi, traj: score(config, phi, traj)  # noqa: E731
-
-        def broken(L, where=True):  # a blown-up Phi: L not finite or beyond max_error
-            if config.curiosity is None:
-                return jnp.bool_(False)
-            return where & ~jnp.all(jnp.isfinite(L) & (jnp.abs(L) <= config.curiosity.max_error))
         key_proposal, key_accept = jax.random.split(rng_key, 2)
-        key_estimate, key_refresh = jax.random.split(stream(rng_key, "estimate"), 2)  # as pseudo_marginal
-        key_train = stream(rng_key, "train")
-
+        keys_estimate = tuple(jax.random.split(stream(rng_key, "estimate"), 2))  # as pseudo_marginal
+        temperature = config.temperature / inverse_temperature
         theta = state.position
+
         new_theta = theta + normal_step(config.sigma)(key_proposal, theta)
         new_log_prior = jnp.asarray(logprior_fn(new_theta), jnp.float32)
-
-        fresh_current = config.refresh_current or config.evaluation != "rollout"
-        if fresh_current:
-            cur_traj = rollout(env, policy, theta, key_refresh, N)
-        else:
-            cur_traj = state.trajectories
-        phi = state.curiosity
-        G_cur, L_cur, R_cur = score_(phi, cur_traj)
-        value = state.value
-        if config.evaluation == "rollout":
-            prop_traj = rollout(env, policy, new_theta, key_estimate, N)
-            G_p, L_p, R_p = score_(phi, prop_traj)
-            reset = broken(L_cur) | broken(L_p)
-        else:
-            reset = broken(L_cur)
-        # A blown-up Phi: this step is scored on G alone (both points alike), Phi is reset below.
-        L_cur = jnp.where(reset, 0.0, L_cur)
-        R_cur = jnp.where(reset, mu * G_cur, R_cur)
-        log_u_cur = log_mean_exp_utility(R_cur, temperature)
-
-        if config.evaluation == "rollout":
-            L_p = jnp.where(reset, 0.0, L_p)
-            R_p = jnp.where(reset, mu * G_p, R_p)
-            log_u_new = log_mean_exp_utility(R_p, temperature)
-            prop_return = jnp.mean(prop_traj.returns(1.0))
-            prop_error, prop_length = jnp.mean(L_p), _mean_length(prop_traj)
-            ess, fallback = jnp.float32(jnp.nan), jnp.bool_(False)
-        else:
-            log_w = bs.log_weights(policy, new_theta, cur_traj)
-            ess = bs.effective_sample_size(log_w)
-            fallback = ess < config.ess_threshold * N
-            if config.evaluation == "bootstrap":
-                log_u_is = bs.log_is_utility(log_w, R_cur, temperature, config.self_normalised)
-                ret_is = bs.is_mean(log_w, cur_traj.returns(1.0))
-                err_is = bs.is_mean(log_w, L_cur)  # the IS estimate the target used
-            else:  # "td": first-order return estimate on theta's episodes
-                value = bs.fit_value(cur_traj, gamma)
-                G_td = bs.td_first_order_returns(policy, new_theta, cur_traj, value, gamma)
-                # The proposal's L is theta's L, unweighted (zeroth order): what is reported too.
-                log_u_is = log_mean_exp_utility(mu * G_td + lam * L_cur, temperature)
-                ret_is = jnp.mean(G_td) if gamma == 1.0 else bs.is_mean(log_w, cur_traj.returns(1.0))
-                err_is = jnp.mean(L_cur)
-            fresh = rollout(env, policy, new_theta, key_estimate, N, active=fallback)
-            G_f, L_f, R_f = score_(phi, fresh)
-            late = broken(L_f, fallback) & ~reset  # only the fallback episodes' L blew up
-            L_f, R_f = jnp.where(late, 0.0, L_f), jnp.where(late, mu * G_f, R_f)
-            log_u_cur = jnp.where(late, log_mean_exp_utility(mu * G_cur, temperature), log_u_cur)
-            reset = reset | late
-            log_u_new = jnp.where(fallback, log_mean_exp_utility(R_f, temperature), log_u_is)
-            prop_return = jnp.where(fallback, jnp.mean(fresh.returns(1.0)), ret_is)
-            prop_error = jnp.where(fallback, jnp.mean(L_f), err_is)
-            prop_length = jnp.where(fallback, _mean_length(fresh),
-                                    bs.is_mean(log_w, cur_traj.lengths.astype(jnp.float32)))
-            # The proposal's own episodes if it got some, else theta's (the IS sample).
-            prop_traj = jax.tree.map(lambda f, c: jnp.where(fallback, f, c), fresh, cur_traj)
-
-        (new_position, new_lp), accepted, p_accept, nonfinite = metropolis_hastings(
-            key_accept, log_u_new, new_log_prior, log_u_cur, state.log_prior,
-            (theta, state.log_prior), (new_theta, new_log_prior))
-        pick = lambda a, b: jax.tree.map(lambda x, y: jnp.where(accepted, x, y), a, b)  # noqa: E731
-        kept_traj = pick(prop_traj, cur_traj)
-
-        # Phi's update, after the MH test: on the proposal's episodes (paper) or the kept ones.
-        phi_loss, phi_bad, trained = jnp.float32(jnp.nan), jnp.bool_(False), jnp.bool_(False)
+        stored = None if config.refresh_current else state.trajectories
+        ev = evaluate(config, keys_estimate, theta, new_theta, stored, state.curiosity, temperature)
+        (position, log_prior), accepted, p_accept, nonfinite = metropolis_hastings(
+            key_accept, ev.proposal.log_utility, new_log_prior, ev.current.log_utility,
+            state.log_prior, (theta, state.log_prior), (new_theta, new_log_prior))
+        phi, loss, phi_bad, trained = state.curiosity, jnp.float32(jnp.nan), jnp.bool_(False), jnp.bool_(False)
         if phi is not None:
-            fresh_phi = curiosity_net.init(config.curiosity, stream(rng_key, "reset"), env.obs_size, A)
-            phi = jax.tree.map(lambda f, p: jnp.where(reset, f, p), fresh_phi, phi)
-            enabled = jnp.bool_(True) if config.freeze_after is None else state.step < config.freeze_after
-            enabled = enabled & ~reset
-            scored = jnp.concatenate([L_cur, L_p]) if config.evaluation == "rollout" else L_cur
-            phi = curiosity_net.update_error_scale(config.curiosity, phi, scored, enabled)
-            train_traj = prop_traj if config.curiosity.train_on == "proposal" else kept_traj
-            phi, upd = curiosity_net.update(config.curiosity, phi, key_train, train_traj, A, enabled)
-            phi_loss, phi_bad, trained = upd.loss, upd.nonfinite, enabled
+            phi, loss, phi_bad, trained = train_curiosity(config, rng_key, phi, state.step, ev, accepted)
 
-        steps_run = jnp.sum(cur_traj.lengths) * fresh_current
-        if config.evaluation == "rollout":
-            steps_run = steps_run + jnp.sum(prop_traj.lengths)
-        else:
-            steps_run = steps_run + jnp.sum(fresh.lengths)
-        new_state = CAMEOState(new_position, new_lp, kept_traj, phi, value, state.step + 1)
+        kept = None
+        if config.keeps_trajectories:
+            kept = jax.tree.map(lambda p, c: jnp.where(accepted, p, c),
+                                ev.proposal_trajectories, ev.current_trajectories)
+        new_state = CAMEOState(position, log_prior, kept, phi, state.step + 1)
+        cur, prop = ev.current, ev.proposal
         info = CAMEOInfo(
             acceptance_rate=p_accept, is_accepted=accepted, is_nonfinite=nonfinite,
-            current_log_utility=log_u_cur, proposal_log_utility=log_u_new,
-            current_mean_return=jnp.mean(cur_traj.returns(1.0)), proposal_mean_return=prop_return,
-            current_curiosity_error=jnp.mean(L_cur), proposal_curiosity_error=prop_error,
-            current_mean_length=_mean_length(cur_traj), proposal_mean_length=prop_length,
+            current_log_utility=cur.log_utility, proposal_log_utility=prop.log_utility,
+            current_mean_return=cur.mean_return, proposal_mean_return=prop.mean_return,
+            current_curiosity_error=cur.curiosity_error, proposal_curiosity_error=prop.curiosity_error,
+            current_mean_length=cur.mean_length, proposal_mean_length=prop.mean_length,
             log_prior=state.log_prior, proposal_log_prior=new_log_prior,
-            bootstrap_ess=ess, used_fallback=fallback,
-            curiosity_loss=phi_loss, curiosity_nonfinite=phi_bad, curiosity_trained=trained,
-            curiosity_reset=reset,
-            env_steps=steps_run.astype(jnp.int32),
+            bootstrap_ess=ev.bootstrap_ess, used_fallback=ev.used_fallback,
+            curiosity_loss=loss, curiosity_nonfinite=phi_bad, curiosity_trained=trained,
+            curiosity_reset=ev.curiosity_reset, env_steps=ev.env_steps.astype(jnp.int32),
         )
         return new_state, info
 
@@ -314,6 +401,8 @@ def configure(model, **hyper: Any) -> tuple[CAMEOConfig, Any, dict]:
             raise ValueError(f"freeze_after must be an integer >= 0 or None, got {fa!r}")
     if not 0.0 < float(h["ess_threshold"]) <= 1.0:
         raise ValueError(f"ess_threshold must be in (0, 1], got {h['ess_threshold']!r}")
+    if weight == 0.0:  # L cannot change the target: no Phi is built, trained or evaluated
+        h["curiosity"] = None
     prior = h.pop("prior", None) or model.prior
     as_log_prior(prior)  # validated here, not inside a trace
     config = CAMEOConfig(

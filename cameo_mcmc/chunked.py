@@ -19,24 +19,25 @@ import jax.numpy as jnp
 from .envs.base import Array
 
 
-def masked_time_mean(fn: Callable, params, xs: tuple, mask: Array, chunk: int) -> Array:
+def masked_time_mean(fn: Callable, params, xs: tuple, mask: Array, chunk: int,
+                     max_rows: int | None = None) -> Array:
     """``sum_t mask[e, t] * fn(params, *x[:, t]) / max(1, sum_t mask[e, t])``, ``[E]``.
 
     ``fn(params, *slices)`` maps time slices ``[E, c, ...]`` of each array in ``xs`` to
     ``[E, c]``; ``params`` is a pytree (e.g. network weights) shared by the episodes.
+    Chunks are ``chunk`` steps long, or shorter so that one chunk of the whole batch (chains
+    x episodes x steps) has at most ``max_rows`` rows: what keeps a wide layer's activations
+    in cache whatever the batch (vmapped chains, 2N fused episodes).
     """
-    H = mask.shape[-1]
-    c = max(1, min(chunk, H))
-    n_chunks = -(-H // c)
 
     @jax.custom_batching.custom_vmap
     def total(params, xs, mask):
-        return _total(fn, c, n_chunks, jax.tree.map(lambda x: x[None], params),
+        return _total(fn, chunk, max_rows, jax.tree.map(lambda x: x[None], params),
                       jax.tree.map(lambda x: x[None], xs), mask[None])[0]
 
     @total.def_vmap
     def rule(axis_size, in_batched, params, xs, mask):
-        return _rule(fn, c, n_chunks, axis_size, in_batched, params, xs, mask)
+        return _rule(fn, chunk, max_rows, axis_size, in_batched, params, xs, mask)
 
     sums = total(params, xs, mask)
     return sums / jnp.maximum(mask.sum(-1), 1)
@@ -47,16 +48,18 @@ def _broadcast(tree, batched, size):
         lambda x, b: x if b else jnp.broadcast_to(x, (size, *x.shape)), tree, batched)
 
 
-def _rule(fn, c, n_chunks, axis_size, in_batched, params, xs, mask):
+def _rule(fn, chunk, max_rows, axis_size, in_batched, params, xs, mask):
     p_b, xs_b, m_b = in_batched
     params, xs, mask = (_broadcast(t, b, axis_size) for t, b in
                         ((params, p_b), (xs, xs_b), (mask, m_b)))
-    return _total(fn, c, n_chunks, params, xs, mask), True
+    return _total(fn, chunk, max_rows, params, xs, mask), True
 
 
-def _total(fn, c, n_chunks, params, xs, mask):
+def _total(fn, chunk, max_rows, params, xs, mask):
     """Batched over a leading chain axis B: params [B, ...], xs [B, E, H, ...], mask [B, E, H]."""
-    H = mask.shape[-1]
+    B, E, H = mask.shape
+    c = max(1, min(chunk, H) if max_rows is None else min(chunk, H, max_rows // (B * E)))
+    n_chunks = -(-H // c)
     pad = n_chunks * c - H
     if pad:
         xs = jax.tree.map(lambda x: jnp.pad(x, [(0, 0), (0, 0), (0, pad)] + [(0, 0)] * (x.ndim - 3)), xs)

@@ -38,6 +38,8 @@ barrier Lambda, their Sec. 5), and suggests K ~ 2 Lambda + 1.
 
 from __future__ import annotations
 
+import dataclasses
+
 from typing import Any, Callable, NamedTuple
 
 import jax
@@ -315,7 +317,9 @@ def as_top_level_api(
 def cameo_replica(config, logprior_fn: Callable, reference_fn: Callable | None = None,
                   reference_power: float = 1.0) -> Replica:
     """CAMEO at level beta: U = exp(beta R / T); Phi (and the step count that freezes it)
-    stays with the level, the replica (theta, its episodes, the TD value) travels."""
+    stays with the level, the replica (theta and its episodes) travels. The kernel keeps the
+    accepted episodes even when it refreshes them, because a swap scores them."""
+    config = dataclasses.replace(config, store_trajectories=True)
     kernel = _cameo_kernel(config)
     level_prior = _level_prior(logprior_fn, reference_fn, reference_power)
 

@@ -95,6 +95,50 @@ def test_freeze_after_stops_training_at_step_k():
     np.testing.assert_array_equal(np.asarray(at7.num_updates), 7 * 5)  # 5 Adam steps per MH step
 
 
+def test_fused_evaluation_scores_each_point_on_its_own_episodes():
+    """One batched rollout of (theta', theta) and one Phi pass over the 2N episodes give the
+    estimates two separate rollouts and two separate Phi passes give. Fails if the halves of
+    the fused batch were swapped (theta scored on theta''s episodes), if the keys differed
+    from the documented use, or if the fused pass changed L."""
+    from cameo_mcmc.cameo import configure, build_kernel, init
+    from cameo_mcmc.keys import stream
+    m = models.get("cartpole", preset="paper")
+    config, prior, _ = configure(m, num_episodes=6, curiosity=dict(aggregation="standardised"))
+    lp = m.log_prior
+    state = init(config, m.policy.init(jax.random.key(4)), jax.random.key(5), lp)
+    state, _ = jax.jit(lambda k, s: build_kernel(config)(k, s, lp))(jax.random.key(6), state)  # Phi has trained
+    key = jax.random.key(7)
+    _, info = jax.jit(lambda k, s: build_kernel(config)(k, s, lp))(key, state)
+    key_proposal, _ = jax.random.split(key)
+    key_estimate, key_refresh = jax.random.split(stream(key, "estimate"))
+    theta = state.position
+    new_theta = theta + config.sigma * jax.random.normal(key_proposal, theta.shape)
+    for th, k, got in ((theta, key_refresh, info.current_log_utility),
+                       (new_theta, key_estimate, info.proposal_log_utility)):
+        traj = cm.rollout(m.env, m.policy, th, k, 6)
+        R = config.mu * traj.returns(1.0) + config.curiosity_weight * cur.errors(
+            config.curiosity, state.curiosity, traj, 2)
+        np.testing.assert_allclose(got, log_mean_exp_utility(R, config.temperature), rtol=1e-5)
+
+
+def test_no_dead_state_or_work():
+    """lambda = 0 (mu = 1 under Eq. 5) builds no Phi; a refreshing kernel carries no episodes;
+    pt-cameo keeps them (its swaps score them). Fails if dead state came back into the
+    state, or if the tempered replica lost the episodes its swap needs."""
+    m = models.get("cartpole")
+    alg = cm.cameo(m, mu=1.0, curiosity=cur.Curiosity(), num_episodes=3)
+    s = alg.init(m.policy.init(jax.random.key(0)), jax.random.key(1))
+    assert s.curiosity is None and s.trajectories is None
+    assert alg.hyperparameters["curiosity"] is None
+    s = cm.cameo(m, refresh_current=True, num_episodes=3).init(m.policy.init(jax.random.key(0)), jax.random.key(1))
+    assert s.curiosity is not None and s.trajectories is None
+    s = cm.cameo(m, refresh_current=False, num_episodes=3).init(m.policy.init(jax.random.key(0)), jax.random.key(1))
+    assert s.trajectories.obs.shape == (3, m.env.max_steps, 4)
+    pt = cm.tempering.tempered(m, "cameo", num_levels=2, num_episodes=3, refresh_current=True)
+    st = pt.init(m.policy.init(jax.random.key(0)), jax.random.key(1))
+    assert st.replicas.trajectories.obs.shape == (2, 3, m.env.max_steps, 4)
+
+
 def test_is_estimate_agrees_with_fresh_rollouts():
     """Bootstrap's importance-sampling estimate of E_theta'[exp(G / T)] on the gridworld
     agrees with a large fresh-rollout estimate within its standard error."""

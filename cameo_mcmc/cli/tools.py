@@ -39,16 +39,30 @@ def demo_command(args: argparse.Namespace) -> int:
 
 def bench_command(args: argparse.Namespace) -> int:
     import subprocess
+    import tempfile
 
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # the checkout
-    scripts = [os.path.join(root, "benchmarks", f) for f in ("rollouts.py", "mh_step.py", "correlated_pm.py", "devices.py")]
+    names = ("rollouts.py", "mh_step.py", "devices.py", "throughput.py", "correlated_pm.py")
+    scripts = [os.path.join(root, "benchmarks", f) for f in names]
     if not all(os.path.exists(p) for p in scripts):
         raise CLIError("the benchmarks/ folder is not next to the package (run from a source checkout)")
-    for p in scripts:
-        print(f"== {os.path.relpath(p, root)}", flush=True)
-        rc = subprocess.call([sys.executable, p] + (["--quick"] if args.quick else []))
-        if rc:
-            return rc
+    sys.path.insert(0, os.path.join(root, "benchmarks"))
+    from summary import table
+
+    import jax
+
+    with tempfile.TemporaryDirectory() as tmp:
+        summary = os.path.join(tmp, "summary.jsonl")
+        for p in scripts:
+            print(f"== {os.path.relpath(p, root)}", flush=True)
+            extra = ["--summary", summary] if not p.endswith("correlated_pm.py") else []
+            rc = subprocess.call([sys.executable, p] + (["--quick"] if args.quick else []) + extra)
+            if rc:
+                return rc
+        print(f"\n== summary: one run, jax {jax.__version__}, backend {jax.default_backend()} "
+              f"({jax.devices()[0].device_kind}), {os.cpu_count()} CPU cores (the 'over 2 devices' "
+              f"and '1 device / 2 devices' rows split this host into 2 XLA devices)")
+        print(table(summary))
     return 0
 
 
