@@ -1,46 +1,76 @@
-"""Where a CAMEO step's time goes: cartpole, 8 chains x 20 balancing episodes.
+"""Where a CAMEO step's time goes: cartpole, 8 chains x N = 20 episodes, the paper's Phi.
 
     python benchmarks/cameo_cost.py
 
-Times one vmapped ``cameo`` step (median of 7) without the curiosity network, with it but
-no training (scoring both points with Phi), with the default 5 Adam steps of 256
-transitions, and with minibatches of 128.
+Side by side, interleaved (median of 11), for prior-draw thetas (short episodes) and a
+balancing controller (500-step episodes), the pieces of one vmapped step of
+``cameo(model)`` (evaluation="rollout", refresh_current=True) timed on their own:
+  rollout 2N      theta and theta' in one batched rollout (what the step simulates)
+  Phi pass 2N     L of the 2N episodes (``cameo.score``: one pass, chunks of <= 320 rows)
+  Phi update      ``curiosity.update``: normaliser + 5 Adam steps on 256 transitions
+  Phi 0 steps     the same with no Adam step (normaliser, sampling set-up)
+  step            the whole kernel step, and step / rollout 2N
 """
 
-import time
+from __future__ import annotations
+
+import dataclasses
+import importlib
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 import cameo_mcmc as cm
+from cameo_mcmc import curiosity as cn
 from cameo_mcmc import models
 from cameo_mcmc.controllers import cartpole_balancer
+from cameo_mcmc.priors import as_log_prior
+from timing import interleaved
 
-SETTINGS = [
-    ("no curiosity network (mu = 1)", dict(mu=1.0, curiosity=None)),
-    ("Phi scores both points, no training", dict(curiosity=dict(train_steps=0))),
-    ("default: + 5 Adam steps of 256", {}),
-    ("5 Adam steps of 128", dict(curiosity=dict(batch_size=128))),
-]
+kernel_module = importlib.import_module("cameo_mcmc.cameo")  # the module, not the function
 
 
-def main(chains: int = 8):
+def main(chains: int = 8, reps: int = 11):
     model = models.get("cartpole")
+    config, prior, _ = kernel_module.configure(model)
+    cfg, N = config.curiosity, config.num_episodes
+    lp = as_log_prior(prior)
     base = cartpole_balancer(model.policy, 2.0)
-    thetas = jnp.asarray(base + 0.01 * np.random.default_rng(0).standard_normal((chains, base.size)),
-                         jnp.float32)
-    for label, kw in SETTINGS:
-        alg = cm.cameo(model, **kw)
-        states = jax.jit(jax.vmap(alg.init))(thetas, jax.random.split(jax.random.key(1), chains))
-        step = jax.jit(jax.vmap(alg.step))
-        jax.block_until_ready(step(jax.random.split(jax.random.key(2), chains), states))
-        times = []
-        for r in range(7):
-            t0 = time.perf_counter()
-            jax.block_until_ready(step(jax.random.split(jax.random.key(3 + r), chains), states))
-            times.append(time.perf_counter() - t0)
-        print(f"{label:40} {1e3 * np.median(times):7.1f} ms per step")
+    thetas = {
+        "prior": jax.vmap(model.policy.init)(jax.random.split(jax.random.key(5), chains)),
+        "balancing": jnp.asarray(base + 0.01 * np.random.default_rng(0).standard_normal((chains, base.size)),
+                                 jnp.float32),
+    }
+    pair = jax.vmap(lambda t, k: jax.vmap(lambda tt, kk: cm.rollout(model.env, model.policy, tt, kk, N))(
+        jnp.stack([t, t]), jax.random.split(k)))
+    rollout2 = jax.jit(pair)
+    score = jax.jit(jax.vmap(lambda p, tr: kernel_module.score(config, p, tr)[2]))
+    no_steps = dataclasses.replace(cfg, train_steps=0)
+    update = {c: jax.jit(jax.vmap(lambda p, k, tr, c=c: cn.update(c, p, k, jax.tree.map(lambda x: x[0], tr), 2)))
+              for c in (cfg, no_steps)}
+    kernel = kernel_module.build_kernel(config)
+    step = jax.jit(jax.vmap(lambda k, s: kernel(k, s, lp)))
+    init = jax.jit(jax.vmap(lambda x, k: kernel_module.init(config, x, k, lp)))
+    keys = jax.random.split(jax.random.key(3), chains)
+    print(f"jax {jax.__version__} on {jax.devices()[0].platform}; cartpole, {chains} chains x {N} episodes, "
+          f"Phi {cfg.hidden} units, {cfg.train_steps} Adam steps of {cfg.batch_size}; ms, median of {reps}")
+    for where, th in thetas.items():
+        states = init(th, jax.random.split(jax.random.key(1), chains))
+        phis = states.curiosity
+        both = rollout2(th, keys)
+        fns = {
+            "rollout 2N": lambda: rollout2(th, keys),
+            "Phi pass 2N": lambda: score(phis, both),
+            "Phi update": lambda: update[cfg](phis, keys, both),
+            "Phi 0 steps": lambda: update[no_steps](phis, keys, both),
+            "step": lambda: step(keys, states),
+        }
+        med = {k: 1e3 * v for k, v in interleaved(fns, reps).items()}
+        length = float(both.lengths.mean())
+        print(f"{where:9} (mean episode {length:5.1f} steps): "
+              + ", ".join(f"{k} {v:.2f}" for k, v in med.items())
+              + f"; step / rollout 2N {med['step'] / med['rollout 2N']:.2f}")
 
 
 if __name__ == "__main__":

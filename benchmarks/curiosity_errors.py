@@ -11,14 +11,13 @@ interleaved repetitions.
 
 from __future__ import annotations
 
-import time
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from cameo_mcmc import curiosity as cn
 from cameo_mcmc.chunked import masked_time_mean
+from timing import interleaved
 
 B, H, O = 8, 500, 4
 
@@ -44,18 +43,11 @@ def main(reps: int = 9):
         f = make(rows)
         fns[(rows, "2 calls of 20")] = (lambda f: lambda: (f(phis, *d20), f(phis, *d20)))(f)
         fns[(rows, "1 call of 40")] = (lambda f: lambda: f(phis, *d40))(f)
-    for f in fns.values():
-        jax.block_until_ready(f())
-    times = {k: [] for k in fns}
-    for _ in range(reps):
-        for k, f in fns.items():
-            t0 = time.perf_counter()
-            jax.block_until_ready(f())
-            times[k].append(time.perf_counter() - t0)
+    med = interleaved(fns, reps)
     print(f"jax {jax.__version__} on {jax.devices()[0].platform}; {B} chains x 2 x 20 episodes x {H} steps")
     print(f"{'max_rows':>8} {'2 calls of 20':>14} {'1 call of 40':>13}")
     for rows in (160, 320, 480, 800, 1600):
-        a, b = (1e3 * np.median(times[(rows, w)]) for w in ("2 calls of 20", "1 call of 40"))
+        a, b = (1e3 * med[(rows, w)] for w in ("2 calls of 20", "1 call of 40"))
         print(f"{rows:8d} {a:11.1f} ms {b:10.1f} ms")
 
 
