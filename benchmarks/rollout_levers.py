@@ -18,7 +18,10 @@ here (2026-12-15): 5.0, 13.6, 115 and 771 us per iteration at 20, 160, 1280 and 
 episodes, i.e. ~85 ns per env step from 160 episodes up: the per-element code of the step,
 not a fixed overhead. Every lever inside the generic step was within -20 % / +10 % of the
 library; only the CartPole-specific structure of arrays paid on 500-step episodes: 1.28x and
-1.40x at 8 x 20 (two runs), 1.26x at 64 x 20, 1.04x on prior-draw episodes. Every
+1.40x at 8 x 20 (two runs), 1.26x at 64 x 20, 1.04x on prior-draw episodes. On prior-draw
+episodes (~17 steps) the fixed costs of a call dominate: measured 5.5-7.3 ms for the rollout
+of 8 x 40 episodes (two runs), 3.5-4.5 ms when only the returns are used (what a kernel step
+keeps), of which 1.5-1.7 ms is drawing the 500-step action uniforms up front. Every
 variant's episodes are checked equal to the library's.
 
     python benchmarks/rollout_levers.py
@@ -194,6 +197,14 @@ def main():
         assert bool(jnp.all(soa(th, keys)[1] == ref.actions)), where
         t = timed({**variants, "soa": soa}, (th, keys))
         print(f"{where}: " + ", ".join(f"{k} {v * 1e3:.2f} ms ({t['library'] / v:.2f}x)" for k, v in t.items()))
+    print("prior-draw thetas, 8 chains x 40 episodes (an MCwM step's 2N), ms:")
+    th, E2 = ths["prior"], 2 * E
+    full = jax.jit(jax.vmap(lambda t, k: cm.rollout(env, policy, t, k, E2)))
+    returns_only = jax.jit(jax.vmap(lambda t, k: cm.rollout(env, policy, t, k, E2).returns()))
+    uniforms = jax.jit(jax.vmap(lambda k: jax.random.uniform(k, (env.max_steps, E2))))
+    t = timed({"rollout": full, "rollout, returns only (XLA drops the rest)": returns_only,
+               "the up-front action uniforms alone": lambda t_, k: uniforms(k)}, (th, keys))
+    print("  " + ", ".join(f"{k} {v * 1e3:.2f}" for k, v in t.items()))
     print("time per loop iteration (balancing, 500 iterations) against the batch:")
     for chains in (1, 8, 64, 256):
         th = jnp.asarray(base + 0.01 * np.random.default_rng(0).standard_normal((chains, base.size)), jnp.float32)
