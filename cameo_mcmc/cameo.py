@@ -301,6 +301,22 @@ def train_curiosity(config: CAMEOConfig, rng_key: Array, phi, step: Array, ev: E
 # --- the kernel ------------------------------------------------------------------------------
 
 
+def _info(ev: Evaluation, accepted, p_accept, nonfinite, log_prior, new_log_prior, loss, phi_bad,
+          trained) -> CAMEOInfo:
+    cur, prop = ev.current, ev.proposal
+    return CAMEOInfo(
+        acceptance_rate=p_accept, is_accepted=accepted, is_nonfinite=nonfinite,
+        current_log_utility=cur.log_utility, proposal_log_utility=prop.log_utility,
+        current_mean_return=cur.mean_return, proposal_mean_return=prop.mean_return,
+        current_curiosity_error=cur.curiosity_error, proposal_curiosity_error=prop.curiosity_error,
+        current_mean_length=cur.mean_length, proposal_mean_length=prop.mean_length,
+        log_prior=log_prior, proposal_log_prior=new_log_prior,
+        bootstrap_ess=ev.bootstrap_ess, used_fallback=ev.used_fallback,
+        curiosity_loss=loss, curiosity_nonfinite=phi_bad, curiosity_trained=trained,
+        curiosity_reset=ev.curiosity_reset, env_steps=ev.env_steps.astype(jnp.int32),
+    )
+
+
 def build_kernel(config: CAMEOConfig):
     """``kernel(rng_key, state, logprior_fn, inverse_temperature=1.0) -> (state, info)``.
 
@@ -334,18 +350,7 @@ def build_kernel(config: CAMEOConfig):
             kept = jax.tree.map(lambda p, c: jnp.where(accepted, p, c),
                                 ev.proposal_trajectories, ev.current_trajectories)
         new_state = CAMEOState(position, log_prior, kept, phi, state.step + 1)
-        cur, prop = ev.current, ev.proposal
-        info = CAMEOInfo(
-            acceptance_rate=p_accept, is_accepted=accepted, is_nonfinite=nonfinite,
-            current_log_utility=cur.log_utility, proposal_log_utility=prop.log_utility,
-            current_mean_return=cur.mean_return, proposal_mean_return=prop.mean_return,
-            current_curiosity_error=cur.curiosity_error, proposal_curiosity_error=prop.curiosity_error,
-            current_mean_length=cur.mean_length, proposal_mean_length=prop.mean_length,
-            log_prior=state.log_prior, proposal_log_prior=new_log_prior,
-            bootstrap_ess=ev.bootstrap_ess, used_fallback=ev.used_fallback,
-            curiosity_loss=loss, curiosity_nonfinite=phi_bad, curiosity_trained=trained,
-            curiosity_reset=ev.curiosity_reset, env_steps=ev.env_steps.astype(jnp.int32),
-        )
+        info = _info(ev, accepted, p_accept, nonfinite, state.log_prior, new_log_prior, loss, phi_bad, trained)
         return new_state, info
 
     return kernel
