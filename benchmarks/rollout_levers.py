@@ -3,7 +3,9 @@
 ``rollout``'s inner step at 8 chains x 20 CartPole episodes costs ~14 us per loop iteration
 for 160 env steps, ~85 ns per env step for ~250 FLOPs (env and policy). This script times, side
 by side and interleaved (median of 15), the library's rollout against variants of its loop:
-  copy        the same loop, rewritten here (the variants' baseline)
+  copy        the same loop, rewritten here with the action uniforms drawn for all steps up
+              front (the library before 2026-12-15, and the variants' baseline; the library
+              now computes each chunk's rows in the chunk, the same draws)
   muls        policy forward as broadcast-multiply-sums over the flat [chains, episodes] batch
               instead of vmapped dots (no XNNPACK call per layer)
   two         two-action sampling by a sigmoid instead of softmax + cumsum + take
@@ -19,9 +21,8 @@ episodes, i.e. ~85 ns per env step from 160 episodes up: the per-element code of
 not a fixed overhead. Every lever inside the generic step was within -20 % / +10 % of the
 library; only the CartPole-specific structure of arrays paid on 500-step episodes: 1.28x and
 1.40x at 8 x 20 (two runs), 1.26x at 64 x 20, 1.04x on prior-draw episodes. On prior-draw
-episodes (~17 steps) the fixed costs of a call dominate: measured 5.5-7.3 ms for the rollout
-of 8 x 40 episodes (two runs), 3.5-4.5 ms when only the returns are used (what a kernel step
-keeps), of which 1.5-1.7 ms is drawing the 500-step action uniforms up front. Every
+episodes (~17 steps) the fixed costs of a call dominate; drawing the uniforms chunk by chunk
+is what paid there (the prior-draw table: library against copy, 8 x 40 episodes). Every
 variant's episodes are checked equal to the library's.
 
     python benchmarks/rollout_levers.py
@@ -197,14 +198,15 @@ def main():
         assert bool(jnp.all(soa(th, keys)[1] == ref.actions)), where
         t = timed({**variants, "soa": soa}, (th, keys))
         print(f"{where}: " + ", ".join(f"{k} {v * 1e3:.2f} ms ({t['library'] / v:.2f}x)" for k, v in t.items()))
-    print("prior-draw thetas, 8 chains x 40 episodes (an MCwM step's 2N), ms:")
-    th, E2 = ths["prior"], 2 * E
-    full = jax.jit(jax.vmap(lambda t, k: cm.rollout(env, policy, t, k, E2)))
-    returns_only = jax.jit(jax.vmap(lambda t, k: cm.rollout(env, policy, t, k, E2).returns()))
-    uniforms = jax.jit(jax.vmap(lambda k: jax.random.uniform(k, (env.max_steps, E2))))
-    t = timed({"rollout": full, "rollout, returns only (XLA drops the rest)": returns_only,
-               "the up-front action uniforms alone": lambda t_, k: uniforms(k)}, (th, keys))
-    print("  " + ", ".join(f"{k} {v * 1e3:.2f}" for k, v in t.items()))
+    print("8 chains x 40 episodes (an MCwM step's 2N), only the returns kept (as in a kernel step), ms:")
+    E2 = 2 * E
+    library2 = jax.jit(jax.vmap(lambda t, k: cm.rollout(env, policy, t, k, E2).returns()))
+    copy2 = make(env, policy, E2)
+    upfront2 = jax.jit(lambda t, k: copy2(t, k).returns())
+    for where, th in ths.items():
+        t = timed({"library (rows per chunk)": library2, "copy (uniforms up front)": upfront2}, (th, keys))
+        print(f"  {where}: " + ", ".join(f"{k} {v * 1e3:.2f}" for k, v in t.items())
+              + f"; copy / library {t['copy (uniforms up front)'] / t['library (rows per chunk)']:.2f}")
     print("time per loop iteration (balancing, 500 iterations) against the batch:")
     for chains in (1, 8, 64, 256):
         th = jnp.asarray(base + 0.01 * np.random.default_rng(0).standard_normal((chains, base.size)), jnp.float32)

@@ -4,9 +4,12 @@
 ``lax.scan`` over chunks of ``chunk_size`` steps, each chunk a ``lax.cond`` that skips the
 simulation once every episode has ended (episodes of near-random policies end after ~10 of 500
 steps: a fixed-length scan would be ~98 % padding); episodes are a batch dimension.
-Actions are drawn by inverse CDF from uniforms drawn once per rollout (one per step and
-episode, so results do not depend on ``chunk_size``), which is cheaper than splitting a key
-and calling ``categorical`` every step. Everything after the end of
+Actions are drawn by inverse CDF from the entries of one ``jax.random.uniform`` array per
+rollout (one per step and episode, so results do not depend on ``chunk_size``), which is
+cheaper than splitting a key and calling ``categorical`` every step. Each chunk computes its
+own rows of that array (``uniform_rows``, threefry keys), so chunks skipped by the early exit
+draw nothing: 1.2-1.6x faster on prior-draw episodes than drawing all 500 steps up front,
+0.84-0.98x on 500-step ones (``benchmarks/rollout_levers.py``), the same draws bit for bit. Everything after the end of
 an episode is masked: the state is frozen there, rewards and log-probabilities are zero.
 
 ``rollout`` is vmappable over theta and key, which is how many chains run at once.
@@ -20,6 +23,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.extend.random import threefry2x32_p
 
 from .envs.base import Array, Environment
 from .keys import as_key
@@ -156,6 +160,27 @@ def _uniforms(k_act, num_episodes, max_steps, chunk_size):
     return jax.random.uniform(k_act, (n_chunks * chunk_size, num_episodes)).T
 
 
+def _rows_computable(keys: Array) -> bool:
+    """Whether ``uniform_rows`` reproduces ``jax.random.uniform`` for these keys."""
+    return (jax.config.jax_threefry_partitionable
+            and str(jax.random.key_impl(keys)) == "threefry2x32")
+
+
+def uniform_rows(key: Array, start: Array | int, rows: int, columns: int) -> Array:
+    """Rows ``[start, start + rows)`` of ``jax.random.uniform(key, (R, columns))`` (any R past
+    them), computed on their own, for one threefry key. Partitionable threefry makes entry
+    [t, e] a function of the key and of its flat index t * columns + e alone: the counter pair
+    (0, index) hashed, the two words xor-ed, the top 23 bits the float's mantissa in [1, 2),
+    minus 1 (jax.random's own construction; ``tests/test_rollout.py`` checks it equals
+    jax.random.uniform bit for bit)."""
+    k1, k2 = jax.random.key_data(key)
+    t = jnp.asarray(start, jnp.uint32) + jnp.arange(rows, dtype=jnp.uint32)
+    lo = t[:, None] * jnp.uint32(columns) + jnp.arange(columns, dtype=jnp.uint32)[None, :]
+    b1, b2 = threefry2x32_p.bind(k1, k2, jnp.zeros_like(lo), lo)
+    mantissa = jax.lax.shift_right_logical(b1 ^ b2, jnp.uint32(32 - 23)) | jnp.uint32(0x3F800000)
+    return jnp.maximum(0.0, jax.lax.bitcast_convert_type(mantissa, jnp.float32) - 1.0)
+
+
 @partial(jax.jit, static_argnums=(0, 1, 6, 7))
 def _jax_rollout(env, policy, theta, key, active, uniforms, num_episodes, chunk_size):
     if uniforms is None:
@@ -228,17 +253,24 @@ def _rollout_chains(env, policy, thetas, keys, active, num_episodes, chunk_size,
         obs = keep(nobs, obs)
         return (state, obs, done | term | trunc), out
 
-    # One uniform per (step, episode), drawn up front: the chunking (early exit) does not
-    # change which actions are drawn, and one draw is cheaper than one per chunk or step.
-    if given_uniforms is None:
+    # One uniform per (step, episode), the entries of one jax.random.uniform array per chain:
+    # the chunking (early exit) does not change which actions are drawn. Under threefry each
+    # chunk computes its own rows (a chunk skipped by the early exit draws nothing); other
+    # key implementations draw the whole array up front.
+    lazy = given_uniforms is None and _rows_computable(k_act)
+    if given_uniforms is None and not lazy:
         uniforms = jax.vmap(lambda k: _uniforms(k, E, H, C))(k_act)  # [B, E, H_pad]
-    else:  # [B, E, H]; the padding steps never run (episodes end at max_steps)
+    elif given_uniforms is not None:  # [B, E, H]; the padding steps never run (episodes end at max_steps)
         uniforms = jnp.pad(given_uniforms, ((0, 0), (0, 0), (0, n_chunks * C - H)), constant_values=0.5)
-    uniforms = jnp.moveaxis(uniforms, 2, 0)  # [H_pad, B, E]
+    if not lazy:
+        uniforms = jnp.moveaxis(uniforms, 2, 0)  # [H_pad, B, E]
 
     def run_chunk(inner, i):
         ts = i * C + jnp.arange(C)
-        u = jax.lax.dynamic_slice_in_dim(uniforms, i * C, C, axis=0)  # [C, B, E]
+        if lazy:
+            u = jnp.swapaxes(jax.vmap(lambda k: uniform_rows(k, i * C, C, E))(k_act), 0, 1)  # [C, B, E]
+        else:
+            u = jax.lax.dynamic_slice_in_dim(uniforms, i * C, C, axis=0)  # [C, B, E]
         return jax.lax.scan(one_step, inner, (u, ts))
 
     done0 = jnp.broadcast_to(~active[:, None], (B, E))

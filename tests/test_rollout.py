@@ -147,3 +147,26 @@ def test_given_action_uniforms_reproduce_the_default_draws():
     assert not np.array_equal(np.asarray(other.actions), np.asarray(plain.actions[0]))
     with pytest.raises(ValueError, match="action_uniforms must have shape"):
         cm.rollout(env, policy, thetas[0], keys[0], 5, action_uniforms=u[0, :, :-1])
+
+
+def test_uniform_rows_are_jax_random_uniform_bit_for_bit():
+    """Each chunk of the rollout computes its own rows of the action uniforms
+    (``rollout.uniform_rows``); they must be exactly ``jax.random.uniform``'s entries, or the
+    draws would depend on the early exit. Fails if a JAX upgrade changed threefry's counter
+    layout or the bits-to-float construction (then the rollout must draw up front again)."""
+    from cameo_mcmc.rollout import _rows_computable, uniform_rows
+    for key in (jax.random.key(3), jax.random.PRNGKey(4)):
+        key = cm.keys.as_key(key)
+        assert _rows_computable(key)
+        full = np.asarray(jax.random.uniform(key, (510, 20)))
+        for start, rows in ((0, 50), (50, 50), (460, 50), (7, 3)):
+            np.testing.assert_array_equal(np.asarray(jax.jit(uniform_rows, static_argnums=(2, 3))(
+                key, start, rows, 20)), full[start:start + rows])
+    assert not _rows_computable(jax.random.key(0, impl="rbg"))
+    env = envs.make("cartpole")
+    policy = cm.MLPPolicy.for_env(env)
+    theta = policy.init(jax.random.key(1))
+    rbg = jax.random.key(5, impl="rbg")  # another key implementation: drawn up front
+    a = cm.rollout(env, policy, theta, rbg, 3)
+    b = cm.rollout(env, policy, theta, rbg, 3, action_uniforms=action_uniforms(env, rbg, 3))
+    np.testing.assert_array_equal(a.actions, b.actions)
