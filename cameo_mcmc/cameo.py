@@ -277,8 +277,11 @@ def train_curiosity(config: CAMEOConfig, rng_key: Array, phi, step: Array, ev: E
     point's, unless frozen (``freeze_after``). The training is skipped, not masked, once no
     chain trains (``batching.when_any``)."""
     cfg, A = config.curiosity, config.env.num_actions
-    fresh_phi = curiosity_net.init(cfg, stream(rng_key, "reset"), config.env.obs_size, A)
-    phi = jax.tree.map(lambda f, p: jnp.where(ev.curiosity_reset, f, p), fresh_phi, phi)
+    def reset(phi, key):
+        return curiosity_net.init(cfg, key, config.env.obs_size, A)
+
+    # A fresh Phi only where it blew up (drawn only when some chain needs one).
+    phi = when_any(ev.curiosity_reset, reset, lambda phi, key: phi, phi, stream(rng_key, "reset"))
     enabled = jnp.bool_(True) if config.freeze_after is None else step < config.freeze_after
     enabled = enabled & ~ev.curiosity_reset
     phi = curiosity_net.update_error_scale(cfg, phi, ev.scored_errors, enabled)
