@@ -77,10 +77,6 @@ class LinearValue(NamedTuple):
         return obs @ self.coef[:-1] + self.coef[-1]
 
 
-def init_value(obs_size: int) -> LinearValue:
-    return LinearValue(jnp.zeros(obs_size + 1, jnp.float32))
-
-
 def returns_to_go(traj: Trajectories, gamma: float) -> Array:
     """sum_{k>=t} gamma^(k-t) r_k over valid steps, ``[E, H]``."""
 

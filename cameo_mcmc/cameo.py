@@ -270,6 +270,12 @@ EVALUATION_STRATEGIES = {"rollout": fresh_rollouts, "bootstrap": importance_samp
 # --- Phi's update --------------------------------------------------------------------------
 
 
+def _accepted_trajectories(ev: Evaluation, accepted: Array) -> Trajectories:
+    """The episodes of the point the chain moved to."""
+    return jax.tree.map(lambda p, c: jnp.where(accepted, p, c),
+                        ev.proposal_trajectories, ev.current_trajectories)
+
+
 def train_curiosity(config: CAMEOConfig, rng_key: Array, phi, step: Array, ev: Evaluation,
                     accepted: Array):
     """Phi after the MH test (``(phi, loss, nonfinite, trained)``): reset if it blew up,
@@ -277,6 +283,7 @@ def train_curiosity(config: CAMEOConfig, rng_key: Array, phi, step: Array, ev: E
     point's, unless frozen (``freeze_after``). The training is skipped, not masked, once no
     chain trains (``batching.when_any``)."""
     cfg, A = config.curiosity, config.env.num_actions
+
     def reset(phi, key):
         return curiosity_net.init(cfg, key, config.env.obs_size, A)
 
@@ -285,11 +292,7 @@ def train_curiosity(config: CAMEOConfig, rng_key: Array, phi, step: Array, ev: E
     enabled = jnp.bool_(True) if config.freeze_after is None else step < config.freeze_after
     enabled = enabled & ~ev.curiosity_reset
     phi = curiosity_net.update_error_scale(cfg, phi, ev.scored_errors, enabled)
-    if cfg.train_on == "proposal":
-        traj = ev.proposal_trajectories
-    else:
-        traj = jax.tree.map(lambda p, c: jnp.where(accepted, p, c),
-                            ev.proposal_trajectories, ev.current_trajectories)
+    traj = ev.proposal_trajectories if cfg.train_on == "proposal" else _accepted_trajectories(ev, accepted)
 
     def train(phi, key, traj, enabled):
         return curiosity_net.update(cfg, phi, key, traj, A, enabled)
@@ -348,10 +351,7 @@ def build_kernel(config: CAMEOConfig):
         if phi is not None:
             phi, loss, phi_bad, trained = train_curiosity(config, rng_key, phi, state.step, ev, accepted)
 
-        kept = None
-        if config.keeps_trajectories:
-            kept = jax.tree.map(lambda p, c: jnp.where(accepted, p, c),
-                                ev.proposal_trajectories, ev.current_trajectories)
+        kept = _accepted_trajectories(ev, accepted) if config.keeps_trajectories else None
         new_state = CAMEOState(position, log_prior, kept, phi, state.step + 1)
         info = _info(ev, accepted, p_accept, nonfinite, state.log_prior, new_log_prior, loss, phi_bad, trained)
         return new_state, info

@@ -9,8 +9,9 @@ rollout (one per step and episode, so results do not depend on ``chunk_size``), 
 cheaper than splitting a key and calling ``categorical`` every step. Each chunk computes its
 own rows of that array (``uniform_rows``, threefry keys), so chunks skipped by the early exit
 draw nothing: 1.2-1.6x faster on prior-draw episodes than drawing all 500 steps up front,
-0.84-0.98x on 500-step ones (``benchmarks/rollout_levers.py``), the same draws bit for bit. Everything after the end of
-an episode is masked: the state is frozen there, rewards and log-probabilities are zero.
+0.84-0.98x on 500-step ones (``benchmarks/rollout_levers.py``), the same draws bit for bit.
+Everything after the end of an episode is masked: the state is frozen there, rewards and
+log-probabilities are zero.
 
 ``rollout`` is vmappable over theta and key, which is how many chains run at once.
 """
@@ -258,20 +259,20 @@ def _rollout_chains(env, policy, thetas, keys, active, num_episodes, chunk_size,
     # chunk computes its own rows (a chunk skipped by the early exit draws nothing); other
     # key implementations draw the whole array up front.
     lazy = given_uniforms is None and _rows_computable(k_act)
-    if given_uniforms is None and not lazy:
-        uniforms = jax.vmap(lambda k: _uniforms(k, E, H, C))(k_act)  # [B, E, H_pad]
-    elif given_uniforms is not None:  # [B, E, H]; the padding steps never run (episodes end at max_steps)
+    if given_uniforms is not None:  # [B, E, H]; the padding steps never run (episodes end at max_steps)
         uniforms = jnp.pad(given_uniforms, ((0, 0), (0, 0), (0, n_chunks * C - H)), constant_values=0.5)
+    elif not lazy:
+        uniforms = jax.vmap(lambda k: _uniforms(k, E, H, C))(k_act)  # [B, E, H_pad]
     if not lazy:
         uniforms = jnp.moveaxis(uniforms, 2, 0)  # [H_pad, B, E]
 
-    def run_chunk(inner, i):
-        ts = i * C + jnp.arange(C)
+    def chunk_uniforms(i):  # [C, B, E]
         if lazy:
-            u = jnp.swapaxes(jax.vmap(lambda k: uniform_rows(k, i * C, C, E))(k_act), 0, 1)  # [C, B, E]
-        else:
-            u = jax.lax.dynamic_slice_in_dim(uniforms, i * C, C, axis=0)  # [C, B, E]
-        return jax.lax.scan(one_step, inner, (u, ts))
+            return jnp.swapaxes(jax.vmap(lambda k: uniform_rows(k, i * C, C, E))(k_act), 0, 1)
+        return jax.lax.dynamic_slice_in_dim(uniforms, i * C, C, axis=0)
+
+    def run_chunk(inner, i):
+        return jax.lax.scan(one_step, inner, (chunk_uniforms(i), i * C + jnp.arange(C)))
 
     done0 = jnp.broadcast_to(~active[:, None], (B, E))
     out_shapes = jax.eval_shape(run_chunk, (state0, obs0, done0), 0)[1]
