@@ -22,10 +22,10 @@ import jax.numpy as jnp
 import numpy as np
 
 import cameo_mcmc as cm
-from cameo_mcmc import curiosity as cn
+from cameo_mcmc.episodes import curiosity as cn
 from cameo_mcmc import models
-from cameo_mcmc.controllers import cartpole_balancer
-from cameo_mcmc.priors import as_log_prior
+from cameo_mcmc.episodes.controllers import cartpole_balancer
+from cameo_mcmc.kernels.priors import as_log_prior
 from timing import interleaved
 
 kernel_module = importlib.import_module("cameo_mcmc.cameo")  # the module, not the function

@@ -15,8 +15,8 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from cameo_mcmc import curiosity as cn
-from cameo_mcmc.chunked import masked_time_mean
+from cameo_mcmc.episodes import curiosity as cn
+from cameo_mcmc.episodes.chunked import masked_time_mean
 from timing import interleaved
 
 B, H, O = 8, 500, 4

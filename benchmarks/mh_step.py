@@ -31,7 +31,7 @@ from scipy.special import logsumexp
 import cameo_mcmc as cm
 from cameo_mcmc import models
 from cameo_mcmc.keys import stream
-from cameo_mcmc.controllers import cartpole_balancer
+from cameo_mcmc.episodes.controllers import cartpole_balancer
 from summary import record
 
 GYM_IDS = {"cartpole": "CartPole-v1", "acrobot": "Acrobot-v1"}

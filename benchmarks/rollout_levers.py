@@ -37,8 +37,8 @@ import numpy as np
 
 import cameo_mcmc as cm
 from cameo_mcmc import models
-from cameo_mcmc.rollout import _uniforms, Trajectories
-from cameo_mcmc.controllers import cartpole_balancer
+from cameo_mcmc.episodes.rollout import _uniforms, Trajectories
+from cameo_mcmc.episodes.controllers import cartpole_balancer
 from timing import interleaved
 
 

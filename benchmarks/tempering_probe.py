@@ -17,7 +17,7 @@ import numpy as np
 
 import cameo_mcmc as cm
 from cameo_mcmc import models
-from cameo_mcmc import tempering as pt
+from cameo_mcmc.kernels import tempering as pt
 from cameo_mcmc.diagnostics.inference_data import env_steps
 
 

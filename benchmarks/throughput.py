@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import cameo_mcmc as cm
-from cameo_mcmc.controllers import cartpole_balancer
+from cameo_mcmc.episodes.controllers import cartpole_balancer
 from summary import record
 
 

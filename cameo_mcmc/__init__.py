@@ -1,33 +1,47 @@
-"""cameo-mcmc: sample many optimal RL policies with Metropolis-Hastings (CAMEO, EUSIPCO 2022)."""
+"""cameo-mcmc: sample many optimal RL policies with Metropolis-Hastings (CAMEO, EUSIPCO 2022).
+
+The layers (``docs/design.md``): ``envs`` -> ``episodes`` -> ``kernels`` -> ``sampling`` (the
+core) -> ``models`` -> ``diagnostics`` -> ``portfolio`` -> ``cli`` and ``study``. This module
+is the public facade over all of them.
+"""
+
+import importlib
 
 from . import envs, tempering
-from .estimators import EpisodeSummary, UtilityEstimator, log_mean_exp_utility
-from .cameo import cameo
-from .curiosity import Curiosity
-from .mcwm import mcwm
-from .policy import MLPPolicy
-from .portfolio import load as load_portfolio, load_policy, portfolio, save as save_portfolio
-from .priors import box_log_prior
-from .pseudo_marginal import as_top_level_api as pseudo_marginal
-from .rollout import Trajectories, rollout
-from .sampler import SampleResult, sample, sample_budget
+from .episodes.curiosity import Curiosity
+from .episodes.estimators import EpisodeSummary, UtilityEstimator, log_mean_exp_utility
+from .episodes.policy import MLPPolicy
+from .episodes.rollout import Trajectories, rollout
+from .kernels.base import KernelInfo
+from .kernels.cameo import cameo
+from .kernels.mcwm import mcwm
+from .kernels.priors import box_log_prior
+from .kernels.pseudo_marginal import as_top_level_api as pseudo_marginal
+from .sampling.budget import sample_budget
+from .sampling.driver import sample
+from .sampling.result import SampleResult
 
 __version__ = "0.1.0"
 
-_SUBPACKAGES = ("models", "diagnostics", "reproduce", "bootstrap", "curiosity", "priors", "estimators")
+_LAZY = ("models", "diagnostics", "study")
+_PORTFOLIO = ("portfolio", "load_policy", "load_portfolio", "save_portfolio")
 
 
 def __getattr__(name: str):
-    """``cameo_mcmc.models`` and ``cameo_mcmc.diagnostics`` (and the other modules not
-    shadowed by a function of the same name) load on first use, as numpy's subpackages do."""
-    if name in _SUBPACKAGES:
-        import importlib
-
+    """``models``, ``diagnostics`` and ``study`` (and the portfolio, which needs the first
+    two) load on first use, as numpy's subpackages do: importing the sampler does not
+    import ArviZ's reports."""
+    if name in _LAZY:
         return importlib.import_module(f"{__name__}.{name}")
+    if name in _PORTFOLIO:
+        module = importlib.import_module(f"{__name__}.portfolios")
+        return getattr(module, {"load_portfolio": "load", "save_portfolio": "save"}.get(name, name))
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
+
 __all__ = [
-    "Curiosity", "EpisodeSummary", "MLPPolicy", "load_policy", "load_portfolio", "portfolio", "save_portfolio", "cameo", "SampleResult", "Trajectories", "UtilityEstimator",
-    "box_log_prior", "diagnostics", "envs", "models", "tempering", "log_mean_exp_utility", "mcwm", "pseudo_marginal", "rollout",
-    "sample", "sample_budget", "__version__",
+    "Curiosity", "EpisodeSummary", "KernelInfo", "MLPPolicy", "SampleResult", "Trajectories",
+    "UtilityEstimator", "box_log_prior", "cameo", "diagnostics", "envs", "load_policy", "load_portfolio",
+    "log_mean_exp_utility", "mcwm", "models", "portfolio", "pseudo_marginal", "rollout", "sample",
+    "sample_budget", "save_portfolio", "study", "tempering", "__version__",
 ]

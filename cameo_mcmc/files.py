@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import os
 import tempfile
-from typing import Callable
+from typing import Any, Callable
+
+import numpy as np
 
 
 def atomic_write(path: str | os.PathLike, write: Callable[[str], None], suffix: str = "") -> str:
@@ -26,3 +28,17 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], None], suffix: 
             os.remove(tmp)
         raise
     return path
+
+
+def jsonable(obj: Any) -> Any:
+    """``obj`` with arrays, numpy scalars and tuples made JSON types (anything else: its repr)."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, (np.ndarray, np.generic)) or hasattr(obj, "__array__"):
+        arr = np.asarray(obj)
+        return arr.item() if arr.ndim == 0 else arr.tolist()
+    if isinstance(obj, (str, int, float, bool)) or obj is None:
+        return obj
+    return repr(obj)

@@ -17,7 +17,7 @@ import numpy as np
 from scipy.spatial.distance import jensenshannon
 
 from cameo_mcmc.envs.grids import MOVES, GridWorld, shortest_paths
-from cameo_mcmc.rollout import batched_rollout
+from cameo_mcmc.episodes.rollout import batched_rollout
 
 
 def retained_index(accepted: np.ndarray, burn_in: float = 0.5,
@@ -237,3 +237,23 @@ def final_policies(model, thetas: np.ndarray, rng_key, num_episodes: int = 100):
 def path_kind(env: GridWorld, path: tuple[int, ...]) -> str:
     """"edge"/"safe" for a path that ends on the goal, else "no goal"."""
     return path_risk(env, path) if path and path[-1] == env.goal else "no goal"
+
+
+def select(order: np.ndarray, distinct: str, *, thetas, visits, paths, min_distance: float) -> list[int]:
+    """Indices of the kept policies, in ``order`` (best first), one per behaviour (``distinct``:
+    see the module docstring; ``thetas`` is needed for "theta", ``paths`` for "path")."""
+    if distinct == "none":
+        return list(order)
+    kept: list[int] = []
+    if distinct in ("path", "theta"):
+        seen = set()
+        for i in order:
+            key = paths[i] if distinct == "path" else thetas[i].tobytes()
+            if key not in seen:
+                seen.add(key)
+                kept.append(int(i))
+        return kept
+    for i in order:
+        if all(np.nan_to_num(jensenshannon(visits[i], visits[j], base=2)) >= min_distance for j in kept):
+            kept.append(int(i))
+    return kept

@@ -22,7 +22,9 @@ import numpy as np  # noqa: E402
 from scipy.spatial.distance import jensenshannon  # noqa: E402
 
 from cameo_mcmc.envs.grids import GridWorld  # noqa: E402
-from cameo_mcmc.rollout import batched_rollout  # noqa: E402
+from cameo_mcmc.episodes.rollout import batched_rollout  # noqa: E402
+
+from .behaviour import select  # noqa: E402
 
 COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 
@@ -31,7 +33,6 @@ def distinct(order: np.ndarray, visits: np.ndarray, paths=None, *, max_policies:
              min_distance: float = 0.2) -> list[int]:
     """One policy per behaviour, best first: the same selection as ``cameo_mcmc.portfolio``
     (a distinct greedy path on the grids, else visitation JS distance >= ``min_distance``)."""
-    from cameo_mcmc.portfolio import select
 
     how = "visits" if paths is None else "path"
     return select(order, how, thetas=None, visits=visits, paths=paths, min_distance=min_distance)[:max_policies]

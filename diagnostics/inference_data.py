@@ -18,12 +18,18 @@ from __future__ import annotations
 import json
 import os
 from importlib import metadata as importlib_metadata
-from typing import Any
 
 import arviz as az
 import numpy as np
 
-from cameo_mcmc.files import atomic_write
+from cameo_mcmc.files import atomic_write, jsonable
+from cameo_mcmc.kernels.base import core, kept
+
+# The per-point scalars of an info's ``current_aux`` / ``proposal_aux`` kept in the posterior
+EPISODE_SCALARS = ("mean_return", "mean_length", "curiosity_error")
+# Per-step fields of a kernel's info kept in sample_stats where the kernel has them
+KERNEL_STATS = ("current_nonfinite", "bootstrap_ess", "used_fallback", "curiosity_loss",
+                "curiosity_nonfinite", "curiosity_trained", "curiosity_reset")
 
 PACKAGES = ("cameo-mcmc", "jax", "jaxlib", "blackjax", "numpyro", "arviz", "gymnasium", "optax", "numpy")
 
@@ -32,19 +38,10 @@ def _np(x) -> np.ndarray:
     return np.asarray(x)
 
 
-def _where(accepted, new, old):
-    return np.where(_np(accepted), _np(new), _np(old))
-
-
 def env_steps(infos) -> np.ndarray:
     """Env steps simulated by each step, ``[chain, draw]``, from any of our kernels' infos
     (0 for a generic pseudo-marginal kernel, which runs no episodes of ours)."""
-    if hasattr(infos, "env_steps"):  # cameo
-        return _np(infos.env_steps).astype(np.int64)
-    if hasattr(infos, "current_aux") and hasattr(infos.current_aux, "env_steps"):  # mcwm / pm
-        refreshed = _np(infos.num_estimates) == 2
-        return (_np(infos.proposal_aux.env_steps) + _np(infos.current_aux.env_steps) * refreshed).astype(np.int64)
-    return np.zeros(_np(infos.is_accepted).shape, np.int64)
+    return _np(core(infos).env_steps).astype(np.int64)
 
 
 def package_versions() -> dict[str, str]:
@@ -57,19 +54,6 @@ def package_versions() -> dict[str, str]:
     return out
 
 
-def _jsonable(obj: Any):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, (np.ndarray, np.generic)) or hasattr(obj, "__array__"):
-        arr = np.asarray(obj)
-        return arr.item() if arr.ndim == 0 else arr.tolist()
-    if isinstance(obj, (str, int, float, bool)) or obj is None:
-        return obj
-    return repr(obj)
-
-
 def to_inference_data(result, model=None, *, seed: int | None = None) -> az.InferenceData:
     """Convert a ``cameo_mcmc.sample`` result to InferenceData (see the module docstring)."""
     meta = dict(result.metadata or {})
@@ -80,46 +64,36 @@ def to_inference_data(result, model=None, *, seed: int | None = None) -> az.Infe
     theta = _np(result.positions)
     C, K = theta.shape[:2]
     posterior: dict[str, np.ndarray] = {"theta": theta}
+    c = core(info)
     stats: dict[str, np.ndarray] = {
-        "acceptance_rate": _np(info.acceptance_rate),
-        "is_accepted": _np(info.is_accepted).astype(bool),
-        "is_nonfinite": _np(info.is_nonfinite).astype(bool),
+        "acceptance_rate": _np(c.acceptance_rate),
+        "is_accepted": _np(c.is_accepted).astype(bool),
+        "is_nonfinite": _np(c.is_nonfinite).astype(bool),
+        "log_prior": kept(c, c.proposal_log_prior, c.current_log_prior),
     }
-    acc = stats["is_accepted"]
     kernel = meta.get("kernel", "custom")
-    if hasattr(info, "current_aux") and hasattr(info.current_aux, "mean_return"):  # mcwm / pm
-        cur, prop = info.current_aux, info.proposal_aux
-        posterior["mean_return"] = _where(acc, prop.mean_return, cur.mean_return)
-        posterior["log_utility"] = _where(acc, info.proposal_log_estimate, info.current_log_estimate)
-        posterior["mean_length"] = _where(acc, prop.mean_length, cur.mean_length)
-        stats["proposal_mean_return"] = _np(prop.mean_return)
-        stats["current_nonfinite"] = _np(info.current_nonfinite).astype(bool)
-        stats["log_prior"] = _where(acc, info.proposal_log_prior, info.current_log_prior)
+    cur, prop = getattr(info, "current_aux", ()), getattr(info, "proposal_aux", ())
+    episodes = "mean_return" in getattr(cur, "_fields", ())  # our model kernels' estimates
+    # the log-estimate of the chain's point: log U_N from episodes, or a generic estimator's
+    posterior["log_utility" if episodes else "log_estimate"] = kept(
+        c, c.proposal_log_estimate, c.current_log_estimate)
+    if episodes:
         stats["env_steps"] = env_steps(info)
-    elif hasattr(info, "current_curiosity_error"):  # cameo
-        posterior["mean_return"] = _where(acc, info.proposal_mean_return, info.current_mean_return)
-        posterior["log_utility"] = _where(acc, info.proposal_log_utility, info.current_log_utility)
-        posterior["mean_length"] = _where(acc, info.proposal_mean_length, info.current_mean_length)
-        posterior["curiosity_error"] = _where(acc, info.proposal_curiosity_error, info.current_curiosity_error)
-        stats["proposal_mean_return"] = _np(info.proposal_mean_return)
-        stats["proposal_curiosity_error"] = _np(info.proposal_curiosity_error)
-        stats["log_prior"] = _where(acc, info.proposal_log_prior, info.log_prior)
-        stats["env_steps"] = env_steps(info)
-        stats["bootstrap_ess"] = _np(info.bootstrap_ess)
-        stats["used_fallback"] = _np(info.used_fallback).astype(bool)
-        stats["curiosity_loss"] = _np(info.curiosity_loss)
-        stats["curiosity_nonfinite"] = _np(info.curiosity_nonfinite).astype(bool)
-        stats["curiosity_trained"] = _np(info.curiosity_trained).astype(bool)
-        stats["curiosity_reset"] = _np(info.curiosity_reset).astype(bool)
-    else:  # a generic pseudo-marginal kernel
-        posterior["log_estimate"] = _where(acc, info.proposal_log_estimate, info.current_log_estimate)
-        stats["log_prior"] = _where(acc, info.proposal_log_prior, info.current_log_prior)
+    for name in EPISODE_SCALARS:  # what the kernel's episodes report, at the chain's point
+        if name in getattr(cur, "_fields", ()):
+            posterior[name] = kept(c, getattr(prop, name), getattr(cur, name))
+            if name in ("mean_return", "curiosity_error"):
+                stats[f"proposal_{name}"] = _np(getattr(prop, name))
+    for name in KERNEL_STATS:  # the kernel's own per-step flags and figures
+        if name in getattr(info, "_fields", ()):
+            value = _np(getattr(info, name))
+            stats[name] = value.astype(bool) if value.dtype == np.bool_ else value
     dims = {"theta": ["param"]}
     coords = {}
     hyper = meta.get("hyperparameters", {})
     if tempering is not None:
         betas = [float(b) for b in hyper.get("betas", range(_np(tempering.index).shape[-1]))]
-        stats["env_steps"] = _np(tempering.env_steps).astype(np.int64)
+        stats["env_steps"] = env_steps(tempering)
         stats["level_acceptance_rate"] = _np(tempering.level_acceptance_rate)
         stats["level_mean_return"] = _np(tempering.level_mean_return)
         stats["replica_index"] = _np(tempering.index)
@@ -144,9 +118,9 @@ def to_inference_data(result, model=None, *, seed: int | None = None) -> az.Infe
     moving = kernel in ("cameo", "pt-cameo") and hyper.get("curiosity") is not None
     attrs = {
         "model": getattr(model, "name", meta.get("model") or "custom"),
-        "model_options": json.dumps(_jsonable(getattr(model, "options", {})), sort_keys=True),
+        "model_options": json.dumps(jsonable(getattr(model, "options", {})), sort_keys=True),
         "kernel": kernel,
-        "hyperparameters": json.dumps(_jsonable(hyper), sort_keys=True),
+        "hyperparameters": json.dumps(jsonable(hyper), sort_keys=True),
         "seed": -1 if seed is None else int(seed),
         "num_chains": int(C),
         "num_steps": int(K),
@@ -158,7 +132,7 @@ def to_inference_data(result, model=None, *, seed: int | None = None) -> az.Infe
         "package_versions": json.dumps(package_versions(), sort_keys=True),
     }
     if "tempering_adaptation" in meta:
-        attrs["tempering_adaptation"] = json.dumps(_jsonable(meta["tempering_adaptation"]), sort_keys=True)
+        attrs["tempering_adaptation"] = json.dumps(jsonable(meta["tempering_adaptation"]), sort_keys=True)
         attrs["adaptation_env_steps"] = int(meta.get("adaptation_env_steps", 0))
     for group in ("posterior", "sample_stats"):
         idata[group].attrs.update(attrs)

@@ -17,17 +17,18 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from cameo_mcmc import models
 from cameo_mcmc.envs.grids import GridWorld
 from cameo_mcmc.files import atomic_write
 
 from . import behaviour as bh
+from . import behaviour_views as bv
 from . import plots
 from .summary import acceptance, moving_target_note, round_trips, summary_table, tempering_table, theta_spread
 
 
 def model_from_idata(idata):
     """Rebuild the model a run sampled from its attrs (name and env options)."""
-    from cameo_mcmc import models
 
     attrs = idata.posterior.attrs
     name = attrs.get("model")
@@ -96,7 +97,6 @@ def goal_paths_table(env, paths) -> pd.DataFrame:
 def behaviour_section(model, s: dict, seed: int = 0) -> str:
     """"What the policies do": distinct grid paths drawn, or for the control tasks one episode
     of each distinct policy in state space and a GIF of the most different pair."""
-    from . import behaviour_views as bv
 
     env = model.env
     parts = ["<h2>What the policies do</h2>"]

@@ -11,7 +11,7 @@ from numpyro.infer import MCMC
 
 import cameo_mcmc as cm
 from cameo_mcmc import models
-from cameo_mcmc.numpyro_kernel import NumpyroKernel
+from cameo_mcmc.kernels.numpyro_kernel import NumpyroKernel
 
 
 def main(argv=None):

@@ -91,7 +91,7 @@ from __future__ import annotations
 from typing import Any
 
 from cameo_mcmc import envs
-from cameo_mcmc.policy import MLPPolicy
+from cameo_mcmc.episodes.policy import MLPPolicy
 
 from .model import Model, grid_optimal_return
 

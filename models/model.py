@@ -9,12 +9,12 @@ import jax.numpy as jnp
 
 from cameo_mcmc.envs.base import Array, Environment
 from cameo_mcmc.envs.grids import optimal_return
-from cameo_mcmc.policy import MLPPolicy
-from cameo_mcmc.priors import as_log_prior
-from cameo_mcmc.rollout import rollout
+from cameo_mcmc.episodes.policy import MLPPolicy
+from cameo_mcmc.episodes.rollout import rollout
+from cameo_mcmc.kernels import registry
+from cameo_mcmc.kernels.priors import as_log_prior
 
-
-KERNELS = ("cameo", "mcwm", "pm", "pt-pm", "pt-mcwm", "pt-cameo")
+KERNELS = registry.KERNELS
 
 
 @dataclass(frozen=True, eq=False)
@@ -42,18 +42,7 @@ class Model:
         may hold ``num_levels``, ``betas``, ``reference``; the ladder is not adapted here,
         ``tempering.sample_tempered`` adapts it); default ``defaults["kernel"]``, else
         ``"cameo"``. ``hyper`` go to the kernel."""
-        from cameo_mcmc.cameo import cameo
-        from cameo_mcmc.mcwm import mcwm
-        from cameo_mcmc.tempering import tempered
-
-        kernel = kernel or self.defaults.get("kernel", "cameo")
-        if kernel == "cameo":
-            return cameo(self, **hyper)
-        if kernel in ("mcwm", "pm"):
-            return mcwm(self, refresh_current=kernel == "mcwm", **hyper)
-        if kernel in KERNELS:
-            return tempered(self, kernel[3:], **hyper)
-        raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
+        return registry.build(self, kernel or self.defaults.get("kernel", "cameo"), **hyper)
 
     def solved(self, returns: Array) -> Array:
         """``returns [..., episode]`` (undiscounted, evaluation episodes) -> solved flag."""

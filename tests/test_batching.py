@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from cameo_mcmc.batching import when_any
+from cameo_mcmc.kernels.batching import when_any
 
 
 def _branches(calls):

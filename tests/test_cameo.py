@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 import cameo_mcmc as cm
-from cameo_mcmc import bootstrap as bs
-from cameo_mcmc import curiosity as cur
+from cameo_mcmc.episodes import bootstrap as bs
+from cameo_mcmc.episodes import curiosity as cur
 from cameo_mcmc import models
-from cameo_mcmc.estimators import log_mean_exp_utility
+from cameo_mcmc.episodes.estimators import log_mean_exp_utility
 
 
 def run(alg, chains=3, steps=25, seed=0):
@@ -100,7 +100,7 @@ def test_fused_evaluation_scores_each_point_on_its_own_episodes():
     estimates two separate rollouts and two separate Phi passes give. Fails if the halves of
     the fused batch were swapped (theta scored on theta''s episodes), if the keys differed
     from the documented use, or if the fused pass changed L."""
-    from cameo_mcmc.cameo import configure, build_kernel, init
+    from cameo_mcmc.kernels.cameo import configure, build_kernel, init
     from cameo_mcmc.keys import stream
     m = models.get("cartpole", preset="paper")
     config, prior, _ = configure(m, num_episodes=6, curiosity=dict(aggregation="standardised"))

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 import cameo_mcmc as cm
-from cameo_mcmc import checkpoint as ckpt
+from cameo_mcmc.sampling import checkpoint as ckpt
 from cameo_mcmc import models
-from cameo_mcmc import sampler
+from cameo_mcmc.sampling import driver as sampler
 
 
 def _leaves(result):

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import cameo_mcmc as cm
-from cameo_mcmc import curiosity as cur
-from cameo_mcmc.chunked import masked_time_mean
+from cameo_mcmc.episodes import curiosity as cur
+from cameo_mcmc.episodes.chunked import masked_time_mean
 
 
 def _traj(name="cartpole", n=6, seed=0):

@@ -8,7 +8,7 @@ import pytest
 
 import cameo_mcmc as cm
 from cameo_mcmc import models
-from cameo_mcmc.numpyro_kernel import NumpyroKernel
+from cameo_mcmc.kernels.numpyro_kernel import NumpyroKernel
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 import cameo_mcmc as cm
-from cameo_mcmc import cli, models
+from cameo_mcmc import cli
+from cameo_mcmc import models
 from cameo_mcmc import diagnostics as dg
 
 

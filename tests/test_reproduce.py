@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from cameo_mcmc import reproduce as rp
+from cameo_mcmc.study import reproduce as rp
 from cameo_mcmc.cli import main
 
 

@@ -8,7 +8,7 @@ from scipy import stats
 
 import cameo_mcmc as cm
 from cameo_mcmc import envs
-from cameo_mcmc.rollout import action_uniforms
+from cameo_mcmc.episodes.rollout import action_uniforms
 
 
 def setup(name, seed=0, **kw):
@@ -154,7 +154,7 @@ def test_uniform_rows_are_jax_random_uniform_bit_for_bit():
     (``rollout.uniform_rows``); they must be exactly ``jax.random.uniform``'s entries, or the
     draws would depend on the early exit. Fails if a JAX upgrade changed threefry's counter
     layout or the bits-to-float construction (then the rollout must draw up front again)."""
-    from cameo_mcmc.rollout import _rows_computable, uniform_rows
+    from cameo_mcmc.episodes.rollout import _rows_computable, uniform_rows
     for key in (jax.random.key(3), jax.random.PRNGKey(4)):
         key = cm.keys.as_key(key)
         assert _rows_computable(key)

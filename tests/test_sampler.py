@@ -135,7 +135,7 @@ def test_progress_bar_does_not_recompile():
     callback and the compiled program is cached like the bar-less one."""
     import cameo_mcmc as cm
     from cameo_mcmc import models
-    from cameo_mcmc import sampler
+    from cameo_mcmc.sampling import driver as sampler
 
     algo = models.get("cliff").algorithm("pm", num_episodes=2)
     sampler._COMPILED.clear()

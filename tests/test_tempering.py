@@ -10,8 +10,8 @@ import pytest
 
 import cameo_mcmc as cm
 from cameo_mcmc import models
-from cameo_mcmc import tempering as pt
-from cameo_mcmc.pseudo_marginal import as_top_level_api as pseudo_marginal
+from cameo_mcmc.kernels import tempering as pt
+from cameo_mcmc.kernels.pseudo_marginal import as_top_level_api as pseudo_marginal
 
 MODES, MODE_SD, PRIOR_SD, NOISE = 4.0, 0.4, 5.0, 1.0
 
@@ -174,7 +174,7 @@ def test_reference_path_prices_each_level():
     """With a reference q, level k's stored log-prior is log p + (1 - beta_k)^a log q at the
     replica's theta, after init and after swaps (a swap that kept the sender's prior term,
     or a power applied to beta instead of 1 - beta, fails)."""
-    from cameo_mcmc.priors import as_log_prior
+    from cameo_mcmc.kernels.priors import as_log_prior
 
     model = models.get("cliff")
     q = as_log_prior("normal:1")

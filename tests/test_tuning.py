@@ -5,8 +5,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from cameo_mcmc import cli, models
-from cameo_mcmc.tuning import tune_num_episodes
+from cameo_mcmc import cli
+
+from cameo_mcmc import models
+from cameo_mcmc.episodes.tuning import tune_num_episodes
 
 CANDIDATES = (1, 2, 4, 8, 16, 32, 64)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .common import CLIError, KERNELS, fail, flag_of
+from .common import KERNELS, CLIError, fail, flag_of
 from .results import compare_command, export_command, report_command
 from .run import run_command
 from .tools import bench_command, demo_command, reproduce_command

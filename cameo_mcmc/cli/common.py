@@ -5,7 +5,13 @@ from __future__ import annotations
 import os
 import sys
 
-
+import cameo_mcmc as cm
+from cameo_mcmc import models
+from cameo_mcmc.diagnostics import load, moving_target_note, summary_table, to_inference_data
+from cameo_mcmc.diagnostics.report import chain_finals, goal_paths_table
+from cameo_mcmc.diagnostics.summary import round_trips, tempering_table
+from cameo_mcmc.kernels.tempering import tempered
+from cameo_mcmc.sampling.tempering import sample_tempered
 
 KERNELS = ("cameo", "mcwm", "pm", "pt-pm", "pt-mcwm", "pt-cameo")  # models.model.KERNELS
 
@@ -30,7 +36,6 @@ def fail(message: str) -> int:
 
 
 def get_model(name: str, preset: str = "default", prior: str | None = None, pit: str | None = None):
-    from cameo_mcmc import models
 
     if name not in models.NAMES:
         raise CLIError(f"unknown model {name!r}; choose from {', '.join(models.NAMES)}")
@@ -80,7 +85,6 @@ def print_summary(idata, model) -> None:
 
     import pandas as pd
 
-    from cameo_mcmc.diagnostics import moving_target_note, summary_table
 
     attrs = idata.posterior.attrs
     print(f"{attrs['kernel']} on {attrs['model']}: {attrs['num_chains']} chains x "
@@ -100,7 +104,6 @@ def print_summary(idata, model) -> None:
     note = moving_target_note(idata)
     if note:
         print(f"note: {note}")
-    from cameo_mcmc.diagnostics.summary import round_trips, tempering_table
 
     levels = tempering_table(idata)
     if len(levels):
@@ -110,7 +113,6 @@ def print_summary(idata, model) -> None:
             print(levels.to_string())
         print(f"round trips per chain: {round_trips(idata).tolist()}; ladder adapted in "
               f"{int(attrs.get('adaptation_env_steps', 0)):,} env steps (not in the draws)")
-    from cameo_mcmc.diagnostics.report import chain_finals, goal_paths_table
 
     seed = attrs.get("seed")
     finals = chain_finals(idata, model, seed=int(seed) if str(seed).lstrip("-").isdigit() else 0)
@@ -134,8 +136,6 @@ def sample_model(model, kernel: str, hyper: dict, chains: int, steps: int | None
     """Sample; with ``budget`` (env steps) run in segments until the budget is spent."""
     import jax
 
-    import cameo_mcmc as cm
-    from cameo_mcmc.diagnostics import to_inference_data
 
     # Bad input is found while the algorithm is built (before any sampling): a one-line
     # error, exit 2. A ValueError raised while sampling is a bug of ours: a traceback.
@@ -165,8 +165,6 @@ def sample_tempered_model(model, kernel, hyper, chains, steps, seed, progress, c
     given come from ``model.defaults["tempering"]``."""
     import jax
 
-    from cameo_mcmc.diagnostics import to_inference_data
-    from cameo_mcmc.tempering import sample_tempered, tempered
 
     hyper = kernel_hyper(model, kernel, hyper)
     opts = dict(model.defaults.get("tempering", {}))
@@ -191,8 +189,6 @@ def sample_tempered_model(model, kernel, hyper, chains, steps, seed, progress, c
 def sample_at_budget(algorithm, model, chains, seed, budget, progress):
     import jax
 
-    import cameo_mcmc as cm
-    from cameo_mcmc.diagnostics import to_inference_data
 
     result = cm.sample_budget(algorithm, jax.random.key(seed), num_chains=chains, budget=budget,
                               progress=progress)
@@ -228,7 +224,6 @@ def check_output_folder(out: str, force: bool) -> None:
 
 def load_run(path: str):
     """A run folder (with samples.nc) or a samples file -> (path of the file, InferenceData)."""
-    from cameo_mcmc.diagnostics import load
 
     nc = os.path.join(path, "samples.nc") if os.path.isdir(path) else path
     if os.path.isdir(path) and not os.path.exists(nc):

@@ -5,11 +5,14 @@ from __future__ import annotations
 import argparse
 import os
 
+import cameo_mcmc as cm
+from cameo_mcmc.diagnostics import model_from_idata, report, save
+from cameo_mcmc.diagnostics.report import comparison_row, comparison_table
+
 from .common import CLIError, get_model, load_run, print_summary, sample_model
 
 
 def report_command(args: argparse.Namespace) -> int:
-    from cameo_mcmc.diagnostics import model_from_idata, report
 
     nc, idata = load_run(args.run)
     out = args.out or os.path.join(os.path.dirname(os.path.abspath(nc)), "report.html")
@@ -21,8 +24,6 @@ def report_command(args: argparse.Namespace) -> int:
 
 
 def export_command(args: argparse.Namespace) -> int:
-    import cameo_mcmc as cm
-    from cameo_mcmc.diagnostics import model_from_idata
 
     _, idata = load_run(args.run)
     model = model_from_idata(idata)
@@ -52,8 +53,6 @@ def export_command(args: argparse.Namespace) -> int:
 def compare_command(args: argparse.Namespace) -> int:
     import json
 
-    from cameo_mcmc.diagnostics import report, save
-    from cameo_mcmc.diagnostics.report import comparison_row
 
     models_ = [get_model(name) for name in args.models]
     if args.budget is not None and args.budget < 1:
@@ -79,7 +78,6 @@ def compare_command(args: argparse.Namespace) -> int:
                        comparison=rows[-2:])
     import pandas as pd
 
-    from cameo_mcmc.diagnostics.report import comparison_table
 
     table = comparison_table(rows)
     with pd.option_context("display.width", 160, "display.precision", 3):
@@ -102,7 +100,6 @@ def one_step_cost(model, chains: int) -> int:
     """A rough env-step cost of one MCwM step (2N episodes of prior-draw length)."""
     import jax
 
-    import cameo_mcmc as cm
 
     theta = model.policy.init(jax.random.key(0))
     traj = cm.rollout(model.env, model.policy, theta, jax.random.key(1), model.defaults["num_episodes"])

@@ -5,9 +5,21 @@ from __future__ import annotations
 import argparse
 import os
 
-from .common import (CLIError, HYPER_FLAGS, TEMPERING_FLAGS, check_output_folder, get_model, print_summary,
-                     sample_model, total_env_steps, validate)
+from cameo_mcmc.diagnostics import report, save
+from cameo_mcmc.diagnostics.report import behaviour_summary, comparison_row, comparison_table
+from cameo_mcmc.episodes.tuning import EFFICIENT_SD, log_estimate_sd_model
 
+from .common import (
+    HYPER_FLAGS,
+    TEMPERING_FLAGS,
+    CLIError,
+    check_output_folder,
+    get_model,
+    print_summary,
+    sample_model,
+    total_env_steps,
+    validate,
+)
 
 RUN_FILE = "run.json"  # a checkpointed run's arguments, for --resume
 
@@ -36,7 +48,6 @@ def resume_args(args: argparse.Namespace) -> argparse.Namespace:
 def run_command(args: argparse.Namespace) -> int:
     import json
 
-    from cameo_mcmc.diagnostics import report, save
 
     if args.resume:
         if args.model is not None:
@@ -65,7 +76,6 @@ def run_command(args: argparse.Namespace) -> int:
     if kernel != "mcwm" and not args.no_compare:
         import pandas as pd
 
-        from cameo_mcmc.diagnostics.report import behaviour_summary, comparison_row, comparison_table
 
         budget = total_env_steps(idata) + int(idata.posterior.attrs.get("adaptation_env_steps", 0))
         used = json.loads(idata.posterior.attrs.get("hyperparameters", "{}"))  # the run's, defaults included
@@ -99,7 +109,6 @@ def print_noise(idata, model, seed: int) -> None:
     import jax
     import numpy as np
 
-    from cameo_mcmc.tuning import EFFICIENT_SD, log_estimate_sd_model
 
     used = json.loads(idata.posterior.attrs.get("hyperparameters", "{}"))
     n, t = int(used.get("num_episodes", model.defaults["num_episodes"])), float(used.get("temperature", 1.0))

@@ -7,6 +7,10 @@ import os
 import sys
 import time
 
+import cameo_mcmc as cm
+from cameo_mcmc import models
+from cameo_mcmc.study.reproduce import GROUPS, reproduce
+
 from .common import CLIError
 
 
@@ -14,7 +18,6 @@ def demo_command(args: argparse.Namespace) -> int:
     import jax
     import numpy as np
 
-    import cameo_mcmc as cm
 
     print(f"Random policies (theta ~ N(0, I)), {args.chains} x {args.episodes} episodes per env, "
           f"jax {jax.__version__} on {jax.devices()[0].platform}")
@@ -47,9 +50,9 @@ def bench_command(args: argparse.Namespace) -> int:
     if not all(os.path.exists(p) for p in scripts):
         raise CLIError("the benchmarks/ folder is not next to the package (run from a source checkout)")
     sys.path.insert(0, os.path.join(root, "benchmarks"))
-    from summary import table
-
     import jax
+
+    from summary import table
 
     with tempfile.TemporaryDirectory() as tmp:
         summary = os.path.join(tmp, "summary.jsonl")
@@ -67,8 +70,6 @@ def bench_command(args: argparse.Namespace) -> int:
 
 
 def reproduce_command(args: argparse.Namespace) -> int:
-    from cameo_mcmc import models
-    from cameo_mcmc.reproduce import GROUPS, reproduce
 
     names = tuple(args.models or models.NAMES)
     for n in names:

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import argparse
 
+from cameo_mcmc.diagnostics import model_from_idata
+from cameo_mcmc.episodes.tuning import tune_num_episodes
+
 from .common import CLIError, get_model, load_run, sample_model
 
 
@@ -11,11 +14,9 @@ def tune_command(args: argparse.Namespace) -> int:
     import jax
     import numpy as np
 
-    from cameo_mcmc.tuning import tune_num_episodes
 
     if args.run:
         _, idata = load_run(args.run)
-        from cameo_mcmc.diagnostics import model_from_idata
 
         model = model_from_idata(idata)
         if model is None or model.name != args.model:

@@ -6,7 +6,7 @@ import pytest
 from scipy import stats
 
 import cameo_mcmc as cm
-from cameo_mcmc.controllers import cartpole_balancer
+from cameo_mcmc.episodes.controllers import cartpole_balancer
 from cameo_mcmc import envs
 
 

@@ -6,7 +6,7 @@ import pytest
 
 import cameo_mcmc as cm
 from cameo_mcmc import models
-from cameo_mcmc.controllers import cartpole_balancer
+from cameo_mcmc.episodes.controllers import cartpole_balancer
 
 
 @pytest.mark.parametrize("name", models.NAMES)

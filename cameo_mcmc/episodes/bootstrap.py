@@ -33,7 +33,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from .envs.base import Array
+from ..envs.base import Array
 from .policy import MLPPolicy
 from .rollout import Trajectories
 

@@ -14,15 +14,20 @@ import jax
 import jax.numpy as jnp
 from jax.scipy.special import ndtr
 
-from .envs.base import Array, Environment
+from ..envs.base import Array, Environment
 from .policy import MLPPolicy
 from .rollout import Trajectories, rollout
 
 
+def log_mean_exp(terms: Array) -> Array:
+    """log((1/N) sum_i exp(terms_i)) over the last axis, in log space."""
+    n = terms.shape[-1]
+    return jax.nn.logsumexp(terms, axis=-1) - jnp.log(jnp.float32(n))
+
+
 def log_mean_exp_utility(values: Array, temperature: float | Array) -> Array:
-    """log((1/N) sum_i exp(values_i / T)), over the last axis, in log space."""
-    n = values.shape[-1]
-    return jax.nn.logsumexp(values / temperature, axis=-1) - jnp.log(jnp.float32(n))
+    """log U_N = log((1/N) sum_i exp(values_i / T)), over the last axis, in log space."""
+    return log_mean_exp(values / temperature)
 
 
 class EpisodeSummary(NamedTuple):

@@ -20,7 +20,7 @@ import jax.numpy as jnp
 from blackjax.base import SamplingAlgorithm
 from numpyro.infer.mcmc import MCMCKernel
 
-from .envs.base import Array
+from ..envs.base import Array
 
 
 class NumpyroKernelState(NamedTuple):

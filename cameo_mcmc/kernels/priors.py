@@ -10,13 +10,12 @@ Any ``numpyro.distributions.Distribution`` works too, summed over the components
 
 from __future__ import annotations
 
-from typing import Any, Callable
-
 import functools
+from typing import Any, Callable
 
 import jax.numpy as jnp
 
-from .envs.base import Array
+from ..envs.base import Array
 
 LogPrior = Callable[[Array], Array]
 PRIOR_NAMES = ("box", "box:WIDTH", "normal:SCALE", "flat")

@@ -39,8 +39,8 @@ import jax
 import jax.numpy as jnp
 import optax
 
+from ..envs.base import Array
 from .chunked import masked_time_mean
-from .envs.base import Array
 from .rollout import Trajectories
 
 INPUTS = ("state", "state_action")

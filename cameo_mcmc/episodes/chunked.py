@@ -16,7 +16,7 @@ from typing import Callable
 import jax
 import jax.numpy as jnp
 
-from .envs.base import Array
+from ..envs.base import Array
 
 
 def masked_time_mean(fn: Callable, params, xs: tuple, mask: Array, chunk: int,

@@ -50,20 +50,20 @@ import jax.numpy as jnp
 from blackjax.base import SamplingAlgorithm
 from blackjax.mcmc.random_walk import normal as normal_step
 
-from . import bootstrap as bs
-from . import curiosity as curiosity_net
+from ..envs.base import Array, Environment
+from ..episodes import bootstrap as bs
+from ..episodes import curiosity as curiosity_net
+from ..episodes.estimators import log_mean_exp_utility
+from ..episodes.policy import MLPPolicy
+from ..episodes.rollout import Trajectories, rollout
+from ..keys import as_key, stream
 from . import hyperparameters as hp
 from .acceptance import metropolis_hastings
+from .base import ModelSamplingAlgorithm, prior_name, with_model
 from .batching import when_any
-from .envs.base import Array, Environment
-from .keys import as_key, stream
-from .estimators import log_mean_exp_utility
-from .mcwm import resolve
-from .policy import MLPPolicy
+from .hyperparameters import resolve
 from .priors import as_log_prior
 from .pseudo_marginal import check_sigma
-from .rollout import Trajectories, rollout
-from .sampler import ModelSamplingAlgorithm, with_model
 
 EVALUATIONS = ("rollout", "bootstrap", "td")
 CAMEO_HYPERPARAMETERS = (
@@ -82,27 +82,34 @@ class CAMEOState(NamedTuple):
     step: Array  # int32, MH steps taken (for freeze_after)
 
 
+class EpisodeMeans(NamedTuple):
+    """What a point's episodes report (the info's ``current_aux`` / ``proposal_aux``)."""
+
+    mean_return: Array  # undiscounted, over the episodes scored (IS estimate for a proposal
+    # under "bootstrap"/"td" without fallback)
+    curiosity_error: Array  # mean L over the episodes scored
+    mean_length: Array
+
+
 class CAMEOInfo(NamedTuple):
+    """``KernelInfo``'s fields first (``kernels.base``), then CAMEO's own."""
+
     acceptance_rate: Array
     is_accepted: Array
     is_nonfinite: Array  # a non-finite estimate or prior: the step rejected
-    current_log_utility: Array
-    proposal_log_utility: Array
-    current_mean_return: Array  # undiscounted, over the episodes scored
-    proposal_mean_return: Array  # (IS estimate under "bootstrap"/"td" without fallback)
-    current_curiosity_error: Array  # mean L over the current point's episodes
-    proposal_curiosity_error: Array
-    current_mean_length: Array
-    proposal_mean_length: Array
-    log_prior: Array  # of the current point
+    env_steps: Array  # int32, env steps simulated this step
+    current_log_estimate: Array  # log U of the current point (with the current Phi)
+    proposal_log_estimate: Array
+    current_log_prior: Array
     proposal_log_prior: Array
+    current_aux: EpisodeMeans
+    proposal_aux: EpisodeMeans
     bootstrap_ess: Array  # ESS of the IS weights (NaN under "rollout")
     used_fallback: Array  # bootstrap/td fell back to fresh episodes this step
     curiosity_loss: Array  # Phi's training loss this step (NaN if not trained)
     curiosity_nonfinite: Array  # a non-finite Phi update was skipped
     curiosity_trained: Array
     curiosity_reset: Array  # L was non-finite or beyond max_error: scored without L, Phi reset
-    env_steps: Array  # int32, env steps simulated this step
 
 
 @dataclass(frozen=True)
@@ -310,16 +317,16 @@ def train_curiosity(config: CAMEOConfig, rng_key: Array, phi, step: Array, ev: E
 def _info(ev: Evaluation, accepted, p_accept, nonfinite, log_prior, new_log_prior, loss, phi_bad,
           trained) -> CAMEOInfo:
     cur, prop = ev.current, ev.proposal
+    means = lambda e: EpisodeMeans(e.mean_return, e.curiosity_error, e.mean_length)  # noqa: E731
     return CAMEOInfo(
         acceptance_rate=p_accept, is_accepted=accepted, is_nonfinite=nonfinite,
-        current_log_utility=cur.log_utility, proposal_log_utility=prop.log_utility,
-        current_mean_return=cur.mean_return, proposal_mean_return=prop.mean_return,
-        current_curiosity_error=cur.curiosity_error, proposal_curiosity_error=prop.curiosity_error,
-        current_mean_length=cur.mean_length, proposal_mean_length=prop.mean_length,
-        log_prior=log_prior, proposal_log_prior=new_log_prior,
+        env_steps=ev.env_steps.astype(jnp.int32),
+        current_log_estimate=cur.log_utility, proposal_log_estimate=prop.log_utility,
+        current_log_prior=log_prior, proposal_log_prior=new_log_prior,
+        current_aux=means(cur), proposal_aux=means(prop),
         bootstrap_ess=ev.bootstrap_ess, used_fallback=ev.used_fallback,
         curiosity_loss=loss, curiosity_nonfinite=phi_bad, curiosity_trained=trained,
-        curiosity_reset=ev.curiosity_reset, env_steps=ev.env_steps.astype(jnp.int32),
+        curiosity_reset=ev.curiosity_reset,
     )
 
 
@@ -420,7 +427,7 @@ def configure(model, **hyper: Any) -> tuple[CAMEOConfig, Any, dict]:
         curiosity=h["curiosity"], freeze_after=h.get("freeze_after"),
         ess_threshold=float(h["ess_threshold"]), self_normalised=bool(h["self_normalised"]),
     )
-    record = {**h, "prior": prior if isinstance(prior, str) else repr(prior),
+    record = {**h, "prior": prior_name(prior),
               "curiosity": None if h["curiosity"] is None else dict(h["curiosity"].__dict__)}
     return config, prior, record
 

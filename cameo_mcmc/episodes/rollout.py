@@ -26,10 +26,9 @@ import jax.numpy as jnp
 import numpy as np
 from jax.extend.random import threefry2x32_p
 
-from .envs.base import Array, Environment
-from .keys import as_key
+from ..envs.base import Array, Environment
+from ..keys import as_key
 from .policy import MLPPolicy
-
 
 
 class Trajectories(NamedTuple):

@@ -30,6 +30,14 @@ from typing import Any
 import jax
 import numpy as np
 
+import cameo_mcmc as cm
+from cameo_mcmc import models
+from cameo_mcmc.diagnostics.behaviour import cosine_similarity, final_policies, mean_offdiagonal, path_risk, retained
+from cameo_mcmc.diagnostics.inference_data import env_steps
+from cameo_mcmc.envs.grids import GridWorld, shortest_paths
+from cameo_mcmc.files import jsonable
+from cameo_mcmc.sampling.tempering import sample_tempered
+
 Z90 = 1.6448536269514722  # two-sided 90 %
 
 
@@ -49,7 +57,6 @@ class Variant:
     budget_of: str | None = None  # run at the env-step budget this row's label spent (same model)
 
     def build(self):
-        from cameo_mcmc import models
 
         model = models.get(self.model, preset=self.preset, prior=self.prior, **self.env)
         return model, model.algorithm(self.kernel, **self.hyper)
@@ -85,7 +92,6 @@ def variants(grids: tuple[str, ...] = ("cliff", "gridworld"),
              controls: tuple[str, ...] = ("cartpole", "acrobot")) -> list[Variant]:
     """The study's rows: the paper's setting (MCwM and CAMEO), the default preset, and the
     ablation of the default, one ingredient at a time."""
-    from cameo_mcmc import models
 
     out = []
     for c in controls:
@@ -176,17 +182,11 @@ def run_variant(v: Variant, sizes: Sizes, seed: int, budget: int | None = None) 
     ``budget``: env steps per chain instead of the grid's (rows with ``budget_of``); pt-*
     rows run ``tempering.sample_tempered`` with the model's tempering defaults, and their
     env steps include the ladder adaptation."""
-    import cameo_mcmc as cm
-    from cameo_mcmc.diagnostics.behaviour import (cosine_similarity, final_policies,
-                                                  mean_offdiagonal, path_risk, retained)
-    from cameo_mcmc.diagnostics.inference_data import env_steps
-    from cameo_mcmc.envs.grids import GridWorld, shortest_paths
 
     t0 = time.perf_counter()
     model, algo = v.build()
     key = jax.random.key(seed)
     if v.kernel.startswith("pt-"):
-        from cameo_mcmc.tempering import sample_tempered
 
         opts = dict(model.defaults.get("tempering", {}))
         steps = sizes.tempering_steps or opts.pop("num_steps", model.defaults["num_steps"])
@@ -234,7 +234,7 @@ def run_variant(v: Variant, sizes: Sizes, seed: int, budget: int | None = None) 
     solved = np.asarray(per_chain["solved"])
     out: dict[str, Any] = dict(
         label=v.label, model=v.model, kernel=v.kernel, preset=v.preset, prior=str(model.prior),
-        group=v.group, env=dict(model.options), hyper=_jsonable(algo.hyperparameters),
+        group=v.group, env=dict(model.options), hyper=jsonable(algo.hyperparameters),
         chains=sizes.seeds,
         env_steps=int(env_steps(result.infos).sum()) + int((result.metadata or {}).get("adaptation_env_steps", 0)),
         mh_steps=int(positions.shape[1]), wall_s=time.perf_counter() - t0, per_chain=per_chain,
@@ -259,27 +259,10 @@ def run_variant(v: Variant, sizes: Sizes, seed: int, budget: int | None = None) 
     return out
 
 
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (np.generic,)):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if x is None or isinstance(x, (bool, int, float, str)):
-        return x
-    return repr(x)
-
-
 def main_job(sizes: Sizes, seed: int, chains: int = 4) -> dict[str, Any]:
     """The README's main job, ``cameo-mcmc run cliff`` (the model's default kernel, 4 chains,
     its default K, final policies on 100 fresh episodes), repeated for ``main_job_runs``
     independent seeds: how many chains each run ends solved."""
-    import cameo_mcmc as cm
-    from cameo_mcmc import models
-    from cameo_mcmc.diagnostics.behaviour import final_policies
 
     model = models.get("cliff")
     algo = model.algorithm()
@@ -507,8 +490,8 @@ def write(rows: list[dict], out: str, *, command: str, sizes: Sizes, seed: int, 
     paths = {}
     for name, text in (("reproduction.md", md), ("reproduction.html", html),
                        ("reproduction.json", json.dumps(dict(
-        rows=_jsonable(rows), claims=cl, targets=tg, main_job=_jsonable(job),
-        meta=dict(command=command, seed=seed, wall_s=wall_s, sizes=_jsonable(sizes.__dict__),
+        rows=jsonable(rows), claims=cl, targets=tg, main_job=jsonable(job),
+        meta=dict(command=command, seed=seed, wall_s=wall_s, sizes=jsonable(sizes.__dict__),
                   machine=machine)), indent=1))):
         p = os.path.join(out, name)
         tmp = p + ".tmp"

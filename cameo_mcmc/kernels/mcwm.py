@@ -11,24 +11,14 @@ from __future__ import annotations
 
 from typing import Any
 
-from . import hyperparameters as hp
-from .estimators import UtilityEstimator
+from ..episodes.estimators import UtilityEstimator
+from .base import ModelSamplingAlgorithm, prior_name, with_model
+from .hyperparameters import resolve
 from .priors import as_log_prior
 from .pseudo_marginal import as_top_level_api as pseudo_marginal
-from .sampler import ModelSamplingAlgorithm, with_model
 
 MCWM_HYPERPARAMETERS = ("sigma", "temperature", "num_episodes", "gamma", "refresh_current", "prior",
                         "correlation")
-
-
-def resolve(model, hyper: dict, allowed: tuple[str, ...], kernel: str) -> dict:
-    """The model's defaults overridden by ``hyper``, validated."""
-    h = hp.merge(model.defaults, hyper, allowed, kernel)
-    h["sigma"] = hp.scale("sigma", h["sigma"])
-    h["temperature"] = hp.positive("temperature", h["temperature"])
-    h["num_episodes"] = hp.count("num_episodes", h["num_episodes"])
-    h["gamma"] = hp.discount("gamma", h["gamma"])
-    return h
 
 
 def mcwm(model, **hyper: Any) -> ModelSamplingAlgorithm:
@@ -58,8 +48,4 @@ def mcwm(model, **hyper: Any) -> ModelSamplingAlgorithm:
         correlation=rho, noise_shape=None if rho is None else estimator.noise_shape,
     )
     name = "mcwm" if h["refresh_current"] else "pm"
-    return with_model(algorithm, model, name, {**h, "prior": _prior_name(prior)})
-
-
-def _prior_name(prior: Any) -> str:
-    return prior if isinstance(prior, str) else repr(prior)
+    return with_model(algorithm, model, name, {**h, "prior": prior_name(prior)})

@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .envs.base import Array, Environment
+from ..envs.base import Array, Environment
 
 
 @dataclass(frozen=True)

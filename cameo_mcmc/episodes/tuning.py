@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 from scipy.special import logsumexp
 
-from .keys import as_key
+from ..keys import as_key
 from .rollout import batched_rollout
 
 EFFICIENT_SD = (1.0, 1.7)

@@ -13,7 +13,7 @@ from typing import Any
 import jax.numpy as jnp
 from blackjax.mcmc.proposal import static_binomial_sampling
 
-from .envs.base import Array
+from ..envs.base import Array
 
 
 def metropolis_hastings(key: Array, new_log_estimate: Array, new_log_prior: Array,

@@ -22,6 +22,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .result import Evaluation
+
 FORMAT = "cameo-mcmc-checkpoint/1"
 FILENAME = "checkpoint.npz"
 
@@ -106,3 +108,54 @@ def restore(template: Any, leaves: list[np.ndarray], what: str) -> Any:
                              f"{x.dtype} where {tuple(t.shape)} {t.dtype} is expected)")
         out.append(jax.random.wrap_key_data(jnp.asarray(x)) if is_key else jnp.asarray(x))
     return jax.tree.unflatten(treedef, out)
+
+
+# --- a sample() run's checkpoint: its identity, state and draws ---------------------------------
+
+
+def run_identity(algorithm, rng_key, num_chains: int, num_steps: int, evaluation_episodes: int) -> dict:
+    """What makes a checkpoint this run's: the kernel, its hyperparameters, the sizes, the key."""
+    return {"kernel": getattr(algorithm, "kernel_name", "custom"),
+            "hyperparameters": json.dumps(getattr(algorithm, "hyperparameters", {}), sort_keys=True, default=repr),
+            "num_chains": num_chains, "num_steps": num_steps, "evaluation_episodes": evaluation_episodes,
+            "rng_key": np.asarray(jax.random.key_data(rng_key)).ravel().tolist()}
+
+
+def write_run(folder, identity: dict, done: int, states, parts, initial_positions) -> None:
+    """The state after ``done`` steps and the draws so far (``parts``: per segment
+    ``(positions, infos, evaluations)``)."""
+    cat = lambda *xs: np.concatenate([np.asarray(x) for x in xs], axis=1)  # noqa: E731
+    draws = {"positions": cat(*[p[0] for p in parts]),
+             "infos": jax.tree.map(cat, *[p[1] for p in parts])}
+    if parts[0][2] is not None:
+        draws["evaluations"] = jax.tree.map(cat, *[p[2] for p in parts])
+    save(folder, {**identity, "step": done}, {"state": states, "initial_positions": initial_positions, **draws})
+
+
+def resume_run(folder, algorithm, identity: dict, rng_key, num_chains: int, initial_positions, k_init,
+               initial_state):
+    """(state, steps done, draws so far, initial positions) from ``folder``'s checkpoint, or
+    a fresh start when there is none; a checkpoint of another run is a ``ValueError``."""
+    if not exists(folder):
+        return initial_state, 0, [], initial_positions
+    meta, saved = load(folder)
+    diff = [k for k in identity if meta.get(k) != identity[k]]
+    if diff:
+        raise ValueError(f"{path_of(folder)} is a checkpoint of another run (its {', '.join(diff)} "
+                         f"differ); it was left untouched: use another folder or the same arguments")
+    init_shape = jax.eval_shape(jax.vmap(algorithm.init), initial_positions,
+                                jax.random.split(k_init, num_chains))
+    state = restore(init_shape if initial_state is None else initial_state, saved["state"], "state")
+    positions0 = restore(initial_positions, saved["initial_positions"], "initial positions")
+    done = int(meta["step"])
+    # The draws so far, shaped like one segment's output (the info's structure from the kernel).
+    info_shape = jax.eval_shape(lambda k, s: jax.vmap(algorithm.step)(jax.random.split(k, num_chains), s)[1],
+                                rng_key, init_shape)
+    info_template = jax.tree.map(lambda x: jax.ShapeDtypeStruct((num_chains, done) + x.shape[1:], x.dtype),
+                                 info_shape)
+    infos = restore(info_template, saved["infos"], "draws")
+    positions = jnp.asarray(saved["positions"][0])
+    evals = None
+    if "evaluations" in saved:
+        evals = Evaluation(*[jnp.asarray(x) for x in saved["evaluations"]])
+    return state, done, [(positions, infos, evals)], positions0

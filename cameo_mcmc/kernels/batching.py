@@ -16,7 +16,7 @@ from typing import Callable
 import jax
 import jax.numpy as jnp
 
-from .envs.base import Array
+from ..envs.base import Array
 
 
 def when_any(pred: Array, true_fn: Callable, false_fn: Callable, *operands):

@@ -29,7 +29,16 @@ import os
 from dataclasses import dataclass, field
 from typing import Any
 
+import jax
+import jax.numpy as jnp
 import numpy as np
+import xarray as xr
+
+from . import models
+from .diagnostics import behaviour as bh
+from .diagnostics.report import model_from_idata
+from .envs.grids import GridWorld
+from .files import atomic_write
 
 FORMAT = "cameo-mcmc portfolio 1"
 DISTINCT = ("path", "visits", "theta", "none")
@@ -38,31 +47,7 @@ PROFILE = ("mean", "q05", "q25", "median", "q75", "q95", "cvar10", "failure_prob
 
 def default_distinct(model) -> str:
     """``"path"`` on the grids, ``"visits"`` on the control tasks."""
-    from cameo_mcmc.envs.grids import GridWorld
-
     return "path" if isinstance(model.env, GridWorld) else "visits"
-
-
-def select(order: np.ndarray, distinct: str, *, thetas, visits, paths, min_distance: float) -> list[int]:
-    """Indices of the kept policies, in ``order`` (best first), one per behaviour (``distinct``:
-    see the module docstring; ``thetas`` is needed for "theta", ``paths`` for "path")."""
-    if distinct == "none":
-        return list(order)
-    kept: list[int] = []
-    if distinct in ("path", "theta"):
-        seen = set()
-        for i in order:
-            key = paths[i] if distinct == "path" else thetas[i].tobytes()
-            if key not in seen:
-                seen.add(key)
-                kept.append(int(i))
-        return kept
-    from scipy.spatial.distance import jensenshannon
-
-    for i in order:
-        if all(np.nan_to_num(jensenshannon(visits[i], visits[j], base=2)) >= min_distance for j in kept):
-            kept.append(int(i))
-    return kept
 
 
 def portfolio(idata, model=None, *, solved: bool = False, distinct: str | None = None,
@@ -75,13 +60,6 @@ def portfolio(idata, model=None, *, solved: bool = False, distinct: str | None =
     ``jax.random.key(seed)``; the candidates are the accepted draws after ``burn_in`` (a
     fraction of the draws), evenly thinned to ``max_candidates``.
     """
-    import jax
-    import xarray as xr
-
-    from cameo_mcmc.diagnostics import behaviour as bh
-    from cameo_mcmc.diagnostics.report import model_from_idata
-    from cameo_mcmc.envs.grids import GridWorld
-
     if model is None:
         model = model_from_idata(idata)
         if model is None:
@@ -111,7 +89,7 @@ def portfolio(idata, model=None, *, solved: bool = False, distinct: str | None =
     order = np.argsort(-prof["mean"], kind="stable")
     if solved:
         order = order[is_solved[order]]
-    kept = select(order, distinct, thetas=thetas, visits=b.visits, paths=paths, min_distance=min_distance)
+    kept = bh.select(order, distinct, thetas=thetas, visits=b.visits, paths=paths, min_distance=min_distance)
     if max_policies is not None:
         kept = kept[:max_policies]
     k = np.asarray(kept, int)
@@ -152,15 +130,11 @@ def portfolio(idata, model=None, *, solved: bool = False, distinct: str | None =
 
 def save(ds, path: str | os.PathLike) -> str:
     """Write a portfolio as NetCDF atomically (a temporary file, then a rename)."""
-    from .files import atomic_write
-
     return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"), ".nc")
 
 
 def load(path: str | os.PathLike):
     """Read a portfolio written by ``save`` (or ``cameo-mcmc export``): an ``xarray.Dataset``."""
-    import xarray as xr
-
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise ValueError(f"no portfolio file at {path}")
@@ -193,12 +167,8 @@ class GymnasiumPolicy:
     def __post_init__(self):
         self.theta = np.asarray(self.theta, np.float32)
         self.rng = np.random.default_rng(self.seed)
-        from cameo_mcmc.envs.grids import GridWorld
-
         self._cells = None
         if isinstance(self.model.env, GridWorld):
-            import jax.numpy as jnp
-
             env = self.model.env
             self._cells = np.stack([np.asarray(env.observe(env.from_index(jnp.int32(s))))
                                     for s in range(env.num_cells)]).astype(np.float32)
@@ -225,8 +195,6 @@ class GymnasiumPolicy:
 
 def load_policy(path_or_portfolio, i: int = 0, *, greedy: bool = False, seed: int | None = None) -> GymnasiumPolicy:
     """Policy ``i`` of a saved portfolio (a path or a Dataset) as ``policy(obs) -> action``."""
-    from cameo_mcmc import models
-
     ds = path_or_portfolio if hasattr(path_or_portfolio, "attrs") else load(path_or_portfolio)
     n = ds.sizes["policy"]
     if not (isinstance(i, (int, np.integer)) and -n <= i < n):

@@ -43,9 +43,10 @@ import numpy as np
 from blackjax.base import SamplingAlgorithm
 from blackjax.mcmc.random_walk import normal as normal_step
 
+from ..envs.base import Array, is_concrete
+from ..keys import as_key, stream
 from .acceptance import metropolis_hastings
-from .envs.base import Array, is_concrete
-from .keys import as_key, stream
+from .hyperparameters import scale
 
 ArrayTree = Any
 
@@ -62,17 +63,25 @@ class PseudoMarginalState(NamedTuple):
 
 
 class PseudoMarginalInfo(NamedTuple):
+    """``KernelInfo``'s fields first (``kernels.base``), then this kernel's own."""
+
     acceptance_rate: Array  # min(1, exp(log MH ratio)); 0 for a non-finite proposal
     is_accepted: Array
     is_nonfinite: Array  # the proposal's estimate (or prior) was NaN or +-inf
-    current_nonfinite: Array  # the current point's estimate (refreshed or stored) was not finite
+    env_steps: Array  # int32: the estimator calls' ``aux.env_steps`` where the aux has one, else 0
     current_log_estimate: Array  # the estimate the test used for the current point
     proposal_log_estimate: Array
-    proposal_log_prior: Array
     current_log_prior: Array
+    proposal_log_prior: Array
+    current_nonfinite: Array  # the current point's estimate (refreshed or stored) was not finite
     current_aux: Any  # aux of the current point's estimate used in the test
     proposal_aux: Any
     num_estimates: Array  # estimator calls this step: 1 (exact) or 2 (MCwM)
+
+
+def estimate_env_steps(aux: Any) -> Array:
+    """An estimate's cost in env steps: ``aux.env_steps`` (our episode summaries), else 0."""
+    return jnp.asarray(getattr(aux, "env_steps", 0), jnp.int32)
 
 
 def _call(log_estimate_fn, has_aux, key, position, noise=None):
@@ -164,11 +173,12 @@ def build_kernel(refresh_current: bool = False, has_aux: bool = False,
             acceptance_rate=p_accept,
             is_accepted=accepted,
             is_nonfinite=nonfinite,
-            current_nonfinite=~jnp.isfinite(current.log_estimate) | ~jnp.isfinite(current.log_prior),
+            env_steps=estimate_env_steps(new_aux) + (estimate_env_steps(current.aux) if refresh_current else 0),
             current_log_estimate=current.log_estimate,
             proposal_log_estimate=new_log_est,
-            proposal_log_prior=new_log_prior,
             current_log_prior=current.log_prior,
+            proposal_log_prior=new_log_prior,
+            current_nonfinite=~jnp.isfinite(current.log_estimate) | ~jnp.isfinite(current.log_prior),
             current_aux=current.aux,
             proposal_aux=new_aux,
             num_estimates=jnp.int32(2 if refresh_current else 1),
@@ -179,20 +189,10 @@ def build_kernel(refresh_current: bool = False, has_aux: bool = False,
 
 
 def check_sigma(sigma: Any) -> Array:
-    """sigma > 0: a scalar, a vector of positive scales, or a non-singular square scale
-    matrix S (moves S z, covariance S S^T)."""
+    """sigma as the kernel uses it (float32), validated by ``hyperparameters.scale``."""
     if not is_concrete(sigma):
         return sigma
-    s = np.asarray(sigma, dtype=np.float64)
-    if s.ndim > 2:
-        raise ValueError(f"sigma must be a scalar, a vector or a matrix, got shape {s.shape}")
-    if s.ndim < 2 and not (np.all(np.isfinite(s)) and np.all(s > 0)):
-        raise ValueError(f"sigma must be > 0 (and finite), got {sigma!r}")
-    if s.ndim == 2 and (s.shape[0] != s.shape[1] or not np.all(np.isfinite(s))
-                        or np.linalg.matrix_rank(s) < s.shape[0]):
-        raise ValueError(f"sigma as a matrix is a scale matrix S (moves S z, covariance S S^T): it "
-                         f"must be square, finite and non-singular, got shape {s.shape}")
-    return jnp.asarray(s, jnp.float32)
+    return jnp.asarray(scale("sigma", sigma), jnp.float32)
 
 
 def check_correlation(correlation: Any, noise_shape: Any) -> tuple[float | None, tuple[int, ...] | None]:

@@ -1,0 +1,2 @@
+"""Episodes and what is estimated from them: the policy, rollouts, the utility estimator,
+the trajectory bootstrap, the curiosity network, the choice of N."""

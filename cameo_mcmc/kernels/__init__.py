@@ -1,0 +1,2 @@
+"""The MCMC kernels, BlackJAX-shaped: the shared MH acceptance and info core (``base``), the
+pseudo-marginal / MCwM kernel, CAMEO, parallel tempering, and the registry of their names."""

@@ -1,0 +1,81 @@
+"""Validation of kernel hyperparameters: clear errors before anything is traced."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from ..envs.base import is_concrete
+
+
+def positive(name: str, value: Any) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number > 0, got {value!r}") from None
+    if not (v > 0 and math.isfinite(v)):
+        raise ValueError(f"{name} must be > 0 (and finite), got {value!r}")
+    return v
+
+
+def count(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+    return int(value)
+
+
+def discount(name: str, value: Any) -> float:
+    v = float(value)
+    if not 0.0 < v <= 1.0:
+        raise ValueError(f"{name} must be in (0, 1], got {value!r}")
+    return v
+
+
+def unit_interval(name: str, value: Any) -> float:
+    v = float(value)
+    if not 0.0 <= v <= 1.0:
+        raise ValueError(f"{name} must be in [0, 1], got {value!r}")
+    return v
+
+
+def scale(name: str, value: Any):
+    """A proposal scale: a number > 0, a vector of positive per-component scales, or a
+    square, finite, non-singular scale matrix S (the move S z has covariance S S^T).
+    Returns a float or a float64 array; a traced value is returned as it is."""
+    if not is_concrete(value):
+        return value
+    try:
+        s = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number > 0 (or a vector or scale matrix), got {value!r}") from None
+    if s.ndim > 2:
+        raise ValueError(f"{name} must be a scalar, a vector or a matrix, got shape {s.shape}")
+    if s.ndim < 2 and not (np.all(np.isfinite(s)) and np.all(s > 0)):
+        raise ValueError(f"{name} must be > 0 (and finite), got {value!r}")
+    if s.ndim == 2 and (s.shape[0] != s.shape[1] or not np.all(np.isfinite(s))
+                        or np.linalg.matrix_rank(s) < s.shape[0]):
+        raise ValueError(f"{name} as a matrix is a scale matrix S (moves S z, covariance S S^T): it "
+                         f"must be square, finite and non-singular, got shape {s.shape}")
+    return float(s) if s.ndim == 0 else s
+
+
+def merge(defaults: dict, overrides: dict, allowed: tuple[str, ...], kernel: str) -> dict:
+    unknown = sorted(set(overrides) - set(allowed))
+    if unknown:
+        raise ValueError(f"unknown hyperparameter(s) {unknown} for {kernel}; allowed: {sorted(allowed)}")
+    out = {k: defaults.get(k) for k in allowed if k in defaults}
+    out.update({k: v for k, v in overrides.items() if v is not None})
+    return out
+
+
+def resolve(model, hyper: dict, allowed: tuple[str, ...], kernel: str) -> dict:
+    """The model's defaults overridden by ``hyper`` (only ``allowed`` names), validated:
+    what every model kernel shares (sigma, temperature, num_episodes, gamma)."""
+    h = merge(model.defaults, hyper, allowed, kernel)
+    h["sigma"] = scale("sigma", h["sigma"])
+    h["temperature"] = positive("temperature", h["temperature"])
+    h["num_episodes"] = count("num_episodes", h["num_episodes"])
+    h["gamma"] = discount("gamma", h["gamma"])
+    return h

@@ -1,0 +1,457 @@
+"""Non-reversible parallel tempering (NRPT, Syed, Bouchard-Côté, Deligiannidis & Doucet 2021)
+over the pseudo-marginal, MCwM and CAMEO kernels.
+
+K replicas sit on a ladder 0 <= beta_1 < ... < beta_K = 1 of inverse temperatures on the
+utility. Level k targets
+
+    pi_k(theta) ∝ p(theta) q(theta)^((1 - beta_k)^a) E[exp(beta_k G / T)]
+
+(``q`` an optional proper *reference*, none by default: the prior is untempered; a = 1 is
+Syed et al.'s linear path, ``reference_power`` a > 1 fades the reference faster near
+beta = 1, where a flat prior lets the cold replica's |theta| grow), and its
+replica is moved by the wrapped kernel with the estimator log U_k = logsumexp(beta_k G_i / T)
+- log N over N episodes. Every step is (1) one local move at every level, then (2) a
+deterministic swap round: at even steps the pairs (1, 2), (3, 4), ..., at odd steps (2, 3),
+(4, 5), ... propose to exchange their replicas (the non-reversible "DEO" scheme, whose
+index process sweeps the ladder instead of diffusing on it).
+
+Exactness for pseudo-marginal replicas (DESIGN.md §7): a replica is (theta, its N episodes'
+log-utilities ell_i = G_i / T). Level k's extended target is
+p(theta) q(theta)^(1-beta_k) g(episodes | theta) mean_i exp(beta_k ell_i), whose theta-marginal
+is pi_k. A swap exchanges (theta, episodes) between two levels and is accepted with
+
+    min(1, U_i(b) U_j(a) / (U_i(a) U_j(b))) · (reference terms),
+
+each level's estimate recomputed from the *stored* ell of the replica it would receive; the
+episode law g cancels, so the product of the extended targets is invariant and the beta = 1
+replica is an exact pseudo-marginal chain on p(theta) E[exp(G / T)]. MCwM replicas
+(``refresh_current=True``) re-estimate their current point every step, as MCwM does: biased
+at every level, the swap uses the latest estimates. CAMEO replicas: Phi (the curiosity
+network) stays with its level and learns from whichever replica visits; a swap is scored
+with each level's own Phi on the episodes it would receive (R = mu G + lambda L_Phi); the
+targets move while Phi learns, as for CAMEO itself.
+
+The ladder is fixed during sampling (a fixed-target chain); ``adapt`` chooses it from
+preliminary runs by equalising the swap rejection rates (Syed et al.'s communication
+barrier Lambda, their Sec. 5), and suggests K ~ 2 Lambda + 1.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from blackjax.base import SamplingAlgorithm
+
+from ..envs.base import Array
+from ..episodes.estimators import UtilityEstimator, log_mean_exp
+from ..keys import as_key, stream
+from .base import TEMPERABLE, core, prior_name, with_model
+from .cameo import build_kernel as _cameo_kernel
+from .cameo import configure as _cameo_configure
+from .cameo import init as _cameo_init
+from .cameo import score as _cameo_score
+from .hyperparameters import resolve
+from .mcwm import MCWM_HYPERPARAMETERS
+from .priors import as_log_prior
+from .pseudo_marginal import build_kernel as _pm_kernel
+from .pseudo_marginal import check_sigma, estimate_env_steps
+from .pseudo_marginal import init as _pm_init
+
+ArrayTree = Any
+
+
+def _tempered_log_mean_exp(terms: Array, beta: Array | float) -> Array:
+    """log((1/N) sum_i exp(beta ell_i)) over the last axis."""
+    return log_mean_exp(beta * terms)
+
+
+class Replica(NamedTuple):
+    """What the tempering wrapper needs of a kernel, at inverse temperature ``beta``.
+
+    ``init(position, key, beta) -> state``; ``step(key, state, beta) -> (state, info)``;
+    ``log_density(moving, resident, beta)``: the log extended target at a level of the
+    replica ``moving`` if it came to the level whose present state is ``resident`` (whose
+    level-bound parts, e.g. Phi, it would use); ``settle(moving, resident, beta)``: the
+    state that level holds after the swap; ``mean_return(state)``: the undiscounted mean
+    return of the state's stored episodes (NaN when there are none), for the diagnostics."""
+
+    init: Callable
+    step: Callable
+    log_density: Callable
+    settle: Callable
+    mean_return: Callable
+
+
+class TemperingState(NamedTuple):
+    position: ArrayTree  # the beta = 1 replica's position (what ``sample`` records)
+    replicas: Any  # the wrapped kernel's states, leading axis [level]; level k at betas[k]
+    betas: Array  # [K], increasing, betas[-1] == 1
+    index: Array  # [K] int32: which replica (by its id) is at each level
+    phase: Array  # [K] int32 per replica id: 0, 1 (seen beta_1), 2 (then seen beta_K)
+    round_trips: Array  # [K] int32 per replica id: beta_1 -> beta_K -> beta_1 tours
+    step: Array  # int32, steps taken (its parity picks the swap pairs)
+
+
+class TemperingInfo(NamedTuple):
+    """``KernelInfo``'s fields first (``kernels.base``: the beta = 1 level's, env steps of all
+    levels), then the ladder's."""
+
+    acceptance_rate: Array  # the beta = 1 level's
+    is_accepted: Array
+    is_nonfinite: Array
+    env_steps: Array  # int32, env steps of all levels this step
+    current_log_estimate: Array
+    proposal_log_estimate: Array
+    current_log_prior: Array
+    proposal_log_prior: Array
+    cold: Any  # the wrapped kernel's info at beta = 1 (acceptance, returns, ...)
+    level_acceptance_rate: Array  # [K] local-move acceptance per level
+    swap_rate: Array  # [K-1] min(1, swap ratio) of each adjacent pair, proposed or not
+    swap_proposed: Array  # [K-1] bool, this step's pairs (even or odd)
+    swap_accepted: Array  # [K-1] bool
+    index: Array  # [K] replica id at each level after the swap round
+    level_mean_return: Array  # [K] mean return of each level's current point, after the swaps
+    round_trips: Array  # int32, total over replicas so far
+
+
+def _level_keys(rng_key: Array, num_levels: int) -> tuple[Array, Array]:
+    """Level K-1 (beta = 1) steps with ``rng_key`` itself, so one level is the wrapped
+    kernel under the same key; the hotter levels and the swap round use
+    ``split(stream(rng_key, "tempering"), K)``."""
+    others = jax.random.split(stream(rng_key, "tempering"), num_levels)
+    keys = jnp.concatenate([others[: num_levels - 1], rng_key[None]], axis=0)
+    return keys, others[num_levels - 1]
+
+
+def build_kernel(replica: Replica) -> Callable:
+    """``kernel(rng_key, state) -> (state, info)``: local moves, then a DEO swap round."""
+
+    def kernel(rng_key: Array, state: TemperingState) -> tuple[TemperingState, TemperingInfo]:
+        betas = state.betas
+        K = betas.shape[0]
+        keys, key_swap = _level_keys(as_key(rng_key), K)
+        replicas, infos = jax.vmap(replica.step)(keys, state.replicas, betas)
+
+        if K > 1:
+            take = lambda tree, i: jax.tree.map(lambda x: x[i], tree)  # noqa: E731
+            lo, hi = take(replicas, jnp.arange(K - 1)), take(replicas, jnp.arange(1, K))
+            b_lo, b_hi = betas[:-1], betas[1:]
+            ld = jax.vmap(replica.log_density)
+            log_ratio = (ld(hi, lo, b_lo) + ld(lo, hi, b_hi)) - (ld(lo, lo, b_lo) + ld(hi, hi, b_hi))
+            log_ratio = jnp.where(jnp.isnan(log_ratio), -jnp.inf, log_ratio)
+            rate = jnp.exp(jnp.minimum(log_ratio, 0.0))
+            proposed = (jnp.arange(K - 1) % 2) == (state.step % 2)
+            u = jax.random.uniform(key_swap, (K - 1,))
+            accepted = proposed & (jnp.log(u) < log_ratio)
+            # Level k takes level k+1's replica when pair k swaps, level k-1's when pair k-1 does.
+            up = jnp.concatenate([accepted, jnp.zeros(1, bool)]).astype(jnp.int32)
+            down = jnp.concatenate([jnp.zeros(1, bool), accepted]).astype(jnp.int32)
+            perm = jnp.arange(K) + up - down
+            moving = take(replicas, perm)
+            replicas = jax.vmap(replica.settle)(moving, replicas, betas)
+            index = state.index[perm]
+        else:
+            rate = jnp.zeros(0)
+            proposed = accepted = jnp.zeros(0, bool)
+            index = state.index
+
+        # Round trips (Syed et al.): a replica at beta_1 after beta_K after beta_1 completes one.
+        hot, cold = index[0], index[K - 1]
+        phase, trips = state.phase, state.round_trips
+        trips = trips.at[hot].add(jnp.where((phase[hot] == 2) & (K > 1), 1, 0))
+        phase = phase.at[hot].set(1)
+        phase = phase.at[cold].set(jnp.where(phase[cold] == 1, 2, phase[cold]))
+
+        cold_info = jax.tree.map(lambda x: x[K - 1], infos)
+        new_state = TemperingState(
+            position=jax.tree.map(lambda x: x[K - 1], replicas.position),
+            replicas=replicas, betas=betas, index=index, phase=phase, round_trips=trips,
+            step=state.step + 1)
+        info = TemperingInfo(
+            *core(cold_info)._replace(env_steps=jnp.sum(infos.env_steps).astype(jnp.int32)),
+            cold=cold_info, level_acceptance_rate=infos.acceptance_rate, swap_rate=rate,
+            swap_proposed=proposed, swap_accepted=accepted, index=index,
+            level_mean_return=jax.vmap(replica.mean_return)(replicas), round_trips=jnp.sum(trips))
+        return new_state, info
+
+    return kernel
+
+
+def init(replica: Replica, positions: ArrayTree, rng_key: Array, betas: Array) -> TemperingState:
+    """Initialise every level: ``positions`` has a leading [K] axis (level k starts there)."""
+    betas = jnp.asarray(betas, jnp.float32)
+    K = betas.shape[0]
+    keys, _ = _level_keys(as_key(rng_key), K)  # level K-1 initialises with rng_key itself
+    replicas = jax.vmap(replica.init)(positions, keys, betas)
+    return TemperingState(
+        position=jax.tree.map(lambda x: x[K - 1], positions), replicas=replicas, betas=betas,
+        index=jnp.arange(K, dtype=jnp.int32), phase=jnp.zeros(K, jnp.int32),
+        round_trips=jnp.zeros(K, jnp.int32), step=jnp.int32(0))
+
+
+def check_betas(betas: Any) -> np.ndarray:
+    """0 <= beta_1 < ... < beta_K = 1."""
+    b = np.asarray(betas, dtype=np.float64).reshape(-1)
+    if b.size < 1 or not np.all(np.isfinite(b)) or b[0] < 0 or not np.all(np.diff(b) > 0) \
+            or b[-1] != 1.0:
+        raise ValueError(f"betas must increase strictly from >= 0 to exactly 1, got {list(b)}")
+    return b
+
+
+def ladder(num_levels: int, min_beta: float = 1e-3) -> np.ndarray:
+    """A geometric ladder from ``min_beta`` to 1 (``num_levels = 1``: [1.0]); ``adapt``
+    replaces it with one of equal swap rates."""
+    if isinstance(num_levels, bool) or not isinstance(num_levels, (int, np.integer)) or num_levels < 1:
+        raise ValueError(f"num_levels must be an integer >= 1, got {num_levels!r}")
+    if num_levels == 1:
+        return np.ones(1)
+    if not 0.0 < min_beta < 1.0:
+        raise ValueError(f"min_beta must be in (0, 1), got {min_beta!r}")
+    b = np.geomspace(min_beta, 1.0, num_levels)
+    b[-1] = 1.0
+    return b
+
+
+# --- the pseudo-marginal / MCwM replica ------------------------------------------------------
+
+
+def _level_prior(logprior_fn, reference_fn, reference_power: float = 1.0):
+    """log p(x) + (1 - beta)^a log q(x): a = 1 is the linear path of Syed et al.; a > 1 lets
+    the reference fade faster towards beta = 1 (every level is still a proper target and the
+    beta = 1 level is the target itself, so exactness is unchanged)."""
+    def at(beta):
+        def log_p(x):
+            lp = jnp.asarray(logprior_fn(x) if logprior_fn is not None else 0.0, jnp.float32)
+            if reference_fn is not None:
+                lp = lp + (1.0 - beta) ** reference_power * reference_fn(x)
+            return lp
+        return log_p
+    return at
+
+
+def pseudo_marginal_replica(
+    log_terms_fn: Callable,
+    sigma: Any,
+    *,
+    refresh_current: bool = False,
+    logprior_fn: Callable | None = None,
+    reference_fn: Callable | None = None,
+    has_aux: bool = False,
+    reference_power: float = 1.0,
+) -> Replica:
+    """``log_terms_fn(key, x) -> ell [N]`` (or ``(ell, aux)``): log-terms whose mean of
+    exp is an unbiased likelihood estimate (ell_i = G_i / T for episodes). Level beta
+    estimates with mean exp(beta ell) and keeps ell in the state (``aux = (aux, ell)``)."""
+    sigma = check_sigma(sigma)
+    kernel = _pm_kernel(bool(refresh_current), has_aux=True)
+    level_prior = _level_prior(logprior_fn, reference_fn, reference_power)
+
+    def estimator(beta):
+        def estimate(key, x):
+            out = log_terms_fn(key, x)
+            terms, aux = out if has_aux else (out, ())
+            terms = jnp.asarray(terms, jnp.float32)
+            return _tempered_log_mean_exp(terms, beta), (aux, terms)
+        return estimate
+
+    def strip(info):  # the info of the wrapped kernel, with the user's aux only (and its env steps)
+        cur, prop = info.current_aux[0], info.proposal_aux[0]
+        steps = estimate_env_steps(prop) + estimate_env_steps(cur) * (info.num_estimates == 2)
+        return info._replace(current_aux=cur, proposal_aux=prop, env_steps=steps)
+
+    def init_fn(position, key, beta):
+        return _pm_init(position, key, estimator(beta), level_prior(beta), has_aux=True)
+
+    def step_fn(key, state, beta):
+        state, info = kernel(key, state, estimator(beta), level_prior(beta), sigma)
+        return state, strip(info)
+
+    def log_density(moving, resident, beta):
+        return _tempered_log_mean_exp(moving.aux[1], beta) + level_prior(beta)(moving.position)
+
+    def settle(moving, resident, beta):
+        return moving._replace(log_estimate=_tempered_log_mean_exp(moving.aux[1], beta),
+                               log_prior=level_prior(beta)(moving.position))
+
+    def mean_return(state):
+        aux = state.aux[0]
+        return aux.mean_return if hasattr(aux, "mean_return") else jnp.float32(jnp.nan)
+
+    return Replica(init_fn, step_fn, log_density, settle, mean_return)
+
+
+def as_top_level_api(
+    log_terms_fn: Callable,
+    sigma: Any,
+    betas: Any,
+    *,
+    refresh_current: bool = False,
+    logprior_fn: Callable | None = None,
+    reference_fn: Callable | None = None,
+    has_aux: bool = False,
+) -> SamplingAlgorithm:
+    """NRPT over the pseudo-marginal kernel for any estimator U_hat = mean_i exp(ell_i),
+    ``log_terms_fn(key, x) -> ell [N]`` (or ``(ell, aux)`` with ``has_aux``).
+
+    ``init(position, rng_key)`` starts every level at ``position``; ``step(rng_key, state)``
+    makes the local moves and one swap round. ``reference_fn``: log q of a proper reference
+    (level k's target has q^(1 - beta_k)), needed when beta_1 = 0 and the prior is improper.
+    The state's ``position`` is the beta = 1 replica's: ``sample`` records it as the chain."""
+    b = jnp.asarray(check_betas(betas), jnp.float32)
+    replica = pseudo_marginal_replica(log_terms_fn, sigma, refresh_current=refresh_current,
+                                      logprior_fn=logprior_fn, reference_fn=reference_fn,
+                                      has_aux=has_aux)
+    K = b.shape[0]
+
+    def init_fn(position, rng_key):
+        positions = jax.tree.map(lambda x: jnp.broadcast_to(x, (K,) + jnp.shape(x)), position)
+        return init(replica, positions, rng_key, b)
+
+    return SamplingAlgorithm(init_fn, build_kernel(replica))
+
+
+# --- CAMEO replicas ---------------------------------------------------------------------------
+
+
+def cameo_replica(config, logprior_fn: Callable, reference_fn: Callable | None = None,
+                  reference_power: float = 1.0) -> Replica:
+    """CAMEO at level beta: U = exp(beta R / T); Phi (and the step count that freezes it)
+    stays with the level, the replica (theta and its episodes) travels. The kernel keeps the
+    accepted episodes even when it refreshes them, because a swap scores them."""
+    config = dataclasses.replace(config, store_trajectories=True)
+    kernel = _cameo_kernel(config)
+    level_prior = _level_prior(logprior_fn, reference_fn, reference_power)
+
+    def init_fn(position, key, beta):
+        return _cameo_init(config, position, key, level_prior(beta))
+
+    def step_fn(key, state, beta):
+        return kernel(key, state, level_prior(beta), beta)
+
+    def log_density(moving, resident, beta):
+        _, _, R = _cameo_score(config, resident.curiosity, moving.trajectories)
+        return _tempered_log_mean_exp(R / config.temperature, beta) + level_prior(beta)(moving.position)
+
+    def settle(moving, resident, beta):
+        return moving._replace(curiosity=resident.curiosity, step=resident.step,
+                               log_prior=level_prior(beta)(moving.position))
+
+    def mean_return(state):
+        return jnp.mean(state.trajectories.returns(1.0))
+
+    return Replica(init_fn, step_fn, log_density, settle, mean_return)
+
+
+# --- models: pt-pm, pt-mcwm, pt-cameo -----------------------------------------------------------
+
+
+
+def _is_improper(prior: Any) -> bool:
+    return isinstance(prior, str) and prior == "flat"
+
+
+def tempered(model, kernel: str = "pm", *, num_levels: int = 8, betas: Any = None,
+             min_beta: float = 1e-3, reference: Any = None, reference_power: float = 1.0,
+             **hyper: Any):
+    """NRPT over ``kernel`` ("pm": exact pseudo-marginal, "mcwm", "cameo") on ``model``, a
+    ``SamplingAlgorithm`` for ``sample`` whose chains are the beta = 1 replicas.
+
+    ``betas`` (increasing, ending at 1) or ``num_levels`` levels of a geometric ladder from
+    ``min_beta`` (then ``adapt`` for equal swap rates); ``reference``: a proper prior spec
+    (e.g. ``"normal:2"``) q, level k targeting p q^((1 - beta_k)^a) E[exp(beta_k G / T)] with
+    a = ``reference_power`` (1: the linear path; None: the prior untempered, and a flat prior
+    then needs beta_1 > 0). ``hyper`` go to the kernel
+    (defaults: the model's). The hotter levels start from the policy's init draws."""
+    if kernel not in TEMPERABLE:
+        raise ValueError(f"kernel must be one of {TEMPERABLE}, got {kernel!r}")
+    if isinstance(reference_power, bool) or not isinstance(reference_power, (int, float)) \
+            or not 0 < reference_power < float("inf"):
+        raise ValueError(f"reference_power must be a finite number > 0, got {reference_power!r}")
+    b = check_betas(ladder(num_levels, min_beta) if betas is None else betas)
+    reference_fn = None if reference is None else as_log_prior(reference)
+    if reference is not None and _is_improper(reference):
+        raise ValueError("reference must be a proper distribution (e.g. 'normal:2' or 'box'), not 'flat'")
+    if kernel == "cameo":
+        config, prior, record = _cameo_configure(model, **hyper)
+        replica = cameo_replica(config, as_log_prior(prior), reference_fn, reference_power)
+    else:
+        allowed = tuple(k for k in MCWM_HYPERPARAMETERS if k != "correlation")  # not for tempered levels
+        h = resolve(model, {**hyper, "refresh_current": kernel == "mcwm"}, allowed, kernel)
+        prior = h.pop("prior", None) or model.prior
+        estimator = UtilityEstimator(model.env, model.policy, h["num_episodes"], h["temperature"], h["gamma"])
+        replica = pseudo_marginal_replica(
+            estimator.log_terms, h["sigma"], refresh_current=kernel == "mcwm",
+            logprior_fn=as_log_prior(prior), reference_fn=reference_fn, has_aux=True,
+            reference_power=reference_power)
+        record = {**h, "prior": prior_name(prior)}
+    if b[0] == 0.0 and reference is None and _is_improper(prior):
+        raise ValueError("beta_1 = 0 with the flat prior is an improper level: give beta_1 > 0 "
+                         "(min_beta) or a proper reference (e.g. reference='normal:2')")
+    betas_j = jnp.asarray(b, jnp.float32)
+    K = len(b)
+
+    def init_fn(position: Array, rng_key: Array) -> TemperingState:
+        model.policy.check_theta(position)
+        rng_key = as_key(rng_key)
+        if K == 1:
+            return init(replica, position[None], rng_key, betas_j)
+        k_pos = stream(rng_key, "tempering-positions")
+        hotter = jax.vmap(model.policy.init)(jax.random.split(k_pos, K - 1))
+        return init(replica, jnp.concatenate([hotter, position[None]], axis=0), rng_key, betas_j)
+
+    record = {**record, "betas": [float(x) for x in b], "num_levels": K,
+              "reference_power": float(reference_power),
+              "reference": None if reference is None else
+              prior_name(reference)}
+    algorithm = with_model(SamplingAlgorithm(init_fn, build_kernel(replica)), model, f"pt-{kernel}", record,
+                           replica=replica)
+    return algorithm
+
+
+# --- the ladder from preliminary runs ------------------------------------------------------------
+
+
+def communication_barrier(betas: Any, rejection: Any) -> np.ndarray:
+    """Lambda(beta_k) = sum_{j < k} r_j, the cumulative swap rejection (Syed et al. 2021,
+    Sec. 5: Lambda(1) is the global communication barrier)."""
+    r = np.clip(np.asarray(rejection, np.float64), 0.0, 1.0)
+    return np.concatenate([[0.0], np.cumsum(r)])
+
+
+def equalise(betas: Any, rejection: Any, num_levels: int | None = None) -> np.ndarray:
+    """A ladder of ``num_levels`` (default: as many) whose adjacent pairs share Lambda(1)
+    equally, from the rejection rates of the pairs of ``betas``: the inverse of the
+    piecewise-linear Lambda at evenly spaced barrier values; beta_1 and beta_K kept."""
+    b = check_betas(betas)
+    K = len(b) if num_levels is None else int(num_levels)
+    if len(b) < 2 or K < 2:
+        return b if K == len(b) else ladder(K)
+    lam = communication_barrier(b, rejection)
+    lam = lam + 1e-9 * np.arange(len(lam))  # strictly increasing where a pair never rejects
+    new = np.interp(np.linspace(lam[0], lam[-1], K), lam, b)
+    new[0], new[-1] = b[0], 1.0
+    new = np.maximum.accumulate(new)
+    for k in range(1, K):  # keep it strictly increasing
+        if new[k] <= new[k - 1]:
+            new[k] = np.nextafter(new[k - 1], 2.0)
+    new[-1] = 1.0
+    return check_betas(new)
+
+
+def retemper(algorithm, state: TemperingState, betas: Any) -> TemperingState:
+    """The chains' states (leading [chain] axis) moved onto a new ladder of the same length:
+    each level's stored estimate and prior recomputed at its new beta (the replicas stay)."""
+    b = jnp.asarray(check_betas(betas), jnp.float32)
+    replica = algorithm.replica
+
+    def one(st):
+        if b.shape[0] != st.betas.shape[0]:
+            raise ValueError(f"retemper needs {st.betas.shape[0]} levels, got {b.shape[0]}")
+        reps = jax.vmap(replica.settle)(st.replicas, st.replicas, b)
+        return st._replace(replicas=reps, betas=b)
+
+    return jax.vmap(one)(state)

@@ -1,0 +1,63 @@
+"""Sampling to an env-step budget: the comparisons between kernels are made at equal cost."""
+
+from __future__ import annotations
+
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from blackjax.base import SamplingAlgorithm
+
+from ..envs.base import Array
+from ..kernels.base import core
+from ..kernels.hyperparameters import count
+from ..keys import as_key
+from .driver import sample
+from .result import SampleResult
+
+
+def sample_budget(
+    algorithm: SamplingAlgorithm,
+    rng_key: Array,
+    *,
+    num_chains: int,
+    budget: int,
+    segment: int = 25,
+    max_steps: int | None = None,
+    progress: bool = False,
+) -> SampleResult:
+    """Run ``num_chains`` chains until they have simulated ``budget`` env steps in all.
+
+    Kernels differ in env steps per MH step (MCwM 2N episodes, exact PM N, the bootstrap
+    N, and episode lengths change along the chain), so comparisons are made at one env-step
+    budget. The chains run in compiled segments of ``segment`` steps (one ``sample`` call
+    each, the compiled program reused), continued from the previous segment's state; the
+    budget is checked between segments, so it is overshot by less than one segment.
+    ``max_steps`` caps the MH steps (a kernel stuck on one-step episodes would otherwise
+    take a hundred thousand steps): then the budget may be left unspent, and
+    ``metadata["env_steps"]`` says how much was spent. Segment i uses ``fold_in(rng_key, i)``."""
+    rng_key = as_key(rng_key)
+    count("budget", budget)
+    segment = count("segment", segment)
+    cap = None if max_steps is None else count("max_steps", max_steps)
+    results, spent, state, i = [], 0, None, 0
+    while spent < budget and (cap is None or i * segment < cap):
+        r = sample(algorithm, jax.random.fold_in(rng_key, i), num_chains=num_chains,
+                   num_steps=segment, progress=False, initial_state=state)
+        results.append(r)
+        state = r.final_state
+        spent += int(np.asarray(core(r.infos).env_steps, np.int64).sum())
+        i += 1
+        if progress:
+            print(f"  {getattr(algorithm, 'kernel_name', 'sampling')}: {spent:,}/{budget:,} env steps",
+                  file=sys.stderr)
+    cat = lambda *xs: jnp.concatenate(xs, axis=1)  # noqa: E731
+    return results[0]._replace(
+        positions=cat(*[r.positions for r in results]),
+        infos=jax.tree.map(cat, *[r.infos for r in results]),
+        final_state=state,
+        metadata={**results[0].metadata, "num_steps": segment * len(results),
+                  "env_step_budget": int(budget), "env_steps": spent,
+                  "wall_time_s": float(np.sum([r.metadata["wall_time_s"] for r in results]))},
+    )

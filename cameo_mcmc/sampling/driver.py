@@ -1,0 +1,276 @@
+"""The multi-chain driver: chains in ``vmap``, steps in one ``lax.scan``, a live progress bar,
+segments with checkpoints, the chain axis sharded over devices."""
+
+from __future__ import annotations
+
+import os
+import time
+import warnings
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from blackjax.base import SamplingAlgorithm
+
+from ..envs.base import Array, is_concrete
+from ..episodes.rollout import rollout
+from ..kernels.hyperparameters import count
+from ..keys import as_key, stream
+from . import checkpoint as ckpt
+from . import progress as bar_callback
+from .progress import Progress
+from .result import Evaluation, SampleResult
+from .sharding import CHAINS, chain_devices, chain_keys, gather, to_global
+
+_COMPILED: dict = {}
+
+
+def _compiled(run, key):
+    if key not in _COMPILED:
+        if len(_COMPILED) > 32:
+            _COMPILED.clear()
+        _COMPILED[key] = jax.jit(run)
+    return _COMPILED[key]
+
+
+def _check_arguments(algorithm, num_chains, num_steps, evaluation_episodes, checkpoint,
+                     checkpoint_every) -> tuple[int, int, int, int | None]:
+    num_chains = count("num_chains", num_chains)
+    num_steps = count("num_steps", num_steps)
+    if not isinstance(algorithm, SamplingAlgorithm):
+        raise ValueError(f"algorithm must be a blackjax SamplingAlgorithm, got {type(algorithm)}")
+    if isinstance(evaluation_episodes, bool) or not isinstance(evaluation_episodes, (int, np.integer)) \
+            or evaluation_episodes < 0:
+        raise ValueError(f"evaluation_episodes must be an integer >= 0, got {evaluation_episodes!r}")
+    if evaluation_episodes and getattr(algorithm, "model", None) is None:
+        raise ValueError("evaluation_episodes needs a model kernel (mcwm or cameo)")
+    if (checkpoint is None) != (checkpoint_every is None):
+        raise ValueError("checkpoint (a folder) and checkpoint_every (steps) go together")
+    if checkpoint is not None:
+        checkpoint_every = count("checkpoint_every", checkpoint_every)
+        if os.path.exists(checkpoint) and not os.path.isdir(checkpoint):
+            raise ValueError(f"checkpoint must be a folder, {checkpoint} is a file")
+    return num_chains, num_steps, int(evaluation_episodes), checkpoint_every
+
+
+def _initial_positions(model, initial_positions, initial_state, key, num_chains: int) -> Array:
+    """The chains' starting points: given, a previous state's, or the model's policy draws."""
+    if initial_state is not None:
+        initial_positions = initial_state.position
+    if initial_positions is None:
+        if model is None:
+            raise ValueError(
+                "initial_positions is required for a generic kernel: pass an array "
+                "[num_chains, *position_shape]"
+            )
+        initial_positions = jax.vmap(model.policy.init)(jax.random.split(key, num_chains))
+    initial_positions = jnp.asarray(initial_positions)
+    if initial_positions.ndim < 1 or initial_positions.shape[0] != num_chains:
+        raise ValueError(
+            f"initial_positions must have leading dimension num_chains={num_chains}, "
+            f"got shape {initial_positions.shape}"
+        )
+    if is_concrete(initial_positions) and not bool(jnp.all(jnp.isfinite(initial_positions))):
+        bad = np.unique(np.nonzero(~np.isfinite(np.asarray(initial_positions)))[0]).tolist()
+        raise ValueError(f"initial_positions has NaN or infinite values (chains {bad})")
+    if model is not None:
+        model.policy.check_theta(initial_positions)
+        if initial_positions.ndim != 2:
+            raise ValueError(
+                f"initial_positions must be [num_chains, num_params={model.policy.num_params}], "
+                f"got shape {initial_positions.shape}"
+            )
+    return initial_positions
+
+
+def _initial_log_target(states):
+    """Log-estimate + log-prior of each chain's starting state (pseudo-marginal kernels), or None."""
+    if hasattr(states, "log_estimate") and hasattr(states, "log_prior"):
+        return states.log_estimate + states.log_prior
+    return None
+
+
+def _check_start(start) -> None:
+    if start is not None and not np.all(np.isfinite(np.asarray(start))):
+        bad = np.nonzero(~np.isfinite(np.asarray(start)))[0].tolist()
+        raise ValueError(f"chains {bad} started where the log-estimate or log-prior is not finite "
+                         f"(NaN or -inf): they could never move; give initial_positions inside the "
+                         f"prior's support where the estimator is finite")
+
+
+def _warn_resets(infos) -> None:
+    """One host-side warning when CAMEO's curiosity network blew up and was reset."""
+    reset = getattr(getattr(infos, "cold", infos), "curiosity_reset", None)
+    if reset is not None:
+        n = int(np.asarray(reset).sum())
+        if n:
+            warnings.warn(f"the curiosity network blew up (L non-finite or beyond max_error) and was "
+                          f"reset {n} times; those steps were scored without curiosity "
+                          f"(infos.curiosity_reset; try a smaller learning_rate)", RuntimeWarning, stacklevel=3)
+
+
+def _program(algorithm, *, num_chains: int, num_steps: int, evaluation_episodes: int, every: int,
+             progress: bool, length: int, fresh: bool, devs: list, mesh, impl):
+    """The compiled scan over steps [start, start + length). Nothing per-call is closed over
+    (the bar is reached through ``progress.update``): later calls with the same algorithm and
+    sizes reuse it."""
+    sharded = mesh is not None
+    model = getattr(algorithm, "model", None)
+
+    def evaluate(theta, key):
+        traj = rollout(model.env, model.policy, theta, key, evaluation_episodes)
+        ret = traj.returns(1.0)
+        return Evaluation(jnp.mean(ret), model.solved(ret), jnp.mean(traj.lengths.astype(jnp.float32)))
+
+    def run(initial_positions, k_init, k_steps, states, k_eval, start):
+        # keys travel as raw key data (what a global array can hold), typed again here
+        k_init, k_steps, k_eval = (jax.random.wrap_key_data(k, impl=impl) for k in (k_init, k_steps, k_eval))
+        if fresh:
+            states = jax.vmap(algorithm.init)(initial_positions, chain_keys(k_init, num_chains, sharded))
+
+        def one_step(states, k):
+            keys = chain_keys(jax.random.fold_in(k_steps, k), num_chains, sharded)
+            states, infos = jax.vmap(algorithm.step)(keys, states)
+            evals = None
+            if evaluation_episodes:
+                eval_keys = chain_keys(jax.random.fold_in(k_eval, k), num_chains, sharded)
+                evals = jax.vmap(evaluate)(states.position, eval_keys)
+            if progress:
+                jax.lax.cond((k % every == 0) | (k == num_steps - 1),
+                             lambda: jax.debug.callback(bar_callback.update, k), lambda: None)
+            return states, (states.position, infos, evals)
+
+        start_target = _initial_log_target(states)
+        final, (positions, infos, evals) = jax.lax.scan(one_step, states, start + jnp.arange(length))
+        swap = lambda x: jnp.swapaxes(x, 0, 1)  # noqa: E731  [draw, chain] -> [chain, draw]
+        return (jax.tree.map(swap, positions), jax.tree.map(swap, infos),
+                jax.tree.map(swap, evals), final, start_target)
+
+    key = (algorithm.init, algorithm.step, num_chains, num_steps, evaluation_episodes,
+           bool(progress), length, fresh, tuple(devs) if sharded else None, str(impl))
+    if not sharded:
+        return _compiled(run, key)
+    chain, rep = jax.sharding.PartitionSpec(CHAINS), jax.sharding.PartitionSpec()
+    states_spec = None if fresh else chain
+    local = jax.shard_map(run, mesh=mesh, in_specs=(chain, rep, rep, states_spec, rep, rep),
+                          out_specs=chain, check_vma=False)
+    return _compiled(local, key)
+
+
+def _concatenate(parts):
+    """One segment's draws, or the segments' joined along the draw axis."""
+    if len(parts) == 1:
+        return parts[0]
+    cat = lambda *xs: jnp.concatenate(xs, axis=1)  # noqa: E731
+    positions = cat(*[p[0] for p in parts])
+    infos = jax.tree.map(cat, *[p[1] for p in parts])
+    evals = None if parts[0][2] is None else jax.tree.map(cat, *[p[2] for p in parts])
+    return positions, infos, evals
+
+
+def sample(
+    algorithm: SamplingAlgorithm,
+    rng_key: Array,
+    *,
+    num_chains: int,
+    num_steps: int,
+    initial_positions: Array | None = None,
+    progress: bool = True,
+    evaluation_episodes: int = 0,
+    initial_state: Any = None,
+    checkpoint: str | None = None,
+    checkpoint_every: int | None = None,
+    devices: Any = None,
+) -> SampleResult:
+    """Run ``num_chains`` chains of ``num_steps`` steps each, one compiled program.
+
+    ``initial_positions`` (``[chain, *shape]``) defaults to draws from the model's policy
+    (``policy.init``, theta_0 ~ N(0, sigma_p^2 I)) for ``mcwm``/``cameo``; it is required for
+    a generic ``pseudo_marginal`` kernel. Keys: ``rng_key`` splits into (positions, init,
+    steps); step k uses ``split(fold_in(steps, k), num_chains)``. The output holds the
+    positions after every step and the kernel's info, nothing per step bigger than that.
+
+    ``evaluation_episodes = E > 0`` (model kernels only) also runs E fresh episodes of every
+    draw's policy inside the scan and keeps their mean return, ``model.solved`` flag and
+    mean length (``result.evaluations``), at the cost of E more episodes per step and chain.
+    ``initial_state`` (e.g. a previous result's ``final_state``) continues those chains,
+    curiosity network included, instead of initialising new ones.
+
+    ``checkpoint="DIR"`` with ``checkpoint_every=K``: the chains run in compiled segments of
+    K steps and after each the full kernel state (Phi's weights, optimiser state,
+    normalisers, stored episodes), the step index, the key and the draws so far are written
+    to ``DIR/checkpoint.npz`` atomically (``sampling.checkpoint``). A call whose DIR already
+    holds a checkpoint of the same run (same kernel, sizes and ``rng_key``) resumes from it:
+    the result is bitwise the uninterrupted run's (step k always uses the keys of step k).
+    A checkpoint of another run, or a truncated file, is a ``ValueError`` and is left as is.
+
+    ``devices`` (default ``jax.devices()``: all of them) shards the chain axis over a 1-D
+    mesh with ``jax.shard_map``: each device runs its share of the chains as its own program
+    (its own early exit), chain c uses the same keys on any number of devices, so the draws
+    are the one-device draws. The chains go to the largest number of the devices that
+    divides ``num_chains``. Under ``jax.distributed.initialize`` (one process per host) every
+    process calls ``sample`` with the same arguments; the devices are all processes' and
+    every process gets the whole result.
+    """
+    t_start = time.perf_counter()
+    num_chains, num_steps, evaluation_episodes, checkpoint_every = _check_arguments(
+        algorithm, num_chains, num_steps, evaluation_episodes, checkpoint, checkpoint_every)
+    model = getattr(algorithm, "model", None)
+    rng_key = as_key(rng_key)
+    k_pos, k_init, k_steps = jax.random.split(rng_key, 3)
+    k_eval = stream(rng_key, "evaluation")
+    initial_positions = _initial_positions(model, initial_positions, initial_state, k_pos, num_chains)
+
+    devs = chain_devices(devices, num_chains)
+    sharded = len(devs) > 1
+    if sharded and checkpoint is not None and jax.process_count() > 1:
+        raise ValueError("checkpoints are written by one process: with several processes "
+                         "(jax.distributed) run without checkpoint=, or on one process")
+    mesh = jax.sharding.Mesh(np.asarray(devs), (CHAINS,)) if sharded else None
+    bar = Progress(num_steps, getattr(algorithm, "kernel_name", "sampling"), progress)
+    program = dict(num_chains=num_chains, num_steps=num_steps, evaluation_episodes=evaluation_episodes,
+                   every=bar.every, progress=progress, devs=devs, mesh=mesh, impl=jax.random.key_impl(rng_key))
+
+    # The run: one segment, or segments of checkpoint_every steps with a checkpoint after each.
+    seg_len = num_steps if checkpoint is None else checkpoint_every
+    done, parts, states = 0, [], initial_state
+    identity = ckpt.run_identity(algorithm, rng_key, num_chains, num_steps, evaluation_episodes)
+    if checkpoint is not None:
+        states, done, parts, initial_positions = ckpt.resume_run(
+            checkpoint, algorithm, identity, rng_key, num_chains, initial_positions, k_init, states)
+    bar_callback.ACTIVE[0] = bar
+    try:
+        bar.skip_to(done)
+        while done < num_steps:
+            length = min(seg_len, num_steps - done)
+            fresh = states is None
+            args = (initial_positions, *(jax.random.key_data(k) for k in (k_init, k_steps)), states,
+                    jax.random.key_data(k_eval), jnp.int32(done))
+            if sharded and jax.process_count() > 1:  # global arrays from every process's copy
+                args = tuple(jax.tree.map(lambda x, c=c: to_global(x, mesh, c), a)
+                             for a, c in zip(args, (True, False, False, True, False, False)))
+            out = _program(algorithm, length=length, fresh=fresh, **program)(*args)
+            positions, infos, evals, final, start = gather(out)
+            jax.block_until_ready(positions)
+            if fresh:
+                _check_start(start)
+            parts.append((positions, infos, evals))
+            states, done = final, done + length
+            if checkpoint is not None:
+                ckpt.write_run(checkpoint, identity, done, states, parts, initial_positions)
+    finally:
+        bar_callback.ACTIVE[0] = None
+        bar.close()
+    positions, infos, evals = _concatenate(parts)
+    _warn_resets(infos)
+    metadata = {
+        "kernel": getattr(algorithm, "kernel_name", "custom"),
+        "hyperparameters": dict(getattr(algorithm, "hyperparameters", {})),
+        "model": getattr(model, "name", None),
+        "num_chains": num_chains,
+        "num_steps": num_steps,
+        "evaluation_episodes": evaluation_episodes,
+        "wall_time_s": time.perf_counter() - t_start,
+    }
+    return SampleResult(positions, infos, states, initial_positions, evals, metadata)
