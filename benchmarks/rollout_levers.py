@@ -1,4 +1,4 @@
-"""The per-step overhead levers of the rollout loop, and where its time goes (issue 11).
+"""The per-step overhead levers of the rollout loop, and where its time goes.
 
 ``rollout``'s inner step at 8 chains x 20 CartPole episodes costs ~14 us per loop iteration
 for 160 env steps, ~85 ns per env step for ~250 FLOPs (env and policy). This script times, side

@@ -29,3 +29,9 @@ def table(path: str) -> str:
         text = (f"{v:.3g} st/s" if r["unit"] == "st/s" else f"{v:.2f}x" if v < 10 else f"{v:.0f}x")
         out.append(f"{r['figure']:{width}} {text:>12}  {r['goal']}")
     return "\n".join(out)
+
+
+if __name__ == "__main__":
+    import sys
+
+    print(table(sys.argv[1]))

@@ -1,7 +1,7 @@
 """A portfolio of distinct retained policies: keep them, reload them, replay them in gymnasium.
 
 The point of sampling optimal policies is to use the different ones. ``portfolio(idata, model)``
-takes the retained policies of a run (the accepted points after a burn-in, DESIGN section 5),
+takes the retained policies of a run (the accepted points after a burn-in, docs/design.md §1),
 scores each on fresh episodes, keeps one policy per *behaviour* and returns an
 ``xarray.Dataset``:
 

@@ -1,4 +1,4 @@
-"""Diversity and risk of retained policies, as numbers (DESIGN section 6, issue 5).
+"""Diversity and risk of retained policies, as numbers (docs/design.md §6).
 
 Retained policies are the accepted points of the chains (each acceptance is a new, distinct
 theta), after a burn-in. For each one this module runs fresh evaluation episodes and reads

@@ -1,4 +1,4 @@
-"""What the retained policies *do* (issue 12.2): trajectories, an animation, grid paths.
+"""What the retained policies *do*: trajectories, an animation, grid paths.
 
 The paper's own complaint: "when visualizing the succeeding agents on Cartpole and Acrobot, it
 is not obvious if they effectively adopt different behaviours". For a handful of distinct

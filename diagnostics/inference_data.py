@@ -1,4 +1,4 @@
-"""Sampler output -> ``arviz.InferenceData`` (DESIGN section 6), and NetCDF files.
+"""Sampler output -> ``arviz.InferenceData`` (docs/design.md §5), and NetCDF files.
 
 ``posterior``: ``theta[chain, draw, param]`` (param named after the MLP's weights) and the
 per-draw scalars of the chain's current point after each step: ``mean_return``,

@@ -9,24 +9,74 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .summary import scalar_names  # noqa: E402
+from .summary import scalar_names, undefined_is_nan  # noqa: E402
+
+
+def drawable(values: np.ndarray) -> str | None:
+    """Why a per-draw scalar ``[chain, draw]`` cannot be drawn as a density or an
+    autocorrelation (None when it can): too few draws, no finite value, or one constant."""
+    v = np.asarray(values, np.float64)
+    finite = v[np.isfinite(v)]
+    if v.shape[-1] < 2:
+        return f"{v.shape[-1]} draw per chain"
+    if finite.size == 0:
+        return "no finite value"
+    if np.ptp(finite) == 0.0:
+        return f"constant at {finite[0]:.4g}"
+    return None
+
+
+def _density(ax, values: np.ndarray, name: str) -> None:
+    """A histogram of the finite draws per chain, or the reason there is none."""
+    why = drawable(values)
+    if why is not None:
+        ax.text(0.5, 0.5, f"{name}: {why}", ha="center", va="center", transform=ax.transAxes, fontsize=9)
+        ax.set_yticks([])
+        return
+    finite = values[np.isfinite(values)]
+    edges = np.histogram_bin_edges(finite, bins=min(30, max(1, len(np.unique(finite)))))
+    for c, row in enumerate(values):
+        row = row[np.isfinite(row)]
+        if row.size:
+            ax.hist(row, bins=edges, histtype="step", density=True, color=f"C{c % 10}")
+    ax.set_yticks([])
 
 
 def trace(idata, var_names=None):
+    """The trace of the per-draw scalars (chains in colour) and a histogram of each: drawn for
+    any chains (one draw, one chain, constant or non-finite values say so in the panel)."""
     names = var_names or [n for n in scalar_names(idata) if not n.startswith("eval_solved")][:4]
-    axes = az.plot_trace(idata, var_names=names, compact=True, show=False)
-    fig = np.asarray(axes).ravel()[0].figure
-    fig.set_size_inches(10, 2.2 * len(names))
+    fig, axes = plt.subplots(max(1, len(names)), 2, figsize=(10, 2.2 * max(1, len(names))),
+                             squeeze=False, gridspec_kw={"width_ratios": [1, 2.2]})
+    for (left, right), name in zip(axes, names):
+        values = np.asarray(idata.posterior[name].values, np.float64)
+        _density(left, values, name)
+        left.set_title(name, fontsize=9)
+        for c, row in enumerate(values):
+            right.plot(np.arange(row.shape[0]), row, lw=0.8, color=f"C{c % 10}")
+        right.set_title(name, fontsize=9)
     fig.tight_layout()
     return fig
 
 
 def autocorrelation(idata, var_names=None, max_lag=100):
+    """ArviZ's autocorrelation (chains combined) of the scalars that have one; the others are
+    named in the figure with the reason (``drawable``)."""
     names = var_names or scalar_names(idata)[:3]
+    ok = [n for n in names if drawable(idata.posterior[n].values) is None]
+    skipped = {n: drawable(idata.posterior[n].values) for n in names if n not in ok}
     max_lag = min(max_lag, idata.posterior.sizes["draw"] - 1)
-    axes = az.plot_autocorr(idata, var_names=names, combined=True, max_lag=max_lag, show=False,
-                            figsize=(10, 2.5))
-    fig = np.asarray(axes).ravel()[0].figure
+    if ok and max_lag >= 1:
+        with undefined_is_nan():
+            axes = az.plot_autocorr(idata, var_names=ok, combined=True, max_lag=max_lag, show=False,
+                                    figsize=(10, 2.5))
+        fig = np.asarray(axes).ravel()[0].figure
+    else:
+        fig, ax = plt.subplots(figsize=(10, 1.2))
+        ax.axis("off")
+    if skipped:
+        fig.suptitle("no autocorrelation for " + "; ".join(f"{n} ({w})" for n, w in skipped.items()),
+                     fontsize=9, y=0.02, va="bottom")
     fig.tight_layout()
     return fig
 

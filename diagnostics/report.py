@@ -24,7 +24,7 @@ from cameo_mcmc.files import atomic_write
 from . import behaviour as bh
 from . import behaviour_views as bv
 from . import plots
-from .summary import acceptance, moving_target_note, round_trips, summary_table, tempering_table, theta_spread
+from .summary import acceptance, moving_target_note, round_trips, summary_table, tempering_table, theta_spread, undefined_is_nan
 
 
 def model_from_idata(idata):
@@ -157,8 +157,9 @@ def comparison_row(idata, model, *, seed: int = 0, summary: dict | None = None) 
 
     s = summary if summary is not None else behaviour_summary(idata, model, seed=seed)
     names = [n for n in ("mean_return", "log_utility") if n in idata.posterior]
-    rhat = az.rhat(idata.posterior[names])
-    ess = float(az.ess(idata.posterior[["mean_return"]], method="bulk")["mean_return"])
+    with undefined_is_nan():
+        rhat = az.rhat(idata.posterior[names])
+        ess = float(az.ess(idata.posterior[["mean_return"]], method="bulk")["mean_return"])
     # Env steps of the draws, plus a parallel-tempering run's ladder adaptation.
     steps = int(idata.sample_stats["env_steps"].values.sum()) + int(idata.posterior.attrs.get("adaptation_env_steps", 0))
     half = idata.posterior.sizes["draw"] // 2

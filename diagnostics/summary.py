@@ -8,6 +8,9 @@ its bulk or tail ESS is below 100 per chain.
 
 from __future__ import annotations
 
+import contextlib
+import warnings
+
 import arviz as az
 import numpy as np
 import pandas as pd
@@ -15,6 +18,16 @@ import pandas as pd
 RHAT_MAX = 1.01
 ESS_PER_CHAIN_MIN = 100
 TAIL_PROB = (0.05, 0.95)
+
+
+@contextlib.contextmanager
+def undefined_is_nan():
+    """Around ArviZ's diagnostics: a constant trace (a deterministic policy's return, a chain
+    that never moved) has no R-hat or ESS; ArviZ returns NaN for it, which the tables show as
+    undefined, and its divide-by-zero RuntimeWarnings are not printed."""
+    with warnings.catch_warnings(), np.errstate(divide="ignore", invalid="ignore"):
+        warnings.simplefilter("ignore", RuntimeWarning)
+        yield
 
 
 def scalar_names(idata: az.InferenceData) -> list[str]:
@@ -30,8 +43,9 @@ def summary_table(idata: az.InferenceData) -> pd.DataFrame:
     """mean, sd, MCSE, bulk/tail ESS and R-hat of the per-draw scalars, with flags."""
     names = scalar_names(idata)
     post = idata.posterior[names]
-    table = az.summary(post, kind="all", round_to="none")
-    table["ess_tail"] = [float(az.ess(post[n], method="tail", prob=TAIL_PROB)[n]) for n in table.index]
+    with undefined_is_nan():
+        table = az.summary(post, kind="all", round_to="none")
+        table["ess_tail"] = [float(az.ess(post[n], method="tail", prob=TAIL_PROB)[n]) for n in table.index]
     chains = idata.posterior.sizes["chain"]
     table["flag"] = [
         _flag(row.r_hat, row.ess_bulk, row.ess_tail, chains) for row in table.itertuples()
@@ -40,8 +54,10 @@ def summary_table(idata: az.InferenceData) -> pd.DataFrame:
 
 
 def _flag(rhat, ess_bulk, ess_tail, chains) -> str:
+    if not np.isfinite(rhat):
+        return "R-hat undefined (a constant or non-finite trace)"
     notes = []
-    if not np.isfinite(rhat) or rhat > RHAT_MAX:
+    if rhat > RHAT_MAX:
         notes.append(f"R-hat > {RHAT_MAX}")
     if not np.isfinite(ess_bulk) or min(ess_bulk, ess_tail) < ESS_PER_CHAIN_MIN * chains:
         notes.append(f"ESS < {ESS_PER_CHAIN_MIN}/chain")
@@ -51,12 +67,14 @@ def _flag(rhat, ess_bulk, ess_tail, chains) -> str:
 def theta_spread(idata: az.InferenceData) -> pd.DataFrame:
     """min / median / max over theta's components of R-hat, bulk ESS and tail ESS."""
     theta = idata.posterior[["theta"]]
-    rhat = az.rhat(theta)["theta"].values
-    bulk = az.ess(theta, method="bulk")["theta"].values
-    tail = az.ess(theta, method="tail", prob=TAIL_PROB)["theta"].values
+    with undefined_is_nan():
+        rhat = az.rhat(theta)["theta"].values
+        bulk = az.ess(theta, method="bulk")["theta"].values
+        tail = az.ess(theta, method="tail", prob=TAIL_PROB)["theta"].values
     rows = {}
-    for label, v in (("r_hat", rhat), ("ess_bulk", bulk), ("ess_tail", tail)):
-        rows[label] = {"min": np.nanmin(v), "median": np.nanmedian(v), "max": np.nanmax(v)}
+    with undefined_is_nan():  # every component constant: the spread is undefined too
+        for label, v in (("r_hat", rhat), ("ess_bulk", bulk), ("ess_tail", tail)):
+            rows[label] = {"min": np.nanmin(v), "median": np.nanmedian(v), "max": np.nanmax(v)}
     out = pd.DataFrame(rows).T
     chains = idata.posterior.sizes["chain"]
     out["flagged components"] = [

@@ -4,8 +4,20 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 
-from .common import KERNELS, CLIError, fail, flag_of
+# ArviZ prints a banner about its coming refactor on import: not the user's to act on, and
+# the command's output is its own lines only (set before the imports below load ArviZ).
+warnings.filterwarnings("ignore", message="ArviZ is undergoing a major refactor", category=FutureWarning)
+
+from cameo_mcmc.envs.grids import PIT_MODES
+from cameo_mcmc.episodes.curiosity import AGGREGATIONS
+from cameo_mcmc.kernels.registry import EVALUATIONS, KERNELS
+from cameo_mcmc.models import PRESETS
+from cameo_mcmc.portfolios import DISTINCT
+from cameo_mcmc.study.reproduce import GROUPS
+
+from .common import CLIError, fail, flag_of
 from .results import compare_command, export_command, report_command
 from .run import run_command
 from .tools import bench_command, demo_command, reproduce_command
@@ -18,36 +30,33 @@ def hyper_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--num-episodes", dest="num_episodes", type=int, default=None, help="N")
     p.add_argument("--gamma", type=float, default=None, help="discount factor")
     p.add_argument("--mu", type=float, default=None, help="CAMEO: weight of the extrinsic return")
-    p.add_argument("--evaluation", choices=("rollout", "bootstrap", "td"), default=None,
+    p.add_argument("--evaluation", choices=EVALUATIONS, default=None,
                    help="CAMEO: how the proposal is scored")
     p.add_argument("--freeze-after", dest="freeze_after", type=int, default=None,
                    help="CAMEO: stop training the curiosity network after this step")
     p.add_argument("--curiosity-weight", dest="curiosity_weight", type=float, default=None,
                    help="CAMEO: lambda in R = mu G + lambda L (default: the preset's; paper: 1 - mu)")
-    p.add_argument("--aggregation", choices=("mean", "sum", "standardised"), default=None,
+    p.add_argument("--aggregation", choices=AGGREGATIONS, default=None,
                    help="CAMEO: how Phi's per-step errors make L")
     p.add_argument("--correlation", type=float, default=None,
                    help="pm: rho in [0, 1) of the correlated pseudo-marginal kernel (episodes' action "
                         "uniforms moved by Crank-Nicolson; default: uncorrelated)")
-    p.add_argument("--preset", choices=("default", "paper"), default="default",
+    p.add_argument("--preset", choices=PRESETS, default="default",
                    help="the model's preset: default (the study's best) or paper (the paper as we read it)")
     p.add_argument("--prior", default=None, help="box, box:WIDTH, normal:SCALE or flat (default: the preset's)")
-    p.add_argument("--pit", choices=("terminal", "restart"), default=None,
+    p.add_argument("--pit", choices=PIT_MODES, default=None,
                    help="grids: a hazard ends the episode, or sends back to the start (default: the preset's)")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(
-        prog="cameo-mcmc",
-        description="Sample many optimal RL policies with Metropolis-Hastings (CAMEO).",
-    )
-    sub = ap.add_subparsers(dest="command", required=True)
+def _demo_parser(sub) -> None:
     demo = sub.add_parser("demo", help="roll out random policies on the four environments")
     demo.add_argument("--chains", type=int, default=8, help="policies per env (default 8)")
     demo.add_argument("--episodes", type=int, default=20, help="episodes per policy (default 20)")
     demo.add_argument("--seed", type=int, default=0)
     demo.set_defaults(func=demo_command)
 
+
+def _run_parser(sub) -> None:
     run = sub.add_parser("run", help="sample a model, print a summary, write samples.nc and report.html")
     run.add_argument("model", nargs="?", default=None, help="cartpole, acrobot, cliff or gridworld")
     run.add_argument("--kernel", choices=KERNELS, default=None,
@@ -80,6 +89,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.set_defaults(func=run_command)
 
+
+def _results_parsers(sub) -> None:
     rep = sub.add_parser("report", help="rebuild report.html from a saved run")
     rep.add_argument("run", help="a run folder (with samples.nc) or a samples NetCDF file")
     rep.add_argument("--out", default=None, help="where to write the report (default: next to the samples)")
@@ -90,7 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("run", help="a run folder (with samples.nc) or a samples NetCDF file")
     ex.add_argument("--out", required=True, help="the portfolio file to write (NetCDF)")
     ex.add_argument("--solved", action="store_true", help="only policies that solve the task in mean")
-    ex.add_argument("--distinct", choices=("path", "visits", "theta", "none"), default=None,
+    ex.add_argument("--distinct", choices=DISTINCT, default=None,
                     help="one policy per greedy path (grids' default), per visitation law at "
                          "Jensen-Shannon distance >= --min-distance (control tasks' default), per theta, or all")
     ex.add_argument("--min-distance", dest="min_distance", type=float, default=0.2,
@@ -102,6 +113,8 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--seed", type=int, default=0, help="seed of the evaluation episodes")
     ex.set_defaults(func=export_command)
 
+
+def _tune_parser(sub) -> None:
     tn = sub.add_parser("tune", help="choose N (episodes per estimate) from the sd of log U_N at "
                         "representative theta (Doucet et al. 2015's efficient range)")
     tn.add_argument("model", help="cartpole, acrobot, cliff or gridworld")
@@ -113,12 +126,14 @@ def build_parser() -> argparse.ArgumentParser:
     tn.add_argument("--repeats", type=int, default=32, help="estimates per theta and N (default 32)")
     tn.add_argument("--candidates", type=int, nargs="+", default=[1, 2, 5, 10, 20, 50, 100, 200])
     tn.add_argument("--temperature", type=float, default=None, help="T (default: the model's)")
-    tn.add_argument("--preset", choices=("default", "paper"), default="default")
+    tn.add_argument("--preset", choices=PRESETS, default="default")
     tn.add_argument("--prior", default=None)
-    tn.add_argument("--pit", choices=("terminal", "restart"), default=None)
+    tn.add_argument("--pit", choices=PIT_MODES, default=None)
     tn.add_argument("--seed", type=int, default=0)
     tn.set_defaults(func=tune_command)
 
+
+def _tools_parsers(sub) -> None:
     cmp_ = sub.add_parser("compare", help="CAMEO against MCwM with the same env-step budget")
     cmp_.add_argument("models", nargs="+", help="one or more models")
     cmp_.add_argument("--budget", type=int, default=None,
@@ -137,13 +152,23 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--out", default=None, help="folder for reproduction.md/.html/.json "
                     "(default runs/reproduction[-quick])")
     rp.add_argument("--models", nargs="+", default=None, help="subset of the four problems")
-    rp.add_argument("--groups", nargs="+", default=None, help="subset of: paper default ablation tempering")
+    rp.add_argument("--groups", nargs="+", default=None, choices=GROUPS, help="subset of the study's groups")
     rp.add_argument("--seed", type=int, default=2026, help="study seed (default 2026; defaults were tuned on 0-3)")
     rp.add_argument("--no-progress", action="store_true")
     rp.set_defaults(func=reproduce_command)
 
     bench.add_argument("--quick", action="store_true", help="fewer repetitions")
     bench.set_defaults(func=bench_command)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="cameo-mcmc",
+        description="Sample many optimal RL policies with Metropolis-Hastings (CAMEO).",
+    )
+    sub = ap.add_subparsers(dest="command", required=True)
+    for add in (_demo_parser, _run_parser, _results_parsers, _tune_parser, _tools_parsers):
+        add(sub)
     return ap
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import sys
+import tempfile
 
 import cameo_mcmc as cm
 from cameo_mcmc import models
@@ -12,9 +13,6 @@ from cameo_mcmc.diagnostics.report import chain_finals, goal_paths_table
 from cameo_mcmc.diagnostics.summary import round_trips, tempering_table
 from cameo_mcmc.kernels.tempering import tempered
 from cameo_mcmc.sampling.tempering import sample_tempered
-
-KERNELS = ("cameo", "mcwm", "pm", "pt-pm", "pt-mcwm", "pt-cameo")  # models.model.KERNELS
-
 
 TEMPERING_FLAGS = ("num_levels", "reference", "rounds")
 
@@ -36,7 +34,6 @@ def fail(message: str) -> int:
 
 
 def get_model(name: str, preset: str = "default", prior: str | None = None, pit: str | None = None):
-
     if name not in models.NAMES:
         raise CLIError(f"unknown model {name!r}; choose from {', '.join(models.NAMES)}")
     kw = {}
@@ -84,7 +81,6 @@ def print_summary(idata, model) -> None:
     import json
 
     import pandas as pd
-
 
     attrs = idata.posterior.attrs
     print(f"{attrs['kernel']} on {attrs['model']}: {attrs['num_chains']} chains x "
@@ -136,7 +132,6 @@ def sample_model(model, kernel: str, hyper: dict, chains: int, steps: int | None
     """Sample; with ``budget`` (env steps) run in segments until the budget is spent."""
     import jax
 
-
     # Bad input is found while the algorithm is built (before any sampling): a one-line
     # error, exit 2. A ValueError raised while sampling is a bug of ours: a traceback.
     if kernel.startswith("pt-") and budget is None:
@@ -165,7 +160,6 @@ def sample_tempered_model(model, kernel, hyper, chains, steps, seed, progress, c
     given come from ``model.defaults["tempering"]``."""
     import jax
 
-
     hyper = kernel_hyper(model, kernel, hyper)
     opts = dict(model.defaults.get("tempering", {}))
     steps = steps or opts.pop("num_steps", None) or model.defaults["num_steps"]
@@ -189,7 +183,6 @@ def sample_tempered_model(model, kernel, hyper, chains, steps, seed, progress, c
 def sample_at_budget(algorithm, model, chains, seed, budget, progress):
     import jax
 
-
     result = cm.sample_budget(algorithm, jax.random.key(seed), num_chains=chains, budget=budget,
                               progress=progress)
     return to_inference_data(result, model, seed=seed)
@@ -207,19 +200,25 @@ def validate(model, kernel: str, hyper: dict) -> None:
 
 
 def check_output_folder(out: str, force: bool) -> None:
-    """Before sampling: ``out`` must be a folder we can write, and must not hold a run
-    unless ``--force`` (a run is never overwritten silently, nor lost to a late error)."""
+    """Before sampling: ``out`` must not hold a run unless ``--force`` (a run is never
+    overwritten silently), and it is checked by doing: the folder is created and a probe file
+    written and removed there, so whatever the system refuses is an error before any work."""
     if os.path.exists(out) and not os.path.isdir(out):
         raise CLIError(f"--out {out} is a file, not a folder")
     existing = [f for f in ("samples.nc", "report.html") if os.path.exists(os.path.join(out, f))]
     if existing and not force:
         raise CLIError(f"{out} already holds a run ({', '.join(existing)}); pass --force to "
                        f"overwrite it or choose another --out")
-    parent = os.path.abspath(out)
-    while not os.path.exists(parent):
-        parent = os.path.dirname(parent)
-    if not os.path.isdir(parent) or not os.access(parent, os.W_OK | os.X_OK):
-        raise CLIError(f"--out {out}: cannot create or write in {parent}")
+    try:
+        os.makedirs(out, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".probe-", dir=out)
+        try:
+            os.write(fd, b"cameo-mcmc")
+        finally:
+            os.close(fd)
+            os.remove(probe)
+    except OSError as e:
+        raise CLIError(f"--out {out}: cannot create or write there ({e.strerror or type(e).__name__})") from None
 
 
 def load_run(path: str):

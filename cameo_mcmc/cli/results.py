@@ -13,7 +13,6 @@ from .common import CLIError, get_model, load_run, print_summary, sample_model
 
 
 def report_command(args: argparse.Namespace) -> int:
-
     nc, idata = load_run(args.run)
     out = args.out or os.path.join(os.path.dirname(os.path.abspath(nc)), "report.html")
     model = model_from_idata(idata)
@@ -24,7 +23,6 @@ def report_command(args: argparse.Namespace) -> int:
 
 
 def export_command(args: argparse.Namespace) -> int:
-
     _, idata = load_run(args.run)
     model = model_from_idata(idata)
     if model is None:
@@ -53,7 +51,6 @@ def export_command(args: argparse.Namespace) -> int:
 def compare_command(args: argparse.Namespace) -> int:
     import json
 
-
     models_ = [get_model(name) for name in args.models]
     if args.budget is not None and args.budget < 1:
         raise CLIError("--budget must be >= 1 env step")
@@ -78,7 +75,6 @@ def compare_command(args: argparse.Namespace) -> int:
                        comparison=rows[-2:])
     import pandas as pd
 
-
     table = comparison_table(rows)
     with pd.option_context("display.width", 160, "display.precision", 3):
         print(table.to_string(index=False))
@@ -99,7 +95,6 @@ def default_budget(model, chains: int) -> int:
 def one_step_cost(model, chains: int) -> int:
     """A rough env-step cost of one MCwM step (2N episodes of prior-draw length)."""
     import jax
-
 
     theta = model.policy.init(jax.random.key(0))
     traj = cm.rollout(model.env, model.policy, theta, jax.random.key(1), model.defaults["num_episodes"])

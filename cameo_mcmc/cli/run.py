@@ -3,11 +3,19 @@
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import sys
+from typing import Any, Callable
+
+import jax
+import numpy as np
+import pandas as pd
 
 from cameo_mcmc.diagnostics import report, save
 from cameo_mcmc.diagnostics.report import behaviour_summary, comparison_row, comparison_table
 from cameo_mcmc.episodes.tuning import EFFICIENT_SD, log_estimate_sd_model
+from cameo_mcmc.files import atomic_write
 
 from .common import (
     HYPER_FLAGS,
@@ -21,7 +29,7 @@ from .common import (
     validate,
 )
 
-RUN_FILE = "run.json"  # a checkpointed run's arguments, for --resume
+RUN_FILE = "run.json"  # the run's arguments, for --resume
 
 
 RUN_ARGS = ("model", "kernel", "preset", "prior", "pit", "chains", "steps", "seed", "no_compare",
@@ -30,8 +38,6 @@ RUN_ARGS = ("model", "kernel", "preset", "prior", "pit", "chains", "steps", "see
 
 def resume_args(args: argparse.Namespace) -> argparse.Namespace:
     """``run --resume DIR``: the arguments the run was started with (DIR/run.json)."""
-    import json
-
     path = os.path.join(args.resume, RUN_FILE)
     try:
         with open(path) as f:
@@ -45,10 +51,14 @@ def resume_args(args: argparse.Namespace) -> argparse.Namespace:
     return args
 
 
+# The exit status of a run whose samples were written but whose summary, comparison or report
+# failed afterwards (one warning line each; `cameo-mcmc report OUT` rebuilds the report).
+EXIT_AFTER_SAMPLES = 3
+
+
 def run_command(args: argparse.Namespace) -> int:
-    import json
-
-
+    """Sample, write samples.nc and run.json at once, then the summary, the comparison and the
+    report; what fails after the samples are on disk is a warning line and exit status 3."""
     if args.resume:
         if args.model is not None:
             raise CLIError("--resume DIR takes the run's own arguments: give no MODEL")
@@ -61,55 +71,70 @@ def run_command(args: argparse.Namespace) -> int:
     validate(model, kernel, hyper)
     out = args.out or os.path.join("runs", f"{model.name}-{kernel}")
     check_output_folder(out, args.force)
-    checkpoint = None
-    if args.checkpoint_every is not None:
-        checkpoint = out
-        if not args.resume:
-            os.makedirs(out, exist_ok=True)
-            with open(os.path.join(out, RUN_FILE), "w") as f:
-                json.dump({k: getattr(args, k) for k in RUN_ARGS}, f, indent=1)
+    run_file = os.path.join(out, RUN_FILE)
+    if not args.resume:  # the run's arguments, before any work: --resume reads them
+        atomic_write(run_file, lambda tmp: _dump({k: getattr(args, k) for k in RUN_ARGS}, tmp), ".json")
+    checkpoint = out if args.checkpoint_every is not None else None
     idata = sample_model(model, kernel, hyper, args.chains, args.steps, args.seed, not args.no_progress,
-                    checkpoint=checkpoint, checkpoint_every=args.checkpoint_every)
-    print_summary(idata, model)
-    print_noise(idata, model, args.seed)
+                         checkpoint=checkpoint, checkpoint_every=args.checkpoint_every)
+    samples = save(idata, os.path.join(out, "samples.nc"))
+    print(f"wrote {samples} and {run_file}")
+    failed = []
+
+    def after(what: str, fn: Callable[[], Any]) -> Any:
+        try:
+            return fn()
+        except Exception as e:  # noqa: BLE001 - the samples are safe: say what failed, go on
+            failed.append(what)
+            detail = str(e).strip().splitlines()[0][:200] if str(e).strip() else ""
+            print(f"warning: {what} failed ({type(e).__name__}{': ' + detail if detail else ''}); the samples "
+                  f"are in {samples}: `cameo-mcmc report {out}` rebuilds the report", file=sys.stderr)
+            return None
+
+    after("the summary", lambda: print_summary(idata, model))
+    after("the estimator-noise check", lambda: print_noise(idata, model, args.seed))
     comparison, summary = None, None
     if kernel != "mcwm" and not args.no_compare:
-        import pandas as pd
+        summary = after("the behaviour summary", lambda: behaviour_summary(idata, model, seed=args.seed))
+        if summary is not None:
+            comparison = after("the comparison", lambda: compare(idata, model, kernel, hyper, args, summary))
+    html = after("the report", lambda: report(idata, os.path.join(out, "report.html"), seed=args.seed,
+                                               comparison=comparison, summary=summary))
+    if html is not None:
+        print(f"wrote {html}")
+    return EXIT_AFTER_SAMPLES if failed else 0
 
 
-        budget = total_env_steps(idata) + int(idata.posterior.attrs.get("adaptation_env_steps", 0))
-        used = json.loads(idata.posterior.attrs.get("hyperparameters", "{}"))  # the run's, defaults included
-        shared = {k: used.get(k, hyper[k]) for k in ("sigma", "temperature", "num_episodes", "gamma")}
-        summary = behaviour_summary(idata, model, seed=args.seed)  # the report's too
-        comparison = [comparison_row(idata, model, seed=args.seed, summary=summary)]
-        baselines = ["mcwm"]
-        if kernel.startswith("pt-") and kernel != "pt-mcwm":  # the same kernel at one temperature
-            baselines.insert(0, kernel[3:])
-        for base in baselines:
-            label = {"mcwm": "MCwM", "pm": "exact PM", "cameo": "CAMEO"}[base]
-            print(f"{label} with the same budget ({budget:,} env steps, ladder adaptation included) "
-                  f"for the report's comparison table")
-            given = shared if base == "mcwm" else {
-                **{k: v for k, v in hyper.items() if k not in TEMPERING_FLAGS}, **shared}
-            baseline = sample_model(model, base, given, args.chains, None, args.seed, False, budget=budget)
-            comparison.append(comparison_row(baseline, model, seed=args.seed))
-        with pd.option_context("display.width", 160, "display.precision", 3):
-            print(comparison_table(comparison).to_string(index=False))
-    samples = save(idata, os.path.join(out, "samples.nc"))
-    html = report(idata, os.path.join(out, "report.html"), seed=args.seed, comparison=comparison,
-                  summary=summary)
-    print(f"wrote {samples} and {html}")
-    return 0
+def _dump(obj: dict, path: str) -> None:
+    with open(path, "w") as f:
+        json.dump(obj, f, indent=1)
+
+
+def compare(idata, model, kernel: str, hyper: dict, args: argparse.Namespace, summary: dict) -> list:
+    """The run against MCwM (and, for pt-*, its kernel at one temperature) at the same env-step
+    budget: the rows of the report's comparison table, printed."""
+    budget = total_env_steps(idata) + int(idata.posterior.attrs.get("adaptation_env_steps", 0))
+    used = json.loads(idata.posterior.attrs.get("hyperparameters", "{}"))  # the run's, defaults included
+    shared = {k: used.get(k, hyper[k]) for k in ("sigma", "temperature", "num_episodes", "gamma")}
+    comparison = [comparison_row(idata, model, seed=args.seed, summary=summary)]
+    baselines = ["mcwm"]
+    if kernel.startswith("pt-") and kernel != "pt-mcwm":  # the same kernel at one temperature
+        baselines.insert(0, kernel[3:])
+    for base in baselines:
+        label = {"mcwm": "MCwM", "pm": "exact PM", "cameo": "CAMEO"}[base]
+        print(f"{label} with the same budget ({budget:,} env steps, ladder adaptation included) "
+              f"for the report's comparison table")
+        given = shared if base == "mcwm" else {
+            **{k: v for k, v in hyper.items() if k not in TEMPERING_FLAGS}, **shared}
+        baseline = sample_model(model, base, given, args.chains, None, args.seed, False, budget=budget)
+        comparison.append(comparison_row(baseline, model, seed=args.seed))
+    with pd.option_context("display.width", 160, "display.precision", 3):
+        print(comparison_table(comparison).to_string(index=False))
+    return comparison
 
 
 def print_noise(idata, model, seed: int) -> None:
-    """The sd of log U_N at the chains' final theta against the efficient range (issue 12.3)."""
-    import json
-
-    import jax
-    import numpy as np
-
-
+    """The sd of log U_N at the chains' final theta against the efficient range."""
     used = json.loads(idata.posterior.attrs.get("hyperparameters", "{}"))
     n, t = int(used.get("num_episodes", model.defaults["num_episodes"])), float(used.get("temperature", 1.0))
     final = idata.posterior["theta"].values[:, -1]

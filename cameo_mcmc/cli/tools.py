@@ -7,6 +7,8 @@ import os
 import sys
 import time
 
+import jax
+
 import cameo_mcmc as cm
 from cameo_mcmc import models
 from cameo_mcmc.study.reproduce import GROUPS, reproduce
@@ -17,7 +19,6 @@ from .common import CLIError
 def demo_command(args: argparse.Namespace) -> int:
     import jax
     import numpy as np
-
 
     print(f"Random policies (theta ~ N(0, I)), {args.chains} x {args.episodes} episodes per env, "
           f"jax {jax.__version__} on {jax.devices()[0].platform}")
@@ -49,11 +50,6 @@ def bench_command(args: argparse.Namespace) -> int:
     scripts = [os.path.join(root, "benchmarks", f) for f in names]
     if not all(os.path.exists(p) for p in scripts):
         raise CLIError("the benchmarks/ folder is not next to the package (run from a source checkout)")
-    sys.path.insert(0, os.path.join(root, "benchmarks"))
-    import jax
-
-    from summary import table
-
     with tempfile.TemporaryDirectory() as tmp:
         summary = os.path.join(tmp, "summary.jsonl")
         for p in scripts:
@@ -65,12 +61,11 @@ def bench_command(args: argparse.Namespace) -> int:
         print(f"\n== summary: one run, jax {jax.__version__}, backend {jax.default_backend()} "
               f"({jax.devices()[0].device_kind}), {os.cpu_count()} CPU cores (the 'over 2 devices' "
               f"and '1 device / 2 devices' rows split this host into 2 XLA devices)")
-        print(table(summary))
+        return subprocess.call([sys.executable, os.path.join(root, "benchmarks", "summary.py"), summary])
     return 0
 
 
 def reproduce_command(args: argparse.Namespace) -> int:
-
     names = tuple(args.models or models.NAMES)
     for n in names:
         if n not in models.NAMES:

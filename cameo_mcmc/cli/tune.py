@@ -14,7 +14,6 @@ def tune_command(args: argparse.Namespace) -> int:
     import jax
     import numpy as np
 
-
     if args.run:
         _, idata = load_run(args.run)
 

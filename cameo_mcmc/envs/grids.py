@@ -3,7 +3,7 @@
 Cells use gymnasium's numbering, ``index = row * ncols + col``; actions are
 0 up, 1 right, 2 down, 3 left, and a move off the grid stays in place.
 
-Rewards (DESIGN section 4, the paper's Table I):
+Rewards (the paper's Table I):
 - ``rewards="paper"``: -1 per move; the move entering the goal gets +10 (not -1 + 10),
   the move entering a hazard (cliff or pit) -10; the goal terminates, a hazard per ``pit``.
 - ``rewards="gymnasium"`` (cliff only): CliffWalking-v1 exactly: -1 per move, -100 and

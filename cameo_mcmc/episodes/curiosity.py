@@ -159,10 +159,9 @@ def errors(config: Curiosity, state: CuriosityState, traj: Trajectories, num_act
         return _sq_errors(config, st.params, st, obs, actions, next_obs, num_actions)
 
     # Chunks of at most 320 transitions over the whole batch (chains x episodes x steps) keep
-    # the hidden activations (320 x 150 floats) in cache: CartPole, 8 chains x 2 x 20 balancing
-    # episodes, 14-17 ms per pass in chunks of 320 (as 2 calls of 20 or 1 fused call of 40),
-    # 20-35 ms in chunks of 160 or 480-1600 (benchmarks/curiosity_errors.py). Chunking also
-    # skips the padding after short episodes.
+    # the hidden activations (320 x 150 floats) in cache; the chunk size is the fastest one
+    # ``benchmarks/curiosity_errors.py`` measures (docs/benchmarks.md). Chunking also skips
+    # the padding after short episodes.
     per_step = masked_time_mean(fn, state, (traj.obs, traj.actions, traj.next_obs()), traj.mask,
                                 chunk=traj.mask.shape[-1], max_rows=320)
     if config.aggregation == "sum":

@@ -8,8 +8,8 @@ Actions are drawn by inverse CDF from the entries of one ``jax.random.uniform`` 
 rollout (one per step and episode, so results do not depend on ``chunk_size``), which is
 cheaper than splitting a key and calling ``categorical`` every step. Each chunk computes its
 own rows of that array (``uniform_rows``, threefry keys), so chunks skipped by the early exit
-draw nothing: 1.2-1.6x faster on prior-draw episodes than drawing all 500 steps up front,
-0.84-0.98x on 500-step ones (``benchmarks/rollout_levers.py``), the same draws bit for bit.
+draw nothing (the same draws bit for bit; ``benchmarks/rollout_levers.py`` compares it with
+drawing every step up front, docs/benchmarks.md).
 Everything after the end of an episode is masked: the state is frozen there, rewards and
 log-probabilities are zero.
 

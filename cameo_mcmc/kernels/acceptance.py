@@ -3,7 +3,7 @@
 For a proposal with log-estimate and log-prior (l', p') against the current point's (l, p):
 log alpha = (l' + p') - (l + p), accepted with probability min(1, exp(log alpha)) by BlackJAX's
 ``static_binomial_sampling``. A proposal whose estimate is NaN or +-inf, or whose prior is NaN
-or +inf, is rejected and flagged (DESIGN section 8: rejected and counted, never accepted).
+or +inf, is rejected and flagged (docs/design.md §3: rejected and counted, never accepted).
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ deterministic swap round: at even steps the pairs (1, 2), (3, 4), ..., at odd st
 (4, 5), ... propose to exchange their replicas (the non-reversible "DEO" scheme, whose
 index process sweeps the ladder instead of diffusing on it).
 
-Exactness for pseudo-marginal replicas (DESIGN.md §7): a replica is (theta, its N episodes'
+Exactness for pseudo-marginal replicas (docs/design.md §4): a replica is (theta, its N episodes'
 log-utilities ell_i = G_i / T). Level k's extended target is
 p(theta) q(theta)^(1-beta_k) g(episodes | theta) mean_i exp(beta_k ell_i), whose theta-marginal
 is pi_k. A swap exchanges (theta, episodes) between two levels and is accepted with

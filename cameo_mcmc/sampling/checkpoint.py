@@ -135,7 +135,8 @@ def write_run(folder, identity: dict, done: int, states, parts, initial_position
 def resume_run(folder, algorithm, identity: dict, rng_key, num_chains: int, initial_positions, k_init,
                initial_state):
     """(state, steps done, draws so far, initial positions) from ``folder``'s checkpoint, or
-    a fresh start when there is none; a checkpoint of another run is a ``ValueError``."""
+    a fresh start when there is none; a checkpoint of another run is a ``ValueError``.
+    ``rng_key`` is any key of the run's key type (it only shapes the info template)."""
     if not exists(folder):
         return initial_state, 0, [], initial_positions
     meta, saved = load(folder)

@@ -169,6 +169,45 @@ def _concatenate(parts):
     return positions, infos, evals
 
 
+def _run_segments(algorithm, program: dict, keys, initial_positions, initial_state, bar: Progress,
+                  identity: dict, *, num_steps: int, checkpoint, checkpoint_every):
+    """One segment, or segments of ``checkpoint_every`` steps with a checkpoint after each
+    (resumed from ``checkpoint`` when it holds this run's): (final states, the segments'
+    draws, the initial positions)."""
+    k_init, k_steps, k_eval = keys
+    num_chains, mesh = program["num_chains"], program["mesh"]
+    sharded = mesh is not None
+    seg_len = num_steps if checkpoint is None else checkpoint_every
+    done, parts, states = 0, [], initial_state
+    if checkpoint is not None:
+        states, done, parts, initial_positions = ckpt.resume_run(
+            checkpoint, algorithm, identity, k_steps, num_chains, initial_positions, k_init, states)
+    bar_callback.ACTIVE[0] = bar
+    try:
+        bar.skip_to(done)
+        while done < num_steps:
+            length = min(seg_len, num_steps - done)
+            fresh = states is None
+            args = (initial_positions, *(jax.random.key_data(k) for k in (k_init, k_steps)), states,
+                    jax.random.key_data(k_eval), jnp.int32(done))
+            if sharded and jax.process_count() > 1:  # global arrays from every process's copy
+                args = tuple(jax.tree.map(lambda x, c=c: to_global(x, mesh, c), a)
+                             for a, c in zip(args, (True, False, False, True, False, False)))
+            out = _program(algorithm, length=length, fresh=fresh, **program)(*args)
+            positions, infos, evals, final, start = gather(out)
+            jax.block_until_ready(positions)
+            if fresh:
+                _check_start(start)
+            parts.append((positions, infos, evals))
+            states, done = final, done + length
+            if checkpoint is not None:
+                ckpt.write_run(checkpoint, identity, done, states, parts, initial_positions)
+    finally:
+        bar_callback.ACTIVE[0] = None
+        bar.close()
+    return states, parts, initial_positions
+
+
 def sample(
     algorithm: SamplingAlgorithm,
     rng_key: Array,
@@ -232,36 +271,11 @@ def sample(
     program = dict(num_chains=num_chains, num_steps=num_steps, evaluation_episodes=evaluation_episodes,
                    every=bar.every, progress=progress, devs=devs, mesh=mesh, impl=jax.random.key_impl(rng_key))
 
-    # The run: one segment, or segments of checkpoint_every steps with a checkpoint after each.
-    seg_len = num_steps if checkpoint is None else checkpoint_every
-    done, parts, states = 0, [], initial_state
+    keys = (k_init, k_steps, k_eval)
     identity = ckpt.run_identity(algorithm, rng_key, num_chains, num_steps, evaluation_episodes)
-    if checkpoint is not None:
-        states, done, parts, initial_positions = ckpt.resume_run(
-            checkpoint, algorithm, identity, rng_key, num_chains, initial_positions, k_init, states)
-    bar_callback.ACTIVE[0] = bar
-    try:
-        bar.skip_to(done)
-        while done < num_steps:
-            length = min(seg_len, num_steps - done)
-            fresh = states is None
-            args = (initial_positions, *(jax.random.key_data(k) for k in (k_init, k_steps)), states,
-                    jax.random.key_data(k_eval), jnp.int32(done))
-            if sharded and jax.process_count() > 1:  # global arrays from every process's copy
-                args = tuple(jax.tree.map(lambda x, c=c: to_global(x, mesh, c), a)
-                             for a, c in zip(args, (True, False, False, True, False, False)))
-            out = _program(algorithm, length=length, fresh=fresh, **program)(*args)
-            positions, infos, evals, final, start = gather(out)
-            jax.block_until_ready(positions)
-            if fresh:
-                _check_start(start)
-            parts.append((positions, infos, evals))
-            states, done = final, done + length
-            if checkpoint is not None:
-                ckpt.write_run(checkpoint, identity, done, states, parts, initial_positions)
-    finally:
-        bar_callback.ACTIVE[0] = None
-        bar.close()
+    states, parts, initial_positions = _run_segments(
+        algorithm, program, keys, initial_positions, initial_state, bar, identity,
+        num_steps=num_steps, checkpoint=checkpoint, checkpoint_every=checkpoint_every)
     positions, infos, evals = _concatenate(parts)
     _warn_resets(infos)
     metadata = {

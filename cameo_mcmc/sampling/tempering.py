@@ -44,7 +44,8 @@ def adapt(model, rng_key: Array, *, kernel: str = "pm", num_chains: int, num_lev
             seg += 1
             state = res.final_state
             spent += int(np.asarray(core(res.infos).env_steps, np.int64).sum())
-            rates.append(np.asarray(res.infos.swap_rate).reshape(-1, len(b) - 1))
+            if len(b) > 1:  # one level has no pairs: nothing to adapt
+                rates.append(np.asarray(res.infos.swap_rate).reshape(-1, len(b) - 1))
         if len(b) > 1:
             rej = 1.0 - np.concatenate(rates).mean(axis=0)
         lam = float(communication_barrier(b, rej)[-1])

@@ -57,7 +57,6 @@ class Variant:
     budget_of: str | None = None  # run at the env-step budget this row's label spent (same model)
 
     def build(self):
-
         model = models.get(self.model, preset=self.preset, prior=self.prior, **self.env)
         return model, model.algorithm(self.kernel, **self.hyper)
 

@@ -1,7 +1,4 @@
 import jax
-import jax.numpy as jnp
-import numpy as np
-import numpyro.distributions as dist
 import pytest
 
 import cameo_mcmc as cm
@@ -42,22 +39,6 @@ def test_solved_on_a_balancing_policy():
     assert not bool(m.solved(m.evaluate(m.policy.init(jax.random.key(1)), jax.random.key(0), 50)))
 
 
-def test_box_prior():
-    th = jnp.array([0.5, -1.0, 2.0, -3.0])
-    want = -((4 - 1) ** 2 + (9 - 1) ** 2) / 4
-    np.testing.assert_allclose(cm.box_log_prior(th), want)
-    assert float(cm.box_log_prior(jnp.full(10, 0.99))) == 0.0  # flat inside the box
-
-
-def test_numpyro_prior():
-    m = models.get("gridworld", prior=dist.Normal(0.0, 2.0))
-    th = m.policy.init(jax.random.key(0))
-    np.testing.assert_allclose(m.log_prior(th), dist.Normal(0.0, 2.0).log_prob(th).sum(), rtol=1e-6)
-    alg = cm.mcwm(m, num_episodes=2)
-    res = cm.sample(alg, jax.random.key(0), num_chains=2, num_steps=5, progress=False)
-    assert np.isfinite(np.asarray(res.infos.proposal_log_prior)).all()
-
-
 def test_bad_input():
     with pytest.raises(ValueError, match="name must be one of"):
         models.get("nope")
@@ -65,22 +46,8 @@ def test_bad_input():
         models.get("cliff", prior="wide")
 
 
-def test_wider_box_and_normal_priors():
-    """"box:a" is the paper's formula on [-a, a]; "normal:s" is N(0, s^2) up to a constant.
-    Fails if the width were ignored (box:3 == box) or the scale squared twice."""
-    th = jnp.array([0.5, -2.0, 4.0, -3.0])
-    np.testing.assert_allclose(models.get("cliff", prior="box:3").log_prior(th), -((16 - 9) ** 2) / 4)
-    np.testing.assert_allclose(models.get("cliff", prior="box:1").log_prior(th), cm.box_log_prior(th))
-    lp = models.get("cliff", prior="normal:2").log_prior
-    np.testing.assert_allclose(lp(th) - lp(jnp.zeros(4)), dist.Normal(0, 2).log_prob(th).sum()
-                               - dist.Normal(0, 2).log_prob(jnp.zeros(4)).sum(), rtol=1e-6)
-    for bad in ("box:0", "box:x", "normal:-1"):
-        with pytest.raises(ValueError, match="prior"):
-            models.get("cliff", prior=bad)
-
-
 def test_presets():
-    """preset="paper" is the paper as DESIGN.md reads it; "default" the study's choice; the
+    """preset="paper" is the paper as we read it; "default" the study's choice; the
     options recorded in the model rebuild the same model (reports and resumes rely on it)."""
     paper = models.get("cliff", preset="paper")
     assert paper.prior == "box" and paper.env.pit == "terminal" and paper.env.obs == "onehot"

@@ -10,7 +10,7 @@ import pytest
 
 import cameo_mcmc as cm
 from cameo_mcmc import models
-from cameo_mcmc.kernels import tempering as pt
+from cameo_mcmc import tempering as pt
 from cameo_mcmc.kernels.pseudo_marginal import as_top_level_api as pseudo_marginal
 
 MODES, MODE_SD, PRIOR_SD, NOISE = 4.0, 0.4, 5.0, 1.0

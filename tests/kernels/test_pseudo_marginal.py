@@ -50,7 +50,6 @@ def test_exact_kernel_recovers_a_correlated_gaussian_under_heavy_noise():
     res = run(alg, MEAN, chains=16, steps=20_000)
     draws = res.positions[:, 2000:]
     z = z_scores(draws)
-    print('z-scores', {k: round(v, 2) for k, v in z.items()})
     assert max(z.values()) < Z, z
     rho = np.corrcoef(np.asarray(draws).reshape(-1, 2).T)[0, 1]
     assert abs(rho - 0.8 / np.sqrt(2.0)) < 0.05
@@ -77,7 +76,6 @@ def test_mcwm_is_biased_at_high_noise_and_exact_is_not():
         x2 = np.asarray(res.positions[:, 2000:, 0], np.float64) ** 2
         out[refresh] = (x2.mean(), float(az.mcse(x2, method="mean")))
     exact, mcwm = out[False], out[True]
-    print(f'E[x^2]: exact {exact[0]:.3f} +- {exact[1]:.3f}, MCwM {mcwm[0]:.3f} +- {mcwm[1]:.3f}')
     assert abs(exact[0] - 1.0) / exact[1] < Z, exact
     assert (mcwm[0] - 1.0) / mcwm[1] > 5, mcwm  # over-dispersed well beyond its MCSE
     assert 1.3 < mcwm[0] < 1.8

@@ -14,7 +14,7 @@ import pytest
 import cameo_mcmc as cm
 from cameo_mcmc import diagnostics
 from cameo_mcmc import models
-from cameo_mcmc.kernels import tempering as pt
+from cameo_mcmc import tempering as pt
 from cameo_mcmc.cli import main
 
 CLIFF = models.get("cliff")

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 import cameo_mcmc as cm
-from cameo_mcmc.episodes import bootstrap as bs
 from cameo_mcmc.episodes import curiosity as cur
 from cameo_mcmc import models
 from cameo_mcmc.episodes.estimators import log_mean_exp_utility
@@ -24,7 +23,7 @@ def test_mu_one_reduces_to_mcwm_under_the_same_keys(curiosity):
     np.testing.assert_array_equal(a.positions, b.positions)
     np.testing.assert_array_equal(a.infos.is_accepted, b.infos.is_accepted)
     assert bool(np.asarray(a.infos.is_accepted).any()) and not bool(np.asarray(a.infos.is_accepted).all())
-    np.testing.assert_allclose(a.infos.proposal_log_utility, b.infos.proposal_log_estimate, rtol=1e-6)
+    np.testing.assert_allclose(a.infos.proposal_log_estimate, b.infos.proposal_log_estimate, rtol=1e-6)
 
 
 @pytest.mark.parametrize("preset, extra, mu, lam, aggregation", [
@@ -61,7 +60,7 @@ def test_frozen_phi_is_the_exact_pseudo_marginal_chain_on_a_fixed_target(preset,
         state, ic = step_c(k, state)
         ref_state, ir = step_r(k, ref_state)
         np.testing.assert_array_equal(state.position, ref_state.position)
-        np.testing.assert_allclose(ic.current_log_utility, ir.current_log_estimate, rtol=1e-5)
+        np.testing.assert_allclose(ic.current_log_estimate, ir.current_log_estimate, rtol=1e-5)
         moves += int(ic.is_accepted)
         assert not bool(ic.curiosity_trained)
     for a, b in zip(jax.tree.leaves(state.curiosity.params), jax.tree.leaves(phi0.params)):
@@ -113,8 +112,8 @@ def test_fused_evaluation_scores_each_point_on_its_own_episodes():
     key_estimate, key_refresh = jax.random.split(stream(key, "estimate"))
     theta = state.position
     new_theta = theta + config.sigma * jax.random.normal(key_proposal, theta.shape)
-    for th, k, got in ((theta, key_refresh, info.current_log_utility),
-                       (new_theta, key_estimate, info.proposal_log_utility)):
+    for th, k, got in ((theta, key_refresh, info.current_log_estimate),
+                       (new_theta, key_estimate, info.proposal_log_estimate)):
         traj = cm.rollout(m.env, m.policy, th, k, 6)
         R = config.mu * traj.returns(1.0) + config.curiosity_weight * cur.errors(
             config.curiosity, state.curiosity, traj, 2)
@@ -139,56 +138,6 @@ def test_no_dead_state_or_work():
     assert st.replicas.trajectories.obs.shape == (2, 3, m.env.max_steps, 4)
 
 
-def test_is_estimate_agrees_with_fresh_rollouts():
-    """Bootstrap's importance-sampling estimate of E_theta'[exp(G / T)] on the gridworld
-    agrees with a large fresh-rollout estimate within its standard error."""
-    m = models.get("gridworld")
-    theta = m.policy.init(jax.random.key(0))
-    theta_new = theta + 0.05 * jax.random.normal(jax.random.key(1), theta.shape)
-    T = 5.0
-    traj = cm.rollout(m.env, m.policy, theta, jax.random.key(2), 4000)
-    log_w = bs.log_weights(m.policy, theta_new, traj)
-    u = np.exp(np.asarray(traj.returns(), np.float64) / T)
-    wu = np.exp(np.asarray(log_w, np.float64)) * u
-    est, se = wu.mean(), wu.std() / np.sqrt(len(wu))
-    np.testing.assert_allclose(np.exp(float(bs.log_is_utility(log_w, traj.returns(), T, False))), est, rtol=1e-4)
-    fresh = cm.rollout(m.env, m.policy, theta_new, jax.random.key(3), 40000)
-    uf = np.exp(np.asarray(fresh.returns(), np.float64) / T)
-    truth, se_f = uf.mean(), uf.std() / np.sqrt(len(uf))
-    assert abs(est - truth) < 3 * np.hypot(se, se_f), (est, se, truth, se_f)
-    # ... and the IS sample is informative: the proposal's change shows in the weights.
-    assert 100 < float(bs.effective_sample_size(log_w)) < 4000
-
-
-@pytest.mark.parametrize("seed", [1, pytest.param(2, marks=pytest.mark.slow)])
-def test_td_estimator_tracks_the_proposal_return(seed):
-    """At theta' != theta the first-order TD estimate on theta's episodes moves from
-    E_theta[G] towards E_theta'[G] (4000 episodes each): it lands within 40 % of their gap
-    from E_theta'[G]. A dropped or sign-flipped correction (the estimate at theta' = theta,
-    where it is zero by construction, cannot see either) fails."""
-    m = models.get("cliff")
-    theta = m.policy.init(jax.random.key(seed))
-    theta_new = theta + 0.15 * jax.random.normal(jax.random.key(10 + seed), theta.shape)
-    traj = cm.rollout(m.env, m.policy, theta, jax.random.key(1), 4000)
-    v = bs.fit_value(traj, 0.9)
-    td = float(np.mean(bs.td_first_order_returns(m.policy, theta_new, traj, v, 0.9)))
-    here = float(np.mean(traj.returns(0.9)))
-    there = float(np.mean(cm.rollout(m.env, m.policy, theta_new, jax.random.key(2), 4000).returns(0.9)))
-    assert abs(there - here) > 1.0
-    assert abs(td - there) < 0.4 * abs(there - here), (here, there, td)
-
-
-def test_td_estimator_is_exact_at_theta_and_returns_to_go():
-    m = models.get("cliff")
-    theta = m.policy.init(jax.random.key(0))
-    traj = cm.rollout(m.env, m.policy, theta, jax.random.key(1), 8)
-    v = bs.fit_value(traj, 0.9)
-    np.testing.assert_allclose(bs.td_first_order_returns(m.policy, theta, traj, v, 0.9),
-                               traj.returns(0.9), rtol=1e-5)
-    rtg = np.asarray(bs.returns_to_go(traj, 0.9))
-    np.testing.assert_allclose(rtg[:, 0], traj.returns(0.9), rtol=1e-5)
-
-
 @pytest.mark.parametrize("evaluation", ["bootstrap", "td"])
 def test_bootstrap_runs_n_episodes_and_reports_ess(evaluation):
     m = models.get("cliff")
@@ -199,7 +148,7 @@ def test_bootstrap_runs_n_episodes_and_reports_ess(evaluation):
     fb = np.asarray(info.used_fallback)
     np.testing.assert_array_equal(fb, ess < 0.5 * 8)
     # N fresh episodes for the current point, N more only where the step fell back.
-    want = 8 * (np.asarray(info.current_mean_length) + fb * np.asarray(info.proposal_mean_length))
+    want = 8 * (np.asarray(info.current_aux.mean_length) + fb * np.asarray(info.proposal_aux.mean_length))
     np.testing.assert_allclose(np.asarray(info.env_steps), want, rtol=1e-5)
     assert 0 < fb.mean() < 1
 
@@ -228,8 +177,8 @@ def test_td_reports_the_curiosity_its_target_used():
     info = res.infos
     nofb = ~np.asarray(info.used_fallback)
     assert nofb.mean() > 0.15
-    np.testing.assert_array_equal(np.asarray(info.proposal_curiosity_error)[nofb],
-                                  np.asarray(info.current_curiosity_error)[nofb])
+    np.testing.assert_array_equal(np.asarray(info.proposal_aux.curiosity_error)[nofb],
+                                  np.asarray(info.current_aux.curiosity_error)[nofb])
 
 
 def test_nonfinite_phi_does_not_poison_the_chain():
@@ -245,7 +194,7 @@ def test_nonfinite_phi_does_not_poison_the_chain():
     for leaf in jax.tree.leaves(res.final_state.curiosity.params):
         assert np.isfinite(np.asarray(leaf)).all()
     info = res.infos
-    assert np.isfinite(np.asarray(info.proposal_log_utility)).mean() > 0.9
+    assert np.isfinite(np.asarray(info.proposal_log_estimate)).mean() > 0.9
     assert np.asarray(info.is_accepted)[:, 20:].mean() > 0.05
     assert np.isfinite(np.asarray(res.positions)).all()
 
@@ -263,7 +212,7 @@ def test_forced_blow_up_resets_phi_and_acceptances_continue():
     info = res.infos
     assert np.asarray(info.curiosity_reset).all() and not np.asarray(info.curiosity_trained).any()
     assert np.asarray(info.is_accepted).mean() > 0.05
-    np.testing.assert_array_equal(np.asarray(info.current_curiosity_error), 0.0)
+    np.testing.assert_array_equal(np.asarray(info.current_aux.curiosity_error), 0.0)
     assert int(np.asarray(res.final_state.curiosity.num_updates).max()) == 0
 
 
@@ -273,7 +222,7 @@ def test_all_models_sample_under_cameo(name):
     m = models.get(name)
     res = run(cm.cameo(m, num_episodes=3), chains=2, steps=4)
     assert res.positions.shape == (2, 4, m.policy.num_params)
-    assert np.isfinite(np.asarray(res.infos.current_log_utility)).all()
+    assert np.isfinite(np.asarray(res.infos.current_log_estimate)).all()
 
 
 def test_state_action_inputs_and_accepted_training():

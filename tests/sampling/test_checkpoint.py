@@ -15,7 +15,7 @@ import pytest
 import cameo_mcmc as cm
 from cameo_mcmc.sampling import checkpoint as ckpt
 from cameo_mcmc import models
-from cameo_mcmc.sampling import driver as sampler
+from cameo_mcmc.sampling import checkpoint as run_checkpoint
 
 
 def _leaves(result):
@@ -43,7 +43,7 @@ def test_resume_after_a_crash_is_bitwise_the_uninterrupted_run(kernel, tmp_path,
     kw = dict(num_chains=2, num_steps=13, progress=False, evaluation_episodes=2)
     whole = cm.sample(algo, jax.random.key(4), **kw)
 
-    real = sampler._write_checkpoint
+    real = run_checkpoint.write_run
     calls = []
 
     def crash_after_first(*args, **kwargs):
@@ -51,10 +51,10 @@ def test_resume_after_a_crash_is_bitwise_the_uninterrupted_run(kernel, tmp_path,
         calls.append(1)
         raise KeyboardInterrupt  # the process dies right after its first checkpoint
 
-    monkeypatch.setattr(sampler, "_write_checkpoint", crash_after_first)
+    monkeypatch.setattr(run_checkpoint, "write_run", crash_after_first)
     with pytest.raises(KeyboardInterrupt):
         cm.sample(algo, jax.random.key(4), checkpoint=str(tmp_path), checkpoint_every=5, **kw)
-    monkeypatch.setattr(sampler, "_write_checkpoint", real)
+    monkeypatch.setattr(run_checkpoint, "write_run", real)
     meta, _ = ckpt.load(tmp_path)
     assert meta["step"] == 5 and calls == [1]
     resumed = cm.sample(algo, jax.random.key(4), checkpoint=str(tmp_path), checkpoint_every=5, **kw)

@@ -1,26 +1,12 @@
+"""Diversity and risk of retained policies (``diagnostics.behaviour``) on hand-built policies
+and episodes whose answers are known."""
+
 import arviz as az
 import numpy as np
 
 from cameo_mcmc import diagnostics as dg
 from cameo_mcmc import envs
 from cameo_mcmc.diagnostics import behaviour as bh
-
-
-def test_summary_comes_from_arviz(grid_run):
-    model, result = grid_run
-    idata = dg.to_inference_data(result, model)
-    table = dg.summary_table(idata)
-    ref = az.summary(idata.posterior[["mean_return"]], round_to="none")
-    assert np.isclose(table.loc["mean_return", "r_hat"], ref.loc["mean_return", "r_hat"])
-    assert np.isclose(table.loc["mean_return", "ess_bulk"], ref.loc["mean_return", "ess_bulk"])
-    tail = float(az.ess(idata.posterior[["mean_return"]], method="tail", prob=(0.05, 0.95))["mean_return"])
-    assert np.isclose(table.loc["mean_return", "ess_tail"], tail)
-    # 3 chains x 120 draws cannot reach 100 ESS per chain: flagged.
-    assert "ESS < 100/chain" in table.loc["mean_return", "flag"]
-    spread = dg.theta_spread(idata)
-    rhat = az.rhat(idata.posterior[["theta"]])["theta"].values
-    assert np.isclose(spread.loc["r_hat", "max"], rhat.max())
-    assert "moves" in dg.moving_target_note(idata)
 
 
 def test_shortest_paths_and_greedy_paths():

@@ -1,0 +1,66 @@
+"""Figures and reports of degenerate chains: constant traces, one draw, one chain, every
+proposal rejected, NaN estimates, a spread below float resolution. Each figure draws or
+says why it cannot; nothing raises and no library warning is printed."""
+
+import warnings
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+
+from cameo_mcmc import diagnostics as dg
+from cameo_mcmc.diagnostics import plots
+
+
+def _degenerate(idata, case: str):
+    idata = idata.copy()
+    post, stats = idata.posterior, idata.sample_stats
+    if case == "one draw":
+        return idata.isel(draw=[0])
+    if case == "one chain":
+        return idata.isel(chain=[0])
+    if case in ("constant", "all rejected"):  # every chain at one point (and every draw there)
+        for name in post.data_vars:
+            post[name].values[:] = post[name].values[:1, :1]
+    if case == "all rejected":
+        stats["is_accepted"].values[:] = False
+    if case == "NaN estimates":
+        post["log_utility"].values[:, ::2] = np.nan
+        post["mean_return"].values[:] = np.nan
+    if case == "below float resolution":
+        post["mean_return"].values[:] = 5.0
+        post["mean_return"].values[:, ::3] = np.nextafter(np.float32(5.0), np.float32(6.0))
+    return idata
+
+
+CASES = ["constant", "one draw", "one chain", "all rejected", "NaN estimates", "below float resolution"]
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_trace_and_autocorrelation_draw_or_say_why(grid_run, case):
+    """ArviZ's KDE raised on these (a constant trace, a range below float resolution: 'Too
+    many bins for data range') and warned on the others; ours draws a panel per scalar."""
+    model, result = grid_run
+    idata = _degenerate(dg.to_inference_data(result, model), case)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for make in (plots.trace, plots.autocorrelation, plots.chain_curves):
+            fig = make(idata)
+            assert fig.axes
+            plt.close(fig)
+    if case in ("constant", "all rejected"):
+        assert plots.drawable(idata.posterior["mean_return"].values).startswith("constant")
+    if case == "one draw":
+        assert "1 draw" in plots.drawable(idata.posterior["mean_return"].values)
+
+
+@pytest.mark.parametrize("case", ["constant", "one draw", "all rejected", "NaN estimates"])
+def test_report_of_a_degenerate_run_is_written(grid_run, case, tmp_path):
+    """The whole report is written for a degenerate run, and says what it could not draw
+    instead of failing (a report that died on one figure lost the run's other sections)."""
+    model, result = grid_run
+    idata = _degenerate(dg.to_inference_data(result, model), case)
+    path = dg.report(idata, tmp_path / "report.html", num_episodes=4, max_policies=8)
+    text = open(path, encoding="utf-8").read()
+    assert "<h2>Convergence (ArviZ)</h2>" in text and "Final policy of each chain" in text
+    assert "<img" in text
