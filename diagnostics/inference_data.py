@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 from importlib import metadata as importlib_metadata
 
 import arviz as az
@@ -114,7 +115,9 @@ def to_inference_data(result, model=None, *, seed: int | None = None) -> az.Infe
 
     coords["param"] = (model.policy.param_names() if model is not None
                        else [f"theta_{j}" for j in range(theta.shape[-1])])
-    idata = az.from_dict(posterior=posterior, sample_stats=stats, coords=coords, dims=dims)
+    with warnings.catch_warnings():  # [chain, draw] by construction: ArviZ's shape guess is moot
+        warnings.filterwarnings("ignore", message="More chains", category=UserWarning)
+        idata = az.from_dict(posterior=posterior, sample_stats=stats, coords=coords, dims=dims)
     moving = kernel in ("cameo", "pt-cameo") and hyper.get("curiosity") is not None
     attrs = {
         "model": getattr(model, "name", meta.get("model") or "custom"),

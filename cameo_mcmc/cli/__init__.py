@@ -161,8 +161,15 @@ def _tools_parsers(sub) -> None:
     bench.set_defaults(func=bench_command)
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse, with its errors on one line (no usage block): exit status 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (--help lists the options)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(
+    ap = Parser(
         prog="cameo-mcmc",
         description="Sample many optimal RL policies with Metropolis-Hastings (CAMEO).",
     )
@@ -174,7 +181,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     ap = build_parser()
-    args = ap.parse_args(argv)
+    try:
+        args = ap.parse_args(argv)
+    except SystemExit as e:  # --help (0) or a parse error (2, one line already printed)
+        return int(e.code or 0)
     args.argv = list(sys.argv[1:] if argv is None else argv)
     seed = getattr(args, "seed", 0)
     if seed is not None and not 0 <= seed < 2**63:

@@ -2,8 +2,6 @@
 or not, ends in a success or in one line on stderr and exit status 2, never a traceback.
 Bounded examples here; more with ``-m slow``."""
 
-import math
-
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -47,6 +45,7 @@ def run_argv(draw, models=("cliff", "gridworld")):
 def check_run(argv, tmp_path, capsys) -> None:
     """The property: exit 0 with the samples written, or exit 2 with one line and nothing written."""
     out = tmp_path / f"run-{abs(hash(tuple(argv)))}"
+    capsys.readouterr()  # one example's output only (the fixture is shared by the examples)
     rc = main(argv + ["--out", str(out)])
     err = capsys.readouterr().err
     assert "Traceback" not in err, err
@@ -83,12 +82,10 @@ def test_run_flags_many(argv, tmp_path, capsys):
 def test_any_words(argv, capsys):
     """Arbitrary words (none that would start a long job): argparse's own errors are one line
     too (its usage block is not printed)."""
-    try:
-        rc = main(argv)
-    except SystemExit as e:  # --help prints and exits 0
-        rc = e.code
+    capsys.readouterr()
+    rc = main(argv)
     err = capsys.readouterr().err
     assert "Traceback" not in err
-    assert rc in (0, 2) or (isinstance(rc, int) and not math.isnan(rc)), rc
+    assert rc in (0, 2), rc
     if rc == 2:
         assert len(err.strip().splitlines()) == 1, err

@@ -1,7 +1,6 @@
 """Diversity and risk of retained policies (``diagnostics.behaviour``) on hand-built policies
 and episodes whose answers are known."""
 
-import arviz as az
 import numpy as np
 
 from cameo_mcmc import diagnostics as dg
