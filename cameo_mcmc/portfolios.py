@@ -39,6 +39,7 @@ from .diagnostics import behaviour as bh
 from .diagnostics.report import model_from_idata
 from .envs.grids import GridWorld
 from .files import atomic_write
+from .kernels import hyperparameters as hp
 
 FORMAT = "cameo-mcmc portfolio 1"
 DISTINCT = ("path", "visits", "theta", "none")
@@ -71,12 +72,13 @@ def portfolio(idata, model=None, *, solved: bool = False, distinct: str | None =
     if distinct == "path" and not grid:
         raise ValueError(f"distinct='path' needs a grid (cliff, gridworld); {model.name} has no "
                          f"greedy path: use 'visits'")
-    if not 0.0 <= burn_in < 1.0:
+    if not 0.0 <= hp.number("burn_in", burn_in, "a fraction in [0, 1)") < 1.0:
         raise ValueError(f"burn_in must be in [0, 1), got {burn_in!r}")
-    if not (isinstance(num_episodes, int) and num_episodes >= 1):
-        raise ValueError(f"num_episodes must be an integer >= 1, got {num_episodes!r}")
-    if not 0.0 <= min_distance <= 1.0:
-        raise ValueError(f"min_distance (a Jensen-Shannon distance) must be in [0, 1], got {min_distance!r}")
+    num_episodes = hp.count("num_episodes", num_episodes)
+    max_candidates = hp.count("max_candidates", max_candidates)
+    if max_policies is not None:
+        max_policies = hp.count("max_policies", max_policies)
+    hp.unit_interval("min_distance (a Jensen-Shannon distance)", min_distance)
 
     chain, draw = bh.retained_index(idata.sample_stats["is_accepted"].values, burn_in, max_candidates)
     positions = np.asarray(idata.posterior["theta"].values, np.float32)
@@ -197,7 +199,7 @@ def load_policy(path_or_portfolio, i: int = 0, *, greedy: bool = False, seed: in
     """Policy ``i`` of a saved portfolio (a path or a Dataset) as ``policy(obs) -> action``."""
     ds = path_or_portfolio if hasattr(path_or_portfolio, "attrs") else load(path_or_portfolio)
     n = ds.sizes["policy"]
-    if not (isinstance(i, (int, np.integer)) and -n <= i < n):
+    if isinstance(i, bool) or not (isinstance(i, (int, np.integer)) and -n <= i < n):
         raise ValueError(f"i must be a policy index in [0, {n}), got {i!r} (the portfolio holds {n})")
     model = models.get(ds.attrs["model"], **json.loads(ds.attrs.get("model_options", "{}")))
     info = {k: ds[k].values[i].item() for k in ("chain", "draw", "mean_return", "cvar10", "failure_prob")}

@@ -100,9 +100,13 @@ def tune_num_episodes(target, thetas, *, rng_key=None, target_sd: tuple[float, f
     more episodes than any candidate, a larger T or a correlated kernel.
     """
     lo, hi = check_target_sd(target_sd)
-    cands = tuple(sorted({int(n) for n in candidates}))
-    if not cands or cands[0] < 1:
+    try:
+        given = list(candidates)
+    except TypeError:
+        raise ValueError(f"candidates must be a sequence of integers >= 1, got {candidates!r}") from None
+    if not given or not all(isinstance(n, (int, np.integer)) and not isinstance(n, bool) and n >= 1 for n in given):
         raise ValueError(f"candidates must be integers >= 1, got {candidates!r}")
+    cands = tuple(sorted({int(n) for n in given}))
     if isinstance(num_repeats, bool) or not isinstance(num_repeats, int) or num_repeats < 2:
         raise ValueError(f"num_repeats must be an integer >= 2 (an sd needs two estimates), got {num_repeats!r}")
     thetas = np.asarray(thetas, np.float32)
@@ -115,8 +119,15 @@ def tune_num_episodes(target, thetas, *, rng_key=None, target_sd: tuple[float, f
         sd = log_estimate_sd_fn(target, thetas, key, cands, num_repeats)
     else:
         target.policy.check_theta(thetas)
-        t = float(target.defaults["temperature"] if temperature is None else temperature)
-        g = float(target.defaults.get("gamma", 1.0) if gamma is None else gamma)
+        try:
+            t = float(target.defaults["temperature"] if temperature is None else temperature)
+            g = float(target.defaults.get("gamma", 1.0) if gamma is None else gamma)
+        except (TypeError, ValueError):
+            raise ValueError(f"temperature and gamma must be numbers, got {temperature!r}, {gamma!r}") from None
+        if not (np.isfinite(t) and t > 0):
+            raise ValueError(f"temperature must be a finite number > 0, got {temperature!r}")
+        if not 0 < g <= 1:
+            raise ValueError(f"gamma must be in (0, 1], got {gamma!r}")
         sd = log_estimate_sd_model(target, thetas, key, cands, num_repeats, temperature=t, gamma=g)
     med = np.median(sd, axis=1)
     ok = np.nonzero(med <= hi)[0]

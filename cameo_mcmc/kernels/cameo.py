@@ -384,13 +384,16 @@ def _curiosity_config(value: Any) -> curiosity_net.Curiosity | None:
 def configure(model, **hyper: Any) -> tuple[CAMEOConfig, Any, dict]:
     """(config, prior, record) of CAMEO on ``model``: the model's defaults overridden by
     ``hyper``, validated (the hyperparameters are ``cameo``'s)."""
-    hyper.setdefault("evaluation", "rollout")
+    def default(name: str, value: Any) -> None:  # None means the default, as for every kernel
+        if hyper.get(name) is None:
+            hyper[name] = value
+
+    default("evaluation", "rollout")
     # The model's default applies to "rollout"; bootstrap and td always refresh the current point.
-    hyper.setdefault("refresh_current", model.defaults.get("refresh_current", True)
-                     if hyper["evaluation"] == "rollout" else True)
-    hyper.setdefault("curiosity", model.defaults.get("curiosity", curiosity_net.Curiosity()))
-    hyper.setdefault("ess_threshold", 0.5)
-    hyper.setdefault("self_normalised", True)
+    default("refresh_current", model.defaults.get("refresh_current", True) if hyper["evaluation"] == "rollout" else True)
+    hyper.setdefault("curiosity", model.defaults.get("curiosity", curiosity_net.Curiosity()))  # None: no Phi
+    default("ess_threshold", 0.5)
+    default("self_normalised", True)
     curiosity_given = hyper["curiosity"]
     hyper["curiosity"] = _curiosity_config(curiosity_given)
     h = resolve(model, {k: v for k, v in hyper.items() if k != "curiosity"},
@@ -401,7 +404,7 @@ def configure(model, **hyper: Any) -> tuple[CAMEOConfig, Any, dict]:
     if h["curiosity_weight"] is None:
         weight = 1.0 - h["mu"]
     else:
-        weight = float(h["curiosity_weight"])
+        weight = hp.number("curiosity_weight", h["curiosity_weight"])
         if not (weight >= 0 and weight < float("inf")):
             raise ValueError(f"curiosity_weight must be a finite number >= 0 or None, got {h['curiosity_weight']!r}")
     if h["evaluation"] not in EVALUATIONS:
@@ -414,7 +417,7 @@ def configure(model, **hyper: Any) -> tuple[CAMEOConfig, Any, dict]:
         fa = h["freeze_after"]
         if isinstance(fa, bool) or not isinstance(fa, int) or fa < 0:
             raise ValueError(f"freeze_after must be an integer >= 0 or None, got {fa!r}")
-    if not 0.0 < float(h["ess_threshold"]) <= 1.0:
+    if not 0.0 < hp.number("ess_threshold", h["ess_threshold"]) <= 1.0:
         raise ValueError(f"ess_threshold must be in (0, 1], got {h['ess_threshold']!r}")
     if weight == 0.0:  # L cannot change the target: no Phi is built, trained or evaluated
         h["curiosity"] = None

@@ -10,11 +10,18 @@ import numpy as np
 from ..envs.base import is_concrete
 
 
-def positive(name: str, value: Any) -> float:
+def number(name: str, value: Any, what: str = "a number") -> float:
+    """``value`` as a float; a bool, a string, a sequence or None is a ValueError naming ``name``."""
+    if isinstance(value, (bool, str)) or np.ndim(value) != 0:
+        raise ValueError(f"{name} must be {what}, got {value!r}")
     try:
-        v = float(value)
+        return float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number > 0, got {value!r}") from None
+        raise ValueError(f"{name} must be {what}, got {value!r}") from None
+
+
+def positive(name: str, value: Any) -> float:
+    v = number(name, value, "a number > 0")
     if not (v > 0 and math.isfinite(v)):
         raise ValueError(f"{name} must be > 0 (and finite), got {value!r}")
     return v
@@ -27,14 +34,14 @@ def count(name: str, value: Any) -> int:
 
 
 def discount(name: str, value: Any) -> float:
-    v = float(value)
+    v = number(name, value, "a number in (0, 1]")
     if not 0.0 < v <= 1.0:
         raise ValueError(f"{name} must be in (0, 1], got {value!r}")
     return v
 
 
 def unit_interval(name: str, value: Any) -> float:
-    v = float(value)
+    v = number(name, value, "a number in [0, 1]")
     if not 0.0 <= v <= 1.0:
         raise ValueError(f"{name} must be in [0, 1], got {value!r}")
     return v

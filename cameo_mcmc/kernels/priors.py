@@ -14,6 +14,7 @@ import functools
 from typing import Any, Callable
 
 import jax.numpy as jnp
+from numpyro.distributions import Distribution
 
 from ..envs.base import Array
 
@@ -49,9 +50,9 @@ def _parameter(spec: str, head: str) -> float | None:
     return v if 0 < v < float("inf") else None
 
 
-def as_log_prior(prior: Any) -> LogPrior:
+def as_log_prior(prior: Any, name: str = "prior") -> LogPrior:
     """``"box"``, ``"box:WIDTH"``, ``"normal:SCALE"``, ``"flat"``, a numpyro distribution, or a
-    callable ``theta -> log p``."""
+    callable ``theta -> log p``; ``name`` is the argument an error names."""
     if isinstance(prior, str):
         width, scale = _parameter(prior, "box"), _parameter(prior, "normal")
         if prior == "box" or width == 1.0:
@@ -62,11 +63,7 @@ def as_log_prior(prior: Any) -> LogPrior:
             return functools.partial(normal_log_prior, scale=scale)
         if prior == "flat":
             return flat_log_prior
-        raise ValueError(f"prior must be one of {PRIOR_NAMES}, a numpyro distribution or a callable, got {prior!r}")
-    try:
-        from numpyro.distributions import Distribution
-    except ImportError:  # pragma: no cover - numpyro is a dependency
-        Distribution = ()
+        raise ValueError(f"{name} must be one of {PRIOR_NAMES}, a numpyro distribution or a callable, got {prior!r}")
     if isinstance(prior, Distribution):
 
         def numpyro_log_prior(theta: Array) -> Array:
@@ -77,4 +74,4 @@ def as_log_prior(prior: Any) -> LogPrior:
         return numpyro_log_prior
     if callable(prior):
         return prior
-    raise ValueError(f"prior must be one of {PRIOR_NAMES}, a numpyro distribution or a callable, got {prior!r}")
+    raise ValueError(f"{name} must be one of {PRIOR_NAMES}, a numpyro distribution or a callable, got {prior!r}")

@@ -54,7 +54,7 @@ from .cameo import build_kernel as _cameo_kernel
 from .cameo import configure as _cameo_configure
 from .cameo import init as _cameo_init
 from .cameo import score as _cameo_score
-from .hyperparameters import resolve
+from .hyperparameters import number, resolve
 from .mcwm import MCWM_HYPERPARAMETERS
 from .priors import as_log_prior
 from .pseudo_marginal import build_kernel as _pm_kernel
@@ -209,7 +209,7 @@ def ladder(num_levels: int, min_beta: float = 1e-3) -> np.ndarray:
         raise ValueError(f"num_levels must be an integer >= 1, got {num_levels!r}")
     if num_levels == 1:
         return np.ones(1)
-    if not 0.0 < min_beta < 1.0:
+    if not 0.0 < number("min_beta", min_beta, "a number in (0, 1)") < 1.0:
         raise ValueError(f"min_beta must be in (0, 1), got {min_beta!r}")
     b = np.geomspace(min_beta, 1.0, num_levels)
     b[-1] = 1.0
@@ -372,7 +372,7 @@ def tempered(model, kernel: str = "pm", *, num_levels: int = 8, betas: Any = Non
             or not 0 < reference_power < float("inf"):
         raise ValueError(f"reference_power must be a finite number > 0, got {reference_power!r}")
     b = check_betas(ladder(num_levels, min_beta) if betas is None else betas)
-    reference_fn = None if reference is None else as_log_prior(reference)
+    reference_fn = None if reference is None else as_log_prior(reference, "reference")
     if reference is not None and _is_improper(reference):
         raise ValueError("reference must be a proper distribution (e.g. 'normal:2' or 'box'), not 'flat'")
     if kernel == "cameo":
