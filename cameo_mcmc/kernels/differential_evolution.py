@@ -1,0 +1,181 @@
+"""Differential-evolution population moves for pseudo-marginal chains (ter Braak 2006).
+
+The chains are one population, updated in two halves in turn: at every step the even chains
+move first, each proposing
+
+    theta' = theta + s (theta_a - theta_b) + eps,   eps ~ N(0, jitter^2 I),
+
+with a != b drawn uniformly from the odd chains' current positions (held fixed while the even
+chains move), then the odd chains move the same way with differences of the even chains' new
+positions. Given the other half, the difference theta_a - theta_b is symmetric about 0 (a and b
+are exchangeable), so the proposal is symmetric and each half-update is a Metropolis-Hastings
+kernel for the product of the chains' targets with the other half fixed; their composition
+leaves the product invariant (docs/design.md §4). Each chain is an exact pseudo-marginal chain
+(``refresh_current=False``): it keeps the estimate it was accepted with, its auxiliary
+variable. The scale s is 2.38 / sqrt(2 D) (ter Braak's optimum for a Gaussian target) and, with
+probability ``jump_probability``, 1: a jump between modes that the population spans.
+
+What the population learns is the scale and shape of the region the chains occupy, as
+CMA-ES's covariance does, without any adaptation: the proposal at step k depends only on the
+other chains' current states. The acceptance test is the shared
+``acceptance.metropolis_hastings``.
+
+The kernel acts on all chains at once (``population = True``): ``sample`` calls
+``step(keys[chain], states[chain])``. Sharded over devices, each device moves its own chains
+and sees the others' positions through ``all_gather`` over the chain axis; the halves are by
+parity, so every device moves half of its chains in each phase.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..envs.base import Array
+from ..episodes.estimators import UtilityEstimator
+from ..keys import stream
+from .acceptance import metropolis_hastings
+from .base import ModelSamplingAlgorithm, prior_name
+from .hyperparameters import number, resolve, unit_interval
+from .priors import as_log_prior
+from .pseudo_marginal import PseudoMarginalInfo, PseudoMarginalState, _call, estimate_env_steps
+from .pseudo_marginal import init as pm_init
+
+DE_HYPERPARAMETERS = ("temperature", "num_episodes", "gamma", "prior", "de_scale", "jitter", "jump_probability")
+
+
+def default_scale(num_params: int) -> float:
+    """ter Braak's s = 2.38 / sqrt(2 D)."""
+    return 2.38 / float(np.sqrt(2.0 * num_params))
+
+
+def differential_proposal(key: Array, theta: Array, others: Array, scale: Array, jitter: Array,
+                          jump_probability: Array) -> Array:
+    """theta + s (z_a - z_b) + eps for a != b drawn from ``others`` ``[M, D]`` (s = 1 with
+    probability ``jump_probability``). Symmetric given ``others``."""
+    k_pick, k_jump, k_eps = jax.random.split(key, 3)
+    a, b = jax.random.choice(k_pick, others.shape[0], (2,), replace=False)
+    s = jnp.where(jax.random.uniform(k_jump) < jump_probability, 1.0, scale)
+    return theta + s * (others[a] - others[b]) + jitter * jax.random.normal(k_eps, theta.shape)
+
+
+def _half_step(keys, states: PseudoMarginalState, others: Array, log_estimate_fn, logprior_fn, has_aux,
+               scale, jitter, jump_probability):
+    """One MH step of each chain in ``states`` (one half) against the other half's positions."""
+
+    def one(key, state):
+        key_proposal, key_accept = jax.random.split(key)
+        new_position = differential_proposal(key_proposal, state.position, others, scale, jitter,
+                                             jump_probability)
+        new_log_est, new_aux = _call(log_estimate_fn, has_aux, stream(key, "estimate"), new_position)
+        new_log_prior = jnp.asarray(logprior_fn(new_position) if logprior_fn else 0.0, jnp.float32)
+        proposed = PseudoMarginalState(new_position, new_log_est, new_log_prior, new_aux, state.noise)
+        kept, accepted, p_accept, nonfinite = metropolis_hastings(
+            key_accept, new_log_est, new_log_prior, state.log_estimate, state.log_prior, state, proposed)
+        info = PseudoMarginalInfo(
+            acceptance_rate=p_accept, is_accepted=accepted, is_nonfinite=nonfinite,
+            env_steps=estimate_env_steps(new_aux), current_log_estimate=state.log_estimate,
+            proposal_log_estimate=new_log_est, current_log_prior=state.log_prior,
+            proposal_log_prior=new_log_prior,
+            current_nonfinite=~jnp.isfinite(state.log_estimate) | ~jnp.isfinite(state.log_prior),
+            current_aux=state.aux, proposal_aux=new_aux, num_estimates=jnp.int32(1))
+        return kept, info
+
+    return jax.vmap(one)(keys, states)
+
+
+def build_kernel(has_aux: bool = False) -> Callable:
+    """``kernel(keys, states, log_estimate_fn, logprior_fn, scale, jitter, jump_probability,
+    axis_name=None) -> (states, infos)`` over all chains (leading axis [chain]); under
+    ``shard_map`` ``axis_name`` is the chain axis, and the states are this device's chains."""
+
+    def kernel(keys, states, log_estimate_fn, logprior_fn, scale, jitter, jump_probability,
+               axis_name: str | None = None):
+        local = keys.shape[0]
+        if local % 2:
+            raise ValueError(f"differential evolution moves the chains in two halves by parity: each "
+                             f"device needs an even number of chains, got {local}")
+        gather = (lambda x: x) if axis_name is None else (
+            lambda x: jax.lax.all_gather(x, axis_name, tiled=True))
+        take = lambda tree, sl: jax.tree.map(lambda x: x[sl], tree)  # noqa: E731
+        out_states, out_infos = [None, None], [None, None]
+        current = states
+        for phase in (0, 1):  # even chains move against the odd ones, then the odd against the even
+            positions = gather(current.position)  # [chain, D], every device's
+            others = positions[1 - phase::2]
+            moved, info = _half_step(keys[phase::2], take(current, slice(phase, None, 2)), others,
+                                     log_estimate_fn, logprior_fn, has_aux, scale, jitter, jump_probability)
+            out_states[phase], out_infos[phase] = moved, info
+            current = jax.tree.map(lambda full, part, p=phase: full.at[p::2].set(part), current, moved)
+
+        def interleave(even, odd):
+            return jnp.stack([even, odd], axis=1).reshape((local,) + even.shape[1:])
+
+        return current, jax.tree.map(interleave, *out_infos)
+
+    return kernel
+
+
+class PopulationAlgorithm(ModelSamplingAlgorithm):
+    """A ``SamplingAlgorithm`` whose ``step(keys[chain], states[chain], axis_name=None)`` moves
+    all chains at once (``init`` is per chain, as for any kernel)."""
+
+    population = True
+
+
+def as_top_level_api(log_estimate_fn: Callable, num_params: int, *, logprior_fn: Callable | None = None,
+                     has_aux: bool = False, de_scale: float | None = None, jitter: float = 1e-3,
+                     jump_probability: float = 0.1) -> PopulationAlgorithm:
+    """Differential-evolution pseudo-marginal MH for any estimator
+    ``log_estimate_fn(rng_key, x) -> log L_hat(x)`` over flat ``x`` of ``num_params``."""
+    if not callable(log_estimate_fn):
+        raise ValueError("log_estimate_fn must be callable (rng_key, position) -> log-estimate")
+    scale = default_scale(num_params) if de_scale is None else number("de_scale", de_scale, "a number > 0")
+    if not scale > 0:
+        raise ValueError(f"de_scale must be > 0, got {de_scale!r}")
+    jitter = number("jitter", jitter, "a number >= 0")
+    if not (jitter >= 0 and np.isfinite(jitter)):
+        raise ValueError(f"jitter must be a finite number >= 0, got {jitter!r}")
+    jump = unit_interval("jump_probability", jump_probability)
+    kernel = build_kernel(has_aux)
+
+    def init_fn(position, rng_key):
+        return pm_init(position, rng_key, log_estimate_fn, logprior_fn, has_aux)
+
+    def step_fn(keys, states, axis_name=None):
+        return kernel(keys, states, log_estimate_fn, logprior_fn, jnp.float32(scale), jnp.float32(jitter),
+                      jnp.float32(jump), axis_name)
+
+    record = {"de_scale": scale, "jitter": jitter, "jump_probability": jump}
+    return PopulationAlgorithm(init_fn, step_fn, None, "de-custom", record)
+
+
+def differential_evolution(model, **hyper: Any) -> PopulationAlgorithm:
+    """DE population moves on ``model``: exact pseudo-marginal chains on
+    p(theta) E[exp(G / T)] (``num_episodes`` N per estimate, ``temperature`` T, ``gamma``,
+    ``prior``: the model's unless given), proposing from the other chains' differences
+    (``de_scale``: default 2.38 / sqrt(2 D); ``jitter``; ``jump_probability``). Needs an even
+    number of chains, at least 4."""
+    unknown = sorted(set(hyper) - set(DE_HYPERPARAMETERS))
+    if unknown:
+        raise ValueError(f"unknown hyperparameter(s) {unknown} for de; allowed: {sorted(DE_HYPERPARAMETERS)}")
+    own = {k: hyper.pop(k) for k in ("de_scale", "jitter", "jump_probability") if k in hyper}
+    defaults = {k: model.defaults[k] for k in ("de_scale", "jitter", "jump_probability") if k in model.defaults}
+    own = {**defaults, **{k: v for k, v in own.items() if v is not None}}
+    h = resolve(model, {**hyper, "sigma": None}, ("sigma", "temperature", "num_episodes", "gamma", "prior"), "de")
+    h.pop("sigma", None)
+    prior = h.pop("prior", None) or model.prior
+    estimator = UtilityEstimator(model.env, model.policy, h["num_episodes"], h["temperature"], h["gamma"])
+    base = as_top_level_api(estimator, model.policy.num_params, logprior_fn=as_log_prior(prior), has_aux=True,
+                            **own)
+    init, step = base
+
+    def init_fn(position, rng_key):
+        model.policy.check_theta(position)
+        return init(position, rng_key)
+
+    record = {**h, **base.hyperparameters, "prior": prior_name(prior)}
+    return PopulationAlgorithm(init_fn, step, model, "de", record)
