@@ -196,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
             return fail(f"{flag_of(name)} must be >= 1")
     try:
         return args.func(args)
-    except CLIError as e:
+    except (CLIError, ValueError) as e:  # the library's ValueErrors are its one-line input errors
         return fail(str(e))
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
+import jax
 import numpy as np
 from blackjax.base import SamplingAlgorithm
 
@@ -20,7 +21,8 @@ from ..envs.base import Array
 # The model kernels by name (``Model.algorithm``, ``cameo-mcmc run --kernel``): the three
 # single-temperature kernels and parallel tempering over each of them.
 TEMPERABLE = ("pm", "mcwm", "cameo")
-KERNELS = ("cameo", "mcwm", "pm") + tuple(f"pt-{k}" for k in TEMPERABLE)
+KERNELS = ("cameo", "mcwm", "pm") + tuple(f"pt-{k}" for k in TEMPERABLE) + ("de",)
+MIN_POPULATION = 4  # differential evolution: two halves of at least two chains
 
 
 class KernelInfo(NamedTuple):
@@ -78,6 +80,29 @@ class ModelSamplingAlgorithm(SamplingAlgorithm):
         meta = {k: changes.pop(k, getattr(self, k)) for k in self._META}
         base = SamplingAlgorithm(self.init, self.step)._replace(**changes)
         return ModelSamplingAlgorithm(base.init, base.step, **meta)
+
+
+class PopulationAlgorithm(ModelSamplingAlgorithm):
+    """A ``SamplingAlgorithm`` whose ``step(keys[chain], states[chain], axis_name=None)`` moves
+    all chains at once, each chain's proposal drawing on the others (``init`` is per chain);
+    ``axis_name`` is the mesh axis of the chains when they are sharded over devices."""
+
+    population = True
+
+    def _replace(self, **changes):
+        r = super()._replace(**changes)
+        return PopulationAlgorithm(r.init, r.step, r.model, r.kernel_name, r.hyperparameters, r.replica)
+
+
+def is_population(algorithm) -> bool:
+    return bool(getattr(algorithm, "population", False))
+
+
+def step_all(algorithm, keys, states, axis_name: str | None = None):
+    """One step of every chain: vmapped per chain, or the population's own step."""
+    if is_population(algorithm):
+        return algorithm.step(keys, states, axis_name)
+    return jax.vmap(algorithm.step)(keys, states)
 
 
 def with_model(algorithm: SamplingAlgorithm, model, kernel_name: str, hyperparameters: dict,

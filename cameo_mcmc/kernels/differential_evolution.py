@@ -38,10 +38,10 @@ from ..envs.base import Array
 from ..episodes.estimators import UtilityEstimator
 from ..keys import stream
 from .acceptance import metropolis_hastings
-from .base import ModelSamplingAlgorithm, prior_name
+from .base import PopulationAlgorithm, prior_name
 from .hyperparameters import number, resolve, unit_interval
 from .priors import as_log_prior
-from .pseudo_marginal import PseudoMarginalInfo, PseudoMarginalState, _call, estimate_env_steps
+from .pseudo_marginal import PseudoMarginalInfo, PseudoMarginalState, call_estimator, estimate_env_steps
 from .pseudo_marginal import init as pm_init
 
 DE_HYPERPARAMETERS = ("temperature", "num_episodes", "gamma", "prior", "de_scale", "jitter", "jump_probability")
@@ -70,7 +70,7 @@ def _half_step(keys, states: PseudoMarginalState, others: Array, log_estimate_fn
         key_proposal, key_accept = jax.random.split(key)
         new_position = differential_proposal(key_proposal, state.position, others, scale, jitter,
                                              jump_probability)
-        new_log_est, new_aux = _call(log_estimate_fn, has_aux, stream(key, "estimate"), new_position)
+        new_log_est, new_aux = call_estimator(log_estimate_fn, has_aux, stream(key, "estimate"), new_position)
         new_log_prior = jnp.asarray(logprior_fn(new_position) if logprior_fn else 0.0, jnp.float32)
         proposed = PseudoMarginalState(new_position, new_log_est, new_log_prior, new_aux, state.noise)
         kept, accepted, p_accept, nonfinite = metropolis_hastings(
@@ -117,13 +117,6 @@ def build_kernel(has_aux: bool = False) -> Callable:
         return current, jax.tree.map(interleave, *out_infos)
 
     return kernel
-
-
-class PopulationAlgorithm(ModelSamplingAlgorithm):
-    """A ``SamplingAlgorithm`` whose ``step(keys[chain], states[chain], axis_name=None)`` moves
-    all chains at once (``init`` is per chain, as for any kernel)."""
-
-    population = True
 
 
 def as_top_level_api(log_estimate_fn: Callable, num_params: int, *, logprior_fn: Callable | None = None,

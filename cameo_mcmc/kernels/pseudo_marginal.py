@@ -84,7 +84,7 @@ def estimate_env_steps(aux: Any) -> Array:
     return jnp.asarray(getattr(aux, "env_steps", 0), jnp.int32)
 
 
-def _call(log_estimate_fn, has_aux, key, position, noise=None):
+def call_estimator(log_estimate_fn, has_aux, key, position, noise=None):
     out = log_estimate_fn(key, position) if noise is None else log_estimate_fn(key, position, noise)
     if has_aux:
         log_est, aux = out
@@ -105,7 +105,7 @@ def init(
     ``noise_shape`` (correlated PM) the auxiliary noise is drawn N(0, I) first."""
     rng_key = as_key(rng_key)
     noise = None if noise_shape is None else jax.random.normal(stream(rng_key, "noise"), noise_shape)
-    log_est, aux = _call(log_estimate_fn, has_aux, rng_key, position, noise)
+    log_est, aux = call_estimator(log_estimate_fn, has_aux, rng_key, position, noise)
     log_prior = jnp.asarray(logprior_fn(position) if logprior_fn else 0.0, jnp.float32)
     check_initial_estimate(log_est, log_prior)
     return PseudoMarginalState(position, log_est, log_prior, aux, () if noise is None else noise)
@@ -152,13 +152,13 @@ def build_kernel(refresh_current: bool = False, has_aux: bool = False,
             # MCwM: a fresh estimate for the current point too, in the same vmapped call as the
             # proposal's (one batched pass: for our rollouts one early-exit loop over 2N episodes)
             both = jax.tree.map(lambda a, b: jnp.stack([a, b]), new_position, state.position)
-            est, aux = jax.vmap(lambda k, x: _call(log_estimate_fn, has_aux, k, x))(
+            est, aux = jax.vmap(lambda k, x: call_estimator(log_estimate_fn, has_aux, k, x))(
                 jnp.stack([key_estimate, key_refresh]), both)
             (new_log_est, cur_log_est), (new_aux, cur_aux) = (est[0], est[1]), (
                 jax.tree.map(lambda x: x[0], aux), jax.tree.map(lambda x: x[1], aux))
             current = state._replace(log_estimate=cur_log_est, aux=cur_aux)
         else:
-            new_log_est, new_aux = _call(log_estimate_fn, has_aux, key_estimate, new_position, new_noise)
+            new_log_est, new_aux = call_estimator(log_estimate_fn, has_aux, key_estimate, new_position, new_noise)
             current = state
         new_log_prior = jnp.asarray(
             logprior_fn(new_position) if logprior_fn else 0.0, jnp.float32

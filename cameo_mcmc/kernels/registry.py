@@ -7,6 +7,7 @@ from typing import Any
 
 from .base import KERNELS, TEMPERABLE, ModelSamplingAlgorithm
 from .cameo import EVALUATIONS, cameo
+from .differential_evolution import differential_evolution
 from .mcwm import mcwm
 from .tempering import tempered
 
@@ -16,11 +17,14 @@ __all__ = ["EVALUATIONS", "KERNELS", "TEMPERABLE", "build"]
 def build(model, kernel: str, **hyper: Any) -> ModelSamplingAlgorithm:
     """The ``SamplingAlgorithm`` of ``kernel`` on ``model``: ``"cameo"`` (Algorithm 2),
     ``"mcwm"`` (Algorithm 1), ``"pm"`` (exact pseudo-marginal), or parallel tempering over
-    one of them, ``"pt-pm"``, ``"pt-mcwm"``, ``"pt-cameo"`` (``tempering.tempered``)."""
+    one of them, ``"pt-pm"``, ``"pt-mcwm"``, ``"pt-cameo"`` (``tempering.tempered``), or ``"de"``
+    (exact pseudo-marginal chains with differential-evolution population moves)."""
     if kernel == "cameo":
         return cameo(model, **hyper)
     if kernel in ("mcwm", "pm"):
         return mcwm(model, refresh_current=kernel == "mcwm", **hyper)
+    if kernel == "de":
+        return differential_evolution(model, **hyper)
     if kernel in KERNELS:
         return tempered(model, kernel[3:], **hyper)
     raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")

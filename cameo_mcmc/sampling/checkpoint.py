@@ -22,6 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..kernels.base import step_all
 from .result import Evaluation
 
 FORMAT = "cameo-mcmc-checkpoint/1"
@@ -150,7 +151,7 @@ def resume_run(folder, algorithm, identity: dict, rng_key, num_chains: int, init
     positions0 = restore(initial_positions, saved["initial_positions"], "initial positions")
     done = int(meta["step"])
     # The draws so far, shaped like one segment's output (the info's structure from the kernel).
-    info_shape = jax.eval_shape(lambda k, s: jax.vmap(algorithm.step)(jax.random.split(k, num_chains), s)[1],
+    info_shape = jax.eval_shape(lambda k, s: step_all(algorithm, jax.random.split(k, num_chains), s)[1],
                                 rng_key, init_shape)
     info_template = jax.tree.map(lambda x: jax.ShapeDtypeStruct((num_chains, done) + x.shape[1:], x.dtype),
                                  info_shape)

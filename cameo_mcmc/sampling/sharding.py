@@ -12,14 +12,14 @@ from jax.experimental import multihost_utils
 CHAINS = "chains"  # the mesh axis the chains are sharded over
 
 
-def chain_devices(devices: Any, num_chains: int) -> list:
+def chain_devices(devices: Any, num_chains: int, per_device_multiple: int = 1) -> list:
     """The devices the chains run on: ``devices`` (None: ``jax.devices()``, every device of the
-    run, all processes' under ``jax.distributed``), cut to the largest count that divides
-    ``num_chains`` (each device runs the same number of chains)."""
+    run, all processes' under ``jax.distributed``), cut to the largest count d such that each
+    device runs the same number of chains, a multiple of ``per_device_multiple``."""
     devs = list(jax.devices() if devices is None else devices)
     if not devs:
         raise ValueError("devices must name at least one device")
-    n = max(d for d in range(1, len(devs) + 1) if num_chains % d == 0)
+    n = max(d for d in range(1, len(devs) + 1) if num_chains % (d * per_device_multiple) == 0)
     return devs[:n]
 
 

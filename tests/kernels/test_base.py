@@ -21,18 +21,19 @@ def test_every_info_begins_with_the_core(info_type):
     assert info_type._fields[: len(CORE_FIELDS)] == CORE_FIELDS
 
 
-@pytest.mark.parametrize("kernel, episodes_per_level", [("pm", 1), ("mcwm", 2), ("cameo", 2), ("pt-pm", 1)])
+@pytest.mark.parametrize("kernel, episodes_per_level", [("pm", 1), ("mcwm", 2), ("cameo", 2), ("pt-pm", 1), ("de", 1)])
 def test_env_steps_are_the_episodes_simulated(kernel, episodes_per_level):
     """``env_steps`` is every env step the step simulated: on the gridworld each of the N
     episodes lasts 1 to 50 steps, so a step costs between N and 50 N per estimate and level
     (tempered levels reported 0 when their estimator's aux was wrapped)."""
     model = models.get("gridworld")
     hyper = dict(num_episodes=3) if kernel != "pt-pm" else dict(num_episodes=3, num_levels=3)
-    res = cm.sample(build(model, kernel, **hyper), jax.random.key(1), num_chains=2, num_steps=4, progress=False)
+    chains = 4 if kernel == "de" else 2
+    res = cm.sample(build(model, kernel, **hyper), jax.random.key(1), num_chains=chains, num_steps=4, progress=False)
     steps = np.asarray(core(res.infos).env_steps)
     levels = 3 if kernel == "pt-pm" else 1
     low, high = 3 * episodes_per_level * levels, 50 * 3 * episodes_per_level * levels
-    assert steps.shape == (2, 4) and ((steps >= low) & (steps <= high)).all(), steps
+    assert steps.shape == (chains, 4) and ((steps >= low) & (steps <= high)).all(), steps
 
 
 def test_registry_builds_every_name_and_refuses_others():

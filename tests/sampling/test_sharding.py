@@ -40,7 +40,7 @@ def one_device(tmp_path_factory):
     return out
 
 
-@pytest.mark.parametrize("model,kernel", [("gridworld", "mcwm"),
+@pytest.mark.parametrize("model,kernel", [("gridworld", "mcwm"), ("gridworld", "de"),
                                           pytest.param("cartpole", "mcwm", marks=pytest.mark.slow),
                                           pytest.param("gridworld", "cameo", marks=pytest.mark.slow)])
 def test_two_devices_give_the_one_device_draws(tmp_path, model, kernel, one_device):
