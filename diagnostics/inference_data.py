@@ -55,6 +55,24 @@ def package_versions() -> dict[str, str]:
     return out
 
 
+def _tempering_stats(tempering, hyper: dict, stats: dict, dims: dict, coords: dict) -> None:
+    """NRPT's ladder: per-level and per-pair statistics, with their coordinates."""
+    betas = [float(b) for b in hyper.get("betas", range(_np(tempering.index).shape[-1]))]
+    stats["env_steps"] = env_steps(tempering)
+    stats["level_acceptance_rate"] = _np(tempering.level_acceptance_rate)
+    stats["level_mean_return"] = _np(tempering.level_mean_return)
+    stats["replica_index"] = _np(tempering.index)
+    stats["swap_rate"] = _np(tempering.swap_rate)
+    stats["swap_accepted"] = _np(tempering.swap_accepted).astype(bool)
+    stats["round_trips"] = _np(tempering.round_trips)
+    for k in ("level_acceptance_rate", "level_mean_return", "replica_index"):
+        dims[k] = ["level"]
+    for k in ("swap_rate", "swap_accepted"):
+        dims[k] = ["pair"]
+    coords["level"] = betas
+    coords["pair"] = [f"{i}-{i + 1}" for i in range(len(betas) - 1)]
+
+
 def to_inference_data(result, model=None, *, seed: int | None = None) -> az.InferenceData:
     """Convert a ``cameo_mcmc.sample`` result to InferenceData (see the module docstring)."""
     meta = dict(result.metadata or {})
@@ -93,20 +111,7 @@ def to_inference_data(result, model=None, *, seed: int | None = None) -> az.Infe
     coords = {}
     hyper = meta.get("hyperparameters", {})
     if tempering is not None:
-        betas = [float(b) for b in hyper.get("betas", range(_np(tempering.index).shape[-1]))]
-        stats["env_steps"] = env_steps(tempering)
-        stats["level_acceptance_rate"] = _np(tempering.level_acceptance_rate)
-        stats["level_mean_return"] = _np(tempering.level_mean_return)
-        stats["replica_index"] = _np(tempering.index)
-        stats["swap_rate"] = _np(tempering.swap_rate)
-        stats["swap_accepted"] = _np(tempering.swap_accepted).astype(bool)
-        stats["round_trips"] = _np(tempering.round_trips)
-        for k in ("level_acceptance_rate", "level_mean_return", "replica_index"):
-            dims[k] = ["level"]
-        for k in ("swap_rate", "swap_accepted"):
-            dims[k] = ["pair"]
-        coords["level"] = betas
-        coords["pair"] = [f"{i}-{i + 1}" for i in range(len(betas) - 1)]
+        _tempering_stats(tempering, hyper, stats, dims, coords)
     if result.evaluations is not None:
         ev = result.evaluations
         posterior["eval_mean_return"] = _np(ev.mean_return)

@@ -197,121 +197,170 @@ window.addEventListener('load', function () {
 </script>"""
 
 
-def report(idata, path: str | os.PathLike, *, comparison: list[dict] | None = None,
-           num_episodes: int = 30, max_policies: int = 100, seed: int = 0,
-           summary: dict | None = None) -> str:
-    """Write the HTML report of ``idata`` to ``path`` (atomically) and return the path.
-    ``summary``: a ``behaviour_summary`` of this run already computed (same sizes and seed)."""
+def _figure(make, alt: str) -> str:
+    """The figure ``make()`` draws, or a note saying why it could not be drawn."""
+    try:
+        fig = make()
+    except Exception as e:  # noqa: BLE001 - one figure must not cost the report
+        return f'<div class="note">Not drawn: {html.escape(alt)} ({html.escape(type(e).__name__)}: {html.escape(str(e)[:200])})</div>'
+    return _img(fig, alt)
+
+
+def _guarded(title: str, make) -> list[str]:
+    """A section's parts, or its heading and a note saying why it could not be built."""
+    try:
+        return make()
+    except Exception as e:  # noqa: BLE001 - one section must not cost the report
+        return [f"<h2>{html.escape(title)}</h2>",
+                f'<div class="note">This section could not be built ({html.escape(type(e).__name__)}: '
+                f'{html.escape(str(e)[:200])}).</div>']
+
+
+def _header(idata) -> list[str]:
     attrs = idata.posterior.attrs
-    model = model_from_idata(idata)
-    parts = [f"<h1>cameo-mcmc: {html.escape(str(attrs.get('kernel')))} on "
-             f"{html.escape(str(attrs.get('model')))}</h1>"]
     hyper = json.loads(attrs.get("hyperparameters", "{}"))
     env_steps = int(idata.sample_stats["env_steps"].values.sum()) if "env_steps" in idata.sample_stats else -1
-    parts.append(
-        f"<p>{attrs.get('num_chains')} chains × {attrs.get('num_steps')} steps, "
-        f"{env_steps:,} env steps, {float(attrs.get('wall_time_s', float('nan'))):.1f} s of sampling, "
-        f"seed {attrs.get('seed')}.</p><p>Hyperparameters: <code>{html.escape(json.dumps(hyper))}</code></p>"
-        f"<p>Package versions: <code>{html.escape(attrs.get('package_versions', ''))}</code></p>")
+    return [f"<h1>cameo-mcmc: {html.escape(str(attrs.get('kernel')))} on "
+            f"{html.escape(str(attrs.get('model')))}</h1>",
+            f"<p>{attrs.get('num_chains')} chains × {attrs.get('num_steps')} steps, "
+            f"{env_steps:,} env steps, {float(attrs.get('wall_time_s', float('nan'))):.1f} s of sampling, "
+            f"seed {attrs.get('seed')}.</p><p>Hyperparameters: <code>{html.escape(json.dumps(hyper))}</code></p>"
+            f"<p>Package versions: <code>{html.escape(attrs.get('package_versions', ''))}</code></p>"]
 
-    parts.append("<h2>Convergence (ArviZ)</h2>")
+
+def _convergence(idata) -> list[str]:
+    parts = ["<h2>Convergence (ArviZ)</h2>"]
     note = moving_target_note(idata)
     if note:
         parts.append(f'<div class="note">{html.escape(note)}</div>')
     parts.append("<p>Rank-normalised split R-hat, bulk ESS and tail ESS (5 % / 95 % quantiles) "
-                 "of the per-draw scalars; flagged when R-hat &gt; 1.01 or ESS &lt; 100 per chain.</p>")
+                 "of the per-draw scalars; flagged when R-hat &gt; 1.01 or ESS &lt; 100 per chain; "
+                 "undefined (NaN) for a constant trace.</p>")
     parts.append(_table(summary_table(idata)))
     parts.append("<p>Spread over the components of θ:</p>" + _table(theta_spread(idata)))
     acc = acceptance(idata)
     parts.append("<p>Acceptance rate per chain: " + ", ".join(f"{a:.3f}" for a in acc) + "</p>")
+    return parts
 
+
+def _tempering(idata) -> list[str]:
     levels = tempering_table(idata)
-    if len(levels):
-        trips = round_trips(idata)
-        parts.append("<h2>Parallel tempering</h2>")
-        parts.append(
-            f"<p>Non-reversible parallel tempering: {len(levels)} levels per chain, level k targets "
-            f"p(θ) E[exp(β_k G / T)]; the chains above are the β = 1 replicas. Swap rate: mean "
-            f"min(1, swap ratio) of each adjacent pair. Round trips (β_1 → β_K → β_1, a replica "
-            f"crossing the whole ladder and back) per chain: {', '.join(str(int(t)) for t in trips)} "
-            f"(total {int(trips.sum())}).</p>")
-        adapted = attrs.get("tempering_adaptation")
-        if adapted:
-            parts.append(f"<p>Ladder adaptation (preliminary rounds, draws discarded): "
-                         f"<code>{html.escape(adapted)}</code></p>")
-        parts.append(_table(levels))
+    if not len(levels):
+        return []
+    trips = round_trips(idata)
+    parts = ["<h2>Parallel tempering</h2>",
+             f"<p>Non-reversible parallel tempering: {len(levels)} levels per chain, level k targets "
+             f"p(θ) E[exp(β_k G / T)]; the chains above are the β = 1 replicas. Swap rate: mean "
+             f"min(1, swap ratio) of each adjacent pair. Round trips (β_1 → β_K → β_1, a replica "
+             f"crossing the whole ladder and back) per chain: {', '.join(str(int(t)) for t in trips)} "
+             f"(total {int(trips.sum())}).</p>"]
+    adapted = idata.posterior.attrs.get("tempering_adaptation")
+    if adapted:
+        parts.append(f"<p>Ladder adaptation (preliminary rounds, draws discarded): "
+                     f"<code>{html.escape(adapted)}</code></p>")
+    parts.append(_table(levels))
+    return parts
 
+
+def _finals(idata, model, seed: int) -> list[str]:
+    hyper = json.loads(idata.posterior.attrs.get("hyperparameters", "{}"))
+    finals = chain_finals(idata, model, seed=seed)
+    parts = ["<h2>Final policy of each chain</h2>",
+             f"<p>Each chain's last θ on 100 fresh episodes. <i>Solved in mean</i>: mean return ≥ "
+             f"{model.solved_threshold:g} (the model's threshold); <i>solved in its best episode</i>: the best "
+             f"of those episodes reaches it. The target E[exp(G/T)] (T = "
+             f"{hyper.get('temperature', '?')}) is risk-seeking: a policy can win on its best episode and "
+             f"fail in mean. Solved in mean: <b>{int(finals['solved_in_mean'].sum())} of {len(finals)}</b> "
+             f"chains; in the best episode: {int(finals['solved_best_episode'].sum())} of {len(finals)}.</p>",
+             _table(finals)]
+    if "greedy_path" in finals:
+        parts.append("<p>Goal paths of the final policies (greedy actions):</p>"
+                     + _table(goal_paths_table(model.env, finals.attrs["paths"])))
+    return parts
+
+
+def _chains(idata) -> list[str]:
+    return ["<h2>Chains</h2>",
+            _figure(lambda: plots.chain_curves(idata), "Return of every new θ and of the current policy, "
+                    "count of retained θ, prediction error (paper Figs. 1 and 3)"),
+            _figure(lambda: plots.trace(idata), "Trace of the per-draw scalars"),
+            _figure(lambda: plots.autocorrelation(idata), "Autocorrelation (chains combined)")]
+
+
+def _retained(idata, model, s: dict, num_episodes: int, seed: int) -> list[str]:
+    parts = ["<h2>Retained policies: diversity and risk</h2>"]
+    if s["retained"] == 0:
+        return parts + ["<p>No accepted point after burn-in: no retained policy to analyse.</p>"]
+    parts.append(
+        f"<p>{s['retained_total']} retained (accepted) θ in the second half of the chains; "
+        f"{s['retained']} analysed with {num_episodes} fresh episodes each. "
+        f"Solved (mean return ≥ {model.solved_threshold:g}): <b>{s['solved_fraction']:.0%}</b>; "
+        f"mean return {s['mean_return']:.2f}.</p>")
+    div = pd.DataFrame({
+        "value": [s["mean_cosine"], s["js_distance"], s["behaviour_logdet"], s["cvar10"],
+                  s["failure_prob"], s["path_length"]],
+    }, index=["mean pairwise cosine similarity of θ", "mean pairwise Jensen-Shannon distance of visitation",
+              "log det of the behaviour kernel (DvD)", "mean CVaR 10 % of the return",
+              "mean failure probability", "mean episode length"])
+    parts.append(_table(div))
+    if "paths" in s:
+        parts.append(
+            f"<p>Greedy paths: {s['distinct_goal_paths']} distinct paths reach the goal, "
+            f"{s['distinct_optimal_paths']} within one move of optimal, "
+            f"{s['distinct_shortest_paths']} of the {s['shortest_paths']} shortest "
+            f"({s['shortest_moves']} moves). Among the distinct goal paths: "
+            f"{s['path_risk']['edge']} walk along the hazard (edge), "
+            f"{s['path_risk']['safe']} keep away (safe).</p>")
+        parts.append("<p>The distinct goal paths of the retained policies:</p>"
+                     + _table(goal_paths_table(model.env, s["paths"])))
+        parts.append(_figure(lambda: plots.visitation_heatmap(model.env, s["behaviour"].visits, s["retained"]),
+                             "State-visitation frequency over retained policies (paper Fig. 5)"))
+    prof = s["profile"]
+    q = pd.DataFrame({k: prof[k] for k in ("mean", "q05", "median", "q95", "cvar10", "failure_prob", "path_length")})
+    parts.append("<p>Risk profiles of the retained policies (quantiles over policies):</p>")
+    parts.append(_table(q.quantile([0.0, 0.25, 0.5, 0.75, 1.0]).rename_axis("quantile")))
+    parts.append(_figure(lambda: plots.risk_scatter(prof), "Risk profile of each retained policy"))
+    parts.append(_figure(lambda: plots.cosine_heatmap(s["similarity"]),
+                         "Cosine similarity between retained θ (paper Figs. 2 and 4)"))
+    if model.name in ("cartpole", "acrobot") or "paths" in s:
+        parts.append(behaviour_section(model, s, seed))
+    return parts
+
+
+def _comparison(idata, comparison) -> list[str]:
+    kernel = idata.posterior.attrs.get("kernel")
+    parts = [f"<h2>{html.escape(str(kernel))} vs MCwM</h2>",
+             "<p>Same env-step budget for each kernel.</p>" + _table(comparison_table(comparison))]
+    if kernel in ("cameo", "pt-cameo"):
+        parts.append('<div class="note">CAMEO\'s target moves while its curiosity network '
+                     'trains: its R-hat is that of an adaptive chain.</div>')
+    return parts
+
+
+def report(idata, path: str | os.PathLike, *, comparison: list[dict] | None = None,
+           num_episodes: int = 30, max_policies: int = 100, seed: int = 0,
+           summary: dict | None = None) -> str:
+    """Write the HTML report of ``idata`` to ``path`` (atomically) and return the path.
+    ``summary``: a ``behaviour_summary`` of this run already computed (same sizes and seed).
+    A section or figure that cannot be built says so in the report instead of failing it."""
+    model = model_from_idata(idata)
+    parts = _header(idata)
+    parts += _guarded("Convergence (ArviZ)", lambda: _convergence(idata))
+    parts += _guarded("Parallel tempering", lambda: _tempering(idata))
     if model is not None:
-        finals = chain_finals(idata, model, seed=seed)
-        parts.append("<h2>Final policy of each chain</h2>")
-        parts.append(
-            f"<p>Each chain's last θ on 100 fresh episodes. <i>Solved in mean</i>: mean return ≥ "
-            f"{model.solved_threshold:g} (the model's threshold); <i>solved in its best episode</i>: the best "
-            f"of those episodes reaches it. The target E[exp(G/T)] (T = "
-            f"{hyper.get('temperature', '?')}) is risk-seeking: a policy can win on its best episode and "
-            f"fail in mean. Solved in mean: <b>{int(finals['solved_in_mean'].sum())} of {len(finals)}</b> "
-            f"chains; in the best episode: {int(finals['solved_best_episode'].sum())} of {len(finals)}.</p>")
-        parts.append(_table(finals))
-        if "greedy_path" in finals:
-            parts.append("<p>Goal paths of the final policies (greedy actions):</p>"
-                         + _table(goal_paths_table(model.env, finals.attrs["paths"])))
-
-    parts.append("<h2>Chains</h2>")
-    parts.append(_img(plots.chain_curves(idata), "Return of every new θ and of the current policy, "
-                      "count of retained θ, prediction error (paper Figs. 1 and 3)"))
-    parts.append(_img(plots.trace(idata), "Trace of the per-draw scalars"))
-    parts.append(_img(plots.autocorrelation(idata), "Autocorrelation (chains combined)"))
-
-    parts.append("<h2>Retained policies: diversity and risk</h2>")
+        parts += _guarded("Final policy of each chain", lambda: _finals(idata, model, seed))
+    parts += _chains(idata)
     if model is None:
-        parts.append("<p>Unknown model: no behavioural analysis.</p>")
+        parts += ["<h2>Retained policies: diversity and risk</h2>", "<p>Unknown model: no behavioural analysis.</p>"]
     else:
-        s = summary if summary is not None else behaviour_summary(
-            idata, model, num_episodes=num_episodes, max_policies=max_policies, seed=seed)
-        if s["retained"] == 0:
-            parts.append("<p>No accepted point after burn-in: no retained policy to analyse.</p>")
-        else:
-            parts.append(
-                f"<p>{s['retained_total']} retained (accepted) θ in the second half of the chains; "
-                f"{s['retained']} analysed with {num_episodes} fresh episodes each. "
-                f"Solved (mean return ≥ {model.solved_threshold:g}): <b>{s['solved_fraction']:.0%}</b>; "
-                f"mean return {s['mean_return']:.2f}.</p>")
-            div = pd.DataFrame({
-                "value": [s["mean_cosine"], s["js_distance"], s["behaviour_logdet"], s["cvar10"],
-                          s["failure_prob"], s["path_length"]],
-            }, index=["mean pairwise cosine similarity of θ", "mean pairwise Jensen-Shannon distance of visitation",
-                      "log det of the behaviour kernel (DvD)", "mean CVaR 10 % of the return",
-                      "mean failure probability", "mean episode length"])
-            parts.append(_table(div))
-            if "paths" in s:
-                parts.append(
-                    f"<p>Greedy paths: {s['distinct_goal_paths']} distinct paths reach the goal, "
-                    f"{s['distinct_optimal_paths']} within one move of optimal, "
-                    f"{s['distinct_shortest_paths']} of the {s['shortest_paths']} shortest "
-                    f"({s['shortest_moves']} moves). Among the distinct goal paths: "
-                    f"{s['path_risk']['edge']} walk along the hazard (edge), "
-                    f"{s['path_risk']['safe']} keep away (safe).</p>")
-                parts.append("<p>The distinct goal paths of the retained policies:</p>"
-                             + _table(goal_paths_table(model.env, s["paths"])))
-                parts.append(_img(plots.visitation_heatmap(model.env, s["behaviour"].visits, s["retained"]),
-                                  "State-visitation frequency over retained policies (paper Fig. 5)"))
-            prof = s["profile"]
-            q = pd.DataFrame({k: prof[k] for k in ("mean", "q05", "median", "q95", "cvar10",
-                                                   "failure_prob", "path_length")})
-            parts.append("<p>Risk profiles of the retained policies (quantiles over policies):</p>")
-            parts.append(_table(q.quantile([0.0, 0.25, 0.5, 0.75, 1.0]).rename_axis("quantile")))
-            parts.append(_img(plots.risk_scatter(prof), "Risk profile of each retained policy"))
-            parts.append(_img(plots.cosine_heatmap(s["similarity"]),
-                              "Cosine similarity between retained θ (paper Figs. 2 and 4)"))
-            if model.name in ("cartpole", "acrobot") or "paths" in s:
-                parts.append(behaviour_section(model, s, seed))
-    if comparison:
-        parts.append(f"<h2>{html.escape(str(attrs.get('kernel')))} vs MCwM</h2>")
-        parts.append("<p>Same env-step budget for each kernel.</p>" + _table(comparison_table(comparison)))
-        if attrs.get("kernel") in ("cameo", "pt-cameo"):
-            parts.append('<div class="note">CAMEO\'s target moves while its curiosity network '
-                         'trains: its R-hat is that of an adaptive chain.</div>')
+        def retained():
+            s = summary if summary is not None else behaviour_summary(
+                idata, model, num_episodes=num_episodes, max_policies=max_policies, seed=seed)
+            return _retained(idata, model, s, num_episodes, seed)
 
+        parts += _guarded("Retained policies: diversity and risk", retained)
+    if comparison:
+        parts += _guarded("Comparison", lambda: _comparison(idata, comparison))
     doc = (f"<!doctype html><html><head><meta charset='utf-8'><title>cameo-mcmc report</title>"
            f"<style>{CSS}</style></head><body>{''.join(parts)}{LOAD_CHECK}</body></html>")
 

@@ -9,6 +9,7 @@ its bulk or tail ESS is below 100 per chain.
 from __future__ import annotations
 
 import contextlib
+import logging
 import warnings
 
 import arviz as az
@@ -25,9 +26,15 @@ def undefined_is_nan():
     """Around ArviZ's diagnostics: a constant trace (a deterministic policy's return, a chain
     that never moved) has no R-hat or ESS; ArviZ returns NaN for it, which the tables show as
     undefined, and its divide-by-zero RuntimeWarnings are not printed."""
+    log = getattr(az, "_log", None) or logging.getLogger("arviz")  # its "Shape validation failed" lines
+    level = log.level
     with warnings.catch_warnings(), np.errstate(divide="ignore", invalid="ignore"):
         warnings.simplefilter("ignore", RuntimeWarning)
-        yield
+        log.setLevel(logging.ERROR)
+        try:
+            yield
+        finally:
+            log.setLevel(level)
 
 
 def scalar_names(idata: az.InferenceData) -> list[str]:

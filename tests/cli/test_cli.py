@@ -130,3 +130,53 @@ def test_run_output_is_checked_before_sampling(tmp_path, capsys):
     assert main(args + ["--out", str(tmp_path / "s"), "--seed", "-1"]) == 2
     assert "--seed must be an integer >= 0" in capsys.readouterr().err
     assert not (tmp_path / "s").exists()
+
+
+RESULTS_FIRST = ["--chains", "2", "--steps", "3", "--num-episodes", "2", "--no-progress", "--no-compare"]
+
+
+def test_results_are_on_disk_before_the_report_can_fail(tmp_path, capsys):
+    """A report that cannot be written (its path made a folder) leaves samples.nc loadable,
+    prints one warning line naming what failed and where the samples are, exits 3, and
+    ``report RUN`` rebuilds the report once the path is free."""
+    import arviz as az
+
+    out = tmp_path / "run"
+    (out / "report.html").mkdir(parents=True)  # the report's path cannot be a file
+    assert main(["run", "gridworld", "--kernel", "pm", *RESULTS_FIRST, "--out", str(out), "--force"]) == 3
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("warning: the report failed") and "samples.nc" in lines[0], err
+    assert "Traceback" not in err
+    idata = az.from_netcdf(out / "samples.nc")
+    assert idata.posterior["theta"].shape[:2] == (2, 3) and (out / "run.json").exists()
+    (out / "report.html").rmdir()
+    assert main(["report", str(out)]) == 0
+    assert (out / "report.html").is_file()
+
+
+@pytest.mark.parametrize("argv", [
+    ["run", "cliff", "--kernel", "pt-pm", "--levels", "1", "--adapt-rounds", "1"],  # a traceback in the ladder's adaptation
+    ["run", "gridworld", "--kernel", "pm", "--num-episodes", "2000"],  # the KDE's 'Too many bins' after sampling
+], ids=["pt-pm one level", "huge N"])
+def test_former_tracebacks_are_runs_now(argv, tmp_path, capsys):
+    """Cases that sampled and then died with a traceback: now a run whose samples load, with
+    no warning line at all."""
+    import arviz as az
+
+    out = tmp_path / "run"
+    args = ["--chains", "2", "--steps", "3", "--no-progress", "--no-compare"]
+    if "--num-episodes" not in argv:
+        args += ["--num-episodes", "2"]
+    assert main(argv + args + ["--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "warning" not in err, err
+    assert az.from_netcdf(out / "samples.nc").posterior["theta"].shape[0] == 2
+
+
+def test_an_out_the_system_refuses_fails_before_sampling(capsys):
+    """/proc refuses new folders even to root: the probe write catches it before any work
+    (the old check only looked at the parent's permission bits and lost the run)."""
+    assert main(["run", "cliff", *RESULTS_FIRST, "--out", "/proc/cameo-mcmc-test/run"]) == 2
+    err = capsys.readouterr().err
+    assert "cannot create or write" in err and len(err.strip().splitlines()) == 1

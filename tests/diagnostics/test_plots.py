@@ -63,4 +63,18 @@ def test_report_of_a_degenerate_run_is_written(grid_run, case, tmp_path):
     path = dg.report(idata, tmp_path / "report.html", num_episodes=4, max_policies=8)
     text = open(path, encoding="utf-8").read()
     assert "<h2>Convergence (ArviZ)</h2>" in text and "Final policy of each chain" in text
-    assert "<img" in text
+    assert "<img" in text and "could not be built" not in text
+
+
+def test_a_failing_figure_is_a_note_not_a_lost_report(grid_run, tmp_path, monkeypatch):
+    """A figure that raises becomes a note naming it; the rest of the report is written."""
+    model, result = grid_run
+    idata = dg.to_inference_data(result, model)
+
+    def broken(idata):
+        raise ValueError("Too many bins for data range")
+
+    monkeypatch.setattr(plots, "trace", broken)
+    text = open(dg.report(idata, tmp_path / "r.html", num_episodes=4, max_policies=8), encoding="utf-8").read()
+    assert "Not drawn: Trace of the per-draw scalars (ValueError: Too many bins" in text
+    assert "Autocorrelation" in text and "Retained policies" in text

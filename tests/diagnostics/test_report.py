@@ -35,6 +35,8 @@ def test_report_is_self_contained(report_path):
         assert section in text, section
     assert text.count("data:image/png;base64,") >= 6
     assert "http://" not in text and "https://" not in text  # nothing to fetch
+    # every section and figure of a healthy run is built: no fallback note
+    assert "Not drawn:" not in text and "could not be built" not in text
 
 
 def _images_decode_in_chromium(path, profile):
