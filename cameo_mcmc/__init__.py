@@ -14,6 +14,7 @@ from .episodes.policy import MLPPolicy
 from .episodes.rollout import Trajectories, rollout
 from .kernels.base import KernelInfo
 from .kernels.cameo import cameo
+from .kernels.differential_evolution import differential_evolution
 from .kernels.mcwm import mcwm
 from .kernels.priors import box_log_prior
 from .kernels.pseudo_marginal import as_top_level_api as pseudo_marginal
@@ -41,7 +42,7 @@ def __getattr__(name: str):
 
 __all__ = [
     "Curiosity", "EpisodeSummary", "KernelInfo", "MLPPolicy", "SampleResult", "Trajectories",
-    "UtilityEstimator", "box_log_prior", "cameo", "diagnostics", "envs", "load_policy", "load_portfolio",
+    "UtilityEstimator", "box_log_prior", "cameo", "differential_evolution", "diagnostics", "envs", "load_policy", "load_portfolio",
     "log_mean_exp_utility", "mcwm", "models", "portfolio", "pseudo_marginal", "rollout", "sample",
     "sample_budget", "save_portfolio", "study", "tempering", "__version__",
 ]
