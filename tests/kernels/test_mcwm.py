@@ -1,6 +1,7 @@
 """The paper's Algorithm 1 on the RL models."""
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -70,3 +71,16 @@ def test_utility_estimator_matches_its_rollouts():
 def test_bad_hyperparameters(kw, match):
     with pytest.raises(ValueError, match=match):
         cm.mcwm(models.get("cartpole"), **kw)
+
+
+def test_estimate_of_a_deterministic_policy_is_its_return_over_t():
+    """A policy that always steps right from the cliff's start walks into the cliff at once
+    (terminal pit): every episode returns exactly -10, so log U_N = -10 / T for any N and T
+    (an estimator that averaged in log space, dropped the 1/N or divided by T twice fails)."""
+    m = models.get("cliff", pit="terminal", obs="coords")
+    theta = np.zeros(m.policy.num_params, np.float32)
+    theta[-3] = 60.0  # output bias of action 1 (right): probability 1 in float32
+    for n, t in ((1, 1.0), (7, 0.5), (20, 30.0)):
+        log_u, summary = cm.UtilityEstimator(m.env, m.policy, n, t, 1.0)(jax.random.key(n), jnp.asarray(theta))
+        assert float(summary.mean_return) == -10.0 and float(summary.mean_length) == 1.0
+        np.testing.assert_allclose(float(log_u), -10.0 / t, rtol=1e-6)

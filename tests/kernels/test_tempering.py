@@ -145,7 +145,8 @@ def test_adapt_returns_a_ladder_and_states_on_it():
     assert len(a.betas) == 4 and a.betas[-1] == 1.0 and a.env_steps > 0 and len(a.history) == 2
     np.testing.assert_allclose(np.asarray(a.state.betas), np.broadcast_to(a.betas, (2, 4)), rtol=1e-6)
     terms = np.asarray(a.state.replicas.aux[1])  # [chain, level, N]
-    want = jax.nn.logsumexp(a.betas[None, :, None] * terms, axis=-1) - np.log(4.0)
+    # the estimator's definition in float64, log mean_i exp(beta ell_i), at the *new* betas
+    want = np.log(np.mean(np.exp(a.betas[None, :, None] * terms.astype(np.float64)), axis=-1))
     np.testing.assert_allclose(np.asarray(a.state.replicas.log_estimate), want, rtol=1e-5, atol=1e-5)
     algo = pt.tempered(model, "pm", betas=a.betas, num_episodes=4)
     res = cm.sample(algo, jax.random.key(1), num_chains=2, num_steps=5, initial_state=a.state, progress=False)

@@ -61,7 +61,6 @@ def test_reproduce_quick_end_to_end(tmp_path, capsys):
     assert main(["reproduce", "--quick", "--models", "cliff", "--groups", "default",
                  "--out", str(out), "--no-progress"]) == 0
     printed = capsys.readouterr().out
-    assert "CAMEO solves it where MCwM stays stuck" in printed
     md = (out / "reproduction.md").read_text()
     assert "## The paper's claims" in md and "## The project's targets" in md
     assert "cameo-mcmc reproduce --quick" in md and "`cameo-mcmc run cliff` (pm, 4 chains" in md
@@ -77,6 +76,11 @@ def test_reproduce_quick_end_to_end(tmp_path, capsys):
                 or r["mh_steps"] >= rp.QUICK.max_steps)
         assert r["preset"] == "default" and r["env"]["pit"] == "restart"
         assert "paths" in r and r["paths"]["shortest_total"] == 1
+    # every claim is printed with the verdict its figures give (not only its label)
+    assert data["claims"]
+    for c in data["claims"]:
+        line = next(line for line in printed.splitlines() if c["claim"] in line)
+        assert f"| {c['verdict']} |" in line, (c, line)
     job = data["main_job"]
     assert job["kernel"] == "pm" and len(job["solved_per_run"]) == rp.QUICK.main_job_runs
     assert {t["verdict"] for t in data["targets"]} <= {"met", "not met"}
