@@ -282,7 +282,7 @@ def main_job(sizes: Sizes, seed: int, chains: int = 4) -> dict[str, Any]:
 
 
 def targets(rows: list[dict], job: dict | None) -> list[dict]:
-    """The sparse-grids issue's targets, each with our figure and met / not met."""
+    """The project's targets for the sparse grids, each with our figure and met / not met."""
     out = []
 
     def add(target, ours, met):
@@ -468,7 +468,7 @@ def write(rows: list[dict], out: str, *, command: str, sizes: Sizes, seed: int, 
         f"acrobot -100); 'best episode solved' = the best of those episodes is.")
     claim_t = [["claim of the paper", "our figure (90 % interval)", "verdict"]] + \
         [[c["claim"], c["ours"], c["verdict"]] for c in cl]
-    target_t = [["target (the sparse-grids issue)", "our figure", "verdict"]] + \
+    target_t = [["target (the project's, sparse grids)", "our figure", "verdict"]] + \
         [[t["target"], t["ours"], t["verdict"]] for t in tg]
     table = _table(rows)
     md = "\n\n".join([
