@@ -1,0 +1,114 @@
+"""What a user would pick instead: evosax's CMA-ES, OpenES and SimpleGA on our env, our policy
+vector and our ``rollout``, at one chain's env-step budget, scored like our chains.
+
+    pip install -c constraints.txt -e '.[peers]'
+    python benchmarks/peers.py cartpole --seeds 11 12 13 14 15 16 17 18 [--budget 1400000]
+
+Each run: the ES's population of policy vectors (its default size), each candidate's fitness
+the mean return of ``--episodes`` fresh episodes (evosax minimises: fitness = -mean return),
+until the run has simulated ``--budget`` env steps (the env steps of one chain at the paper's
+budget). Every ``--check-every`` generations the ES's mean policy is scored on 100 fresh
+episodes, not counted in the budget: the env steps to the first solve. The final mean policy
+is scored on 100 fresh episodes (the model's ``solved``). One untuned setting per ES: its
+defaults, the initial mean 0 and std ``--init-std``. Prints a row per ES and seed, then per ES
+the solved fraction (90 % Wilson interval) and the median env steps to the first solve.
+evosax's fitness shaping is its own (rank-based for OpenES): exact ties on the grids' plateaus
+are its behaviour, not fixed here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from evosax.algorithms import CMA_ES, Open_ES, SimpleGA
+
+from cameo_mcmc import models
+from cameo_mcmc.episodes.rollout import batched_rollout
+from cameo_mcmc.study.reproduce import wilson
+
+PEERS = {"CMA-ES": CMA_ES, "OpenES": Open_ES, "SimpleGA": SimpleGA}
+
+
+def run(model, name: str, seed: int, budget: int, episodes: int, check_every: int, init_std: float):
+    D = model.policy.num_params
+    popsize = 4 + int(3 * np.log(D))
+    es = PEERS[name](population_size=popsize, solution=jnp.zeros(D))
+    params = es.default_params
+    if hasattr(params, "std_init"):
+        params = params.replace(std_init=init_std)
+    key = jax.random.key(seed)
+    score = batched_rollout(model.env, model.policy, episodes)
+    check = batched_rollout(model.env, model.policy, 100)
+    spent = 0
+    if name == "SimpleGA":  # a population-based ES starts from an evaluated population
+        pop0 = init_std * jax.random.normal(jax.random.fold_in(key, 1), (popsize, D))
+        traj0 = score(pop0, jax.random.split(jax.random.fold_in(key, 2), popsize))
+        spent = int(jnp.sum(traj0.lengths))
+        state = es.init(key, pop0, -traj0.returns(1.0).mean(-1), params)
+    else:
+        state = es.init(key, jnp.zeros(D), params)
+
+    @jax.jit
+    def generation(state, k):
+        k_ask, k_eval, k_tell = jax.random.split(k, 3)
+        pop, state = es.ask(k_ask, state, params)
+        traj = score(pop, jax.random.split(k_eval, popsize))
+        ret = traj.returns(1.0).mean(-1)
+        state, _ = es.tell(k_tell, pop, -ret, state, params)
+        return state, jnp.sum(traj.lengths)
+
+    def mean_policy(state):
+        return es.get_mean(state) if name != "SimpleGA" else state.population[jnp.argmin(state.fitness)]
+
+    def solved(state, k) -> tuple[bool, float]:
+        ret = check(mean_policy(state)[None], k[None]).returns(1.0)[0]
+        return bool(model.solved(ret)), float(ret.mean())
+
+    gen, first = 0, None
+    t0 = time.perf_counter()
+    while spent < budget:
+        state, steps = generation(state, jax.random.fold_in(key, 2 + gen))
+        spent += int(steps)
+        gen += 1
+        if first is None and gen % check_every == 0 and solved(state, jax.random.fold_in(key, 10**6 + gen))[0]:
+            first = spent
+    ok, final = solved(state, jax.random.fold_in(key, 10**7))
+    return dict(gens=gen, env=spent, solved=ok, ret=final, first=first, wall=time.perf_counter() - t0)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("model", choices=models.NAMES)
+    ap.add_argument("--seeds", type=int, nargs="+", default=list(range(11, 19)))
+    ap.add_argument("--budget", type=int, default=1_400_000)
+    ap.add_argument("--episodes", type=int, default=5)
+    ap.add_argument("--check-every", type=int, default=5)
+    ap.add_argument("--init-std", type=float, default=0.35)
+    ap.add_argument("--peers", nargs="+", default=list(PEERS), choices=list(PEERS))
+    args = ap.parse_args(argv)
+    model = models.get(args.model)
+    print(f"{args.model}: {args.budget:,} env steps a run, {args.episodes} episodes per candidate, seeds {args.seeds}")
+    print(f"{'peer':>9} {'seed':>5} {'gens':>6} {'final return':>12} {'solved':>6} {'first solve (env steps)':>24} {'s':>5}")
+    rows = {}
+    for name in args.peers:
+        for seed in args.seeds:
+            r = run(model, name, seed, args.budget, args.episodes, args.check_every, args.init_std)
+            rows.setdefault(name, []).append(r)
+            first = f"{r['first']:,}" if r["first"] is not None else "never"
+            print(f"{name:>9} {seed:>5} {r['gens']:>6} {r['ret']:>12.1f} {str(r['solved']):>6} {first:>24} "
+                  f"{r['wall']:>5.0f}", flush=True)
+    print("\nper peer: solved fraction (90 % Wilson interval), median env steps to the first solve")
+    for name, rs in rows.items():
+        k, n = sum(r["solved"] for r in rs), len(rs)
+        _, lo, hi = wilson(k, n)
+        firsts = [r["first"] for r in rs if r["first"] is not None]
+        med = f"{np.median(firsts) / 1e6:.2f}M ({len(firsts)} of {n} solved at a check)" if firsts else "none solved"
+        print(f"  {name:>9}: {k}/{n} = {k / n:.0%} [{lo:.0%}, {hi:.0%}]; {med}")
+
+
+if __name__ == "__main__":
+    main()
