@@ -10,7 +10,8 @@ until the run has simulated ``--budget`` env steps (the env steps of one chain a
 budget). Every ``--check-every`` generations the ES's mean policy is scored on 100 fresh
 episodes, not counted in the budget: the env steps to the first solve. The final mean policy
 is scored on 100 fresh episodes (the model's ``solved``). One untuned setting per ES: its
-defaults, the initial mean 0 and std ``--init-std``. Prints a row per ES and seed, then per ES
+defaults (CMA-ES: initial std ``--init-std``), except OpenES (Adam 0.05, std 0.1: its default
+SGD step barely moves in 1000 generations) and SimpleGA (mutation std 0.1); the initial mean 0. Prints a row per ES and seed, then per ES
 the solved fraction (90 % Wilson interval) and the median env steps to the first solve.
 evosax's fitness shaping is its own (rank-based for OpenES): exact ties on the grids' plateaus
 are its behaviour, not fixed here.
@@ -24,6 +25,7 @@ import time
 import jax
 import jax.numpy as jnp
 import numpy as np
+import optax
 from evosax.algorithms import CMA_ES, Open_ES, SimpleGA
 
 from cameo_mcmc import models
@@ -36,7 +38,13 @@ PEERS = {"CMA-ES": CMA_ES, "OpenES": Open_ES, "SimpleGA": SimpleGA}
 def run(model, name: str, seed: int, budget: int, episodes: int, check_every: int, init_std: float):
     D = model.policy.num_params
     popsize = 4 + int(3 * np.log(D))
-    es = PEERS[name](population_size=popsize, solution=jnp.zeros(D))
+    if name == "CMA-ES":
+        es = CMA_ES(population_size=popsize, solution=jnp.zeros(D))
+    elif name == "OpenES":  # evosax's default SGD step barely moves: Adam 0.05, std 0.1
+        es = Open_ES(population_size=popsize, solution=jnp.zeros(D), optimizer=optax.adam(0.05),
+                     std_schedule=optax.constant_schedule(0.1))
+    else:
+        es = SimpleGA(population_size=popsize, solution=jnp.zeros(D), std_schedule=optax.constant_schedule(0.1))
     params = es.default_params
     if hasattr(params, "std_init"):
         params = params.replace(std_init=init_std)

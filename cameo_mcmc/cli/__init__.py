@@ -57,11 +57,16 @@ def _demo_parser(sub) -> None:
 
 
 def _run_parser(sub) -> None:
-    run = sub.add_parser("run", help="sample a model, print a summary, write samples.nc and report.html")
+    run = sub.add_parser("run", help="sample a model, print a summary, write samples.nc and report.html",
+                         epilog="Exit status: 0 done; 2 bad input (nothing sampled); 3 the samples were "
+                                "written (samples.nc, run.json) but the summary, comparison or report failed "
+                                "(one warning line each; `cameo-mcmc report OUT` rebuilds the report).")
     run.add_argument("model", nargs="?", default=None, help="cartpole, acrobot, cliff or gridworld")
     run.add_argument("--kernel", choices=KERNELS, default=None,
-                     help="cameo (Algorithm 2), mcwm (Algorithm 1), pm (exact pseudo-marginal), or "
-                          "non-reversible parallel tempering over one of them (pt-pm, pt-mcwm, pt-cameo); "
+                     help="cameo (Algorithm 2), mcwm (Algorithm 1), pm (exact pseudo-marginal), "
+                          "non-reversible parallel tempering over one of them (pt-pm, pt-mcwm, pt-cameo), or "
+                          "de (exact pseudo-marginal chains with differential-evolution population moves; "
+                          "an even number of chains >= 4); "
                           "default: the model's (models.get(MODEL).defaults['kernel'], chosen by the "
                           "reproduction study)")
     run.add_argument("--levels", dest="num_levels", type=int, default=None,
