@@ -1,0 +1,50 @@
+"""What the retained policies do, drawn (``diagnostics.behaviour_views``): the selection of
+distinct behaviours, the most different pair, the acrobot's geometry, the GIF and the paths."""
+
+import io
+
+import matplotlib.pyplot as plt
+import numpy as np
+from PIL import Image
+
+from cameo_mcmc import envs
+from cameo_mcmc.diagnostics import behaviour_views as bv
+
+
+def test_distinct_keeps_one_per_behaviour_best_first():
+    """Two identical visitation laws count once (the better one kept), a different one is
+    kept; on the grids a repeated path counts once. Fails if the order were ignored or the
+    JS threshold compared the wrong way."""
+    visits = np.array([[1.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    assert bv.distinct(np.array([1, 0, 2]), visits) == [1, 2]
+    assert bv.distinct(np.array([0, 1, 2]), visits, paths=["a", "a", "b"]) == [0, 2]
+
+
+def test_most_different_pair_is_the_farthest_in_js():
+    visits = np.array([[0.5, 0.5, 0.0], [0.4, 0.6, 0.0], [0.0, 0.0, 1.0]])
+    a, b, d = bv.most_different_pair(visits, [0, 1, 2])
+    assert {a, b} in ({0, 2}, {1, 2}) and np.isclose(d, 1.0)
+
+
+def test_acrobot_geometry_at_rest_and_upright():
+    """Hanging down (theta = 0): tip at (0, -2); both links up (theta1 = pi): tip at (0, 2)."""
+    obs = np.array([[1.0, 0.0, 1.0, 0.0, 0, 0], [-1.0, 0.0, 1.0, 0.0, 0, 0]])
+    elbow, tip = bv.acrobot_points(obs)
+    np.testing.assert_allclose(tip, [[0.0, -2.0], [0.0, 2.0]], atol=1e-12)
+    np.testing.assert_allclose(elbow, [[0.0, -1.0], [0.0, 1.0]], atol=1e-12)
+
+
+def test_paths_figure_and_gif_draw():
+    """The paths figure has a panel per path; the GIF decodes with more than one frame."""
+    env = envs.make("gridworld")
+    fig = bv.paths_figure(env, [(0, 1, 2, 3, 7, 11, 15), (0, 4, 8, 12, 13, 14, 15)], [3, 1])
+    assert len([ax for ax in fig.axes if ax.get_visible()]) >= 2
+    plt.close(fig)
+
+    class Model:  # the GIF reads only the model's name
+        name = "cartpole"
+
+    ep = np.stack([np.linspace(-1, 1, 12), np.zeros(12), np.linspace(-0.1, 0.1, 12), np.zeros(12)], -1)
+    gif = bv.animation_gif(Model(), ep, ep[::-1], ("a", "b"), max_frames=6)
+    im = Image.open(io.BytesIO(gif))
+    assert im.format == "GIF" and getattr(im, "n_frames", 1) > 1
