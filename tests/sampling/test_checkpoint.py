@@ -32,7 +32,7 @@ def _assert_bitwise(a, b):
 # Slow: a minute of compiling segmented CAMEO programs; the default suite resumes bitwise in
 # test_kill_9_mid_run_then_resume (pm). Run with -m slow after touching the kernel states.
 @pytest.mark.slow
-@pytest.mark.parametrize("kernel", ["cameo", "pm"])
+@pytest.mark.parametrize("kernel", ["cameo", "pm", "de"])
 def test_resume_after_a_crash_is_bitwise_the_uninterrupted_run(kernel, tmp_path, monkeypatch):
     """A run that dies after its first checkpoint, resumed, gives bitwise the positions,
     infos, evaluations and final state (Phi, optimiser, normaliser, stored episodes) of the
@@ -40,7 +40,7 @@ def test_resume_after_a_crash_is_bitwise_the_uninterrupted_run(kernel, tmp_path,
     state (e.g. Adam's moments) is not saved, or if the draws so far are lost."""
     model = models.get("gridworld")
     algo = model.algorithm(kernel, num_episodes=3)
-    kw = dict(num_chains=2, num_steps=13, progress=False, evaluation_episodes=2)
+    kw = dict(num_chains=4 if kernel == "de" else 2, num_steps=13, progress=False, evaluation_episodes=2)
     whole = cm.sample(algo, jax.random.key(4), **kw)
 
     real = run_checkpoint.write_run
