@@ -37,7 +37,7 @@ def test_cameo_cliff(tmp_path, capsys):
     assert "retained policies" in capsys.readouterr().out
 
 
-@pytest.mark.slow  # the same code path as tests/test_cli.py::test_compare_prints_and_writes_the_table
+@pytest.mark.slow  # the same code path as tests/cli/test_cli.py::test_compare_prints_and_writes_the_table
 def test_compare_mcwm_cameo(tmp_path, capsys):
     rc = load("compare_mcwm_cameo").main(["gridworld", "--budget", "15000", "--chains", "2",
                                            "--out", str(tmp_path)])

@@ -171,7 +171,7 @@ def uniform_rows(key: Array, start: Array | int, rows: int, columns: int) -> Arr
     them), computed on their own, for one threefry key. Partitionable threefry makes entry
     [t, e] a function of the key and of its flat index t * columns + e alone: the counter pair
     (0, index) hashed, the two words xor-ed, the top 23 bits the float's mantissa in [1, 2),
-    minus 1 (jax.random's own construction; ``tests/test_rollout.py`` checks it equals
+    minus 1 (jax.random's own construction; ``tests/episodes/test_rollout.py`` checks it equals
     jax.random.uniform bit for bit)."""
     k1, k2 = jax.random.key_data(key)
     t = jnp.asarray(start, jnp.uint32) + jnp.arange(rows, dtype=jnp.uint32)

@@ -18,7 +18,7 @@ probability ``jump_probability``, 1: a jump between modes that the population sp
 What the population learns is the scale and shape of the region the chains occupy, as
 CMA-ES's covariance does, without any adaptation: the proposal at step k depends only on the
 other chains' current states. The acceptance test is the shared
-``acceptance.metropolis_hastings``.
+``pseudo_marginal.accept`` (``acceptance.metropolis_hastings`` and the info record).
 
 The kernel acts on all chains at once (``population = True``): ``sample`` calls
 ``step(keys[chain], states[chain])``. Sharded over devices, each device moves its own chains
@@ -37,11 +37,10 @@ import numpy as np
 from ..envs.base import Array
 from ..episodes.estimators import UtilityEstimator
 from ..keys import stream
-from .acceptance import metropolis_hastings
 from .base import PopulationAlgorithm, prior_name
 from .hyperparameters import number, resolve, unit_interval
 from .priors import as_log_prior
-from .pseudo_marginal import PseudoMarginalInfo, PseudoMarginalState, call_estimator, estimate_env_steps
+from .pseudo_marginal import PseudoMarginalState, accept, call_estimator
 from .pseudo_marginal import init as pm_init
 
 DE_HYPERPARAMETERS = ("temperature", "num_episodes", "gamma", "prior", "de_scale", "jitter", "jump_probability")
@@ -73,15 +72,7 @@ def _half_step(keys, states: PseudoMarginalState, others: Array, log_estimate_fn
         new_log_est, new_aux = call_estimator(log_estimate_fn, has_aux, stream(key, "estimate"), new_position)
         new_log_prior = jnp.asarray(logprior_fn(new_position) if logprior_fn else 0.0, jnp.float32)
         proposed = PseudoMarginalState(new_position, new_log_est, new_log_prior, new_aux, state.noise)
-        kept, accepted, p_accept, nonfinite = metropolis_hastings(
-            key_accept, new_log_est, new_log_prior, state.log_estimate, state.log_prior, state, proposed)
-        info = PseudoMarginalInfo(
-            acceptance_rate=p_accept, is_accepted=accepted, is_nonfinite=nonfinite,
-            env_steps=estimate_env_steps(new_aux), current_log_estimate=state.log_estimate,
-            proposal_log_estimate=new_log_est, current_log_prior=state.log_prior,
-            proposal_log_prior=new_log_prior,
-            current_nonfinite=~jnp.isfinite(state.log_estimate) | ~jnp.isfinite(state.log_prior),
-            current_aux=state.aux, proposal_aux=new_aux, num_estimates=jnp.int32(1))
+        kept, info = accept(key_accept, state, proposed)
         return kept, info
 
     return jax.vmap(one)(keys, states)
@@ -101,14 +92,14 @@ def build_kernel(has_aux: bool = False) -> Callable:
         gather = (lambda x: x) if axis_name is None else (
             lambda x: jax.lax.all_gather(x, axis_name, tiled=True))
         take = lambda tree, sl: jax.tree.map(lambda x: x[sl], tree)  # noqa: E731
-        out_states, out_infos = [None, None], [None, None]
+        out_infos = [None, None]
         current = states
         for phase in (0, 1):  # even chains move against the odd ones, then the odd against the even
             positions = gather(current.position)  # [chain, D], every device's
             others = positions[1 - phase::2]
             moved, info = _half_step(keys[phase::2], take(current, slice(phase, None, 2)), others,
                                      log_estimate_fn, logprior_fn, has_aux, scale, jitter, jump_probability)
-            out_states[phase], out_infos[phase] = moved, info
+            out_infos[phase] = info
             current = jax.tree.map(lambda full, part, p=phase: full.at[p::2].set(part), current, moved)
 
         def interleave(even, odd):

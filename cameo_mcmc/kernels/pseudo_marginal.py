@@ -9,7 +9,7 @@ is available, ``log_estimate_fn(rng_key, x) -> log L_hat(x)``:
 - ``refresh_current=True`` is Monte-Carlo-within-Metropolis (MCwM, the paper's Algorithm 1):
   the current point is re-estimated every step. It is not exact: its stationary law depends
   on the noise and is wider than pi (with log-normal noise of log-sd 1 the variance of a
-  N(0, 1) target comes out at 1.45, tests/test_pseudo_marginal.py), but it does not stick
+  N(0, 1) target comes out at 1.45, tests/kernels/test_pseudo_marginal.py), but it does not stick
   after a lucky over-estimate.
 
 ``correlation=rho`` is the correlated pseudo-marginal kernel (Deligiannidis, Doucet & Pitt
@@ -122,6 +122,31 @@ def check_initial_estimate(log_estimate: Array, log_prior: Array) -> None:
                 f"there never moves; start inside the prior's support where the estimator is finite")
 
 
+def accept(key_accept: Array, current: PseudoMarginalState, proposed: PseudoMarginalState,
+           refreshed: bool = False) -> tuple[PseudoMarginalState, PseudoMarginalInfo]:
+    """The shared MH test between two pseudo-marginal states and the step's info: every
+    pseudo-marginal move (random walk, MCwM, differential evolution) ends here. ``refreshed``:
+    the current point was re-estimated this step (MCwM), which counts its episodes too."""
+    new_state, accepted, p_accept, nonfinite = metropolis_hastings(
+        key_accept, proposed.log_estimate, proposed.log_prior, current.log_estimate, current.log_prior,
+        current, proposed)
+    info = PseudoMarginalInfo(
+        acceptance_rate=p_accept,
+        is_accepted=accepted,
+        is_nonfinite=nonfinite,
+        env_steps=estimate_env_steps(proposed.aux) + (estimate_env_steps(current.aux) if refreshed else 0),
+        current_log_estimate=current.log_estimate,
+        proposal_log_estimate=proposed.log_estimate,
+        current_log_prior=current.log_prior,
+        proposal_log_prior=proposed.log_prior,
+        current_nonfinite=~jnp.isfinite(current.log_estimate) | ~jnp.isfinite(current.log_prior),
+        current_aux=current.aux,
+        proposal_aux=proposed.aux,
+        num_estimates=jnp.int32(2 if refreshed else 1),
+    )
+    return new_state, info
+
+
 def build_kernel(refresh_current: bool = False, has_aux: bool = False,
                  correlation: float | None = None) -> Callable:
     """Return ``kernel(rng_key, state, log_estimate_fn, logprior_fn, sigma)``; with
@@ -166,23 +191,7 @@ def build_kernel(refresh_current: bool = False, has_aux: bool = False,
 
         proposed = PseudoMarginalState(new_position, new_log_est, new_log_prior, new_aux,
                                        () if new_noise is None else new_noise)
-        new_state, accepted, p_accept, nonfinite = metropolis_hastings(
-            key_accept, new_log_est, new_log_prior, current.log_estimate, current.log_prior,
-            current, proposed)
-        info = PseudoMarginalInfo(
-            acceptance_rate=p_accept,
-            is_accepted=accepted,
-            is_nonfinite=nonfinite,
-            env_steps=estimate_env_steps(new_aux) + (estimate_env_steps(current.aux) if refresh_current else 0),
-            current_log_estimate=current.log_estimate,
-            proposal_log_estimate=new_log_est,
-            current_log_prior=current.log_prior,
-            proposal_log_prior=new_log_prior,
-            current_nonfinite=~jnp.isfinite(current.log_estimate) | ~jnp.isfinite(current.log_prior),
-            current_aux=current.aux,
-            proposal_aux=new_aux,
-            num_estimates=jnp.int32(2 if refresh_current else 1),
-        )
+        new_state, info = accept(key_accept, current, proposed, refreshed=refresh_current)
         return new_state, info
 
     return kernel

@@ -1,4 +1,4 @@
-"""Run by tests/test_sharding.py in fresh processes (device count and jax.distributed are
+"""Run by tests/sampling/test_sharding.py in fresh processes (device count and jax.distributed are
 set before JAX starts): samples chains and writes their draws to an .npz file.
 
     python tests/sharding_worker.py OUT.npz MODEL KERNEL CHAINS STEPS DEVICES [PROCESS_ID NUM_PROCESSES PORT]
