@@ -56,13 +56,27 @@ def test_a_planted_asymmetric_proposal_fails(monkeypatch):
 
 
 def test_chains_move_in_two_halves_against_the_other():
-    """Each step moves every chain once (one estimate each), and the info is in chain order."""
-    res = _run(chains=4, steps=20)
-    info = res.infos
-    assert np.asarray(info.num_estimates).shape == (4, 20) and (np.asarray(info.num_estimates) == 1).all()
-    kept = np.where(np.asarray(info.is_accepted)[..., None], np.asarray(res.positions),
-                    np.asarray(res.positions))
-    assert np.isfinite(kept).all()
+    """With no jitter and no jumps, every proposal of an even chain is s (z_a - z_b) for two odd
+    chains' positions at the step's start, and every odd chain's is a difference of the even
+    chains' positions *after* they moved; each chain calls the estimator once and the info is
+    in chain order. Fails if a half drew on its own half, on stale positions, or on itself."""
+    s = 0.7
+    algo = de.as_top_level_api(noisy(_logpdf, 0.0), 2, de_scale=s, jitter=0.0, jump_probability=0.0)
+    x0 = jnp.asarray(np.random.default_rng(3).normal(size=(6, 2)).astype(np.float32) * 2)
+    states = jax.vmap(algo.init)(x0, jax.random.split(jax.random.key(0), 6))
+    for step in range(5):
+        start = np.asarray(states.position)
+        new, info = jax.jit(algo.step)(jax.random.split(jax.random.key(10 + step), 6), states)
+        moves = np.asarray(new.position) - start  # the accepted chains' moves
+        after_even = np.where(np.arange(6)[:, None] % 2 == 0, np.asarray(new.position), start)
+        for c in range(6):
+            if not bool(info.is_accepted[c]):
+                continue
+            pool = start[1::2] if c % 2 == 0 else after_even[0::2]
+            diffs = [s * (pool[i] - pool[j]) for i in range(3) for j in range(3) if i != j]
+            assert min(np.abs(moves[c] - d).max() for d in diffs) < 1e-5, (step, c)
+        assert (np.asarray(info.num_estimates) == 1).all() and np.asarray(info.is_accepted).shape == (6,)
+        states = new
 
 
 @pytest.mark.parametrize("chains", [2, 3, 5])
