@@ -9,8 +9,9 @@ for CAMEO, ``curiosity_error``; with ``evaluation_episodes`` also ``eval_mean_re
 ``env_steps``, ``proposal_mean_return`` (the return of each new theta, the paper's Fig. 1)
 and for CAMEO ``bootstrap_ess``, ``used_fallback``, ``curiosity_loss``,
 ``curiosity_nonfinite``, ``proposal_curiosity_error``.
-``attrs``: model, kernel, hyperparameters (JSON), seed, package versions, and whether the
-target moved (CAMEO with a learning curiosity network).
+``attrs``: model, kernel, hyperparameters (JSON), seed, package versions, whether the
+target moved (CAMEO with a learning curiosity network), and what a warmup or a tempering
+ladder adaptation adapted, with its final values and env steps.
 """
 
 from __future__ import annotations
@@ -139,6 +140,9 @@ def to_inference_data(result, model=None, *, seed: int | None = None) -> az.Infe
         "solved_threshold": float(getattr(model, "solved_threshold", float("nan"))),
         "package_versions": json.dumps(package_versions(), sort_keys=True),
     }
+    if "warmup" in meta:  # what warmup adapted and its final values (sampling.warmup)
+        attrs["warmup"] = json.dumps(jsonable(meta["warmup"]), sort_keys=True)
+        attrs["adaptation_env_steps"] = int(meta.get("adaptation_env_steps", 0))
     if "tempering_adaptation" in meta:
         attrs["tempering_adaptation"] = json.dumps(jsonable(meta["tempering_adaptation"]), sort_keys=True)
         attrs["adaptation_env_steps"] = int(meta.get("adaptation_env_steps", 0))

@@ -4,6 +4,13 @@ eta_T(theta) = E_{tau ~ pi_theta}[exp(R(tau) / T)] is estimated without bias by 
 exp(R_i / T) over N episodes; we always work with its logarithm,
 log U_N = logsumexp_i(R_i / T) - log N, which stays finite for returns like 500 at T = 0.01
 (exp(50000) overflows, the log-sum-exp does not).
+
+``utility="exp-mean"`` is a second estimator, of a second target: U_N = exp((1/N) sum_i G_i / T),
+the exponential of the N episodes' mean return. It is an unbiased estimate of
+eta_N(theta) = E[exp(mean_i G_i / T)] = (E[exp(G / (N T))])^N (the episodes are independent), so
+an exact pseudo-marginal chain on it targets p(theta) eta_N(theta): N copies of the paper's
+target at temperature N T, far less risk-seeking, and exp(E[G] / T) (risk-neutral) as N grows.
+Its log-estimate follows the mean return rather than the best episode (docs/design.md §5).
 """
 
 from __future__ import annotations
@@ -30,6 +37,17 @@ def log_mean_exp_utility(values: Array, temperature: float | Array) -> Array:
     return log_mean_exp(values / temperature)
 
 
+UTILITIES = ("mean-exp", "exp-mean")  # the paper's mean of exp(G_i / T); exp of the mean return / T
+
+
+def log_utility(values: Array, temperature: float | Array, utility: str = "mean-exp") -> Array:
+    """log U_N of ``values [..., N]``: ``"mean-exp"`` log((1/N) sum_i exp(G_i / T)) (the
+    paper's), ``"exp-mean"`` (1/N) sum_i G_i / T (module docstring)."""
+    if utility == "exp-mean":
+        return jnp.mean(values / temperature, axis=-1)
+    return log_mean_exp_utility(values, temperature)
+
+
 class EpisodeSummary(NamedTuple):
     """Per-evaluation scalars kept along the chain (no trajectories: memory is C*K*D)."""
 
@@ -49,13 +67,15 @@ def summarize(trajectories: Trajectories, gamma: float) -> EpisodeSummary:
 
 
 class UtilityEstimator(NamedTuple):
-    """N fresh episodes of pi_theta -> log U_N(theta) = logsumexp(G_i / T) - log N (Alg. 1)."""
+    """N fresh episodes of pi_theta -> log U_N(theta) = logsumexp(G_i / T) - log N (Alg. 1),
+    or with ``utility="exp-mean"`` the mean of G_i / T (``log_utility``)."""
 
     env: Environment
     policy: MLPPolicy
     num_episodes: int
     temperature: float
     gamma: float
+    utility: str = "mean-exp"
 
     def estimate(self, rng_key: Array, theta: Array,
                  action_uniforms: Array | None = None) -> tuple[Array, Trajectories]:
@@ -63,11 +83,13 @@ class UtilityEstimator(NamedTuple):
         ``action_uniforms`` as in ``rollout`` (the correlated kernel's common random numbers)."""
         traj = rollout(self.env, self.policy, theta, rng_key, self.num_episodes,
                        action_uniforms=action_uniforms)
-        return log_mean_exp_utility(traj.returns(self.gamma), self.temperature), traj
+        return log_utility(traj.returns(self.gamma), self.temperature, self.utility), traj
 
     def log_terms(self, rng_key: Array, theta: Array) -> tuple[Array, EpisodeSummary]:
         """The per-episode log-utilities G_i / T ``[N]`` (log U_N is their log-mean-exp) and
         the episodes' summary: what a tempered level (``cameo_mcmc.tempering``) stores."""
+        if self.utility != "mean-exp":
+            raise ValueError("tempered levels use the paper's utility (mean-exp) only")
         traj = rollout(self.env, self.policy, theta, rng_key, self.num_episodes)
         return traj.returns(self.gamma) / self.temperature, summarize(traj, self.gamma)
 

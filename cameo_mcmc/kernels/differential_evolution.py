@@ -35,15 +35,16 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..envs.base import Array
-from ..episodes.estimators import UtilityEstimator
+from ..episodes.estimators import UTILITIES, UtilityEstimator
 from ..keys import stream
 from .base import PopulationAlgorithm, prior_name
-from .hyperparameters import number, resolve, unit_interval
+from .hyperparameters import choice, number, resolve, unit_interval
 from .priors import as_log_prior
 from .pseudo_marginal import PseudoMarginalState, accept, call_estimator
 from .pseudo_marginal import init as pm_init
 
-DE_HYPERPARAMETERS = ("temperature", "num_episodes", "gamma", "prior", "de_scale", "jitter", "jump_probability")
+DE_HYPERPARAMETERS = ("temperature", "num_episodes", "gamma", "prior", "utility", "de_scale", "jitter",
+                      "jump_probability")
 
 
 def default_scale(num_params: int) -> float:
@@ -141,7 +142,8 @@ def differential_evolution(model, **hyper: Any) -> PopulationAlgorithm:
     """DE population moves on ``model``: exact pseudo-marginal chains on
     p(theta) E[exp(G / T)] (``num_episodes`` N per estimate, ``temperature`` T, ``gamma``,
     ``prior``: the model's unless given), proposing from the other chains' differences
-    (``de_scale``: default 2.38 / sqrt(2 D); ``jitter``; ``jump_probability``). Needs an even
+    (``de_scale``: default 2.38 / sqrt(2 D); ``jitter``; ``jump_probability``); ``utility`` as
+    for ``mcwm``. Needs an even
     number of chains, at least 4."""
     unknown = sorted(set(hyper) - set(DE_HYPERPARAMETERS))
     if unknown:
@@ -149,10 +151,13 @@ def differential_evolution(model, **hyper: Any) -> PopulationAlgorithm:
     own = {k: hyper.pop(k) for k in ("de_scale", "jitter", "jump_probability") if k in hyper}
     defaults = {k: model.defaults[k] for k in ("de_scale", "jitter", "jump_probability") if k in model.defaults}
     own = {**defaults, **{k: v for k, v in own.items() if v is not None}}
-    h = resolve(model, {**hyper, "sigma": None}, ("sigma", "temperature", "num_episodes", "gamma", "prior"), "de")
+    h = resolve(model, {**hyper, "sigma": None},
+                ("sigma", "temperature", "num_episodes", "gamma", "prior", "utility"), "de")
     h.pop("sigma", None)
+    h["utility"] = choice("utility", h.get("utility", "mean-exp"), UTILITIES)
     prior = h.pop("prior", None) or model.prior
-    estimator = UtilityEstimator(model.env, model.policy, h["num_episodes"], h["temperature"], h["gamma"])
+    estimator = UtilityEstimator(model.env, model.policy, h["num_episodes"], h["temperature"], h["gamma"],
+                                 h["utility"])
     base = as_top_level_api(estimator, model.policy.num_params, logprior_fn=as_log_prior(prior), has_aux=True,
                             **own)
     init, step = base

@@ -47,6 +47,12 @@ def unit_interval(name: str, value: Any) -> float:
     return v
 
 
+def choice(name: str, value: Any, options: tuple[str, ...]) -> str:
+    if not isinstance(value, str) or value not in options:
+        raise ValueError(f"{name} must be one of {options}, got {value!r}")
+    return value
+
+
 def scale(name: str, value: Any):
     """A proposal scale: a number > 0, a vector of positive per-component scales, or a
     square, finite, non-singular scale matrix S (the move S z has covariance S S^T).

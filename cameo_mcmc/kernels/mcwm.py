@@ -11,14 +11,14 @@ from __future__ import annotations
 
 from typing import Any
 
-from ..episodes.estimators import UtilityEstimator
+from ..episodes.estimators import UTILITIES, UtilityEstimator
 from .base import ModelSamplingAlgorithm, prior_name, with_model
-from .hyperparameters import resolve
+from .hyperparameters import choice, resolve
 from .priors import as_log_prior
 from .pseudo_marginal import as_top_level_api as pseudo_marginal
 
 MCWM_HYPERPARAMETERS = ("sigma", "temperature", "num_episodes", "gamma", "refresh_current", "prior",
-                        "correlation")
+                        "correlation", "utility")
 
 
 def mcwm(model, **hyper: Any) -> ModelSamplingAlgorithm:
@@ -31,13 +31,16 @@ def mcwm(model, **hyper: Any) -> ModelSamplingAlgorithm:
     correlated pseudo-marginal chain: the episodes' action uniforms are an N(0, I) auxiliary
     variable moved by Crank-Nicolson with correlation rho (``pseudo_marginal``,
     ``UtilityEstimator.correlated``), so theta and theta' are scored with common random numbers.
+    ``utility``: ``"mean-exp"`` (the paper's U_N, default) or ``"exp-mean"`` (exp of the mean
+    return over T: another target, ``episodes.estimators``).
     """
     hyper.setdefault("refresh_current", True)
     h = resolve(model, hyper, MCWM_HYPERPARAMETERS, "mcwm")
     prior = h.pop("prior", None) or model.prior
     log_prior = as_log_prior(prior)
+    h["utility"] = choice("utility", h.get("utility", "mean-exp"), UTILITIES)
     estimator = UtilityEstimator(
-        model.env, model.policy, h["num_episodes"], h["temperature"], h["gamma"]
+        model.env, model.policy, h["num_episodes"], h["temperature"], h["gamma"], h["utility"]
     )
     rho = h.get("correlation")
     if rho is not None and h["refresh_current"]:

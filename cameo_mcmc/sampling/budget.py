@@ -26,6 +26,7 @@ def sample_budget(
     segment: int = 25,
     max_steps: int | None = None,
     progress: bool = False,
+    initial_state=None,
 ) -> SampleResult:
     """Run ``num_chains`` chains until they have simulated ``budget`` env steps in all.
 
@@ -36,12 +37,13 @@ def sample_budget(
     budget is checked between segments, so it is overshot by less than one segment.
     ``max_steps`` caps the MH steps (a kernel stuck on one-step episodes would otherwise
     take a hundred thousand steps): then the budget may be left unspent, and
-    ``metadata["env_steps"]`` says how much was spent. Segment i uses ``fold_in(rng_key, i)``."""
+    ``metadata["env_steps"]`` says how much was spent. Segment i uses ``fold_in(rng_key, i)``.
+    ``initial_state`` continues chains (e.g. a warmup's) instead of initialising new ones."""
     rng_key = as_key(rng_key)
     count("budget", budget)
     segment = count("segment", segment)
     cap = None if max_steps is None else count("max_steps", max_steps)
-    results, spent, state, i = [], 0, None, 0
+    results, spent, state, i = [], 0, initial_state, 0
     while spent < budget and (cap is None or i * segment < cap):
         r = sample(algorithm, jax.random.fold_in(rng_key, i), num_chains=num_chains,
                    num_steps=segment, progress=False, initial_state=state)

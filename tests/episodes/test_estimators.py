@@ -27,3 +27,38 @@ def test_log_mean_exp_is_exact_and_finite(returns, temperature):
     want = logsumexp(r.astype(np.float64) / temperature) - np.log(len(r))
     assert np.isfinite(got)
     np.testing.assert_allclose(got, want, rtol=2e-6, atol=1e-5)
+
+
+def test_exp_mean_estimates_the_nth_power_of_the_paper_target_at_n_t():
+    """``utility="exp-mean"``: U_N = exp(mean_i G_i / T) is unbiased for
+    E[exp(G / (N T))]^N (the documented target). Checked on cartpole episodes of one policy:
+    the mean of 4,000 estimates (N = 3, T = 20) against the power from 12,000 single episodes,
+    within 4 Monte-Carlo standard errors. Fails on the sum of the returns in place of the mean
+    (that estimates E[exp(G / T)]^N), or on the paper's log-mean-exp left in."""
+    import jax
+
+    from cameo_mcmc import models
+    from cameo_mcmc.episodes.estimators import UtilityEstimator
+
+    m = models.get("cartpole")
+    theta = m.policy.init(jax.random.key(3))
+    n, t, reps = 3, 20.0, 4000
+    est = UtilityEstimator(m.env, m.policy, n, t, 1.0, "exp-mean")
+    log_u, _ = jax.jit(jax.vmap(lambda k: est(k, theta)))(jax.random.split(jax.random.key(0), reps))
+    u = np.exp(np.asarray(log_u, np.float64))
+    single = UtilityEstimator(m.env, m.policy, n * reps, n * t, 1.0)
+    g = np.asarray(jax.jit(lambda k: single.estimate(k, theta)[1].returns(1.0))(jax.random.key(1)), np.float64)
+    e = np.exp(g / (n * t))
+    want, want_se = e.mean() ** n, n * e.mean() ** (n - 1) * e.std() / np.sqrt(len(e))  # delta method
+    se = np.hypot(u.std() / np.sqrt(reps), want_se)
+    assert abs(u.mean() - want) < 4 * se, (u.mean(), want, se)
+    assert g.std() > 1.0  # the returns vary: the test can tell the utilities apart
+
+
+def test_the_utilities_differ_where_documented():
+    """exp-mean is the mean of G / T; mean-exp the log-mean-exp, and larger (Jensen)."""
+    from cameo_mcmc.episodes.estimators import log_utility
+
+    g = jnp.array([10.0, 30.0, 500.0])
+    np.testing.assert_allclose(float(log_utility(g, 5.0, "exp-mean")), 540.0 / 15.0, rtol=1e-6)
+    assert float(log_utility(g, 5.0)) > float(log_utility(g, 5.0, "exp-mean"))

@@ -84,3 +84,22 @@ def test_estimate_of_a_deterministic_policy_is_its_return_over_t():
         log_u, summary = cm.UtilityEstimator(m.env, m.policy, n, t, 1.0)(jax.random.key(n), jnp.asarray(theta))
         assert float(summary.mean_return) == -10.0 and float(summary.mean_length) == 1.0
         np.testing.assert_allclose(float(log_u), -10.0 / t, rtol=1e-6)
+
+
+def test_the_exp_mean_utility_reaches_the_kernels_and_is_recorded():
+    """``utility="exp-mean"`` on pm, mcwm and de: the chain's log-estimate is its episodes' mean
+    return over T (gamma = 1), the choice is in the hyperparameters, a misspelling is an error
+    naming the choices, and the tempered kernels (whose levels read the per-episode terms of the
+    paper's utility) refuse it rather than silently using another target."""
+    m = models.get("cartpole")
+    for kernel, chains in (("pm", 2), ("mcwm", 2), ("de", 4)):
+        algo = m.algorithm(kernel, num_episodes=3, temperature=4.0, utility="exp-mean")
+        assert algo.hyperparameters["utility"] == "exp-mean"
+        res = cm.sample(algo, jax.random.key(0), num_chains=chains, num_steps=3, progress=False)
+        aux = res.infos.proposal_aux
+        np.testing.assert_allclose(np.asarray(res.infos.proposal_log_estimate),
+                                   np.asarray(aux.mean_return) / 4.0, rtol=1e-5)
+    with pytest.raises(ValueError, match="utility must be one of"):
+        m.algorithm("pm", utility="mean")
+    with pytest.raises(ValueError, match="unknown hyperparameter"):
+        m.algorithm("pt-pm", utility="exp-mean")
