@@ -31,7 +31,8 @@ def main(argv=None):
     written = []
     plan = [(1, "cartpole", "mcwm"), (1, "acrobot", "mcwm"), (3, "cliff", "cameo"), (3, "gridworld", "cameo")]
     for fig_no, name, kernel in plan:
-        model = models.get(name)
+        # Fig. 1 is the paper's MCwM (its N, T and K: the paper preset); Fig. 3 CAMEO on our grids
+        model = models.get(name, preset="paper" if kernel == "mcwm" else "default")
         algo = cm.mcwm(model) if kernel == "mcwm" else cm.cameo(model)
         steps = args.steps or model.defaults["num_steps"]
         res = cm.sample(algo, jax.random.key(args.seed), num_chains=args.chains, num_steps=steps,

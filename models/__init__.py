@@ -68,8 +68,12 @@ _GRID_DEFAULT = dict(
 )
 
 # preset="default" on cartpole: the box prior held the balancing policies back (tuning
-# seeds 1-2, 8 chains x K = 200, MCwM: box 1/8 solved, flat 3/8 and 2/8).
-_CONTROL_DEFAULT = {"cartpole": dict(prior="flat")}
+# seeds 1-2, 8 chains x K = 200, MCwM: box 1/8 solved, flat 3/8 and 2/8). The kernel is the
+# exact pseudo-marginal chain on the exp-mean utility, N = 5, T = 2, K = 1000 (about the
+# paper's 1.4M env steps a chain): chosen on tuning seeds 11-12 (27 of 32 chains solved, against
+# 12 of 32 for the paper's MCwM), reported on seeds 21-24 (docs/status.md, "Search").
+_CONTROL_DEFAULT = {"cartpole": dict(prior="flat", defaults=dict(kernel="pm", utility="exp-mean", num_episodes=5,
+                                                                 temperature=2.0, num_steps=1000))}
 
 _THRESHOLDS = {"cartpole": 475.0, "acrobot": -100.0}
 

@@ -12,6 +12,7 @@ warnings.filterwarnings("ignore", message="ArviZ is undergoing a major refactor"
 
 from cameo_mcmc.envs.grids import PIT_MODES
 from cameo_mcmc.episodes.curiosity import AGGREGATIONS
+from cameo_mcmc.episodes.estimators import UTILITIES
 from cameo_mcmc.kernels.registry import EVALUATIONS, KERNELS
 from cameo_mcmc.models import PRESETS
 from cameo_mcmc.portfolios import DISTINCT
@@ -41,6 +42,9 @@ def hyper_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--correlation", type=float, default=None,
                    help="pm: rho in [0, 1) of the correlated pseudo-marginal kernel (episodes' action "
                         "uniforms moved by Crank-Nicolson; default: uncorrelated)")
+    p.add_argument("--utility", choices=UTILITIES, default=None,
+                   help="pm, mcwm, de: U_N = mean of exp(G_i / T) (mean-exp, the paper's) or exp of the mean "
+                        "return over T (exp-mean, another target; default: the model's)")
     p.add_argument("--preset", choices=PRESETS, default="default",
                    help="the model's preset: default (the study's best) or paper (the paper as we read it)")
     p.add_argument("--prior", default=None, help="box, box:WIDTH, normal:SCALE or flat (default: the preset's)")
@@ -131,6 +135,7 @@ def _tune_parser(sub) -> None:
     tn.add_argument("--repeats", type=int, default=32, help="estimates per theta and N (default 32)")
     tn.add_argument("--candidates", type=int, nargs="+", default=[1, 2, 5, 10, 20, 50, 100, 200])
     tn.add_argument("--temperature", type=float, default=None, help="T (default: the model's)")
+    tn.add_argument("--utility", choices=UTILITIES, default=None, help="log U_N's form (default: the model's)")
     tn.add_argument("--preset", choices=PRESETS, default="default")
     tn.add_argument("--prior", default=None)
     tn.add_argument("--pit", choices=PIT_MODES, default=None)

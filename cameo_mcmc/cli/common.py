@@ -18,7 +18,7 @@ TEMPERING_FLAGS = ("num_levels", "reference", "rounds")
 
 
 HYPER_FLAGS = ("sigma", "temperature", "num_episodes", "gamma", "mu", "evaluation", "freeze_after",
-               "curiosity_weight", "correlation")
+               "curiosity_weight", "correlation", "utility")
 
 
 CAMEO_FLAGS = ("mu", "evaluation", "freeze_after", "curiosity_weight", "aggregation")
@@ -61,6 +61,8 @@ def kernel_hyper(model, kernel: str, hyper: dict) -> dict:
     for k in CAMEO_FLAGS if base != "cameo" else ():
         if k in hyper:
             raise CLIError(f"{flag_of(k)} is a CAMEO option, not one of {kernel}")
+    if "utility" in hyper and kernel not in ("pm", "mcwm", "de"):
+        raise CLIError(f"--utility is for --kernel pm, mcwm or de, not {kernel}")
     if "correlation" in hyper and kernel != "pm":
         raise CLIError(f"--correlation is the exact pseudo-marginal kernel's (--kernel pm), not {kernel}'s")
     for k in TEMPERING_FLAGS if base == kernel else ():

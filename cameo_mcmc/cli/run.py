@@ -140,7 +140,8 @@ def print_noise(idata, model, seed: int) -> None:
     final = idata.posterior["theta"].values[:, -1]
     repeats = max(16, 100 // n)  # a pool of 100 episodes (the final policies' size) when N <= 6
     sd = log_estimate_sd_model(model, final, jax.random.fold_in(jax.random.key(seed), 7), (n,), repeats,
-                               temperature=t, gamma=float(used.get("gamma", 1.0)), pool_episodes=100)[0]
+                               temperature=t, gamma=float(used.get("gamma", 1.0)), pool_episodes=100,
+                               utility=used.get("utility", "mean-exp"))[0]
     lo, hi = EFFICIENT_SD
     print(f"estimator noise: sd of log U_N (N = {n}, T = {t:g}) at the chains' final theta over {repeats} "
           f"fresh estimates: median {np.median(sd):.3g} (min {sd.min():.3g}, max {sd.max():.3g}); "

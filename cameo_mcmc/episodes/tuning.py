@@ -23,6 +23,7 @@ import numpy as np
 from scipy.special import logsumexp
 
 from ..keys import as_key
+from .estimators import UTILITIES
 from .rollout import batched_rollout
 
 EFFICIENT_SD = (1.0, 1.7)
@@ -60,7 +61,8 @@ def check_target_sd(target_sd: Any) -> tuple[float, float]:
 
 
 def log_estimate_sd_model(model, thetas, key, candidates: Sequence[int], num_repeats: int, *,
-                          temperature: float, gamma: float, pool_episodes: int = 0) -> np.ndarray:
+                          temperature: float, gamma: float, pool_episodes: int = 0,
+                          utility: str = "mean-exp") -> np.ndarray:
     """``[candidate, theta]`` sd of log U_N, from one pool of episodes per theta (of
     ``max(num_repeats * max(candidates), pool_episodes)`` episodes: a pool size already
     compiled elsewhere saves a compilation)."""
@@ -71,7 +73,8 @@ def log_estimate_sd_model(model, thetas, key, candidates: Sequence[int], num_rep
     for j, theta in enumerate(np.asarray(thetas, np.float32)):  # one theta at a time: memory
         g = np.asarray(pool(jnp.asarray(theta)[None], keys[j:j + 1]).returns(gamma)[0], np.float64)
         for i, n in enumerate(candidates):  # host arithmetic on one copy of the returns
-            log_u = logsumexp(g[: num_repeats * n].reshape(num_repeats, n) / temperature, axis=1) - np.log(n)
+            terms = g[: num_repeats * n].reshape(num_repeats, n) / temperature
+            log_u = terms.mean(axis=1) if utility == "exp-mean" else logsumexp(terms, axis=1) - np.log(n)
             out[i, j] = float(np.std(log_u, ddof=1))
     return out
 
@@ -89,11 +92,13 @@ def log_estimate_sd_fn(log_estimate_fn: Callable, thetas, key, candidates: Seque
 
 def tune_num_episodes(target, thetas, *, rng_key=None, target_sd: tuple[float, float] = EFFICIENT_SD,
                       candidates: Sequence[int] = CANDIDATES, num_repeats: int = 32,
-                      temperature: float | None = None, gamma: float | None = None) -> NumEpisodesChoice:
+                      temperature: float | None = None, gamma: float | None = None,
+                      utility: str | None = None) -> NumEpisodesChoice:
     """The smallest N in ``candidates`` whose sd of log U_N, median over ``thetas``
     (``[M, D]``), is at most ``target_sd[1]`` (module docstring).
 
-    ``target``: a model (``cameo_mcmc.models.get``; its temperature and gamma unless given), or
+    ``target``: a model (``cameo_mcmc.models.get``; its temperature, gamma and ``utility``
+    (``episodes.estimators.log_utility``) unless given), or
     a function ``log_estimate_fn(rng_key, theta, num_episodes) -> log-estimate``.
     ``rng_key`` defaults to ``jax.random.key(0)``. When no candidate reaches the range the
     largest is returned with ``reached=False``: returns that spread over many units of T need
@@ -128,7 +133,10 @@ def tune_num_episodes(target, thetas, *, rng_key=None, target_sd: tuple[float, f
             raise ValueError(f"temperature must be a finite number > 0, got {temperature!r}")
         if not 0 < g <= 1:
             raise ValueError(f"gamma must be in (0, 1], got {gamma!r}")
-        sd = log_estimate_sd_model(target, thetas, key, cands, num_repeats, temperature=t, gamma=g)
+        u = target.defaults.get("utility", "mean-exp") if utility is None else utility
+        if u not in UTILITIES:
+            raise ValueError(f"utility must be one of {UTILITIES}, got {utility!r}")
+        sd = log_estimate_sd_model(target, thetas, key, cands, num_repeats, temperature=t, gamma=g, utility=u)
     med = np.median(sd, axis=1)
     ok = np.nonzero(med <= hi)[0]
     chosen = cands[int(ok[0])] if len(ok) else cands[-1]

@@ -95,9 +95,15 @@ def variants(grids: tuple[str, ...] = ("cliff", "gridworld"),
     out = []
     for c in controls:
         out.append(Variant(f"{c}: MCwM (paper)", c, "mcwm", preset="paper"))
-        if models.get(c).options != models.get(c, preset="paper").options or \
-                models.get(c).prior != models.get(c, preset="paper").prior:
-            out.append(Variant(f"{c}: MCwM (default preset)", c, "mcwm", group="default"))
+        default, paper = models.get(c), models.get(c, preset="paper")
+        if default.options != paper.options or default.prior != paper.prior:
+            # the paper's MCwM (N, T, utility) on the default preset's prior
+            same = {k: paper.defaults[k] for k in ("num_episodes", "temperature")}
+            out.append(Variant(f"{c}: MCwM (default preset)", c, "mcwm", group="default",
+                               hyper={**same, "utility": "mean-exp"}))
+        if "kernel" in default.defaults:  # the model's default kernel at the paper's env-step budget
+            out.append(Variant(default_label(c), c, default.defaults["kernel"], group="default",
+                               budget_of=f"{c}: MCwM (paper)"))
     for g in grids:
         out += [
             Variant("MCwM, paper preset", g, "mcwm", preset="paper", group="paper"),
@@ -142,6 +148,13 @@ def variants(grids: tuple[str, ...] = ("cliff", "gridworld"),
 
 
 PT_LABEL = "pt-pm: NRPT over exact PM (12 levels, N(0, 1) reference, T = 0.5)"
+
+
+def default_label(name: str) -> str:
+    """The study's row of a control model's default kernel, named with its settings."""
+    d = models.get(name).defaults
+    return (f"{name}: default ({d['kernel']}, {d.get('utility', 'mean-exp')} utility, N = {d['num_episodes']}, "
+            f"T = {d['temperature']:g}; the paper's MCwM budget)")
 
 
 # ---------------------------------------------------------------------------- statistics
@@ -307,11 +320,13 @@ def targets(rows: list[dict], job: dict | None) -> list[dict]:
         add("cliff: among goal-reaching retained policies, the edge path and a safe path both appear",
             f"{c['paths']['edge']} edge, {c['paths']['safe']} safe distinct goal paths (lengths {c['paths']['lengths']})",
             c["paths"]["edge"] >= 1 and c["paths"]["safe"] >= 1)
-    cp = _find(rows, "cartpole", "cartpole: MCwM (default preset)") or _find(rows, "cartpole", "cartpole: MCwM (paper)")
+    cp = (_find(rows, "cartpole", default_label("cartpole")) if "kernel" in models.get("cartpole").defaults
+          else None) or _find(rows, "cartpole", "cartpole: MCwM (default preset)") \
+        or _find(rows, "cartpole", "cartpole: MCwM (paper)")
     if cp is not None:
         k = int(round(cp["solved"][0] * cp["chains"]))
-        add(f"cartpole: >= 6 of 8 chains solved by K = {cp['mh_steps']} ({cp['preset']} preset)",
-            f"{k} of {cp['chains']}", k >= 6)
+        add(f"cartpole: >= 7 of 8 chains solved at the paper's env-step budget ({cp['label']})",
+            f"{k} of {cp['chains']}", k >= 7)
     pt = _find(rows, "cliff", PT_LABEL)
     if pt is not None:
         k = int(round(pt["solved"][0] * pt["chains"]))

@@ -22,6 +22,7 @@ FLAGS = {
     "--aggregation": st.sampled_from(["mean", "sum", "standardised", "max"]),
     "--prior": st.sampled_from(["box", "box:3", "normal:1", "flat", "box:0", "wide", "normal:-1"]),
     "--pit": st.sampled_from(["terminal", "restart", "lava"]),
+    "--utility": st.sampled_from(["mean-exp", "exp-mean", "mean"]),
     "--preset": st.sampled_from(["default", "paper", "best"]),
     "--reference": st.sampled_from(["normal:1", "none", "flat"]),
     "--seed": st.sampled_from(["0", "7", "-1", "x"]),

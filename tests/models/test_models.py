@@ -12,13 +12,16 @@ def test_models_have_what_the_kernels_need(name):
     assert m.env.name == name
     assert m.policy.hidden == (8,) and m.policy.obs_size == m.env.obs_size
     d = m.defaults
-    assert d["num_episodes"] == 20 and d["sigma"] > 0 and d["temperature"] > 0
+    assert d["num_episodes"] == (5 if name == "cartpole" else 20) and d["sigma"] > 0 and d["temperature"] > 0
     assert 0 < d["gamma"] <= 1
-    # The paper's K on the control tasks; the grids' default K = 8000 (models/__init__.py):
-    # the old line compared the grids' K with itself and could not fail.
-    assert d["num_steps"] == {"cartpole": 200, "acrobot": 500, "cliff": 8000, "gridworld": 8000}[name]
-    assert models.get(name, preset="paper").defaults["num_steps"] == {
-        "cartpole": 200, "acrobot": 500, "cliff": 500, "gridworld": 500}[name]
+    # The default K: cartpole's exact chain at N = 5 gets about the paper's env steps in 1000
+    # steps; the grids' K = 8000 (models/__init__.py).
+    assert d["num_steps"] == {"cartpole": 1000, "acrobot": 500, "cliff": 8000, "gridworld": 8000}[name]
+    paper = models.get(name, preset="paper").defaults
+    # the paper preset stays the paper's: K, N = 20, T = 1, its utility and Algorithm 1's kernel
+    assert paper["num_steps"] == {"cartpole": 200, "acrobot": 500, "cliff": 500, "gridworld": 500}[name]
+    assert (paper["num_episodes"], paper["temperature"], paper.get("utility", "mean-exp")) == (20, 1.0, "mean-exp")
+    assert paper.get("kernel", "cameo") == "cameo"
 
 
 def test_solved_thresholds():
@@ -61,7 +64,11 @@ def test_presets():
     assert not algo.hyperparameters["refresh_current"]
     again = models.get("cliff", **paper.options)
     assert again.env == paper.env and again.prior == paper.prior and again.defaults == paper.defaults
-    assert models.get("cartpole", preset="paper").defaults == models.get("cartpole").defaults
+    # cartpole: the default preset's kernel is the study's choice, the paper preset the paper's
+    cp, cp_paper = models.get("cartpole"), models.get("cartpole", preset="paper")
+    assert cp.algorithm().kernel_name == "pm" and cp.algorithm().hyperparameters["utility"] == "exp-mean"
+    assert cp_paper.algorithm().kernel_name == "cameo" and cp_paper.prior == "box"
+    assert cm.mcwm(cp_paper).hyperparameters["utility"] == "mean-exp"
     assert models.get("cliff", preset="paper", pit="restart").env.pit == "restart"  # override
     with pytest.raises(ValueError, match="preset"):
         models.get("cliff", preset="best")
