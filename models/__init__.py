@@ -3,8 +3,9 @@
 Defaults (``model.defaults``) are the kernels' hyperparameters:
 ``sigma`` (sigma_p: the scale of theta_0 ~ N(0, sigma_p^2 I) and of the random-walk
 proposal theta' ~ N(theta, sigma_p^2 I), as in the paper), ``num_episodes`` N (20, the
-paper's), ``temperature`` T of U = exp(R / T), ``gamma``, ``num_steps`` K (200 for cartpole
-and 500 for acrobot, the paper's), and for CAMEO ``mu``.
+paper's, but 5 on cartpole), ``temperature`` T of U = exp(R / T), ``gamma``, ``num_steps`` K
+(the paper's 200 for cartpole's paper preset, 500 for acrobot), ``utility`` where it is not
+the paper's, and for CAMEO ``mu``.
 
 Presets (``models.get(name, preset=...)``): ``"paper"`` is the paper as we read it (docs/design.md §1)
 (box prior, R = mu G + (1 - mu) L with the per-step-mean L, terminal pit, one-hot cells,
@@ -14,7 +15,11 @@ grids the default differs in four ingredients, each an option with tested semant
 kernel (``defaults["kernel"] = "pm"``: ``cameo-mcmc run cliff`` runs it); CAMEO, when asked
 for, runs with mu = 1 and ``curiosity_weight=1`` on the standardised L (G keeps its
 temperature), exact (``refresh_current=False``), K = 8000. On cartpole the default prior is
-flat.
+flat and the default kernel the exact pseudo-marginal chain on the exp-mean utility
+(``utility="exp-mean"``: U = exp(mean return / T), another target, docs/design.md §1) with
+N = 5, T = 2 and K = 1000, about the paper's env steps; the paper preset keeps MCwM's N = 20,
+T = 1 and K = 200. The defaults are the model's, shared by every kernel built on it
+(``cm.mcwm(models.get("cartpole"))`` also runs at N = 5, T = 2 on exp-mean).
 
 How each default was measured, with the commands: ``docs/tuning.md``.
 
