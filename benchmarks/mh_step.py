@@ -1,6 +1,6 @@
 """Cost of one MCwM step (the paper's Algorithm 1) against its bare rollouts and gymnasium.
 
-In one run, for 8 chains x N = 20 episodes on cartpole (and acrobot), at two places in
+In one run, for 8 chains x N = 20 episodes on cartpole (and acrobot; the paper preset), at two places in
 parameter space (prior draws of theta: short episodes; a balancing controller: 500-step
 episodes for the current point):
   step   jit(vmap(kernel.step)) of ``cameo_mcmc.mcwm`` with the model's defaults;
@@ -160,7 +160,7 @@ def main(argv=None):
     print("-" * len(head))
     rows = []
     for name in ("cartpole", "acrobot"):
-        model = models.get(name)
+        model = models.get(name, preset="paper")  # the paper's Algorithm 1: N = 20, T = 1, box prior
         for where in (("prior", "balancing") if name == "cartpole" else ("prior",)):
             thetas = start_thetas(model, where, C)
             t_step, t_bare, n, _ = jax_step_and_bare(model, thetas, reps)
@@ -179,7 +179,7 @@ def main(argv=None):
     print(head)
     print("-" * len(head))
     for name in ("cartpole", "acrobot"):
-        model = models.get(name)
+        model = models.get(name, preset="paper")  # the paper's Algorithm 1: N = 20, T = 1, box prior
         for where in (("prior", "balancing") if name == "cartpole" else ("prior",)):
             thetas = start_thetas(model, where, C)
             t_mcwm = [r for r in rows if r[:3] == (name, where, "mcwm")][0][4]

@@ -19,7 +19,7 @@ def run(alg, chains=3, steps=25, seed=0):
 def test_mu_one_reduces_to_mcwm_under_the_same_keys(curiosity):
     m = models.get("cartpole")
     a = run(cm.cameo(m, mu=1.0, curiosity=curiosity, num_episodes=5))
-    b = run(cm.mcwm(m, num_episodes=5))
+    b = run(cm.mcwm(m, num_episodes=5, utility="mean-exp"))  # CAMEO's utility is the paper's
     np.testing.assert_array_equal(a.positions, b.positions)
     np.testing.assert_array_equal(a.infos.is_accepted, b.infos.is_accepted)
     assert bool(np.asarray(a.infos.is_accepted).any()) and not bool(np.asarray(a.infos.is_accepted).all())
