@@ -41,7 +41,9 @@ def ours(name: str, preset: str, seed: int, chains: int, budget: int) -> dict:
     r = search_probe.run(model, kernel, d["num_episodes"], d["temperature"], chains, budget, seed, **extra)
     return dict(runs_solved=[r["solved"]], chains=chains, returns=[r["ret"]], first=list(r["first"]),
                 label=f"{kernel}, {extra.get('utility', 'mean-exp')} utility, N = {d['num_episodes']}, "
-                      f"T = {d['temperature']:g} ({preset} preset)")
+                      f"T = {d['temperature']:g}" + (f", correlation {d['correlation']:g}"
+                                                     if kernel == "pm" and d.get("correlation") else "")
+                      + f" ({preset} preset)")
 
 
 def peer(name: str, model_name: str, seed: int, budget: int) -> dict:

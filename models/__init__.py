@@ -15,9 +15,9 @@ grids the default differs in four ingredients, each an option with tested semant
 kernel (``defaults["kernel"] = "pm"``: ``cameo-mcmc run cliff`` runs it); CAMEO, when asked
 for, runs with mu = 1 and ``curiosity_weight=1`` on the standardised L (G keeps its
 temperature), exact (``refresh_current=False``), K = 8000. On cartpole the default prior is
-flat and the default kernel the exact pseudo-marginal chain on the exp-mean utility
-(``utility="exp-mean"``: U = exp(mean return / T), another target, docs/design.md §1) with
-N = 5, T = 2 and K = 1000, about the paper's env steps; the paper preset keeps MCwM's N = 20,
+flat and the default kernel the correlated exact pseudo-marginal chain (``correlation=0.9``)
+on the exp-mean utility (``utility="exp-mean"``: U = exp(mean return / T), another target,
+docs/design.md §1) with N = 5, T = 2 and K = 1000, about the paper's env steps; the paper preset keeps MCwM's N = 20,
 T = 1 and K = 200. The defaults are the model's, shared by every kernel built on it
 (``cm.mcwm(models.get("cartpole"))`` also runs at N = 5, T = 2 on exp-mean).
 
@@ -74,11 +74,14 @@ _GRID_DEFAULT = dict(
 
 # preset="default" on cartpole: the box prior held the balancing policies back (tuning
 # seeds 1-2, 8 chains x K = 200, MCwM: box 1/8 solved, flat 3/8 and 2/8). The kernel is the
-# exact pseudo-marginal chain on the exp-mean utility, N = 5, T = 2, K = 1000 (about the
-# paper's 1.4M env steps a chain): chosen on tuning seeds 11-12 (27 of 32 chains solved, against
-# 12 of 32 for the paper's MCwM), reported on seeds 21-24 (docs/status.md, "Search").
+# correlated exact pseudo-marginal chain (rho = 0.9) on the exp-mean utility, N = 5, T = 2,
+# K = 1000 (about the paper's 1.4M env steps a chain): chosen on tuning seeds 11-12 (29 of 32
+# chains solved; uncorrelated 27 of 32; the paper's MCwM 12 of 32), reported on seeds 21-24 and
+# 31-38 (docs/status.md, "Search"; docs/search.md). MCwM built on this model drops the
+# correlation (it has no stored noise).
 _CONTROL_DEFAULT = {"cartpole": dict(prior="flat", defaults=dict(kernel="pm", utility="exp-mean", num_episodes=5,
-                                                                 temperature=2.0, num_steps=1000))}
+                                                                 temperature=2.0, correlation=0.9,
+                                                                 num_steps=1000))}
 
 _THRESHOLDS = {"cartpole": 475.0, "acrobot": -100.0}
 

@@ -42,6 +42,8 @@ def mcwm(model, **hyper: Any) -> ModelSamplingAlgorithm:
     estimator = UtilityEstimator(
         model.env, model.policy, h["num_episodes"], h["temperature"], h["gamma"], h["utility"]
     )
+    if h.get("correlation") is not None and h["refresh_current"] and hyper.get("correlation") is None:
+        h.pop("correlation")  # a model's default correlation is its exact kernel's: MCwM has no stored noise
     rho = h.get("correlation")
     if rho is not None and h["refresh_current"]:
         raise ValueError("correlation is for the exact kernel (pm, refresh_current=False), not MCwM")

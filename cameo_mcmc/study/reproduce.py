@@ -153,8 +153,9 @@ PT_LABEL = "pt-pm: NRPT over exact PM (12 levels, N(0, 1) reference, T = 0.5)"
 def default_label(name: str) -> str:
     """The study's row of a control model's default kernel, named with its settings."""
     d = models.get(name).defaults
+    rho = f", correlation {d['correlation']:g}" if d.get("correlation") is not None else ""
     return (f"{name}: default ({d['kernel']}, {d.get('utility', 'mean-exp')} utility, N = {d['num_episodes']}, "
-            f"T = {d['temperature']:g}; the paper's MCwM budget)")
+            f"T = {d['temperature']:g}{rho}; the paper's MCwM budget)")
 
 
 # ---------------------------------------------------------------------------- statistics

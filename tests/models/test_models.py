@@ -67,6 +67,11 @@ def test_presets():
     # cartpole: the default preset's kernel is the study's choice, the paper preset the paper's
     cp, cp_paper = models.get("cartpole"), models.get("cartpole", preset="paper")
     assert cp.algorithm().kernel_name == "pm" and cp.algorithm().hyperparameters["utility"] == "exp-mean"
+    assert cp.algorithm().hyperparameters["correlation"] == 0.9
+    # MCwM on the same model drops the default correlation (it keeps no noise), but not a given one
+    assert "correlation" not in cm.mcwm(cp).hyperparameters
+    with pytest.raises(ValueError, match="correlation is for the exact kernel"):
+        cm.mcwm(cp, correlation=0.5)
     assert cp_paper.algorithm().kernel_name == "cameo" and cp_paper.prior == "box"
     assert cm.mcwm(cp_paper).hyperparameters["utility"] == "mean-exp"
     assert models.get("cliff", preset="paper", pit="restart").env.pit == "restart"  # override
