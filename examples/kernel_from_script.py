@@ -14,7 +14,6 @@ import argparse
 
 import jax
 
-import cameo_mcmc as cm
 from cameo_mcmc import models
 from cameo_mcmc.kernels.base import KERNELS
 
