@@ -10,7 +10,7 @@ the exponential of the N episodes' mean return. It is an unbiased estimate of
 eta_N(theta) = E[exp(mean_i G_i / T)] = (E[exp(G / (N T))])^N (the episodes are independent), so
 an exact pseudo-marginal chain on it targets p(theta) eta_N(theta): N copies of the paper's
 target at temperature N T, far less risk-seeking, and exp(E[G] / T) (risk-neutral) as N grows.
-Its log-estimate follows the mean return rather than the best episode (docs/design.md §5).
+Its log-estimate follows the mean return rather than the best episode (docs/design.md §1).
 """
 
 from __future__ import annotations

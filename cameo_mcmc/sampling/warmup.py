@@ -19,8 +19,8 @@ chains' scales), and the retained draws come from the fixed kernel of that scale
 ``sample`` from the warmed-up states: an exact pseudo-marginal chain when the kernel is
 (``pm``, ``de`` is not adapted here). The acceptance that suits a noisy target is lower than
 the 0.234 of an exact one: Sherlock, Thiery, Roberts & Rosenthal (2015) find 0.07 optimal for
-the random-walk pseudo-marginal kernel at its optimal noise; the default target follows the
-measurements in docs/status.md.
+the random-walk pseudo-marginal kernel at its optimal noise. The default target, 0.25, is not
+tuned: on cartpole 0.1 solved more chains, and neither beat the fixed scale (docs/status.md).
 """
 
 from __future__ import annotations

@@ -53,8 +53,9 @@ def test_the_pooled_covariance_learns_the_shape():
 def test_retained_draws_are_the_frozen_kernels_and_exact_under_noise():
     """Warmup starts 8 sd away and adapts under log-normal estimator noise of log-sd 1; the
     frozen kernel's draws from the warmed-up states match the Gaussian's moments within Z MCSE.
-    Fails if warmup's draws leaked into the retained ones, or the warmed-up states lost their
-    stored estimates (then the retained chain would be a different, refreshed one)."""
+    Fails if the returned states were not where warmup left the chains (the retained run would
+    start 8 sd away: the first-draw check and the z-test), or if the frozen kernel built from
+    the returned scale matrix were not exact under the noise."""
     w = _adapt(log_sd=1.0, chains=16, steps=800, covariance=True, start=8.0, seed=1)
     res = cm.sample(_make(1.0)(w.sigma), jax.random.key(2), num_chains=16, num_steps=8000,
                     initial_state=w.state, progress=False)
