@@ -38,6 +38,8 @@ PEERS = {"CMA-ES": CMA_ES, "OpenES": Open_ES, "SimpleGA": SimpleGA}
 def run(model, name: str, seed: int, budget: int, episodes: int, check_every: int, init_std: float):
     D = model.policy.num_params
     popsize = 4 + int(3 * np.log(D))
+    if name == "OpenES":
+        popsize += popsize % 2  # its antithetic pairs need an even population
     if name == "CMA-ES":
         es = CMA_ES(population_size=popsize, solution=jnp.zeros(D))
     elif name == "OpenES":  # evosax's default SGD step barely moves: Adam 0.05, std 0.1

@@ -36,13 +36,14 @@ BUDGETS = {"cartpole": 1_400_000, "acrobot": 3_000_000}
 def ours(name: str, preset: str, seed: int, chains: int, budget: int) -> dict:
     model = models.get(name, preset=preset)
     d = model.defaults
-    kernel = d.get("kernel", "mcwm") if preset == "default" else "mcwm"
-    extra = {k: d[k] for k in ("utility",) if k in d and kernel in ("pm", "mcwm", "de")}
+    kernel = d.get("kernel", "cameo") if preset == "default" else "mcwm"  # Model.algorithm's default
+    extra = {k: d[k] for k in ("utility",) if k in d and kernel in ("pm", "mcwm", "de", "langevin")}
     r = search_probe.run(model, kernel, d["num_episodes"], d["temperature"], chains, budget, seed, **extra)
     return dict(runs_solved=[r["solved"]], chains=chains, returns=[r["ret"]], first=list(r["first"]),
                 label=f"{kernel}, {extra.get('utility', 'mean-exp')} utility, N = {d['num_episodes']}, "
                       f"T = {d['temperature']:g}" + (f", correlation {d['correlation']:g}"
-                                                     if kernel == "pm" and d.get("correlation") else "")
+                                                     if kernel in ("pm", "langevin") and d.get("correlation")
+                                                     else "")
                       + f" ({preset} preset)")
 
 

@@ -15,6 +15,8 @@ from .episodes.rollout import Trajectories, rollout
 from .kernels.base import KernelInfo
 from .kernels.cameo import cameo
 from .kernels.differential_evolution import differential_evolution
+from .kernels.langevin import as_top_level_api as pseudo_marginal_langevin
+from .kernels.langevin import langevin
 from .kernels.mcwm import mcwm
 from .kernels.priors import box_log_prior
 from .kernels.pseudo_marginal import as_top_level_api as pseudo_marginal
@@ -42,7 +44,8 @@ def __getattr__(name: str):
 
 __all__ = [
     "Curiosity", "EpisodeSummary", "KernelInfo", "MLPPolicy", "SampleResult", "Trajectories",
-    "UtilityEstimator", "box_log_prior", "cameo", "differential_evolution", "diagnostics", "envs", "load_policy", "load_portfolio",
-    "log_mean_exp_utility", "mcwm", "models", "portfolio", "pseudo_marginal", "rollout", "sample",
+    "UtilityEstimator", "box_log_prior", "cameo", "differential_evolution", "diagnostics", "envs", "langevin",
+    "load_policy", "load_portfolio", "log_mean_exp_utility", "mcwm", "models", "portfolio", "pseudo_marginal",
+    "pseudo_marginal_langevin", "rollout", "sample",
     "sample_budget", "save_portfolio", "study", "tempering", "__version__",
 ]

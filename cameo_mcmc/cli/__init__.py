@@ -40,10 +40,10 @@ def hyper_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--aggregation", choices=AGGREGATIONS, default=None,
                    help="CAMEO: how Phi's per-step errors make L")
     p.add_argument("--correlation", type=float, default=None,
-                   help="pm: rho in [0, 1) of the correlated pseudo-marginal kernel (episodes' action "
+                   help="pm, langevin: rho in [0, 1) of the correlated pseudo-marginal kernel (episodes' action "
                         "uniforms moved by Crank-Nicolson; default: uncorrelated)")
     p.add_argument("--utility", choices=UTILITIES, default=None,
-                   help="pm, mcwm, de: U_N = mean of exp(G_i / T) (mean-exp, the paper's) or exp of the mean "
+                   help="pm, mcwm, de, langevin: U_N = mean of exp(G_i / T) (mean-exp, the paper's) or exp of the mean "
                         "return over T (exp-mean, another target; default: the model's)")
     p.add_argument("--preset", choices=PRESETS, default="default",
                    help="the model's preset: default (the study's best) or paper (the paper as we read it)")
@@ -70,7 +70,8 @@ def _run_parser(sub) -> None:
                      help="cameo (Algorithm 2), mcwm (Algorithm 1), pm (exact pseudo-marginal), "
                           "non-reversible parallel tempering over one of them (pt-pm, pt-mcwm, pt-cameo), or "
                           "de (exact pseudo-marginal chains with differential-evolution population moves; "
-                          "an even number of chains >= 4); "
+                          "an even number of chains >= 4), or langevin (exact pseudo-marginal chains "
+                          "proposing along the likelihood-ratio gradient of their own episodes); "
                           "default: the model's (models.get(MODEL).defaults['kernel'], chosen by the "
                           "reproduction study)")
     run.add_argument("--levels", dest="num_levels", type=int, default=None,

@@ -61,10 +61,11 @@ def kernel_hyper(model, kernel: str, hyper: dict) -> dict:
     for k in CAMEO_FLAGS if base != "cameo" else ():
         if k in hyper:
             raise CLIError(f"{flag_of(k)} is a CAMEO option, not one of {kernel}")
-    if "utility" in hyper and kernel not in ("pm", "mcwm", "de"):
-        raise CLIError(f"--utility is for --kernel pm, mcwm or de, not {kernel}")
-    if "correlation" in hyper and kernel != "pm":
-        raise CLIError(f"--correlation is the exact pseudo-marginal kernel's (--kernel pm), not {kernel}'s")
+    if "utility" in hyper and kernel not in ("pm", "mcwm", "de", "langevin"):
+        raise CLIError(f"--utility is for --kernel pm, mcwm, de or langevin, not {kernel}")
+    if "correlation" in hyper and kernel not in ("pm", "langevin"):
+        raise CLIError(f"--correlation is the exact pseudo-marginal kernels' (--kernel pm or langevin), "
+                       f"not {kernel}'s")
     for k in TEMPERING_FLAGS if base == kernel else ():
         if k in hyper:
             raise CLIError(f"{flag_of(k)} is a parallel-tempering option (--kernel pt-pm|pt-mcwm|pt-cameo)")

@@ -48,6 +48,31 @@ def log_utility(values: Array, temperature: float | Array, utility: str = "mean-
     return log_mean_exp_utility(values, temperature)
 
 
+def likelihood_ratio_gradient(policy: MLPPolicy, theta: Array, trajectories: Trajectories, values: Array,
+                              temperature: float | Array, utility: str = "mean-exp") -> Array:
+    """The likelihood-ratio estimate of grad log eta(theta) from the episodes of one estimate
+    (docs/design.md §8): with S_i = sum_t grad log pi_theta(a_t | s_t) the score of episode i,
+
+    - ``"mean-exp"``: sum_i (w_i - 1/N) S_i, w = softmax(G / T) (grad log E[exp(G / T)] =
+      E[exp(G / T) S] / E[exp(G / T)]; the 1/N term is a control variate, E[S] = 0);
+    - ``"exp-mean"``: N sum_i (w_i - 1/N) S_i, w = softmax(G / (N T)) (log eta_N = N log
+      E[exp(G / (N T))]).
+
+    ``values [N]`` are the G_i the estimate used; one backward pass over the stored steps."""
+    n = values.shape[-1]
+    if utility == "exp-mean":
+        coef = n * (jax.nn.softmax(values / (n * temperature)) - 1.0 / n)
+    else:
+        coef = jax.nn.softmax(values / temperature) - 1.0 / n
+    coef = jax.lax.stop_gradient(coef)
+
+    def weighted_log_likelihood(th):
+        lp = policy.log_prob(th, trajectories.obs, trajectories.actions)  # [N, H]
+        return jnp.sum(coef[:, None] * jnp.where(trajectories.mask, lp, 0.0))
+
+    return jax.grad(weighted_log_likelihood)(theta)
+
+
 class EpisodeSummary(NamedTuple):
     """Per-evaluation scalars kept along the chain (no trajectories: memory is C*K*D)."""
 
@@ -97,6 +122,21 @@ class UtilityEstimator(NamedTuple):
         """``log_estimate_fn`` for ``pseudo_marginal(..., has_aux=True)``."""
         log_u, traj = self.estimate(rng_key, theta)
         return log_u, summarize(traj, self.gamma)
+
+    def with_gradient(self, rng_key: Array, theta: Array,
+                      action_uniforms: Array | None = None) -> tuple[Array, Array, EpisodeSummary]:
+        """``estimate_fn`` for the Langevin kernel: log U_N, its likelihood-ratio gradient from
+        the same episodes (``likelihood_ratio_gradient``) and their summary."""
+        log_u, traj = self.estimate(rng_key, theta, action_uniforms)
+        grad = likelihood_ratio_gradient(self.policy, theta, traj, traj.returns(self.gamma), self.temperature,
+                                         self.utility)
+        return log_u, grad, summarize(traj, self.gamma)
+
+    def correlated_with_gradient(self, rng_key: Array, theta: Array,
+                                 noise: Array) -> tuple[Array, Array, EpisodeSummary]:
+        """``with_gradient`` under common random numbers (the action uniforms Phi(noise), as
+        ``correlated``)."""
+        return self.with_gradient(rng_key, theta, ndtr(noise))
 
     @property
     def noise_shape(self) -> tuple[int, int]:

@@ -1,9 +1,10 @@
 """The Metropolis-Hastings acceptance shared by every kernel (PM, MCwM, CAMEO, tempered levels).
 
 For a proposal with log-estimate and log-prior (l', p') against the current point's (l, p):
-log alpha = (l' + p') - (l + p), accepted with probability min(1, exp(log alpha)) by BlackJAX's
+log alpha = (l' + p') - (l + p) + h, where h = log q(x | x') - log q(x' | x) is the Hastings term
+of an asymmetric proposal (0 for the symmetric random walk and DE moves; the Langevin kernel's), accepted with probability min(1, exp(log alpha)) by BlackJAX's
 ``static_binomial_sampling``. A proposal whose estimate is NaN or +-inf, or whose prior is NaN
-or +inf, is rejected and flagged (docs/design.md §3: rejected and counted, never accepted).
+or +inf, or whose Hastings term is not finite, is rejected and flagged (docs/design.md §3: rejected and counted, never accepted).
 """
 
 from __future__ import annotations
@@ -17,11 +18,14 @@ from ..envs.base import Array
 
 
 def metropolis_hastings(key: Array, new_log_estimate: Array, new_log_prior: Array,
-                        log_estimate: Array, log_prior: Array, current: Any, proposed: Any):
+                        log_estimate: Array, log_prior: Array, current: Any, proposed: Any,
+                        log_hastings: Array = 0.0):
     """``(kept, accepted, acceptance_rate, nonfinite)``: ``kept`` is ``proposed`` or ``current``
-    (any pytrees of the same structure)."""
-    nonfinite = ~jnp.isfinite(new_log_estimate) | jnp.isnan(new_log_prior) | (new_log_prior == jnp.inf)
-    log_ratio = (new_log_estimate + new_log_prior) - (log_estimate + log_prior)
+    (any pytrees of the same structure); ``log_hastings`` = log q(current | proposed) -
+    log q(proposed | current)."""
+    nonfinite = (~jnp.isfinite(new_log_estimate) | jnp.isnan(new_log_prior) | (new_log_prior == jnp.inf)
+                 | ~jnp.isfinite(log_hastings))
+    log_ratio = (new_log_estimate + new_log_prior) - (log_estimate + log_prior) + log_hastings
     log_ratio = jnp.where(nonfinite | jnp.isnan(log_ratio), -jnp.inf, log_ratio)
     kept, (accepted, p_accept, _) = static_binomial_sampling(key, log_ratio, current, proposed)
     return kept, accepted, p_accept, nonfinite

@@ -19,9 +19,10 @@ from blackjax.base import SamplingAlgorithm
 from ..envs.base import Array
 
 # The model kernels by name (``Model.algorithm``, ``cameo-mcmc run --kernel``): the three
-# single-temperature kernels and parallel tempering over each of them.
+# single-temperature kernels, parallel tempering over each of them, differential evolution and
+# pseudo-marginal Langevin.
 TEMPERABLE = ("pm", "mcwm", "cameo")
-KERNELS = ("cameo", "mcwm", "pm") + tuple(f"pt-{k}" for k in TEMPERABLE) + ("de",)
+KERNELS = ("cameo", "mcwm", "pm") + tuple(f"pt-{k}" for k in TEMPERABLE) + ("de", "langevin")
 MIN_POPULATION = 4  # differential evolution: two halves of at least two chains
 
 

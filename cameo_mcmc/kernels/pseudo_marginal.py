@@ -123,13 +123,16 @@ def check_initial_estimate(log_estimate: Array, log_prior: Array) -> None:
 
 
 def accept(key_accept: Array, current: PseudoMarginalState, proposed: PseudoMarginalState,
-           refreshed: bool = False) -> tuple[PseudoMarginalState, PseudoMarginalInfo]:
+           refreshed: bool = False, log_hastings: Array = 0.0) -> tuple[Any, PseudoMarginalInfo]:
     """The shared MH test between two pseudo-marginal states and the step's info: every
-    pseudo-marginal move (random walk, MCwM, differential evolution) ends here. ``refreshed``:
-    the current point was re-estimated this step (MCwM), which counts its episodes too."""
+    pseudo-marginal move (random walk, MCwM, differential evolution, Langevin) ends here.
+    ``refreshed``: the current point was re-estimated this step (MCwM), which counts its
+    episodes too; ``log_hastings``: log q(current | proposed) - log q(proposed | current) for an
+    asymmetric proposal (the Langevin kernel's). The states may be any NamedTuple with the
+    fields of ``PseudoMarginalState``."""
     new_state, accepted, p_accept, nonfinite = metropolis_hastings(
         key_accept, proposed.log_estimate, proposed.log_prior, current.log_estimate, current.log_prior,
-        current, proposed)
+        current, proposed, log_hastings)
     info = PseudoMarginalInfo(
         acceptance_rate=p_accept,
         is_accepted=accepted,
