@@ -87,7 +87,8 @@ def run(model, name: str, seed: int, budget: int, episodes: int, check_every: in
         if first is None and gen % check_every == 0 and solved(state, jax.random.fold_in(key, 10**6 + gen))[0]:
             first = spent
     ok, final = solved(state, jax.random.fold_in(key, 10**7))
-    return dict(gens=gen, env=spent, solved=ok, ret=final, first=first, wall=time.perf_counter() - t0)
+    return dict(gens=gen, env=spent, solved=ok, ret=final, first=first, wall=time.perf_counter() - t0,
+                theta=np.asarray(mean_policy(state)))
 
 
 def main(argv=None):

@@ -85,10 +85,20 @@ def run(model, kernel: str, n: int, t: float, chains: int, budget: int, seed: in
               f"{np.exp(np.max(w['log_scale'])):.2g} x sigma, acceptance {np.mean(w['acceptance']):.2f}")
     return dict(steps=res.metadata["num_steps"], env=res.metadata["env_steps"] / chains, acc=acc,
                 ret=float(finals["mean_return"].mean()), solved=int(finals["solved_in_mean"].sum()), wall=wall,
-                first=first)
+                first=first, goal_paths=solved_paths(finals))
+
+
+def solved_paths(finals) -> list:
+    """The greedy paths of the final policies that solve in mean (grids; [] elsewhere)."""
+    paths = finals.attrs.get("paths")
+    if paths is None:
+        return []
+    return [tuple(int(c) for c in p) for p, ok in zip(paths, finals["solved_in_mean"]) if ok]
 
 
 def _value(text: str):
+    if text in ("True", "False"):
+        return text == "True"  # e.g. common_resets=True
     try:
         return float(text)
     except ValueError:

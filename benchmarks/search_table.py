@@ -28,9 +28,12 @@ import peers  # noqa: E402
 import search_probe  # noqa: E402
 
 from cameo_mcmc import models  # noqa: E402
+from cameo_mcmc.diagnostics.behaviour import count_shortest_paths, greedy_path  # noqa: E402
 from cameo_mcmc.study.reproduce import mean_interval, wilson  # noqa: E402
 
-BUDGETS = {"cartpole": 1_400_000, "acrobot": 3_000_000}
+# a chain's (or an ES run's) env steps: the paper's K of MCwM on the control tasks, the
+# reproduction study's grid budgets (docs/reproduction.md)
+BUDGETS = {"cartpole": 1_400_000, "acrobot": 3_000_000, "cliff": 4_000_000, "gridworld": 400_000}
 
 
 def ours(name: str, preset: str, seed: int, chains: int, budget: int) -> dict:
@@ -40,6 +43,7 @@ def ours(name: str, preset: str, seed: int, chains: int, budget: int) -> dict:
     extra = {k: d[k] for k in ("utility",) if k in d and kernel in ("pm", "mcwm", "de", "langevin")}
     r = search_probe.run(model, kernel, d["num_episodes"], d["temperature"], chains, budget, seed, **extra)
     return dict(runs_solved=[r["solved"]], chains=chains, returns=[r["ret"]], first=list(r["first"]),
+                paths=list(r["goal_paths"]),
                 label=f"{kernel}, {extra.get('utility', 'mean-exp')} utility, N = {d['num_episodes']}, "
                       f"T = {d['temperature']:g}" + (f", correlation {d['correlation']:g}"
                                                      if kernel in ("pm", "langevin") and d.get("correlation")
@@ -48,21 +52,32 @@ def ours(name: str, preset: str, seed: int, chains: int, budget: int) -> dict:
 
 
 def peer(name: str, model_name: str, seed: int, budget: int) -> dict:
-    r = peers.run(models.get(model_name), name, seed, budget, 5, 5, 0.35)
-    return dict(runs_solved=[int(r["solved"])], chains=1, returns=[r["ret"]],
+    model = models.get(model_name)
+    r = peers.run(model, name, seed, budget, 5, 5, 0.35)
+    paths = []
+    if r["solved"] and model_name in ("cliff", "gridworld"):
+        paths = [tuple(int(c) for c in greedy_path(model.env, model.policy, r["theta"]))]
+    return dict(runs_solved=[int(r["solved"])], chains=1, returns=[r["ret"]], paths=paths,
                 first=[np.nan if r["first"] is None else r["first"]], label=f"evosax {name}")
 
 
 def merge(rows: list[dict]) -> dict:
     out = dict(rows[0])
-    for k in ("runs_solved", "returns", "first"):
+    for k in ("runs_solved", "returns", "first", "paths"):
         out[k] = [x for r in rows for x in r[k]]
     return out
 
 
 def table(name: str, results: list[dict], seeds: list[int], budget: int, chains: int) -> str:
+    grid = name in ("cliff", "gridworld")
+    paths_head = " distinct goal paths of the solved final policies (shortest) |" if grid else ""
     lines = [f"| {name}: method | runs | solved (final policy) | runs with >= 7 of 8 solved | "
-             f"mean final return | median env steps to the first solve |", "|---|---|---|---|---|---|"]
+             f"mean final return | median env steps to the first solve |{paths_head}",
+             "|---|---|---|---|---|---|" + ("---|" if grid else "")]
+    shortest_moves = None
+    if grid:
+        env = models.get(name).env
+        shortest_moves = count_shortest_paths(env)[0]
     for r in results:
         n_units = r["chains"] * len(seeds)
         k = sum(r["runs_solved"])
@@ -78,7 +93,9 @@ def table(name: str, results: list[dict], seeds: list[int], budget: int, chains:
         first = f"{np.median(f[hit]) / 1e6:.2f}M ({hit.sum()} of {len(f)})" if hit.any() else "none"
         unit = "chains" if r["chains"] > 1 else "runs"
         lines.append(f"| {r['label']} | {len(seeds)} × {r['chains']} | {k}/{n_units} {unit}, {k / n_units:.0%} "
-                     f"[{lo:.0%}, {hi:.0%}] | {runs_ok} | {m:.1f} [{mlo:.1f}, {mhi:.1f}] | {first} |")
+                     f"[{lo:.0%}, {hi:.0%}] | {runs_ok} | {m:.1f} [{mlo:.1f}, {mhi:.1f}] | {first} |"
+                     + (f" {len(set(r['paths']))} ({len({p for p in r['paths'] if len(p) - 1 == shortest_moves})}) |"
+                        if grid else ""))
     return "\n".join(lines)
 
 

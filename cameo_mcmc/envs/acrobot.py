@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -64,6 +64,15 @@ class Acrobot(Environment):
         state = AcrobotState(
             jax.random.uniform(key, (4,), jnp.float32, -b, b), jnp.zeros((), jnp.int32)
         )
+        return self.observe(state), state
+
+    reset_uniforms: ClassVar[int] = 4
+
+    def reset_from_uniforms(self, u: Array) -> tuple[Array, AcrobotState]:
+        """The reset with U(-b, b) state from ``u [4]`` in [0, 1), as ``jax.random.uniform`` maps them."""
+        b = self.reset_bound
+        state = AcrobotState(jnp.maximum(-b, jnp.asarray(u, jnp.float32).reshape(4) * (jnp.float32(b) - jnp.float32(-b)) + jnp.float32(-b)),
+                             jnp.zeros((), jnp.int32))
         return self.observe(state), state
 
     def _dsdt(self, s: Array, torque: Array) -> Array:

@@ -36,8 +36,19 @@ class Environment:
     num_actions: int
     max_steps: int
 
+    # How many U(0, 1) numbers a reset consumes (0: the reset is deterministic), and the reset
+    # as a function of them: what common random numbers need (``rollout(reset_uniforms=)``).
+    reset_uniforms: ClassVar[int] = 0
+
     def reset(self, key: Array) -> tuple[Array, Any]:  # pragma: no cover - interface
         raise NotImplementedError
+
+    def reset_from_uniforms(self, u: Array) -> tuple[Array, Any]:
+        """The reset driven by ``u [reset_uniforms]`` in [0, 1): equal in law to ``reset(key)``.
+        Deterministic resets ignore ``u``."""
+        if self.reset_uniforms:  # pragma: no cover - interface
+            raise NotImplementedError
+        return self.reset(jax.random.key(0))
 
     def step(self, key: Array, state: Any, action: Array):  # pragma: no cover
         """Return ``obs, state, reward, terminated, truncated`` for one transition."""

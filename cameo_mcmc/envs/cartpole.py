@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -51,6 +51,14 @@ class CartPole(Environment):
         physics = jax.random.uniform(key, (4,), jnp.float32, -b, b)
         state = CartPoleState(physics, jnp.zeros((), jnp.int32))
         return physics, state
+
+    reset_uniforms: ClassVar[int] = 4
+
+    def reset_from_uniforms(self, u: Array) -> tuple[Array, CartPoleState]:
+        """The reset with U(-b, b) state from ``u [4]`` in [0, 1), as ``jax.random.uniform`` maps them."""
+        b = self.reset_bound
+        physics = jnp.maximum(-b, jnp.asarray(u, jnp.float32).reshape(4) * (jnp.float32(b) - jnp.float32(-b)) + jnp.float32(-b))
+        return physics, CartPoleState(physics, jnp.zeros((), jnp.int32))
 
     def step(self, key: Array, state: CartPoleState, action: Array):
         self.check_action(action)

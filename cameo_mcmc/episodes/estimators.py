@@ -101,13 +101,15 @@ class UtilityEstimator(NamedTuple):
     temperature: float
     gamma: float
     utility: str = "mean-exp"
+    common_resets: bool = False  # the correlated kernel's noise drives the resets too
 
-    def estimate(self, rng_key: Array, theta: Array,
-                 action_uniforms: Array | None = None) -> tuple[Array, Trajectories]:
+    def estimate(self, rng_key: Array, theta: Array, action_uniforms: Array | None = None,
+                 reset_uniforms: Array | None = None) -> tuple[Array, Trajectories]:
         """The log-estimate and the episodes it came from (for curiosity or the bootstrap);
-        ``action_uniforms`` as in ``rollout`` (the correlated kernel's common random numbers)."""
+        ``action_uniforms`` and ``reset_uniforms`` as in ``rollout`` (the correlated kernel's
+        common random numbers)."""
         traj = rollout(self.env, self.policy, theta, rng_key, self.num_episodes,
-                       action_uniforms=action_uniforms)
+                       action_uniforms=action_uniforms, reset_uniforms=reset_uniforms)
         return log_utility(traj.returns(self.gamma), self.temperature, self.utility), traj
 
     def log_terms(self, rng_key: Array, theta: Array) -> tuple[Array, EpisodeSummary]:
@@ -123,30 +125,39 @@ class UtilityEstimator(NamedTuple):
         log_u, traj = self.estimate(rng_key, theta)
         return log_u, summarize(traj, self.gamma)
 
-    def with_gradient(self, rng_key: Array, theta: Array,
-                      action_uniforms: Array | None = None) -> tuple[Array, Array, EpisodeSummary]:
+    def with_gradient(self, rng_key: Array, theta: Array, action_uniforms: Array | None = None,
+                      reset_uniforms: Array | None = None) -> tuple[Array, Array, EpisodeSummary]:
         """``estimate_fn`` for the Langevin kernel: log U_N, its likelihood-ratio gradient from
         the same episodes (``likelihood_ratio_gradient``) and their summary."""
-        log_u, traj = self.estimate(rng_key, theta, action_uniforms)
+        log_u, traj = self.estimate(rng_key, theta, action_uniforms, reset_uniforms)
         grad = likelihood_ratio_gradient(self.policy, theta, traj, traj.returns(self.gamma), self.temperature,
                                          self.utility)
         return log_u, grad, summarize(traj, self.gamma)
 
     def correlated_with_gradient(self, rng_key: Array, theta: Array,
                                  noise: Array) -> tuple[Array, Array, EpisodeSummary]:
-        """``with_gradient`` under common random numbers (the action uniforms Phi(noise), as
-        ``correlated``)."""
-        return self.with_gradient(rng_key, theta, ndtr(noise))
+        """``with_gradient`` under common random numbers (as ``correlated``)."""
+        return self.with_gradient(rng_key, theta, *self.uniforms(noise))
 
     @property
     def noise_shape(self) -> tuple[int, int]:
-        """The correlated kernel's auxiliary noise: one N(0, 1) per episode and time step."""
-        return (self.num_episodes, self.env.max_steps)
+        """The correlated kernel's auxiliary noise: one N(0, 1) per episode and time step, and
+        with ``common_resets`` one per reset uniform (``env.reset_uniforms``) after them."""
+        extra = self.env.reset_uniforms if self.common_resets else 0
+        return (self.num_episodes, self.env.max_steps + extra)
+
+    def uniforms(self, noise: Array) -> tuple[Array, Array | None]:
+        """The (action, reset) uniforms Phi(noise) of the correlated kernel's noise (reset: None
+        without ``common_resets``)."""
+        h = self.env.max_steps
+        u = ndtr(noise)
+        return u[:, :h], (u[:, h:] if self.common_resets else None)
 
     def correlated(self, rng_key: Array, theta: Array, noise: Array) -> tuple[Array, EpisodeSummary]:
         """``log_estimate_fn`` for the correlated kernel (``pseudo_marginal(..., correlation=)``):
         the action uniforms are Phi(noise) (common random numbers for theta and theta'); the
-        resets and env steps draw from ``rng_key``, fresh each step (on the grids they are
-        deterministic, so the noise is all the estimator's randomness)."""
-        log_u, traj = self.estimate(rng_key, theta, ndtr(noise))
+        resets too with ``common_resets``, else they draw from ``rng_key`` as the env steps do,
+        fresh each step (cartpole's and acrobot's steps, and the grids' resets and steps, are
+        deterministic: with ``common_resets`` the noise is all the estimator's randomness)."""
+        log_u, traj = self.estimate(rng_key, theta, *self.uniforms(noise))
         return log_u, summarize(traj, self.gamma)

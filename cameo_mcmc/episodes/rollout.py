@@ -97,6 +97,7 @@ def rollout(
     chunk_size: int | None = None,
     active: Array | bool = True,
     action_uniforms: Array | None = None,
+    reset_uniforms: Array | None = None,
 ) -> Trajectories:
     """Run ``num_episodes`` independent episodes of pi_theta in ``env``.
 
@@ -116,7 +117,10 @@ def rollout(
     the actions (inverse CDF of pi_theta(. | s_t)); by default they are drawn from ``key``,
     and passing those same draws gives the same episodes. Given explicitly, they are the
     common random numbers of the correlated pseudo-marginal kernel; resets and env steps
-    still draw from ``key``.
+    still draw from ``key``, unless ``reset_uniforms`` (``[num_episodes, env.reset_uniforms]``
+    in [0, 1)) are given too: then each episode starts from ``env.reset_from_uniforms``, the
+    same reset as from a key that draws those uniforms (cartpole and acrobot are otherwise
+    deterministic, so the episodes are then a function of theta and the uniforms alone).
     """
     _check_inputs(env, policy, theta, num_episodes)
     key = as_key(key, "key")
@@ -134,7 +138,14 @@ def rollout(
             raise ValueError(f"action_uniforms must have shape [num_episodes, max_steps] = "
                              f"{(num_episodes, env.max_steps)}, got {np.shape(action_uniforms)}")
         action_uniforms = jnp.asarray(action_uniforms, jnp.float32)
-    return _jax_rollout(env, policy, theta, key, active, action_uniforms, int(num_episodes),
+    if reset_uniforms is not None:
+        if action_uniforms is None:
+            raise ValueError("reset_uniforms go with action_uniforms (common random numbers for both)")
+        if np.shape(reset_uniforms) != (num_episodes, env.reset_uniforms):
+            raise ValueError(f"reset_uniforms must have shape [num_episodes, env.reset_uniforms] = "
+                             f"{(num_episodes, env.reset_uniforms)}, got {np.shape(reset_uniforms)}")
+        reset_uniforms = jnp.asarray(reset_uniforms, jnp.float32)
+    return _jax_rollout(env, policy, theta, key, active, action_uniforms, reset_uniforms, int(num_episodes),
                         min(chunk_size, env.max_steps))
 
 
@@ -181,17 +192,20 @@ def uniform_rows(key: Array, start: Array | int, rows: int, columns: int) -> Arr
     return jnp.maximum(0.0, jax.lax.bitcast_convert_type(mantissa, jnp.float32) - 1.0)
 
 
-@partial(jax.jit, static_argnums=(0, 1, 6, 7))
-def _jax_rollout(env, policy, theta, key, active, uniforms, num_episodes, chunk_size):
+@partial(jax.jit, static_argnums=(0, 1, 7, 8))
+def _jax_rollout(env, policy, theta, key, active, uniforms, resets, num_episodes, chunk_size):
     if uniforms is None:
         out = _batched(env, policy, num_episodes, chunk_size)(theta[None], key[None], active[None])
-    else:
+    elif resets is None:
         out = _batched(env, policy, num_episodes, chunk_size, given=True)(
             theta[None], key[None], active[None], uniforms[None])
+    else:
+        out = _batched(env, policy, num_episodes, chunk_size, given=True, given_resets=True)(
+            theta[None], key[None], active[None], uniforms[None], resets[None])
     return jax.tree.map(lambda x: x[0], out)
 
 
-def _batched(env, policy, num_episodes, chunk_size, given=False):
+def _batched(env, policy, num_episodes, chunk_size, given=False, given_resets=False):
     """The rollout of B thetas at once, ``f(thetas [B, D], keys [B]) -> Trajectories [B, ...]``.
 
     Chains are a batch dimension *inside* the early-exit test, so "all episodes done" stays
@@ -203,7 +217,7 @@ def _batched(env, policy, num_episodes, chunk_size, given=False):
     @jax.custom_batching.custom_vmap
     def f(thetas, keys, active, *uniforms):
         return _rollout_chains(env, policy, thetas, keys, active, num_episodes, chunk_size,
-                               uniforms[0] if given else None)
+                               uniforms[0] if given else None, uniforms[1] if given_resets else None)
 
     @f.def_vmap
     def rule(axis_size, in_batched, *args):
@@ -221,13 +235,17 @@ def _batched(env, policy, num_episodes, chunk_size, given=False):
     return f
 
 
-def _rollout_chains(env, policy, thetas, keys, active, num_episodes, chunk_size, given_uniforms=None):
+def _rollout_chains(env, policy, thetas, keys, active, num_episodes, chunk_size, given_uniforms=None,
+                    given_resets=None):
     B, E, H, C = thetas.shape[0], num_episodes, env.max_steps, chunk_size
     n_chunks = -(-H // C)
     split3 = jax.vmap(lambda k: jax.random.split(k, 3))(keys)
     k_reset, k_act, k_env = split3[:, 0], split3[:, 1], split3[:, 2]
     reset_keys = jax.vmap(lambda k: jax.random.split(k, E))(k_reset)
-    obs0, state0 = jax.vmap(jax.vmap(env.reset))(reset_keys)  # [B, E, ...]
+    if given_resets is None:
+        obs0, state0 = jax.vmap(jax.vmap(env.reset))(reset_keys)  # [B, E, ...]
+    else:
+        obs0, state0 = jax.vmap(jax.vmap(env.reset_from_uniforms))(given_resets)
     step = jax.vmap(jax.vmap(env.step))
     logits_fn = jax.vmap(policy.logits)  # [B, D], [B, E, O] -> [B, E, A]
 

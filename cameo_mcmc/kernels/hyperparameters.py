@@ -47,6 +47,20 @@ def unit_interval(name: str, value: Any) -> float:
     return v
 
 
+def flag(name: str, value: Any) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
+
+
+def common_resets(value: Any, correlation: Any) -> bool:
+    """``common_resets``: a bool, and only with a correlation (it is the correlated kernel's)."""
+    v = flag("common_resets", value)
+    if v and correlation is None:
+        raise ValueError("common_resets is the correlated kernel's: pass correlation= too")
+    return v
+
+
 def choice(name: str, value: Any, options: tuple[str, ...]) -> str:
     if not isinstance(value, str) or value not in options:
         raise ValueError(f"{name} must be one of {options}, got {value!r}")

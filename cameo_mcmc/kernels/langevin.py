@@ -40,12 +40,12 @@ from ..envs.base import Array
 from ..episodes.estimators import UTILITIES, UtilityEstimator
 from ..keys import as_key, stream
 from .base import prior_name, with_model
-from .hyperparameters import choice, number, resolve
+from .hyperparameters import choice, common_resets, number, resolve
 from .priors import as_log_prior
 from .pseudo_marginal import PseudoMarginalInfo, accept, check_correlation, check_initial_estimate, check_sigma
 
 LANGEVIN_HYPERPARAMETERS = ("sigma", "temperature", "num_episodes", "gamma", "prior", "correlation", "utility",
-                            "max_drift")
+                            "max_drift", "common_resets")
 
 
 class LangevinState(NamedTuple):
@@ -174,15 +174,16 @@ def langevin(model, **hyper: Any):
     and its target as for ``pm``) proposing along the likelihood-ratio gradient of log U_N from
     the current point's own episodes (``UtilityEstimator.with_gradient``). Hyperparameters
     (defaults from ``model.defaults``): ``sigma`` (the scale S), ``temperature``,
-    ``num_episodes``, ``gamma``, ``prior``, ``utility``, ``correlation`` (common random numbers,
-    as for ``pm``) and ``max_drift`` (default 1: the drift moves at most one proposal sd)."""
+    ``num_episodes``, ``gamma``, ``prior``, ``utility``, ``correlation`` and ``common_resets``
+    (common random numbers, as for ``pm``) and ``max_drift`` (default 1: the drift moves at most one proposal sd)."""
     h = resolve(model, hyper, LANGEVIN_HYPERPARAMETERS, "langevin")
     prior = h.pop("prior", None) or model.prior
     h["utility"] = choice("utility", h.get("utility", "mean-exp"), UTILITIES)
     h["max_drift"] = check_max_drift(h.get("max_drift", 1.0))
-    estimator = UtilityEstimator(model.env, model.policy, h["num_episodes"], h["temperature"], h["gamma"],
-                                 h["utility"])
     rho = h.get("correlation")
+    h["common_resets"] = common_resets(h.get("common_resets", False), rho)
+    estimator = UtilityEstimator(model.env, model.policy, h["num_episodes"], h["temperature"], h["gamma"],
+                                 h["utility"], h["common_resets"])
     algorithm = as_top_level_api(
         estimator.with_gradient if rho is None else estimator.correlated_with_gradient, h["sigma"],
         logprior_fn=as_log_prior(prior), has_aux=True, correlation=rho,

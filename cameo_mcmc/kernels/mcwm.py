@@ -13,12 +13,12 @@ from typing import Any
 
 from ..episodes.estimators import UTILITIES, UtilityEstimator
 from .base import ModelSamplingAlgorithm, prior_name, with_model
-from .hyperparameters import choice, resolve
+from .hyperparameters import choice, common_resets, resolve
 from .priors import as_log_prior
 from .pseudo_marginal import as_top_level_api as pseudo_marginal
 
 MCWM_HYPERPARAMETERS = ("sigma", "temperature", "num_episodes", "gamma", "refresh_current", "prior",
-                        "correlation", "utility")
+                        "correlation", "utility", "common_resets")
 
 
 def mcwm(model, **hyper: Any) -> ModelSamplingAlgorithm:
@@ -31,6 +31,8 @@ def mcwm(model, **hyper: Any) -> ModelSamplingAlgorithm:
     correlated pseudo-marginal chain: the episodes' action uniforms are an N(0, I) auxiliary
     variable moved by Crank-Nicolson with correlation rho (``pseudo_marginal``,
     ``UtilityEstimator.correlated``), so theta and theta' are scored with common random numbers.
+    ``common_resets`` (with ``correlation``): the episodes' resets are driven by the noise too,
+    so on cartpole and acrobot the estimate is a function of theta and the noise alone.
     ``utility``: ``"mean-exp"`` (the paper's U_N, default) or ``"exp-mean"`` (exp of the mean
     return over T: another target, ``episodes.estimators``).
     """
@@ -39,12 +41,14 @@ def mcwm(model, **hyper: Any) -> ModelSamplingAlgorithm:
     prior = h.pop("prior", None) or model.prior
     log_prior = as_log_prior(prior)
     h["utility"] = choice("utility", h.get("utility", "mean-exp"), UTILITIES)
-    estimator = UtilityEstimator(
-        model.env, model.policy, h["num_episodes"], h["temperature"], h["gamma"], h["utility"]
-    )
     if h.get("correlation") is not None and h["refresh_current"] and hyper.get("correlation") is None:
         h.pop("correlation")  # a model's default correlation is its exact kernel's: MCwM has no stored noise
+        if hyper.get("common_resets") is None:
+            h.pop("common_resets", None)
     rho = h.get("correlation")
+    h["common_resets"] = common_resets(h.get("common_resets", False), rho)
+    estimator = UtilityEstimator(model.env, model.policy, h["num_episodes"], h["temperature"], h["gamma"],
+                                 h["utility"], h["common_resets"])
     if rho is not None and h["refresh_current"]:
         raise ValueError("correlation is for the exact kernel (pm, refresh_current=False), not MCwM")
     algorithm = pseudo_marginal(

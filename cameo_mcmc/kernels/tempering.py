@@ -381,7 +381,7 @@ def tempered(model, kernel: str = "pm", *, num_levels: int = 8, betas: Any = Non
     else:
         # not for tempered levels: the correlated kernel, and utilities other than the paper's
         # (a level's estimate is the log-mean-exp of beta times the stored per-episode terms)
-        allowed = tuple(k for k in MCWM_HYPERPARAMETERS if k not in ("correlation", "utility"))
+        allowed = tuple(k for k in MCWM_HYPERPARAMETERS if k not in ("correlation", "utility", "common_resets"))
         h = resolve(model, {**hyper, "refresh_current": kernel == "mcwm"}, allowed, kernel)
         prior = h.pop("prior", None) or model.prior
         estimator = UtilityEstimator(model.env, model.policy, h["num_episodes"], h["temperature"], h["gamma"])

@@ -58,3 +58,16 @@ def test_physics_round_trip():
         np.testing.assert_array_equal(env.from_physics(x).physics, x)
     g = envs.make("cliff")
     assert int(g.from_index(17).index) == 17
+
+
+@pytest.mark.parametrize("name", ["cartpole", "acrobot", "cliff", "gridworld"])
+def test_reset_from_uniforms_is_the_reset_from_a_key_that_draws_them(name):
+    """``reset_from_uniforms(uniform(key, (R,)))`` is ``reset(key)`` bit for bit (under jit, as
+    rollouts run): fails on a wrong bound or offset, which would shift the correlated kernel's
+    start states away from gymnasium's law. Grids have deterministic resets (R = 0)."""
+    env = envs.make(name)
+    from_u = jax.jit(lambda k: env.reset_from_uniforms(jax.random.uniform(k, (env.reset_uniforms,)))[0])
+    from_key = jax.jit(lambda k: env.reset(k)[0])
+    for k in jax.random.split(jax.random.key(3), 20):
+        np.testing.assert_array_equal(np.asarray(from_u(k)), np.asarray(from_key(k)))
+    assert env.reset_uniforms == (4 if name in ("cartpole", "acrobot") else 0)

@@ -1,5 +1,7 @@
+import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.special import logsumexp
@@ -62,3 +64,26 @@ def test_the_utilities_differ_where_documented():
     g = jnp.array([10.0, 30.0, 500.0])
     np.testing.assert_allclose(float(log_utility(g, 5.0, "exp-mean")), 540.0 / 15.0, rtol=1e-6)
     assert float(log_utility(g, 5.0)) > float(log_utility(g, 5.0, "exp-mean"))
+
+
+@pytest.mark.parametrize("name", ["cartpole", "acrobot"])
+def test_common_resets_make_the_correlated_estimate_a_function_of_theta_and_the_noise(name):
+    """With ``common_resets`` the correlated estimate does not depend on the step's key (the
+    resets come from the noise; the dynamics are deterministic); without it, it does. Fails if
+    the resets still drew from the key, which leaves the noise the correlation cannot remove."""
+    from cameo_mcmc import models
+    from cameo_mcmc.episodes.estimators import UtilityEstimator
+
+    m = models.get(name)
+    est = UtilityEstimator(m.env, m.policy, 5, 2.0, 1.0, "exp-mean", common_resets=True)
+    assert est.noise_shape == (5, m.env.max_steps + 4)
+    theta = m.policy.init(jax.random.key(0))
+    noise = jax.random.normal(jax.random.key(1), est.noise_shape)
+    a = [float(est.correlated(jax.random.key(k), theta, noise)[1].mean_return) for k in range(4)]
+    assert len(set(a)) == 1, a
+    if name == "acrobot":
+        return  # its prior-draw policies time out at -500 whatever the reset: nothing to compare
+    plain = est._replace(common_resets=False)
+    b = [float(plain.correlated(jax.random.key(k), theta, noise[:, :m.env.max_steps])[1].mean_return)
+         for k in range(4)]
+    assert len(set(b)) > 1, b

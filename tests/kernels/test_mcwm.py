@@ -103,3 +103,19 @@ def test_the_exp_mean_utility_reaches_the_kernels_and_is_recorded():
         m.algorithm("pm", utility="mean")
     with pytest.raises(ValueError, match="unknown hyperparameter"):
         m.algorithm("pt-pm", utility="exp-mean")
+
+
+def test_common_resets_is_the_correlated_kernels_and_is_recorded():
+    """``common_resets`` needs a correlation (else an error naming it), is recorded, and gives
+    the state's noise the reset columns; MCwM built on a model whose default is correlated drops
+    both defaults. Fails if the flag were silently ignored."""
+    m = models.get("cartpole")
+    with pytest.raises(ValueError, match="common_resets"):
+        models.get("acrobot").algorithm("pm", common_resets=True)  # acrobot's default: uncorrelated
+    with pytest.raises(ValueError, match="common_resets"):
+        m.algorithm("pm", common_resets="yes")
+    alg = m.algorithm("pm", common_resets=True)
+    assert alg.hyperparameters["common_resets"] is True
+    state = alg.init(m.policy.init(jax.random.key(0)), jax.random.key(1))
+    assert state.noise.shape == (5, m.env.max_steps + 4)
+    assert m.algorithm("mcwm").hyperparameters["common_resets"] is False
