@@ -42,6 +42,11 @@ def hyper_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--correlation", type=float, default=None,
                    help="pm, langevin: rho in [0, 1) of the correlated pseudo-marginal kernel (episodes' action "
                         "uniforms moved by Crank-Nicolson; default: uncorrelated)")
+    p.add_argument("--common-resets", dest="common_resets", action="store_const", const=True, default=None,
+                   help="pm, langevin with --correlation: the episodes' resets come from the correlated noise "
+                        "too (default: the model's; fresh resets)")
+    p.add_argument("--max-drift", dest="max_drift", type=float, default=None,
+                   help="langevin: the largest norm of the whitened drift (default 1)")
     p.add_argument("--utility", choices=UTILITIES, default=None,
                    help="pm, mcwm, de, langevin: U_N = mean of exp(G_i / T) (mean-exp, the paper's) or exp of the mean "
                         "return over T (exp-mean, another target; default: the model's)")

@@ -18,7 +18,7 @@ TEMPERING_FLAGS = ("num_levels", "reference", "rounds")
 
 
 HYPER_FLAGS = ("sigma", "temperature", "num_episodes", "gamma", "mu", "evaluation", "freeze_after",
-               "curiosity_weight", "correlation", "utility")
+               "curiosity_weight", "correlation", "utility", "common_resets", "max_drift")
 
 
 CAMEO_FLAGS = ("mu", "evaluation", "freeze_after", "curiosity_weight", "aggregation")
@@ -66,6 +66,10 @@ def kernel_hyper(model, kernel: str, hyper: dict) -> dict:
     if "correlation" in hyper and kernel not in ("pm", "langevin"):
         raise CLIError(f"--correlation is the exact pseudo-marginal kernels' (--kernel pm or langevin), "
                        f"not {kernel}'s")
+    if "common_resets" in hyper and kernel not in ("pm", "langevin"):
+        raise CLIError(f"--common-resets is the correlated kernels' (--kernel pm or langevin), not {kernel}'s")
+    if "max_drift" in hyper and kernel != "langevin":
+        raise CLIError(f"--max-drift is the Langevin kernel's (--kernel langevin), not {kernel}'s")
     for k in TEMPERING_FLAGS if base == kernel else ():
         if k in hyper:
             raise CLIError(f"{flag_of(k)} is a parallel-tempering option (--kernel pt-pm|pt-mcwm|pt-cameo)")
