@@ -4,7 +4,8 @@ default K) over seeds, with hyperparameters overridden: the probe behind its def
     python benchmarks/main_job_probe.py --seeds 11 12 13 14 --settings default prior=normal:2
 
 A setting is ``default`` or NAME=VALUE[,NAME=VALUE...] of the kernel's hyperparameters
-(``prior`` goes to ``models.get``). Prints, per setting and seed: chains solved in mean (final
+(``prior`` goes to ``models.get``; ``warmup=STEPS`` first adapts each chain's random-walk scale for
+STEPS of the run's steps, ``sampling.warmup.sample_adapted``, with ``target_acceptance=A``). Prints, per setting and seed: chains solved in mean (final
 policy on 100 fresh episodes), R-hat of mean_return over the whole run (the main job's
 report), env steps and wall time; then the runs with >= 3 of 4 solved, and with R-hat <= 1.1
 (or undefined because every chain's draws are one constant), with 90 % Wilson intervals.
@@ -24,6 +25,7 @@ from cameo_mcmc import models
 from cameo_mcmc.diagnostics import to_inference_data
 from cameo_mcmc.diagnostics.behaviour import final_policies
 from cameo_mcmc.diagnostics.summary import undefined_is_nan
+from cameo_mcmc.sampling.warmup import sample_adapted
 from cameo_mcmc.study.reproduce import wilson
 
 
@@ -46,9 +48,14 @@ def run(name: str, hyper: dict, seed: int, chains: int) -> dict:
     hyper = dict(hyper)
     model = models.get(name, prior=hyper.pop("prior", None))
     steps = int(hyper.pop("num_steps", model.defaults["num_steps"]))
-    algo = model.algorithm(hyper.pop("kernel", None), **hyper)
+    warmup = int(hyper.pop("warmup", 0))
     t0 = time.perf_counter()
-    res = cm.sample(algo, jax.random.key(seed), num_chains=chains, num_steps=steps, progress=False)
+    if warmup:
+        res = sample_adapted(model, jax.random.key(seed), kernel=hyper.pop("kernel", "pm"), num_chains=chains,
+                             num_steps=steps - warmup, warmup_steps=warmup, **hyper)
+    else:
+        algo = model.algorithm(hyper.pop("kernel", None), **hyper)
+        res = cm.sample(algo, jax.random.key(seed), num_chains=chains, num_steps=steps, progress=False)
     wall = time.perf_counter() - t0
     final = final_policies(model, np.asarray(res.final_state.position), jax.random.fold_in(jax.random.key(seed), 99), 100)
     idata = to_inference_data(res, model, seed=seed)

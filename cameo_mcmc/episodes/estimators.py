@@ -66,9 +66,13 @@ def likelihood_ratio_gradient(policy: MLPPolicy, theta: Array, trajectories: Tra
         coef = jax.nn.softmax(values / temperature) - 1.0 / n
     coef = jax.lax.stop_gradient(coef)
 
+    # sum_i c_i sum_t log pi(a_t | s_t) over the steps that happened, as one weighted one-hot
+    # contraction (a gather's transpose is a scatter: the one-hot form is cheaper to differentiate)
+    weights = (coef[:, None] * trajectories.mask)[..., None] * jax.nn.one_hot(
+        trajectories.actions, policy.num_actions, dtype=jnp.float32)
+
     def weighted_log_likelihood(th):
-        lp = policy.log_prob(th, trajectories.obs, trajectories.actions)  # [N, H]
-        return jnp.sum(coef[:, None] * jnp.where(trajectories.mask, lp, 0.0))
+        return jnp.sum(weights * policy.log_probs(th, trajectories.obs))
 
     return jax.grad(weighted_log_likelihood)(theta)
 
