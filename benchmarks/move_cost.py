@@ -20,7 +20,6 @@ stored steps, DE's gathers). Median of ``--reps`` timed calls after one compilin
 from __future__ import annotations
 
 import argparse
-import time
 
 import jax
 import jax.numpy as jnp
@@ -31,19 +30,10 @@ from cameo_mcmc import models
 from cameo_mcmc.episodes.controllers import cartpole_balancer
 from cameo_mcmc.episodes.rollout import rollout
 from cameo_mcmc.kernels.base import step_all
+from mh_step import median_time
 from summary import record
 
 CHAINS, SIGMA = 8, 0.02
-
-
-def median_time(fn, reps):
-    jax.block_until_ready(fn(0))
-    times = []
-    for r in range(reps):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn(r + 1))
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times))
 
 
 def main(argv=None):
@@ -72,9 +62,7 @@ def main(argv=None):
           f"({floors[True][1]} env steps)")
     print(f"{'move':10} {'env steps':>9} {'step ms':>8} {'step / bare':>11}")
     for kernel in ("pm", "langevin", "de"):
-        hyper = {} if kernel == "de" else {"sigma": SIGMA}
-        if kernel == "de":
-            hyper = {"jitter": SIGMA, "utility": "exp-mean"}
+        hyper = {"jitter": SIGMA, "utility": "exp-mean"} if kernel == "de" else {"sigma": SIGMA}
         algo = model.algorithm(kernel, **hyper)
         states = jax.vmap(algo.init)(thetas, jax.random.split(jax.random.key(1), CHAINS))
         step = jax.jit(lambda keys, s, a=algo: step_all(a, keys, s))
