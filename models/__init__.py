@@ -3,8 +3,8 @@
 Defaults (``model.defaults``) are the kernels' hyperparameters:
 ``sigma`` (sigma_p: the scale of theta_0 ~ N(0, sigma_p^2 I) and of the random-walk
 proposal theta' ~ N(theta, sigma_p^2 I), as in the paper), ``num_episodes`` N (20, the
-paper's, but 5 on cartpole), ``temperature`` T of U = exp(R / T), ``gamma``, ``num_steps`` K
-(the paper's 200 for cartpole's paper preset, 500 for acrobot), ``utility`` where it is not
+paper's, but 5 on cartpole and acrobot), ``temperature`` T of U = exp(R / T), ``gamma``, ``num_steps`` K
+(the paper's 200 and 500 in the control tasks' paper presets), ``utility`` where it is not
 the paper's, and for CAMEO ``mu``.
 
 Presets (``models.get(name, preset=...)``): ``"paper"`` is the paper as we read it (docs/design.md §1)
@@ -18,7 +18,8 @@ temperature), exact (``refresh_current=False``), K = 8000. On cartpole the defau
 flat and the default kernel the correlated exact pseudo-marginal chain (``correlation=0.9``)
 on the exp-mean utility (``utility="exp-mean"``: U = exp(mean return / T), another target,
 docs/design.md §1) with N = 5, T = 2 and K = 1000, about the paper's env steps; the paper preset keeps MCwM's N = 20,
-T = 1 and K = 200. The defaults are the model's, shared by every kernel built on it
+T = 1 and K = 200. Acrobot's default is the same chain on the box prior with K = 4000 (the
+paper's 3M env steps); its paper preset keeps N = 20, T = 1, K = 500. The defaults are the model's, shared by every kernel built on it
 (``cm.mcwm(models.get("cartpole"))`` also runs at N = 5, T = 2 on exp-mean).
 
 How each default was measured, with the commands: ``docs/tuning.md``.
@@ -79,17 +80,23 @@ _GRID_DEFAULT = dict(
 # chains solved; uncorrelated 27 of 32; the paper's MCwM 12 of 32), reported on seeds 21-24 and
 # 31-38 (docs/status.md, "Search"; docs/search.md). MCwM built on this model drops the
 # correlation (it has no stored noise).
-_CONTROL_DEFAULT = {"cartpole": dict(prior="flat", defaults=dict(kernel="pm", utility="exp-mean", num_episodes=5,
-                                                                 temperature=2.0, correlation=0.9,
-                                                                 num_steps=1000))}
+# Acrobot's default is the same chain (box prior, sigma = 0.5) with K = 4000, about the paper's
+# 3M env steps a chain (4100 MH steps on tuning seed 11): chosen on tuning seed 11 (-86.1, 8/8
+# solved; the paper's MCwM -92.4) and reported on seeds 31-38 (mean -91.2, 59/64 solved, against
+# CAMEO's -96.6, 53/64; docs/search.md).
+_CONTROL_DEFAULT = {
+    "cartpole": dict(prior="flat", defaults=dict(kernel="pm", utility="exp-mean", num_episodes=5,
+                                                 temperature=2.0, correlation=0.9, num_steps=1000)),
+    "acrobot": dict(defaults=dict(kernel="pm", utility="exp-mean", num_episodes=5, temperature=2.0,
+                                  correlation=0.9, num_steps=4000)),
+}
 
 _THRESHOLDS = {"cartpole": 475.0, "acrobot": -100.0}
 
 
 def get(name: str, *, preset: str = "default", prior: Any = None,
         hidden: tuple[int, ...] = (8,), **env_kwargs: Any) -> Model:
-    """One of ``NAMES``. ``preset``: ``"default"`` (the measured best; on cartpole and
-    acrobot it is the paper's) or ``"paper"`` (the paper's setting as we read it).
+    """One of ``NAMES``. ``preset``: ``"default"`` (the measured best) or ``"paper"`` (the paper's setting as we read it).
     ``prior``: ``"box"`` (the paper's), ``"box:WIDTH"``, ``"normal:SCALE"``, ``"flat"``, a
     numpyro distribution or a callable (default: the preset's); ``env_kwargs`` go to
     ``envs.make`` (e.g. ``obs="coords"``, ``pit="restart"``) over the preset's."""

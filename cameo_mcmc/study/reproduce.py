@@ -336,10 +336,11 @@ def targets(rows: list[dict], job: dict | None) -> list[dict]:
                                          f"{int(round(one['solved'][0] * one['chains']))} of {one['chains']}")
         add(f"cliff: pt-pm solves >= 7 of 8 chains ({pt['env_steps'] // pt['chains'] / 1e6:.0f}M env "
             f"steps a chain, adaptation included)", f"{k} of {pt['chains']}{beside}", k >= 7)
-    ac = _find(rows, "acrobot", "acrobot: MCwM (paper)")
+    ac = (_find(rows, "acrobot", default_label("acrobot")) if "kernel" in models.get("acrobot").defaults
+          else None) or _find(rows, "acrobot", "acrobot: MCwM (paper)")
     if ac is not None:
-        add("acrobot: mean final return over 8 chains >= -80 at K = 500", _fmt(ac["final_mean_return"]),
-            ac["final_mean_return"][0] >= -80)
+        add(f"acrobot: mean final return over 8 chains >= -80 at the paper's env-step budget ({ac['label']})",
+            _fmt(ac["final_mean_return"]), ac["final_mean_return"][0] >= -80)
     return out
 
 

@@ -111,7 +111,7 @@ def test_common_resets_is_the_correlated_kernels_and_is_recorded():
     both defaults. Fails if the flag were silently ignored."""
     m = models.get("cartpole")
     with pytest.raises(ValueError, match="common_resets"):
-        models.get("acrobot").algorithm("pm", common_resets=True)  # acrobot's default: uncorrelated
+        models.get("acrobot", preset="paper").algorithm("pm", common_resets=True)  # uncorrelated
     with pytest.raises(ValueError, match="common_resets"):
         m.algorithm("pm", common_resets="yes")
     alg = m.algorithm("pm", common_resets=True)
