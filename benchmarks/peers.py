@@ -51,7 +51,7 @@ def run(model, name: str, seed: int, budget: int, episodes: int, check_every: in
     if hasattr(params, "std_init"):
         params = params.replace(std_init=init_std)
     key = jax.random.key(seed)
-    score = batched_rollout(model.env, model.policy, episodes)
+    score = batched_rollout(model.env, model.policy, episodes, block=popsize)  # a generation per call
     check = batched_rollout(model.env, model.policy, 100)
     spent = 0
     if name == "SimpleGA":  # a population-based ES starts from an evaluated population

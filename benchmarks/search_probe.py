@@ -36,7 +36,7 @@ def first_solves(model, checks, key) -> np.ndarray:
     """Each chain's env steps to its first solve: ``checks`` is a list of (positions [chain, D],
     env steps so far [chain]) in order; each position is scored on 100 fresh episodes (not
     counted in the budget); NaN for a chain never solved at a check."""
-    score = jax.jit(batched_rollout(model.env, model.policy, 100))
+    score = batched_rollout(model.env, model.policy, 100)
     first = np.full(len(checks[0][1]), np.nan)
     for j, (positions, spent) in enumerate(checks):
         todo = np.isnan(first)

@@ -38,7 +38,7 @@ def model_from_idata(idata):
     return models.get(name, **options)
 
 
-def behaviour_summary(idata, model, *, num_episodes: int = 30, max_policies: int = 100,
+def behaviour_summary(idata, model, *, num_episodes: int = 100, max_policies: int = 100,
                       burn_in: float = 0.5, seed: int = 0) -> dict[str, Any]:
     """Numbers on the retained policies (accepted points after ``burn_in``): how many, the
     solved fraction, mean return, cosine similarity, behavioural diversity, risk, paths."""
@@ -237,7 +237,10 @@ def _convergence(idata) -> list[str]:
                  "of the per-draw scalars; flagged when R-hat &gt; 1.01 or ESS &lt; 100 per chain; "
                  "undefined (NaN) for a constant trace.</p>")
     parts.append(_table(summary_table(idata)))
-    parts.append("<p>Spread over the components of θ:</p>" + _table(theta_spread(idata)))
+    spread = theta_spread(idata)
+    thin = spread.attrs["thinned_by"]
+    parts.append("<p>Spread over the components of θ" + (f" (of every {thin}th draw)" if thin > 1 else "")
+                 + ":</p>" + _table(spread))
     acc = acceptance(idata)
     parts.append("<p>Acceptance rate per chain: " + ", ".join(f"{a:.3f}" for a in acc) + "</p>")
     return parts

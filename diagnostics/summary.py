@@ -71,9 +71,21 @@ def _flag(rhat, ess_bulk, ess_tail, chains) -> str:
     return "; ".join(notes)
 
 
-def theta_spread(idata: az.InferenceData) -> pd.DataFrame:
-    """min / median / max over theta's components of R-hat, bulk ESS and tail ESS."""
+THETA_DRAWS = 2000  # theta_spread's draws per chain at most
+
+
+def theta_spread(idata: az.InferenceData, max_draws: int | None = THETA_DRAWS) -> pd.DataFrame:
+    """min / median / max over theta's components of R-hat, bulk ESS and tail ESS.
+
+    On chains longer than ``max_draws`` the diagnostics are of every k-th draw (k the least
+    that leaves at most ``max_draws``; ``attrs["thinned_by"]``): ArviZ's ESS of 60 components
+    of 4 x 8000 draws takes ~9 s here, of every 4th ~1 s. The ESS of a thinned chain is at
+    most its length, and at most the full chain's ESS (about it when the autocorrelation
+    spans many draws, as where the flag matters); ``max_draws=None`` uses every draw."""
     theta = idata.posterior[["theta"]]
+    n = theta.sizes["draw"]
+    k = 1 if max_draws is None or n <= max_draws else -(-n // max_draws)
+    theta = theta.isel(draw=slice(None, None, k))
     with undefined_is_nan():
         rhat = az.rhat(theta)["theta"].values
         bulk = az.ess(theta, method="bulk")["theta"].values
@@ -89,6 +101,7 @@ def theta_spread(idata: az.InferenceData) -> pd.DataFrame:
         int(np.sum(~(bulk >= ESS_PER_CHAIN_MIN * chains))),
         int(np.sum(~(tail >= ESS_PER_CHAIN_MIN * chains))),
     ]
+    out.attrs["thinned_by"] = k
     return out
 
 

@@ -19,7 +19,7 @@ log-probabilities are zero.
 from __future__ import annotations
 
 from functools import lru_cache, partial
-from typing import Any, NamedTuple
+from typing import Any, Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -149,12 +149,31 @@ def rollout(
                         min(chunk_size, env.max_steps))
 
 
+EVALUATION_BLOCK = 4  # policies per call of ``batched_rollout``'s compiled program
+
+
 @lru_cache(maxsize=64)
-def batched_rollout(env: Environment, policy: MLPPolicy, num_episodes: int):
-    """``jit(vmap(rollout))``: ``f(thetas [M, D], keys [M]) -> Trajectories [M, E, ...]``, one
-    compiled program per (env, policy, num_episodes), cached, so evaluation code that runs
-    again (reports, summaries, portfolios) does not compile again."""
-    return jax.jit(jax.vmap(lambda th, k: rollout(env, policy, th, k, num_episodes)))
+def batched_rollout(env: Environment, policy: MLPPolicy, num_episodes: int,
+                    block: int = EVALUATION_BLOCK) -> Callable:
+    """``f(thetas [M, D], keys [M]) -> Trajectories [M, E, ...]``: ``jit(vmap(rollout))`` over
+    blocks of ``block`` policies (the last block padded), so one compiled program per (env,
+    policy, num_episodes) serves every M (4 final policies, 100 retained draws, a pool of
+    episodes), and evaluation code that runs again (reports, summaries, portfolios) does not
+    compile again. Policy m's episodes depend on ``keys[m]`` alone, not on M or the block."""
+    one_block = jax.jit(jax.vmap(lambda th, k: rollout(env, policy, th, k, num_episodes)))
+
+    def evaluate(thetas: Array, keys: Array) -> Trajectories:
+        thetas, m = jnp.asarray(thetas), len(keys)
+        if m == 0:
+            return one_block(thetas, keys)
+        pad = -m % block
+        if pad:
+            thetas = jnp.concatenate([thetas, jnp.repeat(thetas[-1:], pad, axis=0)])
+            keys = jnp.concatenate([keys, jnp.repeat(keys[-1:], pad, axis=0)])
+        parts = [one_block(thetas[i:i + block], keys[i:i + block]) for i in range(0, m + pad, block)]
+        return jax.tree.map(lambda *xs: jnp.concatenate(xs)[:m], *parts)
+
+    return evaluate
 
 
 def action_uniforms(env: Environment, key: Array, num_episodes: int,

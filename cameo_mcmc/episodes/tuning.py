@@ -24,7 +24,7 @@ from scipy.special import logsumexp
 
 from ..keys import as_key
 from .estimators import UTILITIES
-from .rollout import batched_rollout
+from .rollout import EVALUATION_BLOCK, batched_rollout
 
 EFFICIENT_SD = (1.0, 1.7)
 CANDIDATES = (1, 2, 5, 10, 20, 50, 100, 200)
@@ -63,20 +63,33 @@ def check_target_sd(target_sd: Any) -> tuple[float, float]:
 def log_estimate_sd_model(model, thetas, key, candidates: Sequence[int], num_repeats: int, *,
                           temperature: float, gamma: float, pool_episodes: int = 0,
                           utility: str = "mean-exp") -> np.ndarray:
-    """``[candidate, theta]`` sd of log U_N, from one pool of episodes per theta (of
-    ``max(num_repeats * max(candidates), pool_episodes)`` episodes: a pool size already
-    compiled elsewhere saves a compilation)."""
-    n_max = max(candidates)
-    pool = batched_rollout(model.env, model.policy, max(num_repeats * n_max, pool_episodes))
+    """``[candidate, theta]`` sd of log U_N, from one pool of ``num_repeats * max(candidates)``
+    episodes per theta, simulated ``pool_episodes`` at a time (default 100, the final
+    policies' evaluation: its compiled program serves here too)."""
+    need = num_repeats * max(candidates)
+    per_call = pool_episodes or 100
+    copies = -(-need // per_call)
+    pool = batched_rollout(model.env, model.policy, per_call)
     keys = jax.random.split(key, len(thetas))
     out = np.zeros((len(candidates), len(thetas)))
-    for j, theta in enumerate(np.asarray(thetas, np.float32)):  # one theta at a time: memory
-        g = np.asarray(pool(jnp.asarray(theta)[None], keys[j:j + 1]).returns(gamma)[0], np.float64)
-        for i, n in enumerate(candidates):  # host arithmetic on one copy of the returns
-            terms = g[: num_repeats * n].reshape(num_repeats, n) / temperature
-            log_u = terms.mean(axis=1) if utility == "exp-mean" else logsumexp(terms, axis=1) - np.log(n)
-            out[i, j] = float(np.std(log_u, ddof=1))
+    thetas = np.asarray(thetas, np.float32)
+    group = max(1, EVALUATION_BLOCK // copies)  # thetas per call: a few at a time (memory), blocks filled
+    for start in range(0, len(thetas), group):
+        js = range(start, min(start + group, len(thetas)))
+        tiled = jnp.repeat(jnp.asarray(thetas[start:js[-1] + 1]), copies, axis=0)
+        sub = jnp.concatenate([jax.random.split(keys[j], copies) for j in js])
+        returns = np.asarray(pool(tiled, sub).returns(gamma), np.float64).reshape(len(js), -1)[:, :need]
+        for j, g in zip(js, returns):
+            _sd_of_candidates(out, j, g, candidates, num_repeats, temperature, utility)
     return out
+
+
+def _sd_of_candidates(out, j, g, candidates, num_repeats, temperature, utility) -> None:
+    """``out[:, j]``: the sd of log U_N for each N, from theta j's returns ``g`` (host arithmetic)."""
+    for i, n in enumerate(candidates):
+        terms = g[: num_repeats * n].reshape(num_repeats, n) / temperature
+        log_u = terms.mean(axis=1) if utility == "exp-mean" else logsumexp(terms, axis=1) - np.log(n)
+        out[i, j] = float(np.std(log_u, ddof=1))
 
 
 def log_estimate_sd_fn(log_estimate_fn: Callable, thetas, key, candidates: Sequence[int],

@@ -13,7 +13,7 @@ from ..envs.base import Array
 from ..kernels.base import core
 from ..kernels.hyperparameters import count
 from ..keys import as_key
-from .driver import sample
+from .driver import initial_states, sample
 from .result import SampleResult
 
 
@@ -43,7 +43,10 @@ def sample_budget(
     count("budget", budget)
     segment = count("segment", segment)
     cap = None if max_steps is None else count("max_steps", max_steps)
-    results, spent, state, i = [], 0, initial_state, 0
+    state = initial_state
+    if state is None:  # initialised apart, so that every segment runs one compiled program
+        state = initial_states(algorithm, jax.random.fold_in(rng_key, 0), num_chains=num_chains)
+    results, spent, i = [], 0, 0
     while spent < budget and (cap is None or i * segment < cap):
         r = sample(algorithm, jax.random.fold_in(rng_key, i), num_chains=num_chains,
                    num_steps=segment, progress=False, initial_state=state)

@@ -104,6 +104,20 @@ def _check_start(start) -> None:
                          f"prior's support where the estimator is finite")
 
 
+def initial_states(algorithm: SamplingAlgorithm, rng_key: Array, *, num_chains: int,
+                   initial_positions: Array | None = None) -> Any:
+    """The chains' initial states exactly as ``sample(algorithm, rng_key, ...)`` makes them (the
+    same keys and positions), computed by a small program of their own. ``sample`` with
+    ``initial_state=`` these then compiles only the continuing program, which later segments
+    (``sample_budget``) reuse, instead of a fresh program and a continuing one."""
+    model = getattr(algorithm, "model", None)
+    k_pos, k_init, _ = jax.random.split(as_key(rng_key), 3)
+    positions = _initial_positions(model, initial_positions, None, k_pos, num_chains)
+    states = jax.jit(jax.vmap(algorithm.init))(positions, chain_keys(k_init, num_chains, False))
+    _check_start(_initial_log_target(states))
+    return states
+
+
 def _warn_resets(infos) -> None:
     """One host-side warning when CAMEO's curiosity network blew up and was reset."""
     reset = getattr(getattr(infos, "cold", infos), "curiosity_reset", None)

@@ -1,9 +1,9 @@
 """The convergence summaries against independent references: AR(1) chains whose ESS is known
 in closed form, chains stuck at different levels, and constant traces."""
 
+import arviz as az
 import numpy as np
 import pytest
-import arviz as az
 
 from cameo_mcmc import diagnostics as dg
 
@@ -50,6 +50,22 @@ def test_chains_at_different_levels_are_flagged():
     assert "R-hat" in table.loc["mean_return", "flag"]
     spread = dg.theta_spread(_idata(mean_return=x))
     assert spread.loc["r_hat", "max"] > 1.5
+
+
+def test_theta_spread_thins_long_chains_over_their_whole_length():
+    """Chains longer than ``max_draws`` are diagnosed on every k-th draw of the whole run: two
+    chains that move 3 sd away only in the second half still flag R-hat, and the bulk ESS of
+    AR(1) chains stays near the full chains' (k draws apart are nearly independent at rho =
+    0.99). Fails if the thinning took a prefix of the draws, or dropped a chain."""
+    x = _ar1(0.99, 4, 6000, seed=5)
+    x[2:, 3000:] += 3.0
+    spread = dg.theta_spread(_idata(mean_return=x), max_draws=2000)
+    assert spread.attrs["thinned_by"] == 3 and spread.loc["r_hat", "min"] > 1.3
+    y = _ar1(0.99, 4, 6000, seed=6)
+    full = dg.theta_spread(_idata(mean_return=y), max_draws=None)
+    thin = dg.theta_spread(_idata(mean_return=y), max_draws=2000)
+    assert full.attrs["thinned_by"] == 1
+    assert 0.7 < thin.loc["ess_bulk", "median"] / full.loc["ess_bulk", "median"] < 1.2
 
 
 def test_a_constant_trace_is_undefined_not_an_error():

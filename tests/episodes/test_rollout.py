@@ -170,3 +170,23 @@ def test_uniform_rows_are_jax_random_uniform_bit_for_bit():
     a = cm.rollout(env, policy, theta, rbg, 3)
     b = cm.rollout(env, policy, theta, rbg, 3, action_uniforms=action_uniforms(env, rbg, 3))
     np.testing.assert_array_equal(a.actions, b.actions)
+
+
+def test_batched_rollout_blocks_do_not_change_any_policys_episodes():
+    """``batched_rollout`` runs fixed blocks of policies (the last padded) so one program
+    serves every batch size: policy m's episodes are ``rollout(theta_m, keys[m])`` whatever M.
+    Fails if the padding leaked into the output, or blocks were misaligned with the keys."""
+    from cameo_mcmc.episodes.rollout import batched_rollout
+
+    env = envs.make("cartpole")
+    policy = cm.MLPPolicy.for_env(env, init_scale=1.0)
+    thetas = jax.vmap(policy.init)(jax.random.split(jax.random.key(0), 7))
+    keys = jax.random.split(jax.random.key(1), 7)
+    f = batched_rollout(env, policy, 3, block=4)
+    got = f(thetas, keys)
+    assert got.actions.shape[:2] == (7, 3)
+    for m in (0, 4, 6):
+        one = cm.rollout(env, policy, thetas[m], keys[m], 3)
+        np.testing.assert_array_equal(got.actions[m], one.actions)
+        np.testing.assert_array_equal(got.lengths[m], one.lengths)
+    np.testing.assert_array_equal(f(thetas[5:6], keys[5:6]).actions[0], got.actions[5])

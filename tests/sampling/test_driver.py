@@ -129,6 +129,22 @@ def test_sample_budget_spends_the_budget_in_segments():
     assert capped.positions.shape[1] == 30 and capped.metadata["env_steps"] < 10**9
 
 
+def test_initial_states_are_the_fresh_runs_start():
+    """``initial_states`` (what ``sample_budget`` starts from, so that its segments share one
+    compiled program) gives the states ``sample`` makes itself: continuing from them is the
+    fresh run. Fails if its keys or positions drifted from ``sample``'s split."""
+    from cameo_mcmc.sampling.driver import initial_states
+
+    alg = models.get("gridworld").algorithm("pm", num_episodes=2)
+    key = jax.random.key(3)
+    fresh = cm.sample(alg, key, num_chains=2, num_steps=4, progress=False)
+    start = initial_states(alg, key, num_chains=2)
+    cont = cm.sample(alg, key, num_chains=2, num_steps=4, progress=False, initial_state=start)
+    np.testing.assert_array_equal(cont.initial_positions, fresh.initial_positions)
+    np.testing.assert_array_equal(cont.positions, fresh.positions)
+    np.testing.assert_array_equal(cont.infos.proposal_log_estimate, fresh.infos.proposal_log_estimate)
+
+
 def test_progress_bar_does_not_recompile():
     """``sample(progress=True)`` (the default) closed over a fresh tqdm bar on every call, so
     every call compiled the program again; now the bar is reached through a module-level
