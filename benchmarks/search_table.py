@@ -104,12 +104,14 @@ def main(argv=None):
     ap.add_argument("model", choices=sorted(BUDGETS))
     ap.add_argument("--seeds", type=int, nargs="+", default=list(range(31, 39)))
     ap.add_argument("--chains", type=int, default=8)
-    ap.add_argument("--peers", nargs="+", default=list(peers.PEERS), choices=list(peers.PEERS))
+    ap.add_argument("--peers", nargs="*", default=list(peers.PEERS), choices=list(peers.PEERS))
+    ap.add_argument("--presets", nargs="+", default=["default", "paper"], choices=["default", "paper"],
+                    help="our rows: the model's default kernel, the paper's MCwM")
     ap.add_argument("--out", default=None, help="append the table to this markdown file")
     args = ap.parse_args(argv)
     budget = BUDGETS[args.model]
     results = []
-    for preset in ("default", "paper"):
+    for preset in args.presets:
         rows = [ours(args.model, preset, s, args.chains, budget) for s in args.seeds]
         results.append(merge(rows))
         print(f"{results[-1]['label']}: chains solved per run {results[-1]['runs_solved']}", flush=True)

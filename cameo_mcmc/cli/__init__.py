@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import warnings
 
@@ -195,6 +196,24 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def compilation_cache() -> str | None:
+    """The command line keeps XLA's compiled programs between runs in JAX's persistent
+    compilation cache (keyed by the program, the jax and XLA versions and flags, so never
+    stale): a second run of a job skips most of its compilations (docs/benchmarks.md). The
+    folder is ``$JAX_COMPILATION_CACHE_DIR`` where set (empty: no cache; jax reads it itself),
+    else ``$XDG_CACHE_HOME/cameo-mcmc/jax`` (``~/.cache/cameo-mcmc/jax``). Returns the folder."""
+    if "JAX_COMPILATION_CACHE_DIR" in os.environ:
+        return os.environ["JAX_COMPILATION_CACHE_DIR"] or None
+    import jax
+
+    if jax.config.jax_compilation_cache_dir:  # set by the caller's own code
+        return jax.config.jax_compilation_cache_dir
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    path = os.path.join(base, "cameo-mcmc", "jax")
+    jax.config.update("jax_compilation_cache_dir", path)
+    return path
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = build_parser()
     try:
@@ -210,10 +229,11 @@ def main(argv: list[str] | None = None) -> int:
         value = getattr(args, name, 1)
         if value is not None and value < 1:
             return fail(f"{flag_of(name)} must be >= 1")
+    compilation_cache()
     try:
         return args.func(args)
     except (CLIError, ValueError) as e:  # the library's ValueErrors are its one-line input errors
         return fail(str(e))
 
 
-__all__ = ["CLIError", "build_parser", "main"]
+__all__ = ["CLIError", "build_parser", "compilation_cache", "main"]

@@ -180,3 +180,27 @@ def test_an_out_the_system_refuses_fails_before_sampling(capsys):
     assert main(["run", "cliff", *RESULTS_FIRST, "--out", "/proc/cameo-mcmc-test/run"]) == 2
     err = capsys.readouterr().err
     assert "cannot create or write" in err and len(err.strip().splitlines()) == 1
+
+
+def test_compilation_cache_folder(monkeypatch, tmp_path):
+    """The command line keeps compiled programs in ``$XDG_CACHE_HOME/cameo-mcmc/jax`` unless
+    ``JAX_COMPILATION_CACHE_DIR`` says otherwise (empty: none). Fails if the CLI overrode the
+    user's folder (the tests' own cache among them) or ignored an opt-out."""
+    import jax
+
+    from cameo_mcmc.cli import compilation_cache
+
+    before = jax.config.jax_compilation_cache_dir
+    monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", str(tmp_path / "mine"))
+    assert compilation_cache() == str(tmp_path / "mine")
+    assert jax.config.jax_compilation_cache_dir == before  # jax reads the variable itself
+    monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", "")
+    assert compilation_cache() is None
+    monkeypatch.delenv("JAX_COMPILATION_CACHE_DIR")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    try:
+        jax.config.update("jax_compilation_cache_dir", None)
+        assert compilation_cache() == str(tmp_path / "cameo-mcmc" / "jax")
+        assert jax.config.jax_compilation_cache_dir == str(tmp_path / "cameo-mcmc" / "jax")
+    finally:
+        jax.config.update("jax_compilation_cache_dir", before)
