@@ -19,8 +19,8 @@ import numpy as np
 import cameo_mcmc as cm
 from cameo_mcmc import models
 from cameo_mcmc.diagnostics.inference_data import env_steps
-from cameo_mcmc.study.reproduce import wilson
 from cameo_mcmc.sampling.tempering import sample_tempered
+from cameo_mcmc.study.reproduce import wilson
 
 
 def solved(model, positions, seed):
@@ -35,12 +35,18 @@ def main():
     ap.add_argument("--seeds", type=int, nargs="+", default=list(range(3026, 3034)))
     ap.add_argument("--model", default="cliff")
     ap.add_argument("--chains", type=int, default=8)
+    ap.add_argument("--level-acceptance", type=float, default=None,
+                    help="also adapt each level's proposal scale in the ladder's rounds (pt-pm only)")
+    ap.add_argument("--no-baselines", action="store_true", help="pt-pm alone")
     args = ap.parse_args()
     model = models.get(args.model)
     opts = dict(model.defaults.get("tempering", {}))
     steps = opts.pop("num_steps")
     T = opts.get("temperature", model.defaults["temperature"])
-    totals = {"pt-pm": [0, 0], "pm": [0, 0], "mcwm": [0, 0]}
+    if args.level_acceptance is not None:
+        opts["level_acceptance"] = args.level_acceptance
+    baselines = () if args.no_baselines else ("pm", "mcwm")
+    totals = {k: [0, 0] for k in ("pt-pm",) + baselines}
     print(f"{args.model}: pt-pm {opts}, {steps} steps; baselines at T = {T}, same env steps per chain")
     for seed in args.seeds:
         t = time.time()
@@ -48,7 +54,10 @@ def main():
                             num_steps=steps, **opts)
         budget = int(env_steps(r.infos).sum()) + r.metadata["adaptation_env_steps"]
         runs = {"pt-pm": (r, time.time() - t)}
-        for kernel in ("pm", "mcwm"):
+        if args.level_acceptance is not None:
+            scales = r.metadata["tempering_adaptation"]["scales"]
+            print(f"seed {seed} adapted level scales {np.round(scales, 2).tolist()}", flush=True)
+        for kernel in baselines:
             t = time.time()
             b = cm.sample_budget(model.algorithm(kernel, temperature=T), jax.random.key(seed),
                                  num_chains=args.chains, budget=budget, segment=500)

@@ -14,6 +14,7 @@ from .kernels.tempering import (
                                 init,
                                 ladder,
                                 pseudo_marginal_replica,
+                                rescale,
                                 retemper,
                                 tempered,
 )
@@ -22,5 +23,5 @@ from .sampling.tempering import Adaptation, adapt, sample_tempered
 __all__ = [
     "Adaptation", "Replica", "TemperingInfo", "TemperingState", "adapt", "as_top_level_api", "build_kernel",
     "cameo_replica", "check_betas", "communication_barrier", "equalise", "init", "ladder",
-    "pseudo_marginal_replica", "retemper", "sample_tempered", "tempered",
+    "pseudo_marginal_replica", "rescale", "retemper", "sample_tempered", "tempered",
 ]

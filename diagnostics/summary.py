@@ -9,6 +9,7 @@ its bulk or tail ESS is below 100 per chain.
 from __future__ import annotations
 
 import contextlib
+import json
 import logging
 import warnings
 
@@ -125,18 +126,23 @@ def moving_target_note(idata: az.InferenceData) -> str:
 def tempering_table(idata: az.InferenceData) -> pd.DataFrame:
     """Per level of a parallel-tempering run (``pt-*`` kernels): beta, the local moves'
     acceptance, the mean return of the level's current point, and the swap rate of the pair
-    (level, level + 1), averaged over chains and draws."""
+    (level, level + 1), averaged over chains and draws; with scales adapted in the ladder's
+    rounds (``--level-acceptance``) also each level's proposal scale (a multiple of sigma)."""
     st = idata.sample_stats
     if "swap_rate" not in st:
         return pd.DataFrame()
     betas = np.asarray(st["level"].values, float)
     swap = st["swap_rate"].mean(("chain", "draw")).values
-    return pd.DataFrame({
+    table = pd.DataFrame({
         "beta": betas,
         "local acceptance": st["level_acceptance_rate"].mean(("chain", "draw")).values,
         "mean return": st["level_mean_return"].mean(("chain", "draw")).values,
         "swap rate to next": np.append(swap, np.nan),
     }, index=pd.Index(range(len(betas)), name="level"))
+    adapted = json.loads(idata.posterior.attrs.get("tempering_adaptation", "{}"))
+    if adapted.get("level_acceptance") is not None and len(adapted.get("scales", [])) == len(betas):
+        table["scale"] = adapted["scales"]
+    return table
 
 
 def round_trips(idata: az.InferenceData) -> np.ndarray:

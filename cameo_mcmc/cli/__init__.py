@@ -87,6 +87,9 @@ def _run_parser(sub) -> None:
                           "(default: the model's)")
     run.add_argument("--adapt-rounds", dest="rounds", type=int, default=None,
                      help="pt-*: preliminary rounds that adapt the ladder (default: the model's)")
+    run.add_argument("--level-acceptance", dest="level_acceptance", type=float, default=None,
+                     help="pt-*: also adapt each level's proposal scale in those rounds toward this "
+                          "local-move acceptance, e.g. 0.25; frozen for the retained draws (default: off)")
     run.add_argument("--chains", type=int, default=4, help="number of chains (default 4)")
     run.add_argument("--steps", type=int, default=None,
                      help="MH steps per chain (default: the model's, e.g. 200 for cartpole)")

@@ -14,7 +14,7 @@ from cameo_mcmc.diagnostics.summary import round_trips, tempering_table
 from cameo_mcmc.kernels.tempering import tempered
 from cameo_mcmc.sampling.tempering import sample_tempered
 
-TEMPERING_FLAGS = ("num_levels", "reference", "rounds")
+TEMPERING_FLAGS = ("num_levels", "reference", "rounds", "level_acceptance")
 
 
 HYPER_FLAGS = ("sigma", "temperature", "num_episodes", "gamma", "mu", "evaluation", "freeze_after",
@@ -178,7 +178,7 @@ def sample_tempered_model(model, kernel, hyper, chains, steps, seed, progress, c
         opts["reference"] = None
     try:  # validate every option before the adaptation runs
         kw = {**opts, **hyper}
-        tempered(model, kernel[3:], **{k: v for k, v in kw.items() if k != "rounds"})
+        tempered(model, kernel[3:], **{k: v for k, v in kw.items() if k not in ("rounds", "level_acceptance")})
     except (ValueError, TypeError) as e:
         raise CLIError(str(e)) from None
     result = sample_tempered(model, jax.random.key(seed), kernel=kernel[3:], num_chains=chains,
@@ -201,6 +201,9 @@ def validate(model, kernel: str, hyper: dict) -> None:
         given = kernel_hyper(model, kernel, hyper)
         if kernel.startswith("pt-"):
             given.pop("rounds", None)
+            la = given.pop("level_acceptance", None)
+            if la is not None and not 0 < la < 1:
+                raise ValueError(f"--level-acceptance must be in (0, 1), got {la}")
         model.algorithm(kernel, **given)
     except ValueError as e:
         raise CLIError(str(e)) from None

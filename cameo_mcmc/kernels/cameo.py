@@ -331,15 +331,15 @@ def _info(ev: Evaluation, accepted, p_accept, nonfinite, log_prior, new_log_prio
 
 
 def build_kernel(config: CAMEOConfig):
-    """``kernel(rng_key, state, logprior_fn, inverse_temperature=1.0) -> (state, info)``.
+    """``kernel(rng_key, state, logprior_fn, inverse_temperature=1.0, scale=1.0) -> (state, info)``.
 
     ``inverse_temperature`` beta tempers the utility: U = exp(beta R / T) (the temperature
     T / beta), what a parallel-tempering level runs (``cameo_mcmc.tempering``); beta = 1 is
-    the kernel above, bit for bit."""
+    the kernel above, bit for bit. ``scale`` multiplies sigma_p (a tempering level's own scale)."""
     evaluate = EVALUATION_STRATEGIES[config.evaluation]
 
     def kernel(rng_key: Array, state: CAMEOState, logprior_fn,
-               inverse_temperature: Array | float = 1.0) -> tuple[CAMEOState, CAMEOInfo]:
+               inverse_temperature: Array | float = 1.0, scale: Array | float = 1.0) -> tuple[CAMEOState, CAMEOInfo]:
         """Algorithm 2: propose, evaluate both points, accept, train Phi."""
         rng_key = as_key(rng_key)
         key_proposal, key_accept = jax.random.split(rng_key, 2)
@@ -347,7 +347,7 @@ def build_kernel(config: CAMEOConfig):
         temperature = config.temperature / inverse_temperature
         theta = state.position
 
-        new_theta = theta + normal_step(config.sigma)(key_proposal, theta)
+        new_theta = theta + normal_step(config.sigma * scale)(key_proposal, theta)
         new_log_prior = jnp.asarray(logprior_fn(new_theta), jnp.float32)
         stored = None if config.refresh_current else state.trajectories
         ev = evaluate(config, keys_estimate, theta, new_theta, stored, state.curiosity, temperature)

@@ -72,7 +72,8 @@ def _tempered_log_mean_exp(terms: Array, beta: Array | float) -> Array:
 class Replica(NamedTuple):
     """What the tempering wrapper needs of a kernel, at inverse temperature ``beta``.
 
-    ``init(position, key, beta) -> state``; ``step(key, state, beta) -> (state, info)``;
+    ``init(position, key, beta) -> state``; ``step(key, state, beta, scale) -> (state, info)``
+    (``scale`` multiplies the kernel's proposal sd: the level's, from ``TemperingState.scales``);
     ``log_density(moving, resident, beta)``: the log extended target at a level of the
     replica ``moving`` if it came to the level whose present state is ``resident`` (whose
     level-bound parts, e.g. Phi, it would use); ``settle(moving, resident, beta)``: the
@@ -94,6 +95,7 @@ class TemperingState(NamedTuple):
     phase: Array  # [K] int32 per replica id: 0, 1 (seen beta_1), 2 (then seen beta_K)
     round_trips: Array  # [K] int32 per replica id: beta_1 -> beta_K -> beta_1 tours
     step: Array  # int32, steps taken (its parity picks the swap pairs)
+    scales: Array  # [K] each level's proposal scale as a multiple of sigma (1 unless adapted)
 
 
 class TemperingInfo(NamedTuple):
@@ -134,7 +136,7 @@ def build_kernel(replica: Replica) -> Callable:
         betas = state.betas
         K = betas.shape[0]
         keys, key_swap = _level_keys(as_key(rng_key), K)
-        replicas, infos = jax.vmap(replica.step)(keys, state.replicas, betas)
+        replicas, infos = jax.vmap(replica.step)(keys, state.replicas, betas, state.scales)
 
         if K > 1:
             take = lambda tree, i: jax.tree.map(lambda x: x[i], tree)  # noqa: E731
@@ -170,7 +172,7 @@ def build_kernel(replica: Replica) -> Callable:
         new_state = TemperingState(
             position=jax.tree.map(lambda x: x[K - 1], replicas.position),
             replicas=replicas, betas=betas, index=index, phase=phase, round_trips=trips,
-            step=state.step + 1)
+            step=state.step + 1, scales=state.scales)
         info = TemperingInfo(
             *core(cold_info)._replace(env_steps=jnp.sum(infos.env_steps).astype(jnp.int32)),
             cold=cold_info, level_acceptance_rate=infos.acceptance_rate, swap_rate=rate,
@@ -190,7 +192,7 @@ def init(replica: Replica, positions: ArrayTree, rng_key: Array, betas: Array) -
     return TemperingState(
         position=jax.tree.map(lambda x: x[K - 1], positions), replicas=replicas, betas=betas,
         index=jnp.arange(K, dtype=jnp.int32), phase=jnp.zeros(K, jnp.int32),
-        round_trips=jnp.zeros(K, jnp.int32), step=jnp.int32(0))
+        round_trips=jnp.zeros(K, jnp.int32), step=jnp.int32(0), scales=jnp.ones(K, jnp.float32))
 
 
 def check_betas(betas: Any) -> np.ndarray:
@@ -266,8 +268,8 @@ def pseudo_marginal_replica(
     def init_fn(position, key, beta):
         return _pm_init(position, key, estimator(beta), level_prior(beta), has_aux=True)
 
-    def step_fn(key, state, beta):
-        state, info = kernel(key, state, estimator(beta), level_prior(beta), sigma)
+    def step_fn(key, state, beta, scale=1.0):
+        state, info = kernel(key, state, estimator(beta), level_prior(beta), sigma * scale)
         return state, strip(info)
 
     def log_density(moving, resident, beta):
@@ -329,8 +331,8 @@ def cameo_replica(config, logprior_fn: Callable, reference_fn: Callable | None =
     def init_fn(position, key, beta):
         return _cameo_init(config, position, key, level_prior(beta))
 
-    def step_fn(key, state, beta):
-        return kernel(key, state, level_prior(beta), beta)
+    def step_fn(key, state, beta, scale=1.0):
+        return kernel(key, state, level_prior(beta), beta, scale)
 
     def log_density(moving, resident, beta):
         _, _, R = _cameo_score(config, resident.curiosity, moving.trajectories)
@@ -457,3 +459,13 @@ def retemper(algorithm, state: TemperingState, betas: Any) -> TemperingState:
         return st._replace(replicas=reps, betas=b)
 
     return jax.vmap(one)(state)
+
+
+def rescale(state: TemperingState, scales: Any) -> TemperingState:
+    """The chains' states (leading [chain] axis) with each level's proposal scale set to
+    ``scales [K]`` (multiples of sigma, > 0), the same for every chain. The kernel never
+    changes them: a fixed scale per level is a fixed kernel."""
+    s = np.asarray(scales, np.float64).reshape(-1)
+    if s.shape[0] != state.scales.shape[-1] or not np.all(np.isfinite(s)) or not np.all(s > 0):
+        raise ValueError(f"scales must be {state.scales.shape[-1]} finite numbers > 0, got {scales!r}")
+    return state._replace(scales=jnp.broadcast_to(jnp.asarray(s, jnp.float32), state.scales.shape))

@@ -12,8 +12,7 @@ import numpy as np
 import pytest
 
 import cameo_mcmc as cm
-from cameo_mcmc import diagnostics
-from cameo_mcmc import models
+from cameo_mcmc import diagnostics, models
 from cameo_mcmc import tempering as pt
 from cameo_mcmc.cli import main
 
@@ -102,6 +101,8 @@ CLI = [
     ("CAMEO flag on pm", RUN + ["--kernel", "pm", "--mu", "0.5"], "CAMEO option"),
     ("tempering flag on pm", RUN + ["--kernel", "pm", "--levels", "4"], "parallel-tempering option"),
     ("levels 0", RUN + ["--kernel", "pt-pm", "--levels", "0"], "--levels"),
+    ("level acceptance on pm", RUN + ["--kernel", "pm", "--level-acceptance", "0.25"], "parallel-tempering option"),
+    ("level acceptance 1.5", RUN + ["--kernel", "pt-pm", "--level-acceptance", "1.5"], "--level-acceptance"),
     ("pit on cartpole", ["run", "cartpole", "--pit", "restart", "--no-progress"], "grid option"),
     ("bad prior", RUN + ["--prior", "box:0"], "prior"),
     ("negative seed", RUN + ["--seed", "-1"], "--seed"),

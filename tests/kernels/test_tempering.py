@@ -78,16 +78,19 @@ def test_bimodal_target_exact_where_a_single_pm_chain_is_stuck():
 def test_one_level_is_the_wrapped_kernel_step_for_step():
     """betas = [1]: the wrapper's chain is the pseudo-marginal chain of log U = log-mean-exp
     of the same terms, under the same keys (fails if the cold level's key is not the step's
-    key, or if the tempered estimate at beta = 1 is not the wrapped estimator's)."""
+    key, or if the tempered estimate at beta = 1 is not the wrapped estimator's). Up to float32
+    rounding: the level's proposal sd is sigma times its scale (1 here), a product the plain
+    kernel does not compute, so the two programs may round a position 1 ulp apart."""
     algo = pt.as_top_level_api(_log_terms, 0.8, [1.0], logprior_fn=_log_prior)
     plain = pseudo_marginal(lambda k, x: jax.nn.logsumexp(_log_terms(k, x)) - jnp.log(4.0), 0.8,
                             logprior_fn=_log_prior)
     x0 = jnp.zeros((3, 1))
     a = cm.sample(algo, jax.random.key(5), num_chains=3, num_steps=200, initial_positions=x0, progress=False)
     b = cm.sample(plain, jax.random.key(5), num_chains=3, num_steps=200, initial_positions=x0, progress=False)
-    np.testing.assert_array_equal(np.asarray(a.positions), np.asarray(b.positions))
-    np.testing.assert_array_equal(np.asarray(a.infos.cold.proposal_log_estimate),
-                                  np.asarray(b.infos.proposal_log_estimate))
+    np.testing.assert_array_equal(np.asarray(a.infos.is_accepted), np.asarray(b.infos.is_accepted))
+    np.testing.assert_allclose(np.asarray(a.positions), np.asarray(b.positions), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(a.infos.cold.proposal_log_estimate),
+                               np.asarray(b.infos.proposal_log_estimate), rtol=1e-5, atol=1e-5)
 
 
 @pytest.mark.parametrize("kernel", ["pm", pytest.param("mcwm", marks=pytest.mark.slow),
@@ -95,14 +98,15 @@ def test_one_level_is_the_wrapped_kernel_step_for_step():
 def test_one_level_model_kernels_match_the_plain_kernels(kernel):
     """pt-pm / pt-mcwm / pt-cameo with one level reproduce pm / mcwm / cameo on the cliff,
     positions and env steps, step for step (curiosity on for cameo): the tempered kernels
-    are the plain ones at beta = 1, not copies that drift."""
+    are the plain ones at beta = 1, not copies that drift (up to the float32 rounding of the
+    level's sd, sigma times its scale 1)."""
     model = models.get("cliff")
     hyper = {"num_episodes": 4}
     a = cm.sample(pt.tempered(model, kernel, betas=[1.0], **hyper), jax.random.key(3), num_chains=2,
                   num_steps=15, progress=False)
     b = cm.sample(model.algorithm(kernel, **hyper), jax.random.key(3), num_chains=2, num_steps=15,
                   progress=False)
-    np.testing.assert_array_equal(np.asarray(a.positions), np.asarray(b.positions))
+    np.testing.assert_allclose(np.asarray(a.positions), np.asarray(b.positions), rtol=1e-5, atol=1e-6)
     from cameo_mcmc.diagnostics.inference_data import env_steps
 
     np.testing.assert_array_equal(env_steps(a.infos), env_steps(b.infos))
@@ -210,3 +214,56 @@ def test_pt_cameo_keeps_phi_with_its_level():
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-7)
     rate = np.asarray(res.infos.swap_rate)
     assert np.isfinite(rate).all() and (rate >= 0).all() and (rate <= 1).all()
+
+
+def test_level_scales_keep_the_target_and_scale_the_moves():
+    """Per-level proposal scales (``rescale``; what ``adapt(level_acceptance=...)`` sets) leave
+    every level's target alone: with the hot levels' moves 3x wider and the cold one's 0.5x,
+    the cold replicas still match the bimodal target's moments (MCSE z-tests), and a level's
+    local acceptance falls as its scale grows. Fails if a level used another level's scale, or
+    a scale entered the acceptance ratio."""
+    betas = np.array([0.01, 0.03, 0.1, 0.3, 0.6, 1.0])
+    C, S, burn = 16, 3000, 500
+    algo = pt.as_top_level_api(_log_terms, 1.0, betas, logprior_fn=_log_prior)
+    x0 = jnp.full((C, 1), -MODES)
+    scales = np.array([3.0, 3.0, 3.0, 1.0, 1.0, 0.5])
+    start = pt.rescale(jax.vmap(algo.init)(x0, jax.random.split(jax.random.key(2), C)), scales)
+    res = cm.sample(algo, jax.random.key(3), num_chains=C, num_steps=S, initial_state=start, progress=False)
+    np.testing.assert_array_equal(np.asarray(res.final_state.scales), np.broadcast_to(scales, (C, 6)))
+    x = np.asarray(res.positions)[:, burn:, 0]
+    truth = _truth()
+    for name, draws in (("x", x), ("x2", x**2), ("right", (x > 0).astype(float))):
+        z = _z(draws, truth[name])
+        assert abs(z) < 4.0, (name, draws.mean(), truth[name], z)
+    plain = cm.sample(algo, jax.random.key(3), num_chains=C, num_steps=300, initial_positions=x0, progress=False)
+    acc_scaled = np.asarray(res.infos.level_acceptance_rate).mean(axis=(0, 1))
+    acc_plain = np.asarray(plain.infos.level_acceptance_rate).mean(axis=(0, 1))
+    assert acc_scaled[-1] > acc_plain[-1] and np.all(acc_scaled[:3] < acc_plain[:3]), (acc_scaled, acc_plain)
+    with pytest.raises(ValueError, match="scales"):
+        pt.rescale(start, [1.0, 2.0])
+
+
+def test_adapt_moves_each_level_scale_toward_the_target_acceptance():
+    """``adapt(level_acceptance=A)``: after a round, a level whose acceptance was above A has a
+    larger scale, one below A a smaller, by ``scale_update``'s rule, and the state handed to
+    the sampling run carries them. Fails on a flipped sign, scales attached to the wrong
+    levels, or scales left out of the state (they would silently reset to 1)."""
+    from cameo_mcmc.sampling.tempering import scale_update
+
+    model = models.get("cliff")
+    a = pt.adapt(model, jax.random.key(0), kernel="pm", num_chains=2, num_levels=4, rounds=2,
+                 num_steps=5, num_episodes=4, level_acceptance=0.3)
+    first, second = a.history
+    np.testing.assert_allclose(first["scales"], 1.0)
+    want = scale_update(first["scales"], first["acceptance"], 0.3)
+    np.testing.assert_allclose(second["scales"], want, rtol=1e-6)
+    acc = np.asarray(first["acceptance"])
+    assert np.all((np.asarray(want) > 1) == (acc > 0.3))
+    np.testing.assert_allclose(a.scales, scale_update(want, second["acceptance"], 0.3), rtol=1e-6)
+    np.testing.assert_allclose(np.asarray(a.state.scales), np.broadcast_to(a.scales, (2, 4)), rtol=1e-6)
+    plain = pt.adapt(model, jax.random.key(0), kernel="pm", num_chains=2, num_levels=4, rounds=1,
+                     num_steps=5, num_episodes=4)
+    np.testing.assert_array_equal(plain.scales, 1.0)
+    with pytest.raises(ValueError, match="level_acceptance"):
+        pt.adapt(model, jax.random.key(0), kernel="pm", num_chains=2, num_levels=4, rounds=1,
+                 num_steps=5, num_episodes=4, level_acceptance=1.5)
