@@ -204,7 +204,8 @@ def compilation_cache() -> str | None:
     compilation cache (keyed by the program, the jax and XLA versions and flags, so never
     stale): a second run of a job skips most of its compilations (docs/benchmarks.md). The
     folder is ``$JAX_COMPILATION_CACHE_DIR`` where set (empty: no cache; jax reads it itself),
-    else ``$XDG_CACHE_HOME/cameo-mcmc/jax`` (``~/.cache/cameo-mcmc/jax``). Returns the folder."""
+    else ``$XDG_CACHE_HOME/cameo-mcmc/jax`` (``~/.cache/cameo-mcmc/jax``), none where that folder
+    cannot be made. Returns the folder."""
     if "JAX_COMPILATION_CACHE_DIR" in os.environ:
         return os.environ["JAX_COMPILATION_CACHE_DIR"] or None
     import jax
@@ -213,6 +214,10 @@ def compilation_cache() -> str | None:
         return jax.config.jax_compilation_cache_dir
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     path = os.path.join(base, "cameo-mcmc", "jax")
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError:  # an unwritable cache folder: run without the cache, as before it existed
+        return None
     jax.config.update("jax_compilation_cache_dir", path)
     return path
 

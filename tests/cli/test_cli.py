@@ -202,5 +202,10 @@ def test_compilation_cache_folder(monkeypatch, tmp_path):
         jax.config.update("jax_compilation_cache_dir", None)
         assert compilation_cache() == str(tmp_path / "cameo-mcmc" / "jax")
         assert jax.config.jax_compilation_cache_dir == str(tmp_path / "cameo-mcmc" / "jax")
+        jax.config.update("jax_compilation_cache_dir", None)
+        blocked = tmp_path / "file"
+        blocked.write_text("")  # a file where the folder would go: no cache, no error per compile
+        monkeypatch.setenv("XDG_CACHE_HOME", str(blocked))
+        assert compilation_cache() is None and jax.config.jax_compilation_cache_dir is None
     finally:
         jax.config.update("jax_compilation_cache_dir", before)
