@@ -12,7 +12,7 @@ from cameo_mcmc.diagnostics import load, moving_target_note, summary_table, to_i
 from cameo_mcmc.diagnostics.report import chain_finals, goal_paths_table
 from cameo_mcmc.diagnostics.summary import round_trips, tempering_table
 from cameo_mcmc.kernels.tempering import tempered
-from cameo_mcmc.sampling.tempering import sample_tempered
+from cameo_mcmc.sampling.tempering import check_level_acceptance, sample_tempered
 
 TEMPERING_FLAGS = ("num_levels", "reference", "rounds", "level_acceptance")
 
@@ -201,9 +201,7 @@ def validate(model, kernel: str, hyper: dict) -> None:
         given = kernel_hyper(model, kernel, hyper)
         if kernel.startswith("pt-"):
             given.pop("rounds", None)
-            la = given.pop("level_acceptance", None)
-            if la is not None and not 0 < la < 1:
-                raise ValueError(f"--level-acceptance must be in (0, 1), got {la}")
+            check_level_acceptance(given.pop("level_acceptance", None), "--level-acceptance")
         model.algorithm(kernel, **given)
     except ValueError as e:
         raise CLIError(str(e)) from None

@@ -28,11 +28,18 @@ class Adaptation(NamedTuple):
 SCALE_BOUNDS = (0.05, 20.0)  # an adapted level scale stays within these multiples of sigma
 
 
+def check_level_acceptance(value: Any, name: str = "level_acceptance") -> None:
+    """``adapt``'s target acceptance for the level scales: None (off) or a number in (0, 1)."""
+    if value is not None and not (isinstance(value, (int, float)) and not isinstance(value, bool)
+                                  and 0 < value < 1):
+        raise ValueError(f"{name} must be a number in (0, 1) or None, got {value!r}")
+
+
 def scale_update(scales: Any, acceptance: Any, target: float) -> np.ndarray:
-    """One round's Robbins-Monro-style step on each level's log scale: log s_k += 2 (a_k -
-    target), a_k the level's mean MH acceptance probability over the round's steps and
-    chains (pooled), bounded to ``SCALE_BOUNDS``. Too few acceptances shrink a level's moves,
-    too many grow them."""
+    """One round's fixed-gain step on each level's log scale: log s_k += 2 (a_k - target),
+    a_k the level's mean MH acceptance probability over the round's steps and chains
+    (pooled), bounded to ``SCALE_BOUNDS``. Too few acceptances shrink a level's moves, too
+    many grow them; the few rounds of the ladder's adaptation are all the steps it takes."""
     s = np.asarray(scales, np.float64) * np.exp(2.0 * (np.asarray(acceptance, np.float64) - target))
     return np.clip(s, *SCALE_BOUNDS)
 
@@ -50,10 +57,7 @@ def adapt(model, rng_key: Array, *, kernel: str = "pm", num_chains: int, num_lev
     ``initial_state=a.state`` (which carries ``a.scales``): a fixed ladder and fixed scales,
     a fixed kernel on a fixed target."""
     b = check_betas(ladder(num_levels, min_beta) if betas is None else betas)
-    if level_acceptance is not None and not (isinstance(level_acceptance, (int, float))
-                                             and not isinstance(level_acceptance, bool)
-                                             and 0 < level_acceptance < 1):
-        raise ValueError(f"level_acceptance must be a number in (0, 1) or None, got {level_acceptance!r}")
+    check_level_acceptance(level_acceptance)
     algo = tempered(model, kernel, betas=b, reference=reference, **hyper)
     state, spent, history, seg = None, 0, [], 0
     rej, lam, scales = np.zeros(len(b) - 1), 0.0, np.ones(len(b))
