@@ -8,7 +8,12 @@ for CAMEO, ``curiosity_error``; with ``evaluation_episodes`` also ``eval_mean_re
 ``sample_stats``: ``acceptance_rate``, ``is_accepted``, ``log_prior``, ``is_nonfinite``,
 ``env_steps``, ``proposal_mean_return`` (the return of each new theta, the paper's Fig. 1)
 and for CAMEO ``bootstrap_ess``, ``used_fallback``, ``curiosity_loss``,
-``curiosity_nonfinite``, ``proposal_curiosity_error``.
+``curiosity_nonfinite``, ``proposal_curiosity_error``, ``curiosity_weight``.
+CAMEO's exploration phase (the steps with a curiosity weight w > 0 before it is annealed to 0)
+is warmup: its draws are in ArviZ's ``warmup_posterior`` / ``warmup_sample_stats`` groups,
+the retained draws (w = 0, the task's own target) in ``posterior`` / ``sample_stats``, so
+every diagnostic describes the retained draws; ``attrs["exploration_steps"]`` is its length and
+its env steps count in ``attrs["adaptation_env_steps"]``.
 ``attrs``: model, kernel, hyperparameters (JSON), seed, package versions, whether the
 target moved (CAMEO with a learning curiosity network), and what a warmup or a tempering
 ladder adaptation adapted, with its final values and env steps.
@@ -31,7 +36,7 @@ from cameo_mcmc.kernels.base import core, kept
 EPISODE_SCALARS = ("mean_return", "mean_length", "curiosity_error")
 # Per-step fields of a kernel's info kept in sample_stats where the kernel has them
 KERNEL_STATS = ("current_nonfinite", "bootstrap_ess", "used_fallback", "curiosity_loss",
-                "curiosity_nonfinite", "curiosity_trained", "curiosity_reset")
+                "curiosity_nonfinite", "curiosity_trained", "curiosity_reset", "curiosity_weight")
 
 PACKAGES = ("cameo-mcmc", "jax", "jaxlib", "blackjax", "numpyro", "arviz", "gymnasium", "optax", "numpy")
 
@@ -121,10 +126,20 @@ def to_inference_data(result, model=None, *, seed: int | None = None) -> az.Infe
 
     coords["param"] = (model.policy.param_names() if model is not None
                        else [f"theta_{j}" for j in range(theta.shape[-1])])
+    explore = exploration_steps(info, K)
+    if 0 < explore < K:  # the exploration phase is warmup: kept in ArviZ's warmup groups
+        posterior, warmup_posterior = _split(posterior, explore)
+        stats, warmup_stats = _split(stats, explore)
+        groups = dict(warmup_posterior=warmup_posterior, warmup_sample_stats=warmup_stats, save_warmup=True)
+    else:
+        groups = {}
     with warnings.catch_warnings():  # [chain, draw] by construction: ArviZ's shape guess is moot
         warnings.filterwarnings("ignore", message="More chains", category=UserWarning)
-        idata = az.from_dict(posterior=posterior, sample_stats=stats, coords=coords, dims=dims)
-    moving = kernel in ("cameo", "pt-cameo") and hyper.get("curiosity") is not None
+        idata = az.from_dict(posterior=posterior, sample_stats=stats, coords=coords, dims=dims, **groups)
+    if groups:  # ArviZ numbers each group's draws from 0: the warmup's stay 0..E-1, the retained E..K-1
+        idata.posterior = idata.posterior.assign_coords(draw=np.arange(explore, K))
+        idata.sample_stats = idata.sample_stats.assign_coords(draw=np.arange(explore, K))
+    moving = kernel in ("cameo", "pt-cameo") and hyper.get("curiosity") is not None and explore >= K
     attrs = {
         "model": getattr(model, "name", meta.get("model") or "custom"),
         "model_options": json.dumps(jsonable(getattr(model, "options", {})), sort_keys=True),
@@ -143,12 +158,32 @@ def to_inference_data(result, model=None, *, seed: int | None = None) -> az.Infe
     if "warmup" in meta:  # what warmup adapted and its final values (sampling.warmup)
         attrs["warmup"] = json.dumps(jsonable(meta["warmup"]), sort_keys=True)
         attrs["adaptation_env_steps"] = int(meta.get("adaptation_env_steps", 0))
+    if groups:  # the exploration phase: its draws and env steps are not the retained ones
+        attrs["exploration_steps"] = int(explore)
+        attrs["adaptation_env_steps"] = int(attrs.get("adaptation_env_steps", 0)) + int(
+            idata.warmup_sample_stats["env_steps"].values.sum())
     if "tempering_adaptation" in meta:
         attrs["tempering_adaptation"] = json.dumps(jsonable(meta["tempering_adaptation"]), sort_keys=True)
         attrs["adaptation_env_steps"] = int(meta.get("adaptation_env_steps", 0))
     for group in ("posterior", "sample_stats"):
         idata[group].attrs.update(attrs)
     return idata
+
+
+def exploration_steps(info, num_draws: int) -> int:
+    """E: the draws before E were made with a curiosity weight w > 0 (CAMEO's exploration
+    phase), every draw from E on with w = 0. 0 without a curiosity weight; ``num_draws`` when
+    the weight never reached 0 (the paper's always-on curiosity)."""
+    w = getattr(info, "curiosity_weight", None)
+    if w is None:
+        return 0
+    on = np.nonzero(np.any(np.asarray(w) > 0, axis=0))[0]
+    return int(on[-1]) + 1 if len(on) else 0
+
+
+def _split(group: dict, at: int) -> tuple[dict, dict]:
+    """(draws from ``at`` on, draws before ``at``) of each ``[chain, draw, ...]`` array."""
+    return {k: v[:, at:] for k, v in group.items()}, {k: v[:, :at] for k, v in group.items()}
 
 
 def save(idata: az.InferenceData, path: str | os.PathLike) -> str:

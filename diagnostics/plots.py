@@ -42,9 +42,29 @@ def _density(ax, values: np.ndarray, name: str) -> None:
     ax.set_yticks([])
 
 
+def with_exploration(idata, group: str, name: str) -> tuple[np.ndarray, np.ndarray, int]:
+    """(steps, values [chain, step], E) of ``name`` over the whole run: CAMEO's exploration
+    phase (the ``warmup_`` group, steps 0..E-1) then the retained draws; E = 0 without one."""
+    post = idata[group]
+    warm = f"warmup_{group}"
+    if warm in idata.groups() and name in idata[warm]:
+        w = idata[warm][name].values
+        return (np.concatenate([idata[warm].draw.values, post.draw.values]),
+                np.concatenate([w, post[name].values], axis=1), w.shape[1])
+    return post.draw.values, post[name].values, 0
+
+
+def _mark_exploration(ax, explore: int) -> None:
+    if explore:
+        ax.axvspan(0, explore, color="0.9", zorder=0)
+        ax.axvline(explore, color="0.4", lw=0.8, ls="--")
+
+
 def trace(idata, var_names=None):
     """The trace of the per-draw scalars (chains in colour) and a histogram of each: drawn for
-    any chains (one draw, one chain, constant or non-finite values say so in the panel)."""
+    any chains (one draw, one chain, constant or non-finite values say so in the panel). CAMEO's
+    exploration phase is drawn shaded before the retained draws; the histograms are the
+    retained draws'."""
     names = var_names or [n for n in scalar_names(idata) if not n.startswith("eval_solved")][:4]
     fig, axes = plt.subplots(max(1, len(names)), 2, figsize=(10, 2.2 * max(1, len(names))),
                              squeeze=False, gridspec_kw={"width_ratios": [1, 2.2]})
@@ -52,9 +72,12 @@ def trace(idata, var_names=None):
         values = np.asarray(idata.posterior[name].values, np.float64)
         _density(left, values, name)
         left.set_title(name, fontsize=9)
-        for c, row in enumerate(values):
-            right.plot(np.arange(row.shape[0]), row, lw=0.8, color=f"C{c % 10}")
-        right.set_title(name, fontsize=9)
+        steps, whole, explore = with_exploration(idata, "posterior", name)
+        _mark_exploration(right, explore)
+        for c, row in enumerate(np.asarray(whole, np.float64)):
+            right.plot(steps, row, lw=0.8, color=f"C{c % 10}")
+        right.set_title(name + (f" (shaded: exploration phase, steps 0-{explore - 1})" if explore else ""),
+                        fontsize=9)
     fig.tight_layout()
     return fig
 
@@ -84,27 +107,31 @@ def autocorrelation(idata, var_names=None, max_lag=100):
 def chain_curves(idata):
     """Paper Figs. 1 and 3: the return of every new theta (proposal), the current policy's
     return, the count of retained theta over steps and, for CAMEO, the prediction error."""
-    post, stats = idata.posterior, idata.sample_stats
+    post = idata.posterior
     has_err = "curiosity_error" in post
     nrows = 2 + has_err
     fig, axes = plt.subplots(nrows, 1, figsize=(10, 2.6 * nrows), sharex=True)
-    steps = post.draw.values
+    steps, proposals, explore = with_exploration(idata, "sample_stats", "proposal_mean_return")
+    current = with_exploration(idata, "posterior", "mean_return")[1]
+    accepted = with_exploration(idata, "sample_stats", "is_accepted")[1]
+    error = with_exploration(idata, "posterior", "curiosity_error")[1] if has_err else None
+    for ax in axes:
+        _mark_exploration(ax, explore)
     for c in post.chain.values:
-        axes[0].plot(steps, stats["proposal_mean_return"].sel(chain=c), ".", ms=2, alpha=0.35,
-                     color=f"C{c % 10}")
-        axes[0].plot(steps, post["mean_return"].sel(chain=c), lw=1.2, color=f"C{c % 10}",
-                     label=f"chain {c}")
-        axes[1].plot(steps, np.cumsum(stats["is_accepted"].sel(chain=c).values), color=f"C{c % 10}")
+        axes[0].plot(steps, proposals[c], ".", ms=2, alpha=0.35, color=f"C{c % 10}")
+        axes[0].plot(steps, current[c], lw=1.2, color=f"C{c % 10}", label=f"chain {c}")
+        axes[1].plot(steps, np.cumsum(accepted[c]), color=f"C{c % 10}")
         if has_err:
-            axes[2].plot(steps, post["curiosity_error"].sel(chain=c), lw=1, color=f"C{c % 10}")
+            axes[2].plot(steps, error[c], lw=1, color=f"C{c % 10}")
     axes[0].set_ylabel("mean return")
     axes[0].set_title("return of every new theta (dots) and of the current policy (lines)")
     axes[0].legend(loc="lower right", fontsize=7, ncol=4)
     axes[1].set_ylabel("retained theta")
     axes[1].set_title("count of retained (accepted) theta over steps")
     if has_err:
-        axes[2].set_ylabel("prediction error L")
-        axes[2].set_title("curiosity prediction error of the current policy")
+        axes[2].set_ylabel("curiosity term")
+        axes[2].set_title("curiosity term of the current policy (Phi's error L, or the novelty bonus B)"
+                          + (f"; shaded: the exploration phase (steps 0-{explore - 1})" if explore else ""))
     axes[-1].set_xlabel("MH step")
     fig.tight_layout()
     return fig

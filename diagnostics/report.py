@@ -38,10 +38,18 @@ def model_from_idata(idata):
     return models.get(name, **options)
 
 
+def default_burn_in(idata) -> float:
+    """The fraction of the posterior's draws discarded before the retained policies: none after
+    CAMEO's exploration phase (that phase was the burn-in), else the first half."""
+    return 0.0 if int(idata.posterior.attrs.get("exploration_steps", 0)) else 0.5
+
+
 def behaviour_summary(idata, model, *, num_episodes: int = 100, max_policies: int = 100,
-                      burn_in: float = 0.5, seed: int = 0) -> dict[str, Any]:
-    """Numbers on the retained policies (accepted points after ``burn_in``): how many, the
-    solved fraction, mean return, cosine similarity, behavioural diversity, risk, paths."""
+                      burn_in: float | None = None, seed: int = 0) -> dict[str, Any]:
+    """Numbers on the retained policies (accepted points after ``burn_in``, default
+    ``default_burn_in``): how many, the solved fraction, mean return, cosine similarity,
+    behavioural diversity, risk, paths."""
+    burn_in = default_burn_in(idata) if burn_in is None else burn_in
     positions = idata.posterior["theta"].values
     accepted = idata.sample_stats["is_accepted"].values
     kept = bh.retained(positions, accepted, burn_in, max_policies)
@@ -295,7 +303,8 @@ def _retained(idata, model, s: dict, num_episodes: int, seed: int) -> list[str]:
     if s["retained"] == 0:
         return parts + ["<p>No accepted point after burn-in: no retained policy to analyse.</p>"]
     parts.append(
-        f"<p>{s['retained_total']} retained (accepted) θ in the second half of the chains; "
+        f"<p>{s['retained_total']} retained (accepted) θ in the "
+        f"{'draws after the exploration phase' if default_burn_in(idata) == 0 else 'second half of the chains'}; "
         f"{s['retained']} analysed with {num_episodes} fresh episodes each. "
         f"Solved (mean return ≥ {model.solved_threshold:g}): <b>{s['solved_fraction']:.0%}</b>; "
         f"mean return {s['mean_return']:.2f}.</p>")
@@ -334,9 +343,9 @@ def _comparison(idata, comparison) -> list[str]:
     kernel = idata.posterior.attrs.get("kernel")
     parts = [f"<h2>{html.escape(str(kernel))} vs MCwM</h2>",
              "<p>Same env-step budget for each kernel.</p>" + _table(comparison_table(comparison))]
-    if kernel in ("cameo", "pt-cameo"):
-        parts.append('<div class="note">CAMEO\'s target moves while its curiosity network '
-                     'trains: its R-hat is that of an adaptive chain.</div>')
+    note = moving_target_note(idata)
+    if note:
+        parts.append(f'<div class="note">{html.escape(note)}</div>')
     return parts
 
 

@@ -112,6 +112,12 @@ def moving_target_note(idata: az.InferenceData) -> str:
     attrs = idata.posterior.attrs
     if attrs.get("kernel") not in ("cameo", "pt-cameo"):
         return ""
+    explore = int(attrs.get("exploration_steps", 0))
+    if explore:
+        return (f"CAMEO explored with its curiosity term for the first {explore} steps (warmup, in the "
+                f"warmup groups, not in these diagnostics); the curiosity weight is 0 from step {explore} "
+                f"on, where the chains are exact pseudo-marginal chains of p(θ) E[exp(G/T)]: R-hat and "
+                f"ESS describe that fixed target.")
     fa = int(attrs.get("freeze_after", -1))
     if not int(attrs.get("target_moves", 0)):
         return "CAMEO without a curiosity network: the target is fixed."

@@ -14,6 +14,7 @@ warnings.filterwarnings("ignore", message="ArviZ is undergoing a major refactor"
 from cameo_mcmc.envs.grids import PIT_MODES
 from cameo_mcmc.episodes.curiosity import AGGREGATIONS
 from cameo_mcmc.episodes.estimators import UTILITIES
+from cameo_mcmc.episodes.novelty import KINDS as NOVELTY_KINDS
 from cameo_mcmc.kernels.registry import EVALUATIONS, KERNELS
 from cameo_mcmc.models import PRESETS
 from cameo_mcmc.portfolios import DISTINCT
@@ -39,7 +40,20 @@ def hyper_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--curiosity-weight", dest="curiosity_weight", type=float, default=None,
                    help="CAMEO: lambda in R = mu G + lambda L (default: the preset's; paper: 1 - mu)")
     p.add_argument("--aggregation", choices=AGGREGATIONS, default=None,
-                   help="CAMEO: how Phi's per-step errors make L")
+                   help="CAMEO with the paper's Phi (--preset paper): how Phi's per-step errors make L")
+    p.add_argument("--curiosity", choices=NOVELTY_KINDS, default=None,
+                   help="CAMEO: the novelty estimator shared by the chains (counts of visited cells or "
+                        "SimHash keys, random network distillation, the paper's forward Phi; default: the "
+                        "model's)")
+    p.add_argument("--explore-steps", dest="explore_steps", type=int, default=None,
+                   help="CAMEO with --curiosity: the exploration phase; the curiosity weight is 0 from this "
+                        "step on and the draws after it are the retained ones (default: the model's fraction "
+                        "of --steps)")
+    p.add_argument("--anneal-steps", dest="anneal_steps", type=int, default=None,
+                   help="CAMEO with --curiosity: the weight falls linearly to 0 over the exploration phase's "
+                        "last this many steps (default: the model's; 0 is a step down)")
+    p.add_argument("--per-chain-curiosity", dest="shared", action="store_const", const=False, default=None,
+                   help="CAMEO with --curiosity: one estimator per chain (default: one shared by the chains)")
     p.add_argument("--correlation", type=float, default=None,
                    help="pm, langevin: rho in [0, 1) of the correlated pseudo-marginal kernel (episodes' action "
                         "uniforms moved by Crank-Nicolson; default: uncorrelated)")

@@ -11,6 +11,7 @@ from cameo_mcmc import models
 from cameo_mcmc.diagnostics import load, moving_target_note, summary_table, to_inference_data
 from cameo_mcmc.diagnostics.report import chain_finals, goal_paths_table
 from cameo_mcmc.diagnostics.summary import round_trips, tempering_table
+from cameo_mcmc.kernels.novelty_cameo import uses_novelty
 from cameo_mcmc.kernels.tempering import tempered
 from cameo_mcmc.sampling.tempering import check_level_acceptance, sample_tempered
 
@@ -18,10 +19,12 @@ TEMPERING_FLAGS = ("num_levels", "reference", "rounds", "level_acceptance")
 
 
 HYPER_FLAGS = ("sigma", "temperature", "num_episodes", "gamma", "mu", "evaluation", "freeze_after",
-               "curiosity_weight", "correlation", "utility", "common_resets", "max_drift")
+               "curiosity_weight", "correlation", "utility", "common_resets", "max_drift", "curiosity",
+               "explore_steps", "anneal_steps", "shared")
 
 
-CAMEO_FLAGS = ("mu", "evaluation", "freeze_after", "curiosity_weight", "aggregation")
+CAMEO_FLAGS = ("mu", "evaluation", "freeze_after", "curiosity_weight", "aggregation", "curiosity",
+               "explore_steps", "anneal_steps", "shared")
 
 
 class CLIError(Exception):
@@ -56,6 +59,9 @@ def kernel_hyper(model, kernel: str, hyper: dict) -> dict:
     hyper = {k: v for k, v in hyper.items() if v is not None}
     base = kernel[3:] if kernel.startswith("pt-") else kernel
     if base == "cameo" and "aggregation" in hyper:
+        if "curiosity" in hyper or uses_novelty(model, {}):
+            raise CLIError("--aggregation is the paper's Phi's (--preset paper), not the novelty estimators' "
+                           "(--curiosity)")
         hyper["curiosity"] = {**(model.defaults.get("curiosity") or {}),
                               "aggregation": hyper.pop("aggregation")}
     for k in CAMEO_FLAGS if base != "cameo" else ():
@@ -76,11 +82,28 @@ def kernel_hyper(model, kernel: str, hyper: dict) -> dict:
     return hyper
 
 
+def fit_exploration(model, kernel: str, hyper: dict, steps: int | None) -> dict:
+    """``--steps`` without ``--explore-steps`` under CAMEO with a novelty estimator: the model's
+    exploration phase (and anneal) scaled to the same fraction of the run."""
+    d = model.defaults
+    given = {k: v for k, v in hyper.items() if v is not None}
+    if kernel != "cameo" or steps is None or "explore_steps" in given or d.get("explore_steps") is None \
+            or not uses_novelty(model, given):
+        return hyper
+    fraction = steps / d["num_steps"]
+    out = {**hyper, "explore_steps": int(round(d["explore_steps"] * fraction))}
+    if "anneal_steps" not in given:
+        out["anneal_steps"] = min(int(round(d.get("anneal_steps", 0) * fraction)), out["explore_steps"])
+    return out
+
+
 def build_algorithm(model, kernel: str, hyper: dict):
     return model.algorithm(kernel, **kernel_hyper(model, kernel, hyper))
 
 
 def total_env_steps(idata) -> int:
+    """Env steps of the retained draws (a warmup or an exploration phase is
+    ``attrs["adaptation_env_steps"]``)."""
     return int(idata.sample_stats["env_steps"].values.sum())
 
 

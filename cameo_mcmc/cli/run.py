@@ -22,6 +22,7 @@ from .common import (
     TEMPERING_FLAGS,
     CLIError,
     check_output_folder,
+    fit_exploration,
     get_model,
     print_summary,
     sample_model,
@@ -68,6 +69,7 @@ def run_command(args: argparse.Namespace) -> int:
     model = get_model(args.model, args.preset, args.prior, args.pit)
     hyper = {k: getattr(args, k) for k in HYPER_FLAGS + ("aggregation",) + TEMPERING_FLAGS}
     kernel = args.kernel or model.defaults.get("kernel", "cameo")
+    hyper = fit_exploration(model, kernel, hyper, args.steps)
     validate(model, kernel, hyper)
     out = args.out or os.path.join("runs", f"{model.name}-{kernel}")
     check_output_folder(out, args.force)
@@ -120,9 +122,11 @@ def compare(idata, model, kernel: str, hyper: dict, args: argparse.Namespace, su
     baselines = ["mcwm"]
     if kernel.startswith("pt-") and kernel != "pt-mcwm":  # the same kernel at one temperature
         baselines.insert(0, kernel[3:])
+    if kernel == "cameo" and int(idata.posterior.attrs.get("exploration_steps", 0)):
+        baselines.insert(0, "pm")  # the same exact chain without the exploration phase
     for base in baselines:
         label = {"mcwm": "MCwM", "pm": "exact PM", "cameo": "CAMEO"}[base]
-        print(f"{label} with the same budget ({budget:,} env steps, ladder adaptation included) "
+        print(f"{label} with the same budget ({budget:,} env steps, adaptation and exploration included) "
               f"for the report's comparison table")
         given = shared if base == "mcwm" else {
             **{k: v for k, v in hyper.items() if k not in TEMPERING_FLAGS}, **shared}

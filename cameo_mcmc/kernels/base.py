@@ -42,6 +42,15 @@ class KernelInfo(NamedTuple):
 CORE_FIELDS = KernelInfo._fields
 
 
+class EpisodeMeans(NamedTuple):
+    """What a point's episodes report (CAMEO's info's ``current_aux`` / ``proposal_aux``)."""
+
+    mean_return: Array  # undiscounted, over the episodes scored (IS estimate for a proposal
+    # under "bootstrap"/"td" without fallback)
+    curiosity_error: Array  # the curiosity term: mean L over the episodes scored, or the novelty bonus B
+    mean_length: Array
+
+
 def core(info: Any) -> KernelInfo:
     """The ``KernelInfo`` part of any of our kernels' infos (a view, no copy)."""
     return KernelInfo(*(getattr(info, f) for f in CORE_FIELDS))
@@ -89,14 +98,29 @@ class PopulationAlgorithm(ModelSamplingAlgorithm):
     ``axis_name`` is the mesh axis of the chains when they are sharded over devices."""
 
     population = True
+    min_chains = MIN_POPULATION  # differential evolution: two halves of at least two chains
+    chain_multiple = 2  # the chains on each device: a multiple of this (the halves by parity)
 
     def _replace(self, **changes):
         r = super()._replace(**changes)
-        return PopulationAlgorithm(r.init, r.step, r.model, r.kernel_name, r.hyperparameters, r.replica)
+        return type(self)(r.init, r.step, r.model, r.kernel_name, r.hyperparameters, r.replica)
+
+
+class SharedStateAlgorithm(PopulationAlgorithm):
+    """A population kernel whose chains move independently given a state they share (CAMEO's
+    shared novelty estimator): any number of chains, on any number of devices."""
+
+    min_chains = 1
+    chain_multiple = 1
 
 
 def is_population(algorithm) -> bool:
     return bool(getattr(algorithm, "population", False))
+
+
+def chain_multiple(algorithm) -> int:
+    """How many chains each device must hold a multiple of (1 for a per-chain kernel)."""
+    return int(getattr(algorithm, "chain_multiple", 1)) if is_population(algorithm) else 1
 
 
 def step_all(algorithm, keys, states, axis_name: str | None = None):

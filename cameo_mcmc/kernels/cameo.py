@@ -59,9 +59,10 @@ from ..episodes.rollout import Trajectories, rollout
 from ..keys import as_key, stream
 from . import hyperparameters as hp
 from .acceptance import metropolis_hastings
-from .base import ModelSamplingAlgorithm, prior_name, with_model
+from .base import EpisodeMeans, ModelSamplingAlgorithm, prior_name, with_model
 from .batching import when_any
 from .hyperparameters import resolve
+from .novelty_cameo import novelty_cameo, uses_novelty
 from .priors import as_log_prior
 from .pseudo_marginal import check_sigma
 
@@ -80,15 +81,6 @@ class CAMEOState(NamedTuple):
     # them (refresh_current=False; tempering's swaps): None otherwise (no dead state)
     curiosity: curiosity_net.CuriosityState | None  # Phi (None when lambda = 0 or no network)
     step: Array  # int32, MH steps taken (for freeze_after)
-
-
-class EpisodeMeans(NamedTuple):
-    """What a point's episodes report (the info's ``current_aux`` / ``proposal_aux``)."""
-
-    mean_return: Array  # undiscounted, over the episodes scored (IS estimate for a proposal
-    # under "bootstrap"/"td" without fallback)
-    curiosity_error: Array  # mean L over the episodes scored
-    mean_length: Array
 
 
 class CAMEOInfo(NamedTuple):
@@ -436,7 +428,12 @@ def configure(model, **hyper: Any) -> tuple[CAMEOConfig, Any, dict]:
 
 
 def cameo(model, **hyper: Any) -> ModelSamplingAlgorithm:
-    """CAMEO (Algorithm 2) as a ``SamplingAlgorithm`` over flat theta.
+    """CAMEO as a ``SamplingAlgorithm`` over flat theta.
+
+    With ``curiosity`` one of ``"counts"``, ``"rnd"``, ``"forward"`` (or an estimator of
+    ``episodes.novelty``; the grids' default preset) it is CAMEO with a novelty term shared by
+    the chains and annealed off before the retained draws: ``novelty_cameo.novelty_cameo``, a
+    population kernel. Otherwise it is the paper's Algorithm 2 below, one Phi per chain inside R:
 
     Hyperparameters (defaults from ``model.defaults``): ``sigma`` (sigma_p), ``mu`` in
     [0, 1], ``temperature`` T > 0, ``num_episodes`` N, ``gamma``; ``curiosity``
@@ -451,6 +448,8 @@ def cameo(model, **hyper: Any) -> ModelSamplingAlgorithm:
     ``curiosity_weight=1`` on the standardised L, exact; ``models.get(name, preset="paper")``
     gives the paper's mu = 0.5 mixing on the box prior.
     """
+    if uses_novelty(model, hyper):
+        return novelty_cameo(model, **hyper)
     config, prior, record = configure(model, **hyper)
     log_prior = as_log_prior(prior)
     kernel = build_kernel(config)

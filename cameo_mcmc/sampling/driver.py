@@ -15,7 +15,7 @@ from blackjax.base import SamplingAlgorithm
 
 from ..envs.base import Array, is_concrete
 from ..episodes.rollout import rollout
-from ..kernels.base import MIN_POPULATION, is_population, step_all
+from ..kernels.base import chain_multiple, is_population, step_all
 from ..kernels.hyperparameters import count
 from ..keys import as_key, stream
 from . import checkpoint as ckpt
@@ -44,8 +44,9 @@ def _check_arguments(algorithm, num_chains, num_steps, evaluation_episodes, chec
     if isinstance(evaluation_episodes, bool) or not isinstance(evaluation_episodes, (int, np.integer)) \
             or evaluation_episodes < 0:
         raise ValueError(f"evaluation_episodes must be an integer >= 0, got {evaluation_episodes!r}")
-    if is_population(algorithm) and (num_chains < MIN_POPULATION or num_chains % 2):
-        raise ValueError(f"num_chains must be even and >= {MIN_POPULATION} for a population kernel "
+    need, multiple = getattr(algorithm, "min_chains", 1), chain_multiple(algorithm)
+    if is_population(algorithm) and (num_chains < need or num_chains % multiple):
+        raise ValueError(f"num_chains must be even and >= {need} for a population kernel "
                          f"({getattr(algorithm, 'kernel_name', 'de')}: two halves of at least two chains), "
                          f"got {num_chains}")
     if evaluation_episodes and getattr(algorithm, "model", None) is None:
@@ -280,7 +281,7 @@ def sample(
     k_eval = stream(rng_key, "evaluation")
     initial_positions = _initial_positions(model, initial_positions, initial_state, k_pos, num_chains)
 
-    devs = chain_devices(devices, num_chains, 2 if is_population(algorithm) else 1)
+    devs = chain_devices(devices, num_chains, chain_multiple(algorithm))
     sharded = len(devs) > 1
     if sharded and checkpoint is not None and jax.process_count() > 1:
         raise ValueError("checkpoints are written by one process: with several processes "

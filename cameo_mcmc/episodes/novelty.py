@@ -1,0 +1,293 @@
+"""Novelty of the states a point's episodes visit: the curiosity term of CAMEO (docs/design.md §10).
+
+An estimator is a frozen dataclass (its settings) with a state that is a pytree and three pure
+functions:
+
+- ``init(rng_key) -> state``;
+- ``bonus(state, traj) -> B``: the novelty of one point, ``traj`` its N episodes ``[N, H]``;
+- ``update(state, rng_key, traj) -> state``: fed with the episodes of P points, ``[P, N, H]``
+  (every chain's current point for a shared estimator, one chain's for a per-chain one).
+
+A point's visited states are the observations its actions were taken in and each episode's
+final observation (on the grids: the goal or the pit cell an episode ends in).
+
+- ``Counts`` (Bellemare et al. 2016; Tang et al. 2017): visit counts n over a discrete key of
+  the observation; B = sum over the distinct keys the N episodes visit of 1 / sqrt(1 + n). An
+  update adds, for each key, the number of the P points that visited it. Keys: the grids'
+  cell (``env.index_from_obs``), a user's ``key_fn``, or SimHash (Tang et al. 2017, "#Exploration"):
+  the sign pattern of ``bits`` fixed random projections of the observation, one of 2^bits keys.
+- ``RND`` (random network distillation; Burda, Edwards, Storkey & Klimov 2019): a fixed random
+  target network f and a predictor f_hat (1 x 150 ReLU, the paper's Phi) trained with optax to
+  match it on the visited states; e(s) = mean_d (f_hat(s) - f(s))^2 falls where the predictor
+  has been trained, as a count does, on any observation space. B = the mean of e over the
+  point's visited states divided by a running mean of e over the training batches (RND's
+  normalised intrinsic reward; B = 1 before the first update). Observations are standardised
+  with running statistics.
+- ``Forward``: the paper's next-state Phi (``curiosity.py``); B = the mean over the episodes of
+  its prediction error L.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from ..envs.base import Array, Environment
+from . import curiosity as forward_net
+from .rollout import Trajectories
+
+KINDS = ("counts", "rnd", "forward")
+
+
+def visited_states(traj: Trajectories) -> tuple[Array, Array]:
+    """``(obs [..., H + 1, d], valid [..., H + 1])``: the observations acted in, then the final one."""
+    obs = jnp.concatenate([traj.obs, traj.final_obs[..., None, :]], axis=-2)
+    valid = jnp.concatenate([traj.mask, jnp.ones(traj.mask.shape[:-1] + (1,), bool)], axis=-1)
+    return obs, valid
+
+
+def _rows(traj: Trajectories) -> tuple[Array, Array]:
+    """Every visited state of a batch of episodes (any leading axes) as ``([M, d], [M])``."""
+    obs, valid = visited_states(traj)
+    return obs.reshape(-1, obs.shape[-1]), valid.reshape(-1)
+
+
+# --- counts ------------------------------------------------------------------------------------
+
+
+class CountsState(NamedTuple):
+    counts: Array  # [num_keys] float32: for each key, how many points visited it
+    projection: Array  # [obs_size, bits] SimHash's fixed projection ([obs_size, 0] for other keys)
+
+
+def simhash(projection: Array, obs: Array) -> Array:
+    """SimHash key of ``obs [..., d]``: sum_i 2^i [obs . A_i > 0], in [0, 2^bits)."""
+    bits = (obs @ projection > 0).astype(jnp.int32)
+    return jnp.sum(bits * (2 ** jnp.arange(projection.shape[-1], dtype=jnp.int32)), axis=-1)
+
+
+@dataclass(frozen=True)
+class Counts:
+    """Visit counts over ``num_keys`` discrete keys; ``key_fn(obs [..., d]) -> int32 [...]``, or
+    SimHash with ``bits`` projections when ``key_fn`` is None."""
+
+    obs_size: int
+    num_keys: int
+    key_fn: Callable[[Array], Array] | None = None
+    bits: int = 0
+    name: str = field(default="counts", init=False)
+
+    def __post_init__(self):
+        if self.key_fn is None and not (isinstance(self.bits, int) and 1 <= self.bits <= 20):
+            raise ValueError(f"counts without a key_fn hash observations with SimHash: bits must be an "
+                             f"integer in [1, 20], got {self.bits!r}")
+        if self.key_fn is not None and not callable(self.key_fn):
+            raise ValueError(f"key_fn must be a callable obs -> int key, got {self.key_fn!r}")
+        if not (isinstance(self.num_keys, int) and self.num_keys >= 1):
+            raise ValueError(f"num_keys must be an integer >= 1, got {self.num_keys!r}")
+
+    def init(self, rng_key: Array) -> CountsState:
+        projection = jax.random.normal(rng_key, (self.obs_size, self.bits if self.key_fn is None else 0))
+        return CountsState(jnp.zeros(self.num_keys, jnp.float32), projection)
+
+    def keys(self, state: CountsState, obs: Array) -> Array:
+        k = self.key_fn(obs) if self.key_fn is not None else simhash(state.projection, obs)
+        return jnp.clip(jnp.asarray(k, jnp.int32), 0, self.num_keys - 1)
+
+    def visited(self, state: CountsState, traj: Trajectories) -> Array:
+        """``[num_keys]`` 1.0 where some episode of ``traj`` (leading axes ``[N]``) visited the key."""
+        obs, valid = _rows(traj)
+        return jnp.zeros(self.num_keys, jnp.float32).at[self.keys(state, obs)].max(valid.astype(jnp.float32))
+
+    def bonus(self, state: CountsState, traj: Trajectories) -> Array:
+        return jnp.sum(self.visited(state, traj) * jax.lax.rsqrt(1.0 + state.counts))
+
+    def update(self, state: CountsState, rng_key: Array, traj: Trajectories) -> CountsState:
+        visits = jax.vmap(lambda t: self.visited(state, t))(traj)
+        return state._replace(counts=state.counts + jnp.sum(visits, axis=0))
+
+
+# --- random network distillation -----------------------------------------------------------------
+
+
+class RNDState(NamedTuple):
+    target: dict  # the fixed random network f
+    params: dict  # the predictor f_hat
+    opt_state: optax.OptState
+    obs_mean: Array  # running observation statistics (the standardisation)
+    obs_var: Array
+    obs_count: Array
+    error_scale: Array  # running mean of e over the training batches (B's unit)
+    num_updates: Array  # int32
+
+
+def _mlp(key: Array, n_in: int, hidden: int, n_out: int) -> dict:
+    k1, k2 = jax.random.split(key)
+    return {"W1": jax.random.normal(k1, (n_in, hidden)) * jnp.sqrt(2.0 / n_in), "b1": jnp.zeros(hidden),
+            "W2": jax.random.normal(k2, (hidden, n_out)) * jnp.sqrt(1.0 / hidden), "b2": jnp.zeros(n_out)}
+
+
+def _apply(params: dict, x: Array) -> Array:
+    return jax.nn.relu(x @ params["W1"] + params["b1"]) @ params["W2"] + params["b2"]
+
+
+@dataclass(frozen=True)
+class RND:
+    """Random network distillation: a ``hidden``-unit predictor of a fixed random network's
+    ``features`` outputs, ``train_steps`` Adam steps of ``batch_size`` visited states per update."""
+
+    obs_size: int
+    hidden: int = 150
+    features: int = 16
+    learning_rate: float = 1e-3
+    train_steps: int = 5
+    batch_size: int = 256
+    min_var: float = 1e-2
+    scale_rate: float = 0.05
+    clip: float = 5.0
+    name: str = field(default="rnd", init=False)
+
+    def __post_init__(self):
+        for k in ("hidden", "features", "train_steps", "batch_size"):
+            v = getattr(self, k)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"rnd {k} must be an integer >= 1, got {v!r}")
+        for k in ("learning_rate", "min_var", "clip"):
+            v = getattr(self, k)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v < float("inf"):
+                raise ValueError(f"rnd {k} must be a finite number > 0, got {v!r}")
+        if not (isinstance(self.scale_rate, (int, float)) and 0 < self.scale_rate <= 1):
+            raise ValueError(f"rnd scale_rate must be in (0, 1], got {self.scale_rate!r}")
+
+    def optimizer(self) -> optax.GradientTransformation:
+        return optax.chain(optax.adam(self.learning_rate), optax.clip_by_global_norm(1.0))
+
+    def init(self, rng_key: Array) -> RNDState:
+        k_target, k_pred = jax.random.split(rng_key)
+        target = _mlp(k_target, self.obs_size, self.hidden, self.features)
+        params = _mlp(k_pred, self.obs_size, self.hidden, self.features)
+        d = self.obs_size
+        return RNDState(target, params, self.optimizer().init(params), jnp.zeros(d), jnp.ones(d),
+                        jnp.float32(0.0), jnp.float32(0.0), jnp.int32(0))
+
+    def _standardise(self, state: RNDState, obs: Array) -> Array:
+        z = (obs - state.obs_mean) / jnp.sqrt(jnp.maximum(state.obs_var, self.min_var))
+        return jnp.clip(z, -self.clip, self.clip)
+
+    def _errors(self, params: dict, state: RNDState, obs: Array) -> Array:
+        x = self._standardise(state, obs)
+        return jnp.mean((_apply(params, x) - jax.lax.stop_gradient(_apply(state.target, x))) ** 2, axis=-1)
+
+    def errors(self, state: RNDState, obs: Array) -> Array:
+        """e(s) for each observation ``[..., d]``."""
+        return self._errors(state.params, state, obs)
+
+    def bonus(self, state: RNDState, traj: Trajectories) -> Array:
+        obs, valid = _rows(traj)
+        e = jnp.sum(jnp.where(valid, self.errors(state, obs), 0.0)) / jnp.maximum(jnp.sum(valid), 1)
+        scale = jnp.where(state.num_updates > 0, state.error_scale, e)  # untrained: every point's B is 1
+        return e / jnp.maximum(scale, 1e-8)
+
+    def update(self, state: RNDState, rng_key: Array, traj: Trajectories) -> RNDState:
+        obs, valid = _rows(traj)
+        state = _update_normaliser(state, obs, valid)
+        idx = _minibatches(rng_key, valid, self.train_steps, self.batch_size)  # [steps, batch]
+        opt = self.optimizer()
+
+        def one(carry, rows):
+            params, opt_state = carry
+            loss, grads = jax.value_and_grad(lambda p: jnp.mean(self._errors(p, state, obs[rows])))(params)
+            updates, opt_state = opt.update(grads, opt_state, params)
+            return (optax.apply_updates(params, updates), opt_state), loss
+
+        (params, opt_state), losses = jax.lax.scan(one, (state.params, state.opt_state), idx)
+        first_loss = losses[0]  # e on a fresh batch, before this update's training: B's unit
+        rate = jnp.where(state.num_updates == 0, 1.0, self.scale_rate)
+        scale = state.error_scale + rate * (first_loss - state.error_scale)
+        ok = jnp.all(jnp.isfinite(losses)) & jnp.all(
+            jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(params)]))
+        keep = lambda new, old: jax.tree.map(lambda a, b: jnp.where(ok, a, b), new, old)  # noqa: E731
+        return state._replace(params=keep(params, state.params), opt_state=keep(opt_state, state.opt_state),
+                              error_scale=jnp.where(ok, scale, state.error_scale),
+                              num_updates=state.num_updates + ok.astype(jnp.int32))
+
+
+def _minibatches(rng_key: Array, valid: Array, steps: int, batch: int) -> Array:
+    """``[steps, batch]`` row indices drawn uniformly among the ``valid`` rows (inverse CDF on
+    their running count)."""
+    counts = jnp.cumsum(valid.astype(jnp.int32))
+    u = jax.random.randint(rng_key, (steps, batch), 0, jnp.maximum(counts[-1], 1))
+    return jnp.searchsorted(counts, u, side="right")
+
+
+def _update_normaliser(state, obs: Array, valid: Array):
+    """Chan et al.'s parallel update of the running mean and variance with the valid rows."""
+    w = valid.astype(jnp.float32)[:, None]
+    n_b = jnp.sum(w)
+    mean_b = jnp.sum(obs * w, axis=0) / jnp.maximum(n_b, 1.0)
+    var_b = jnp.sum((obs - mean_b) ** 2 * w, axis=0) / jnp.maximum(n_b, 1.0)
+    n_a, n = state.obs_count, state.obs_count + n_b
+    delta = mean_b - state.obs_mean
+    mean = state.obs_mean + delta * n_b / jnp.maximum(n, 1.0)
+    var = (state.obs_var * n_a + var_b * n_b + delta**2 * n_a * n_b / jnp.maximum(n, 1.0)) / jnp.maximum(n, 1.0)
+    var = jnp.where(n_a > 0, var, var_b)
+    return state._replace(obs_mean=jnp.where(n_b > 0, mean, state.obs_mean),
+                          obs_var=jnp.where(n_b > 0, var, state.obs_var), obs_count=n)
+
+
+# --- the paper's forward model --------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Forward:
+    """The paper's next-state Phi (``curiosity.Curiosity`` settings) as a novelty estimator."""
+
+    obs_size: int
+    num_actions: int
+    config: forward_net.Curiosity = forward_net.Curiosity()
+    name: str = field(default="forward", init=False)
+
+    def init(self, rng_key: Array) -> forward_net.CuriosityState:
+        return forward_net.init(self.config, rng_key, self.obs_size, self.num_actions)
+
+    def bonus(self, state: forward_net.CuriosityState, traj: Trajectories) -> Array:
+        return jnp.mean(forward_net.errors(self.config, state, traj, self.num_actions))
+
+    def update(self, state: forward_net.CuriosityState, rng_key: Array, traj: Trajectories):
+        flat = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), traj)
+        scored = forward_net.errors(self.config, state, flat, self.num_actions)
+        state = forward_net.update_error_scale(self.config, state, scored)
+        return forward_net.update(self.config, state, rng_key, flat, self.num_actions)[0]
+
+
+Novelty = Counts | RND | Forward
+
+COUNT_OPTIONS = ("bits",)
+
+
+def make(kind: Any, env: Environment, **options: Any) -> Novelty:
+    """The estimator ``kind`` for ``env``: ``"counts"`` (the grids' cells, else SimHash with
+    ``bits``, default 12), ``"rnd"`` (``RND``'s options), ``"forward"`` (``curiosity.Curiosity``'s
+    options); an estimator instance is returned as it is."""
+    if isinstance(kind, (Counts, RND, Forward)):
+        return kind
+    if kind not in KINDS:
+        raise ValueError(f"curiosity must be one of {KINDS} (or a Counts, RND or Forward estimator), got {kind!r}")
+    try:
+        if kind == "counts":
+            unknown = sorted(set(options) - set(COUNT_OPTIONS))
+            if unknown:
+                raise TypeError(f"unexpected option(s) {unknown}; counts takes {COUNT_OPTIONS}")
+            if hasattr(env, "index_from_obs") and not options:
+                return Counts(env.obs_size, env.num_cells, env.index_from_obs)
+            bits = options.get("bits", 12)
+            return Counts(env.obs_size, 2 ** bits if isinstance(bits, int) and 0 < bits <= 20 else 1, None, bits)
+        if kind == "rnd":
+            return RND(env.obs_size, **options)
+        return Forward(env.obs_size, env.num_actions, forward_net.Curiosity(**options))
+    except TypeError as e:
+        raise ValueError(f"bad {kind} curiosity option: {e}") from None

@@ -1,0 +1,253 @@
+"""CAMEO with a novelty estimator shared by the chains, annealed off before the retained draws
+(docs/design.md §10).
+
+Each chain is a random-walk pseudo-marginal chain over theta whose auxiliary variable is the
+current point's N episodes (its log U_N is a function of them). At step k every chain
+
+1. proposes theta' = theta + sigma N(0, I) and runs N fresh episodes of theta' (with
+   ``refresh_current=True`` fresh episodes of theta too: MCwM with curiosity, the paper's
+   Algorithm 2);
+2. scores both points with the novelty estimator of this step: B(theta's episodes),
+   B(theta''s episodes) (``episodes.novelty``: counts, rnd or the paper's forward Phi);
+3. accepts with probability min(1, exp(l(theta') - l(theta))), where
+   l = log p(theta) + log U_N + w_k B and w_k the ``CuriositySchedule``'s weight;
+
+then the estimator is updated from every chain's current episodes (``shared=True``: one
+estimator, gathered over devices with ``all_gather``, so the chains push each other apart) or
+each chain's own (``shared=False``). While w_k > 0 the target moves with the estimator:
+adaptive MCMC, the exploration phase. Once w_k = 0 (step ``explore_steps`` on) the estimator
+is no longer scored or updated and l is log p + log U_N with the stored episodes: the exact
+pseudo-marginal chain of p(theta) E[exp(G / T)] (``refresh_current=False``), whose draws the
+diagnostics describe.
+
+The step moves all chains at once (a population kernel, like ``differential_evolution``): the
+shared estimator is held by every chain as the same copy (initialised from ``novelty_seed``,
+updated with its own key stream), so checkpoints, resume and sharding see ordinary per-chain
+states, and the draws on one and two devices are equal.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+from blackjax.mcmc.random_walk import normal as normal_step
+
+from ..envs.base import Array, Environment
+from ..episodes import novelty as nv
+from ..episodes.estimators import UTILITIES, log_utility
+from ..episodes.policy import MLPPolicy
+from ..episodes.rollout import Trajectories, rollout
+from ..keys import as_key, stream
+from .acceptance import metropolis_hastings
+from .base import EpisodeMeans, SharedStateAlgorithm, prior_name
+from .hyperparameters import choice, flag, resolve
+from .priors import as_log_prior
+from .pseudo_marginal import check_initial_estimate, check_sigma
+from .schedule import CuriositySchedule
+
+NOVELTY_HYPERPARAMETERS = ("sigma", "temperature", "num_episodes", "gamma", "prior", "utility", "curiosity",
+                           "curiosity_options", "curiosity_weight", "explore_steps", "anneal_steps", "shared",
+                           "refresh_current", "novelty_seed")
+
+
+class NoveltyCAMEOState(NamedTuple):
+    position: Array  # theta [D]
+    log_estimate: Array  # log U_N of the stored episodes (the task's term, without curiosity)
+    log_prior: Array
+    trajectories: Trajectories  # the point's N episodes: the auxiliary variable
+    novelty: Any  # the estimator's state (the same copy on every chain when shared)
+    novelty_key: Array  # the estimator's update key (the same on every chain when shared)
+    step: Array  # int32, MH steps taken (the schedule's clock)
+
+
+class NoveltyCAMEOInfo(NamedTuple):
+    """``KernelInfo``'s fields first (``kernels.base``); the log-estimates are the tilted ones
+    the test used, log U_N + w B (log U_N once w = 0)."""
+
+    acceptance_rate: Array
+    is_accepted: Array
+    is_nonfinite: Array
+    env_steps: Array
+    current_log_estimate: Array
+    proposal_log_estimate: Array
+    current_log_prior: Array
+    proposal_log_prior: Array
+    current_aux: EpisodeMeans  # curiosity_error: the point's bonus B (0 once w = 0)
+    proposal_aux: EpisodeMeans
+    curiosity_weight: Array  # w_k this step
+
+
+@dataclass(frozen=True)
+class NoveltyCAMEOConfig:
+    env: Environment
+    policy: MLPPolicy
+    sigma: Any
+    temperature: float
+    num_episodes: int
+    gamma: float
+    utility: str
+    estimator: nv.Novelty
+    schedule: CuriositySchedule
+    shared: bool
+    refresh_current: bool
+    novelty_seed: int
+
+
+def _means(traj: Trajectories, bonus: Array) -> EpisodeMeans:
+    return EpisodeMeans(jnp.mean(traj.returns(1.0)), bonus, jnp.mean(traj.lengths.astype(jnp.float32)))
+
+
+def init(config: NoveltyCAMEOConfig, position: Array, rng_key: Array, logprior_fn) -> NoveltyCAMEOState:
+    """N episodes at ``position``; the estimator from ``novelty_seed`` (shared) or the chain's key."""
+    rng_key = as_key(rng_key)
+    traj = rollout(config.env, config.policy, position, rng_key, config.num_episodes)
+    log_u = log_utility(traj.returns(config.gamma), config.temperature, config.utility)
+    log_prior = jnp.asarray(logprior_fn(position), jnp.float32)
+    check_initial_estimate(log_u, log_prior)
+    base = jax.random.key(config.novelty_seed) if config.shared else stream(rng_key, "novelty")
+    return NoveltyCAMEOState(position, log_u, log_prior, traj, config.estimator.init(base),
+                             stream(base, "updates"), jnp.int32(0))
+
+
+def _propose(config: NoveltyCAMEOConfig, logprior_fn, key: Array, state: NoveltyCAMEOState):
+    """theta', its prior and N fresh episodes; the current point's episodes (refreshed or stored)."""
+    key = as_key(key)
+    key_proposal, key_accept = jax.random.split(key)
+    key_estimate, key_refresh = jax.random.split(stream(key, "estimate"), 2)
+    env, policy, N = config.env, config.policy, config.num_episodes
+    new_theta = state.position + normal_step(config.sigma)(key_proposal, state.position)
+    if config.refresh_current:
+        both = jax.vmap(lambda th, k: rollout(env, policy, th, k, N))(
+            jnp.stack([new_theta, state.position]), jnp.stack([key_estimate, key_refresh]))
+        fresh, current = (jax.tree.map(lambda x, i=i: x[i], both) for i in (0, 1))
+        steps = jnp.sum(both.lengths)
+        log_u_cur = log_utility(current.returns(config.gamma), config.temperature, config.utility)
+    else:
+        fresh = rollout(env, policy, new_theta, key_estimate, N)
+        current, steps, log_u_cur = state.trajectories, jnp.sum(fresh.lengths), state.log_estimate
+    log_u_new = log_utility(fresh.returns(config.gamma), config.temperature, config.utility)
+    new_log_prior = jnp.asarray(logprior_fn(new_theta), jnp.float32)
+    return key_accept, new_theta, new_log_prior, fresh, log_u_new, current, log_u_cur, steps
+
+
+def build_kernel(config: NoveltyCAMEOConfig):
+    """``kernel(keys, states, logprior_fn, axis_name=None) -> (states, infos)`` over all chains
+    (leading axis [chain]); under ``shard_map`` ``axis_name`` is the chain axis."""
+    est, schedule = config.estimator, config.schedule
+    first = lambda tree: jax.tree.map(lambda x: x[0], tree)  # noqa: E731
+
+    def bonuses(novelty, trajectories):
+        in_axes = (None if config.shared else 0, 0)
+        return jax.vmap(est.bonus, in_axes=in_axes)(novelty, trajectories)
+
+    def update(states: NoveltyCAMEOState, trajectories: Trajectories, axis_name):
+        if not config.shared:  # each chain's estimator from its own episodes
+            keys = jax.vmap(jax.random.split)(states.novelty_key)
+            new = jax.vmap(lambda s, k, t: est.update(s, k, jax.tree.map(lambda x: x[None], t)))(
+                states.novelty, keys[:, 1], trajectories)
+            return new, keys[:, 0]
+        gathered = trajectories if axis_name is None else jax.tree.map(
+            lambda x: jax.lax.all_gather(x, axis_name, tiled=True), trajectories)
+        key_next, key_use = jax.random.split(first(states.novelty_key))
+        new = est.update(first(states.novelty), key_use, gathered)
+        local = states.position.shape[0]
+        spread = lambda x: jnp.broadcast_to(x, (local, *jnp.shape(x)))  # noqa: E731
+        return jax.tree.map(spread, new), spread(key_next)
+
+    def kernel(keys, states: NoveltyCAMEOState, logprior_fn, axis_name: str | None = None):
+        step = states.step[0]  # every chain is at the same step
+        w = schedule(step)
+        key_accept, new_theta, new_log_prior, fresh, log_u_new, current, log_u_cur, steps = jax.vmap(
+            lambda k, s: _propose(config, logprior_fn, k, s))(keys, states)
+        novelty = first(states.novelty) if config.shared else states.novelty
+        zeros = jnp.zeros(keys.shape[0])
+        b_new, b_cur = jax.lax.cond(w > 0, lambda: (bonuses(novelty, fresh), bonuses(novelty, current)),
+                                    lambda: (zeros, zeros))
+        l_new, l_cur = log_u_new + w * b_new, log_u_cur + w * b_cur
+
+        def accept(k, ln, pn, lc, pc, cur, new):
+            return metropolis_hastings(k, ln, pn, lc, pc, cur, new)
+
+        (theta, log_u, log_prior, traj), accepted, p_accept, nonfinite = jax.vmap(accept)(
+            key_accept, l_new, new_log_prior, l_cur, states.log_prior,
+            (states.position, log_u_cur, states.log_prior, current),
+            (new_theta, log_u_new, new_log_prior, fresh))
+        novelty_state, novelty_key = jax.lax.cond(
+            schedule(step + 1) > 0, lambda: update(states, traj, axis_name),
+            lambda: (states.novelty, states.novelty_key))
+        new_states = NoveltyCAMEOState(theta, log_u, log_prior, traj, novelty_state, novelty_key, states.step + 1)
+        info = NoveltyCAMEOInfo(
+            acceptance_rate=p_accept, is_accepted=accepted, is_nonfinite=nonfinite,
+            env_steps=steps.astype(jnp.int32), current_log_estimate=l_cur, proposal_log_estimate=l_new,
+            current_log_prior=states.log_prior, proposal_log_prior=new_log_prior,
+            current_aux=jax.vmap(_means)(current, b_cur), proposal_aux=jax.vmap(_means)(fresh, b_new),
+            curiosity_weight=jnp.broadcast_to(w, accepted.shape))
+        return new_states, info
+
+    return kernel
+
+
+def uses_novelty(model, hyper: dict) -> bool:
+    """CAMEO's ``curiosity`` (given, else the model's default) names a novelty estimator."""
+    c = hyper["curiosity"] if "curiosity" in hyper else model.defaults.get("curiosity")
+    return isinstance(c, (nv.Counts, nv.RND, nv.Forward)) or (isinstance(c, str) and c in nv.KINDS)
+
+
+def configure(model, **hyper: Any) -> tuple[NoveltyCAMEOConfig, Any, dict]:
+    """(config, prior, record) on ``model``: the model's defaults overridden by ``hyper``."""
+    unknown = sorted(set(hyper) - set(NOVELTY_HYPERPARAMETERS))
+    if unknown:
+        raise ValueError(f"unknown hyperparameter(s) {unknown} for cameo with novelty; "
+                         f"allowed: {sorted(NOVELTY_HYPERPARAMETERS)}")
+    d = model.defaults
+    h = resolve(model, {k: hyper.get(k) for k in ("sigma", "temperature", "num_episodes", "gamma", "prior")},
+                ("sigma", "temperature", "num_episodes", "gamma", "prior"), "cameo")
+    get = lambda k, default: hyper[k] if hyper.get(k) is not None else d.get(k, default)  # noqa: E731
+    h["utility"] = choice("utility", get("utility", "mean-exp"), UTILITIES)
+    h["curiosity"] = get("curiosity", "counts")
+    h["curiosity_options"] = dict(get("curiosity_options", {}) or {})
+    estimator = nv.make(h["curiosity"], model.env, **h["curiosity_options"])
+    h["curiosity_weight"] = get("curiosity_weight", 1.0)
+    explore = hyper["explore_steps"] if "explore_steps" in hyper else d.get("explore_steps")  # None: always on
+    h["explore_steps"], h["anneal_steps"] = explore, get("anneal_steps", 0)
+    schedule = CuriositySchedule(h["curiosity_weight"], explore, h["anneal_steps"])
+    h["shared"] = flag("shared", get("shared", True))
+    h["refresh_current"] = flag("refresh_current", get("refresh_current", False))
+    seed = get("novelty_seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"novelty_seed must be an integer >= 0, got {seed!r}")
+    h["novelty_seed"] = seed
+    prior = h.pop("prior", None) or model.prior
+    config = NoveltyCAMEOConfig(model.env, model.policy, check_sigma(h["sigma"]), h["temperature"],
+                                h["num_episodes"], h["gamma"], h["utility"], estimator, schedule, h["shared"],
+                                h["refresh_current"], seed)
+    record = {**h, "curiosity": estimator.name, "prior": prior_name(prior)}
+    return config, prior, record
+
+
+def novelty_cameo(model, **hyper: Any) -> SharedStateAlgorithm:
+    """CAMEO with a novelty estimator (module docstring) as a population ``SamplingAlgorithm``:
+    ``step(keys[chain], states[chain], axis_name=None)``.
+
+    Hyperparameters (defaults from ``model.defaults``): ``curiosity`` (``"counts"``, ``"rnd"``,
+    ``"forward"`` or an estimator of ``episodes.novelty``) with ``curiosity_options``;
+    ``curiosity_weight`` w; ``explore_steps`` (None: always on, the paper's moving target) and
+    ``anneal_steps`` (0: a step down, else a linear ramp ending at ``explore_steps``);
+    ``shared`` (one estimator for all chains, default, or one per chain); ``refresh_current``
+    (default False: exact once w = 0); ``novelty_seed``; ``sigma``, ``temperature``,
+    ``num_episodes``, ``gamma``, ``utility``, ``prior`` as for ``mcwm``."""
+    config, prior, record = configure(model, **hyper)
+    log_prior = as_log_prior(prior)
+    kernel = build_kernel(config)
+
+    def init_fn(position: Array, rng_key: Array) -> NoveltyCAMEOState:
+        model.policy.check_theta(position)
+        return init(config, position, rng_key, log_prior)
+
+    def step_fn(keys, states, axis_name=None):
+        return kernel(keys, states, log_prior, axis_name)
+
+    return SharedStateAlgorithm(init_fn, step_fn, model, "cameo", record)

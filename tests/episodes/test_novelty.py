@@ -1,0 +1,139 @@
+"""The novelty estimators against independent references: a plain numpy count of the same
+episodes, SimHash's sign patterns, RND's error falling with visits."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import cameo_mcmc as cm
+from cameo_mcmc.episodes import novelty as nv
+
+
+def _episodes(name, points, n, seed=0, **env_kwargs):
+    env = cm.envs.make(name, **env_kwargs)
+    policy = cm.MLPPolicy.for_env(env, init_scale=2.0)
+    thetas = jax.vmap(policy.init)(jax.random.split(jax.random.key(seed), points))
+    keys = jax.random.split(jax.random.key(seed + 1), points)
+    return env, jax.vmap(lambda th, k: cm.rollout(env, policy, th, k, n))(thetas, keys)
+
+
+def _numpy_cells(env, traj, p):
+    """The cells point p's episodes visited, read off gymnasium's numbering in plain numpy."""
+    obs, mask, final = (np.asarray(x[p]) for x in (traj.obs, traj.mask, traj.final_obs))
+    rows = np.rint((obs[..., 0] + 1) * (env.nrows - 1) / 2).astype(int)
+    cols = np.rint((obs[..., 1] + 1) * (env.ncols - 1) / 2).astype(int)
+    cells = set((rows * env.ncols + cols)[mask].tolist())
+    fr = np.rint((final[:, 0] + 1) * (env.nrows - 1) / 2).astype(int)
+    fc = np.rint((final[:, 1] + 1) * (env.ncols - 1) / 2).astype(int)
+    return cells | set((fr * env.ncols + fc).tolist())
+
+
+def test_counts_equal_a_numpy_count_of_the_same_episodes():
+    """Counts after one update hold, per cell, how many of the points visited it, and the bonus
+    of a point is sum over its cells of 1/sqrt(1 + n). Guards: counting steps instead of points,
+    dropping the final cell (the goal is only ever a final observation), off-by-one cells."""
+    env, traj = _episodes("cliff", points=6, n=5, obs="coords")
+    est = nv.make("counts", env)
+    state = est.update(est.init(jax.random.key(0)), jax.random.key(1), traj)
+    visited = [_numpy_cells(env, traj, p) for p in range(6)]
+    expected = np.zeros(env.num_cells)
+    for cells in visited:
+        expected[list(cells)] += 1
+    np.testing.assert_array_equal(np.asarray(state.counts), expected)
+    for p, cells in enumerate(visited):
+        got = est.bonus(state, jax.tree.map(lambda x, p=p: x[p], traj))
+        want = sum(1 / np.sqrt(1 + expected[c]) for c in cells)
+        np.testing.assert_allclose(float(got), want, rtol=1e-5)
+    assert expected.sum() > 6  # the random policies left the start cell
+
+
+def test_counts_on_onehot_cells_match_the_coords_cells():
+    """The key is the cell, whatever the observation encodes: the same episodes observed as
+    one-hot cells count as they do in coordinates (guards a key read off the wrong axis)."""
+    env, traj = _episodes("gridworld", points=4, n=3, obs="coords")
+    onehot_env = cm.envs.make("gridworld", obs="onehot")
+    as_onehot = lambda o: jax.nn.one_hot(env.index_from_obs(o), env.num_cells)  # noqa: E731
+    onehot = traj._replace(obs=as_onehot(traj.obs), final_obs=as_onehot(traj.final_obs))
+    counts = []
+    for e, t in ((env, traj), (onehot_env, onehot)):
+        est = nv.make("counts", e)
+        counts.append(np.asarray(est.update(est.init(jax.random.key(0)), jax.random.key(1), t).counts))
+    np.testing.assert_array_equal(counts[0], counts[1])
+    assert counts[0].sum() > 4
+
+
+def test_simhash_keys_are_the_sign_patterns_of_the_projections():
+    """Continuous observations are hashed by the signs of fixed random projections (Tang et al.
+    2017); a numpy re-computation of the keys gives the same counts."""
+    env, traj = _episodes("cartpole", points=3, n=4)
+    est = nv.make("counts", env, bits=6)
+    state = est.init(jax.random.key(3))
+    assert est.num_keys == 64 and state.projection.shape == (4, 6)
+    new = est.update(state, jax.random.key(1), traj)
+    A = np.asarray(state.projection)
+    expected = np.zeros(64)
+    for p in range(3):
+        obs = np.concatenate([np.asarray(traj.obs[p])[np.asarray(traj.mask[p])], np.asarray(traj.final_obs[p])])
+        keys = ((obs @ A > 0).astype(int) * (2 ** np.arange(6))).sum(-1)
+        expected[np.unique(keys)] += 1
+    np.testing.assert_array_equal(np.asarray(new.counts), expected)
+
+
+def test_rnd_error_falls_with_visits_like_a_count():
+    """Trained on a stream of states from one region, RND's error there falls well below its
+    error on a region it never saw, and so does the bonus of a point visiting it (guards a
+    predictor that is not trained, or a target that is trained along with it)."""
+    est = nv.make("rnd", cm.envs.make("cartpole"), train_steps=10)
+    state = est.init(jax.random.key(0))
+    key = jax.random.key(1)
+
+    def batch(k, centre):
+        x = centre + 0.05 * jax.random.normal(k, (2, 2, 10, 4))
+        mask = jnp.ones((2, 2, 10), bool)
+        zeros = jnp.zeros((2, 2, 10))
+        return cm.Trajectories(x, zeros.astype(jnp.int32), zeros, zeros, mask, jnp.zeros((2, 2), bool),
+                               jnp.zeros((2, 2), bool), x[:, :, -1])
+
+    seen, unseen = jnp.array([0.5, 0.0, -0.5, 0.0]), jnp.array([-0.5, 1.0, 0.5, -1.0])
+    first = None
+    for i in range(60):
+        state = est.update(state, jax.random.fold_in(key, i), batch(jax.random.fold_in(key, 1000 + i), seen))
+        if i == 0:
+            first = state
+    target0 = jax.tree.map(np.asarray, first.target)
+    for k, v in state.target.items():
+        np.testing.assert_array_equal(np.asarray(v), target0[k])  # the target network is fixed
+    probe_seen = jax.tree.map(lambda x: x[0], batch(jax.random.key(7), seen))
+    probe_unseen = jax.tree.map(lambda x: x[0], batch(jax.random.key(8), unseen))
+    b_seen, b_unseen = float(est.bonus(state, probe_seen)), float(est.bonus(state, probe_unseen))
+    assert b_seen < 0.3 * b_unseen, (b_seen, b_unseen)
+    assert float(est.bonus(state, probe_seen)) < float(est.bonus(first, probe_seen))
+
+
+def test_forward_bonus_is_the_papers_prediction_error():
+    """``forward`` is the paper's Phi: its bonus is the mean over episodes of curiosity.errors."""
+    from cameo_mcmc.episodes import curiosity as cur
+
+    env, traj = _episodes("cartpole", points=1, n=4)
+    one = jax.tree.map(lambda x: x[0], traj)
+    est = nv.make("forward", env)
+    state = est.init(jax.random.key(0))
+    np.testing.assert_allclose(float(est.bonus(state, one)),
+                               float(np.mean(cur.errors(est.config, state, one, env.num_actions))), rtol=1e-6)
+    trained = est.update(state, jax.random.key(1), traj)
+    assert int(trained.num_updates) == est.config.train_steps
+
+
+@pytest.mark.parametrize("kind,options,match", [
+    ("count", {}, "curiosity must be one of"),
+    ("counts", {"bits": 0}, "bits must be an integer"),
+    ("counts", {"width": 3}, "unexpected option"),
+    ("rnd", {"hidden": 0}, "rnd hidden must be"),
+    ("rnd", {"scale_rate": 2.0}, "scale_rate"),
+    ("forward", {"aggregation": "max"}, "aggregation"),
+])
+def test_bad_settings_are_one_line_errors(kind, options, match):
+    with pytest.raises(ValueError, match=match) as e:
+        nv.make(kind, cm.envs.make("cartpole"), **options)
+    assert "\n" not in str(e.value)
