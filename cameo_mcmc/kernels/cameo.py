@@ -370,7 +370,8 @@ def _curiosity_config(value: Any) -> curiosity_net.Curiosity | None:
             return curiosity_net.Curiosity(**value)
         except TypeError as e:
             raise ValueError(f"bad curiosity option: {e}") from None
-    raise ValueError(f"curiosity must be a Curiosity, a dict of its options, True or None, got {value!r}")
+    raise ValueError(f"curiosity must be one of ('counts', 'rnd', 'forward') (a novelty estimator), a Curiosity "
+                     f"(the paper's per-chain Phi), a dict of its options, True or None, got {value!r}")
 
 
 def configure(model, **hyper: Any) -> tuple[CAMEOConfig, Any, dict]:

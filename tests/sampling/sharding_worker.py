@@ -4,6 +4,7 @@ set before JAX starts): samples chains and writes their draws to an .npz file.
     python tests/sharding_worker.py OUT.npz MODEL KERNEL CHAINS STEPS DEVICES [PROCESS_ID NUM_PROCESSES PORT]
 
 DEVICES: "all" (the default, every device of the run) or "one" (the first device only).
+KERNEL: a model kernel, or cameo:KIND (CAMEO with the shared novelty estimator KIND).
 """
 
 import os
@@ -28,7 +29,11 @@ import cameo_mcmc as cm  # noqa: E402
 from cameo_mcmc import models  # noqa: E402
 
 model = models.get(model_name)
-alg = model.algorithm(kernel, num_episodes=4)
+if kernel.startswith("cameo:"):  # CAMEO with a shared novelty estimator, exploring for half the run
+    alg = model.algorithm("cameo", curiosity=kernel[6:], curiosity_weight=5.0, explore_steps=int(steps) // 2,
+                          num_episodes=4)
+else:
+    alg = model.algorithm(kernel, num_episodes=4)
 res = cm.sample(alg, jax.random.key(7), num_chains=int(chains), num_steps=int(steps), progress=False,
                 devices=jax.devices()[:1] if devices == "one" else None)
 leaves = jax.tree.leaves(res.infos)

@@ -40,14 +40,16 @@ def one_device(tmp_path_factory):
     return out
 
 
-@pytest.mark.parametrize("model,kernel", [("gridworld", "mcwm"), ("gridworld", "de"),
+@pytest.mark.parametrize("model,kernel", [("gridworld", "mcwm"), ("gridworld", "de"), ("gridworld", "cameo:counts"),
+                                          pytest.param("cartpole", "cameo:rnd", marks=pytest.mark.slow),
                                           pytest.param("cartpole", "mcwm", marks=pytest.mark.slow),
                                           pytest.param("gridworld", "cameo", marks=pytest.mark.slow)])
 def test_two_devices_give_the_one_device_draws(tmp_path, model, kernel, one_device):
     """XLA_FLAGS=--xla_force_host_platform_device_count=2: 4 chains on both devices (each runs
     2, shard_map) make the same moves as 4 chains on one device (guards chains getting another
     chain's keys, e.g. split(key, local chains) on each device, or a cross-device early exit
-    that changes what a chain simulates: either changes the accept decisions)."""
+    that changes what a chain simulates: either changes the accept decisions; for CAMEO's shared
+    novelty estimator, an update from this device's chains only)."""
     one, two = tmp_path / "one.npz", tmp_path / "two.npz"
     if (model, kernel) == ("gridworld", "mcwm"):
         one = one_device
