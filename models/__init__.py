@@ -11,10 +11,12 @@ Presets (``models.get(name, preset=...)``): ``"paper"`` is the paper as we read 
 (box prior, R = mu G + (1 - mu) L with the per-step-mean L, terminal pit, one-hot cells,
 refreshed estimates); ``"default"`` is what the reproduction study found to work. On the
 grids the default differs in four ingredients, each an option with tested semantics:
-``pit="restart"``, ``prior="flat"``, coords observations and the exact pseudo-marginal
-kernel (``defaults["kernel"] = "pm"``: ``cameo-mcmc run cliff`` runs it); CAMEO, when asked
-for, runs with mu = 1 and ``curiosity_weight=1`` on the standardised L (G keeps its
-temperature), exact (``refresh_current=False``), K = 8000. On cartpole the default prior is
+``pit="restart"``, ``prior="flat"``, coords observations and the kernel: CAMEO with a
+visit-count novelty shared by the chains and annealed off after the exploration phase
+(``defaults["novelty"]``, ``kernels.novelty_cameo``; ``cameo-mcmc run cliff`` runs it), exact
+once the weight is 0, K = 8000. The paper's per-chain Phi, when asked for, runs with mu = 1 and
+``curiosity_weight=1`` on the standardised L (G keeps its temperature), exact
+(``refresh_current=False``). On cartpole the default prior is
 flat and the default kernel the correlated exact pseudo-marginal chain (``correlation=0.9``)
 on the exp-mean utility (``utility="exp-mean"``: U = exp(mean return / T), another target,
 docs/design.md §1) with N = 5, T = 2 and K = 1000, about the paper's env steps; the paper preset keeps MCwM's N = 20,
@@ -65,8 +67,13 @@ _PAPER = {
 _GRID_DEFAULT = dict(
     env=dict(obs=_GRID_OBS, pit="restart"),
     prior="flat",
-    defaults=dict(kernel="pm", num_steps=8000, mu=1.0, curiosity_weight=1.0, refresh_current=False,
+    defaults=dict(kernel="cameo", num_steps=8000, mu=1.0, curiosity_weight=1.0, refresh_current=False,
                   curiosity=dict(aggregation="standardised"),
+                  # CAMEO (cameo(model), the default kernel): one visit-count novelty shared by the
+                  # chains, weight w = 10 for the first quarter of the run, then 0: the exact chain
+                  # (kernels.novelty_cameo). The paper's per-chain Phi (mu, curiosity_weight and
+                  # curiosity above) runs when curiosity=Curiosity(...) or one of its options is given.
+                  novelty=dict(curiosity="counts", curiosity_weight=10.0, explore_steps=2000, anneal_steps=0),
                   # --kernel pt-*: 12 levels from a N(0, 1) reference (beta_1 = 0) to the
                   # T = 0.5 target, 2000 steps after 3 adaptation rounds (tempering.sample_tempered).
                   tempering=dict(num_levels=12, reference="normal:1", num_steps=2000, rounds=3,

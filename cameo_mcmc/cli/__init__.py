@@ -40,7 +40,7 @@ def hyper_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--curiosity-weight", dest="curiosity_weight", type=float, default=None,
                    help="CAMEO: lambda in R = mu G + lambda L (default: the preset's; paper: 1 - mu)")
     p.add_argument("--aggregation", choices=AGGREGATIONS, default=None,
-                   help="CAMEO with the paper's Phi (--preset paper): how Phi's per-step errors make L")
+                   help="CAMEO with the paper's per-chain Phi (selects it): how Phi's per-step errors make L")
     p.add_argument("--curiosity", choices=NOVELTY_KINDS, default=None,
                    help="CAMEO: the novelty estimator shared by the chains (counts of visited cells or "
                         "SimHash keys, random network distillation, the paper's forward Phi; default: the "

@@ -59,9 +59,8 @@ def kernel_hyper(model, kernel: str, hyper: dict) -> dict:
     hyper = {k: v for k, v in hyper.items() if v is not None}
     base = kernel[3:] if kernel.startswith("pt-") else kernel
     if base == "cameo" and "aggregation" in hyper:
-        if "curiosity" in hyper or uses_novelty(model, {}):
-            raise CLIError("--aggregation is the paper's Phi's (--preset paper), not the novelty estimators' "
-                           "(--curiosity)")
+        if "curiosity" in hyper:  # --aggregation is the paper's Phi's: it selects that kernel
+            raise CLIError("--aggregation is the paper's per-chain Phi's, not the novelty estimators' (--curiosity)")
         hyper["curiosity"] = {**(model.defaults.get("curiosity") or {}),
                               "aggregation": hyper.pop("aggregation")}
     for k in CAMEO_FLAGS if base != "cameo" else ():
@@ -85,12 +84,12 @@ def kernel_hyper(model, kernel: str, hyper: dict) -> dict:
 def fit_exploration(model, kernel: str, hyper: dict, steps: int | None) -> dict:
     """``--steps`` without ``--explore-steps`` under CAMEO with a novelty estimator: the model's
     exploration phase (and anneal) scaled to the same fraction of the run."""
-    d = model.defaults
+    d = model.defaults.get("novelty", {})
     given = {k: v for k, v in hyper.items() if v is not None}
     if kernel != "cameo" or steps is None or "explore_steps" in given or d.get("explore_steps") is None \
             or not uses_novelty(model, given):
         return hyper
-    fraction = steps / d["num_steps"]
+    fraction = steps / model.defaults["num_steps"]
     out = {**hyper, "explore_steps": int(round(d["explore_steps"] * fraction))}
     if "anneal_steps" not in given:
         out["anneal_steps"] = min(int(round(d.get("anneal_steps", 0) * fraction)), out["explore_steps"])
@@ -211,10 +210,34 @@ def sample_tempered_model(model, kernel, hyper, chains, steps, seed, progress, c
 
 
 def sample_at_budget(algorithm, model, chains, seed, budget, progress):
+    """``budget`` env steps of ``algorithm``; CAMEO with a novelty estimator explores for the
+    model's fraction of the budget (``explore_steps / num_steps`` of its defaults, in env steps),
+    then continues from there with the weight at 0 for the rest."""
     import jax
 
-    result = cm.sample_budget(algorithm, jax.random.key(seed), num_chains=chains, budget=budget,
-                              progress=progress)
+    key = jax.random.key(seed)
+    h = getattr(algorithm, "hyperparameters", {})
+    if getattr(algorithm, "kernel_name", "") == "cameo" and h.get("explore_steps") and uses_novelty(model, {}):
+        fraction = h["explore_steps"] / model.defaults["num_steps"]
+        keep = {k: h[k] for k in ("sigma", "temperature", "num_episodes", "gamma", "utility", "curiosity_weight",
+                                  "shared", "novelty_seed")}
+        explore = model.algorithm("cameo", **keep, explore_steps=None)
+        exact = model.algorithm("cameo", **keep, explore_steps=0)
+        first = cm.sample_budget(explore, jax.random.fold_in(key, 1), num_chains=chains,
+                                 budget=max(1, int(budget * fraction)), progress=progress)
+        spent = first.metadata["env_steps"]
+        rest = cm.sample_budget(exact, jax.random.fold_in(key, 2), num_chains=chains,
+                                budget=max(1, budget - spent), progress=progress, initial_state=first.final_state)
+        cat = lambda *xs: jax.numpy.concatenate(xs, axis=1)  # noqa: E731
+        result = rest._replace(
+            positions=cat(first.positions, rest.positions), infos=jax.tree.map(cat, first.infos, rest.infos),
+            initial_positions=first.initial_positions,
+            metadata={**rest.metadata, "hyperparameters": {**h, "explore_steps": int(first.positions.shape[1])},
+                      "num_steps": int(first.positions.shape[1] + rest.positions.shape[1]),
+                      "env_steps": spent + rest.metadata["env_steps"],
+                      "wall_time_s": first.metadata["wall_time_s"] + rest.metadata["wall_time_s"]})
+    else:
+        result = cm.sample_budget(algorithm, key, num_chains=chains, budget=budget, progress=progress)
     return to_inference_data(result, model, seed=seed)
 
 

@@ -1,30 +1,36 @@
 """Novelty of the states a point's episodes visit: the curiosity term of CAMEO (docs/design.md §10).
 
-An estimator is a frozen dataclass (its settings) with a state that is a pytree and three pure
+An estimator is a frozen dataclass (its settings) with a state that is a pytree and four pure
 functions:
 
 - ``init(rng_key) -> state``;
-- ``bonus(state, traj) -> B``: the novelty of one point, ``traj`` its N episodes ``[N, H]``;
-- ``update(state, rng_key, traj) -> state``: fed with the episodes of P points, ``[P, N, H]``
-  (every chain's current point for a shared estimator, one chain's for a per-chain one).
+- ``summary(state, traj) -> S``: what the estimator keeps of one point's N episodes ``[N, H]``
+  (a pytree of fixed shape; a function of the episodes alone, so the chain can store it with
+  its current point);
+- ``bonus(state, S) -> B``: the point's novelty under the estimator of this step;
+- ``update(state, rng_key, S) -> state``: fed with the summaries of P points (leading axis
+  ``[P]``: every chain's current point for a shared estimator, one chain's for a per-chain one).
 
 A point's visited states are the observations its actions were taken in and each episode's
 final observation (on the grids: the goal or the pit cell an episode ends in).
 
 - ``Counts`` (Bellemare et al. 2016; Tang et al. 2017): visit counts n over a discrete key of
-  the observation; B = sum over the distinct keys the N episodes visit of 1 / sqrt(1 + n). An
-  update adds, for each key, the number of the P points that visited it. Keys: the grids'
-  cell (``env.index_from_obs``), a user's ``key_fn``, or SimHash (Tang et al. 2017, "#Exploration"):
-  the sign pattern of ``bits`` fixed random projections of the observation, one of 2^bits keys.
+  the observation; S = which keys the N episodes visited; B = sum over them of 1 / sqrt(1 + n).
+  An update adds, for each key, the number of the P points that visited it. Keys: the grids'
+  cell (``env.index_from_obs``), a user's ``key_fn``, or SimHash (Tang et al. 2017,
+  "#Exploration"): the sign pattern of ``bits`` fixed random projections of the observation,
+  one of 2^bits keys.
 - ``RND`` (random network distillation; Burda, Edwards, Storkey & Klimov 2019): a fixed random
   target network f and a predictor f_hat (1 x 150 ReLU, the paper's Phi) trained with optax to
   match it on the visited states; e(s) = mean_d (f_hat(s) - f(s))^2 falls where the predictor
-  has been trained, as a count does, on any observation space. B = the mean of e over the
-  point's visited states divided by a running mean of e over the training batches (RND's
-  normalised intrinsic reward; B = 1 before the first update). Observations are standardised
-  with running statistics.
-- ``Forward``: the paper's next-state Phi (``curiosity.py``); B = the mean over the episodes of
-  its prediction error L.
+  has been trained, as a count does, on any observation space. S = every s-th visited state,
+  s the smallest stride that leaves at most ``bonus_rows`` (a fixed subsample: the predictor's
+  pass is most of the step's cost); B = the mean of e over S divided by a running mean of e
+  over the training batches (RND's normalised intrinsic reward; B = 1 before the first
+  update); the predictor trains on the P points' S. Observations are standardised with
+  running statistics.
+- ``Forward``: the paper's next-state Phi (``curiosity.py``); S = the episodes; B = the mean
+  over the episodes of Phi's prediction error L.
 """
 
 from __future__ import annotations
@@ -34,6 +40,7 @@ from typing import Any, Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optax
 
 from ..envs.base import Array, Environment
@@ -57,6 +64,9 @@ def _rows(traj: Trajectories) -> tuple[Array, Array]:
 
 
 # --- counts ------------------------------------------------------------------------------------
+
+
+ONE_HOT_KEYS = 256  # up to this many keys, visits are found by comparison, not by a scatter
 
 
 class CountsState(NamedTuple):
@@ -101,14 +111,19 @@ class Counts:
     def visited(self, state: CountsState, traj: Trajectories) -> Array:
         """``[num_keys]`` 1.0 where some episode of ``traj`` (leading axes ``[N]``) visited the key."""
         obs, valid = _rows(traj)
-        return jnp.zeros(self.num_keys, jnp.float32).at[self.keys(state, obs)].max(valid.astype(jnp.float32))
+        keys = self.keys(state, obs)
+        if self.num_keys <= ONE_HOT_KEYS:  # a vectorised compare beats a serial scatter on the CPU
+            hit = (keys[:, None] == jnp.arange(self.num_keys, dtype=jnp.int32)) & valid[:, None]
+            return jnp.any(hit, axis=0).astype(jnp.float32)
+        return jnp.zeros(self.num_keys, jnp.float32).at[keys].max(valid.astype(jnp.float32))
 
-    def bonus(self, state: CountsState, traj: Trajectories) -> Array:
-        return jnp.sum(self.visited(state, traj) * jax.lax.rsqrt(1.0 + state.counts))
+    summary = visited
 
-    def update(self, state: CountsState, rng_key: Array, traj: Trajectories) -> CountsState:
-        visits = jax.vmap(lambda t: self.visited(state, t))(traj)
-        return state._replace(counts=state.counts + jnp.sum(visits, axis=0))
+    def bonus(self, state: CountsState, visited: Array) -> Array:
+        return jnp.sum(visited * jax.lax.rsqrt(1.0 + state.counts))
+
+    def update(self, state: CountsState, rng_key: Array, visited: Array) -> CountsState:
+        return state._replace(counts=state.counts + jnp.sum(visited, axis=0))
 
 
 # --- random network distillation -----------------------------------------------------------------
@@ -138,7 +153,8 @@ def _apply(params: dict, x: Array) -> Array:
 @dataclass(frozen=True)
 class RND:
     """Random network distillation: a ``hidden``-unit predictor of a fixed random network's
-    ``features`` outputs, ``train_steps`` Adam steps of ``batch_size`` visited states per update."""
+    ``features`` outputs, ``train_steps`` Adam steps of ``batch_size`` visited states per update;
+    a point's bonus from at most ``bonus_rows`` of its states."""
 
     obs_size: int
     hidden: int = 150
@@ -149,10 +165,11 @@ class RND:
     min_var: float = 1e-2
     scale_rate: float = 0.05
     clip: float = 5.0
+    bonus_rows: int = 256
     name: str = field(default="rnd", init=False)
 
     def __post_init__(self):
-        for k in ("hidden", "features", "train_steps", "batch_size"):
+        for k in ("hidden", "features", "train_steps", "batch_size", "bonus_rows"):
             v = getattr(self, k)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"rnd {k} must be an integer >= 1, got {v!r}")
@@ -186,14 +203,20 @@ class RND:
         """e(s) for each observation ``[..., d]``."""
         return self._errors(state.params, state, obs)
 
-    def bonus(self, state: RNDState, traj: Trajectories) -> Array:
-        obs, valid = _rows(traj)
+    def summary(self, state: RNDState, traj: Trajectories) -> tuple[Array, Array]:
+        """(states ``[M, d]``, valid ``[M]``): every s-th visited state (module docstring)."""
+        obs, valid = visited_states(traj)
+        stride = -(-obs.shape[-2] * int(np.prod(obs.shape[:-2])) // self.bonus_rows)  # ceil
+        return obs[..., ::stride, :].reshape(-1, obs.shape[-1]), valid[..., ::stride].reshape(-1)
+
+    def bonus(self, state: RNDState, summary: tuple[Array, Array]) -> Array:
+        obs, valid = summary
         e = jnp.sum(jnp.where(valid, self.errors(state, obs), 0.0)) / jnp.maximum(jnp.sum(valid), 1)
         scale = jnp.where(state.num_updates > 0, state.error_scale, e)  # untrained: every point's B is 1
         return e / jnp.maximum(scale, 1e-8)
 
-    def update(self, state: RNDState, rng_key: Array, traj: Trajectories) -> RNDState:
-        obs, valid = _rows(traj)
+    def update(self, state: RNDState, rng_key: Array, summary: tuple[Array, Array]) -> RNDState:
+        obs, valid = (x.reshape(-1, *x.shape[2:]) for x in summary)
         state = _update_normaliser(state, obs, valid)
         idx = _minibatches(rng_key, valid, self.train_steps, self.batch_size)  # [steps, batch]
         opt = self.optimizer()
@@ -253,6 +276,9 @@ class Forward:
 
     def init(self, rng_key: Array) -> forward_net.CuriosityState:
         return forward_net.init(self.config, rng_key, self.obs_size, self.num_actions)
+
+    def summary(self, state: forward_net.CuriosityState, traj: Trajectories) -> Trajectories:
+        return traj
 
     def bonus(self, state: forward_net.CuriosityState, traj: Trajectories) -> Array:
         return jnp.mean(forward_net.errors(self.config, state, traj, self.num_actions))

@@ -57,7 +57,9 @@ class NoveltyCAMEOState(NamedTuple):
     position: Array  # theta [D]
     log_estimate: Array  # log U_N of the stored episodes (the task's term, without curiosity)
     log_prior: Array
-    trajectories: Trajectories  # the point's N episodes: the auxiliary variable
+    means: tuple  # (mean undiscounted return, mean length) of the point's N episodes
+    summary: Any  # the estimator's summary of the point's N episodes (the auxiliary variable's part
+    # the target needs beside log U_N; ``episodes.novelty``)
     novelty: Any  # the estimator's state (the same copy on every chain when shared)
     novelty_key: Array  # the estimator's update key (the same on every chain when shared)
     step: Array  # int32, MH steps taken (the schedule's clock)
@@ -96,8 +98,9 @@ class NoveltyCAMEOConfig:
     novelty_seed: int
 
 
-def _means(traj: Trajectories, bonus: Array) -> EpisodeMeans:
-    return EpisodeMeans(jnp.mean(traj.returns(1.0)), bonus, jnp.mean(traj.lengths.astype(jnp.float32)))
+def _means(traj: Trajectories) -> tuple[Array, Array]:
+    """(mean undiscounted return, mean length) of the episodes."""
+    return jnp.mean(traj.returns(1.0)), jnp.mean(traj.lengths.astype(jnp.float32))
 
 
 def init(config: NoveltyCAMEOConfig, position: Array, rng_key: Array, logprior_fn) -> NoveltyCAMEOState:
@@ -108,12 +111,14 @@ def init(config: NoveltyCAMEOConfig, position: Array, rng_key: Array, logprior_f
     log_prior = jnp.asarray(logprior_fn(position), jnp.float32)
     check_initial_estimate(log_u, log_prior)
     base = jax.random.key(config.novelty_seed) if config.shared else stream(rng_key, "novelty")
-    return NoveltyCAMEOState(position, log_u, log_prior, traj, config.estimator.init(base),
-                             stream(base, "updates"), jnp.int32(0))
+    estimator_state = config.estimator.init(base)
+    return NoveltyCAMEOState(position, log_u, log_prior, _means(traj), config.estimator.summary(estimator_state, traj),
+                             estimator_state, stream(base, "updates"), jnp.int32(0))
 
 
-def _propose(config: NoveltyCAMEOConfig, logprior_fn, key: Array, state: NoveltyCAMEOState):
-    """theta', its prior and N fresh episodes; the current point's episodes (refreshed or stored)."""
+def _propose(config: NoveltyCAMEOConfig, logprior_fn, key: Array, state: NoveltyCAMEOState, novelty):
+    """theta', its prior, log U_N and summary of N fresh episodes, and the current point's
+    (refreshed, or stored); ``novelty`` is the estimator's state the summaries are taken with."""
     key = as_key(key)
     key_proposal, key_accept = jax.random.split(key)
     key_estimate, key_refresh = jax.random.split(stream(key, "estimate"), 2)
@@ -122,15 +127,19 @@ def _propose(config: NoveltyCAMEOConfig, logprior_fn, key: Array, state: Novelty
     if config.refresh_current:
         both = jax.vmap(lambda th, k: rollout(env, policy, th, k, N))(
             jnp.stack([new_theta, state.position]), jnp.stack([key_estimate, key_refresh]))
-        fresh, current = (jax.tree.map(lambda x, i=i: x[i], both) for i in (0, 1))
+        fresh, refreshed = (jax.tree.map(lambda x, i=i: x[i], both) for i in (0, 1))
         steps = jnp.sum(both.lengths)
-        log_u_cur = log_utility(current.returns(config.gamma), config.temperature, config.utility)
+        log_u_cur = log_utility(refreshed.returns(config.gamma), config.temperature, config.utility)
+        current = config.estimator.summary(novelty, refreshed)
+        cur_means = _means(refreshed)
     else:
         fresh = rollout(env, policy, new_theta, key_estimate, N)
-        current, steps, log_u_cur = state.trajectories, jnp.sum(fresh.lengths), state.log_estimate
+        current, steps, log_u_cur, cur_means = state.summary, jnp.sum(fresh.lengths), state.log_estimate, None
     log_u_new = log_utility(fresh.returns(config.gamma), config.temperature, config.utility)
     new_log_prior = jnp.asarray(logprior_fn(new_theta), jnp.float32)
-    return key_accept, new_theta, new_log_prior, fresh, log_u_new, current, log_u_cur, steps
+    proposal = config.estimator.summary(novelty, fresh)
+    return (key_accept, new_theta, new_log_prior, proposal, log_u_new, _means(fresh), current, log_u_cur,
+            cur_means, steps)
 
 
 def build_kernel(config: NoveltyCAMEOConfig):
@@ -138,19 +147,16 @@ def build_kernel(config: NoveltyCAMEOConfig):
     (leading axis [chain]); under ``shard_map`` ``axis_name`` is the chain axis."""
     est, schedule = config.estimator, config.schedule
     first = lambda tree: jax.tree.map(lambda x: x[0], tree)  # noqa: E731
+    per_chain = None if config.shared else 0  # the estimator's axis
 
-    def bonuses(novelty, trajectories):
-        in_axes = (None if config.shared else 0, 0)
-        return jax.vmap(est.bonus, in_axes=in_axes)(novelty, trajectories)
-
-    def update(states: NoveltyCAMEOState, trajectories: Trajectories, axis_name):
+    def update(states: NoveltyCAMEOState, summaries, axis_name):
         if not config.shared:  # each chain's estimator from its own episodes
             keys = jax.vmap(jax.random.split)(states.novelty_key)
-            new = jax.vmap(lambda s, k, t: est.update(s, k, jax.tree.map(lambda x: x[None], t)))(
-                states.novelty, keys[:, 1], trajectories)
+            new = jax.vmap(lambda s, k, x: est.update(s, k, jax.tree.map(lambda a: a[None], x)))(
+                states.novelty, keys[:, 1], summaries)
             return new, keys[:, 0]
-        gathered = trajectories if axis_name is None else jax.tree.map(
-            lambda x: jax.lax.all_gather(x, axis_name, tiled=True), trajectories)
+        gathered = summaries if axis_name is None else jax.tree.map(
+            lambda x: jax.lax.all_gather(x, axis_name, tiled=True), summaries)
         key_next, key_use = jax.random.split(first(states.novelty_key))
         new = est.update(first(states.novelty), key_use, gathered)
         local = states.position.shape[0]
@@ -160,54 +166,69 @@ def build_kernel(config: NoveltyCAMEOConfig):
     def kernel(keys, states: NoveltyCAMEOState, logprior_fn, axis_name: str | None = None):
         step = states.step[0]  # every chain is at the same step
         w = schedule(step)
-        key_accept, new_theta, new_log_prior, fresh, log_u_new, current, log_u_cur, steps = jax.vmap(
-            lambda k, s: _propose(config, logprior_fn, k, s))(keys, states)
         novelty = first(states.novelty) if config.shared else states.novelty
+        (key_accept, new_theta, new_log_prior, proposal, log_u_new, new_means, current, log_u_cur, cur_means,
+         steps) = jax.vmap(lambda k, s, n: _propose(config, logprior_fn, k, s, n), in_axes=(0, 0, per_chain))(
+            keys, states, novelty)
+        cur_means = states.means if cur_means is None else cur_means
         zeros = jnp.zeros(keys.shape[0])
-        b_new, b_cur = jax.lax.cond(w > 0, lambda: (bonuses(novelty, fresh), bonuses(novelty, current)),
+        score = jax.vmap(est.bonus, in_axes=(per_chain, 0))
+        b_new, b_cur = jax.lax.cond(w > 0, lambda: (score(novelty, proposal), score(novelty, current)),
                                     lambda: (zeros, zeros))
         l_new, l_cur = log_u_new + w * b_new, log_u_cur + w * b_cur
-
-        def accept(k, ln, pn, lc, pc, cur, new):
-            return metropolis_hastings(k, ln, pn, lc, pc, cur, new)
-
-        (theta, log_u, log_prior, traj), accepted, p_accept, nonfinite = jax.vmap(accept)(
-            key_accept, l_new, new_log_prior, l_cur, states.log_prior,
-            (states.position, log_u_cur, states.log_prior, current),
-            (new_theta, log_u_new, new_log_prior, fresh))
+        (theta, log_u, log_prior, summary, means), accepted, p_accept, nonfinite = jax.vmap(
+            metropolis_hastings)(key_accept, l_new, new_log_prior, l_cur, states.log_prior,
+                                 (states.position, log_u_cur, states.log_prior, current, cur_means),
+                                 (new_theta, log_u_new, new_log_prior, proposal, new_means))
         novelty_state, novelty_key = jax.lax.cond(
-            schedule(step + 1) > 0, lambda: update(states, traj, axis_name),
+            schedule(step + 1) > 0, lambda: update(states, summary, axis_name),
             lambda: (states.novelty, states.novelty_key))
-        new_states = NoveltyCAMEOState(theta, log_u, log_prior, traj, novelty_state, novelty_key, states.step + 1)
+        new_states = NoveltyCAMEOState(theta, log_u, log_prior, means, summary, novelty_state, novelty_key,
+                                       states.step + 1)
         info = NoveltyCAMEOInfo(
             acceptance_rate=p_accept, is_accepted=accepted, is_nonfinite=nonfinite,
             env_steps=steps.astype(jnp.int32), current_log_estimate=l_cur, proposal_log_estimate=l_new,
             current_log_prior=states.log_prior, proposal_log_prior=new_log_prior,
-            current_aux=jax.vmap(_means)(current, b_cur), proposal_aux=jax.vmap(_means)(fresh, b_new),
+            current_aux=EpisodeMeans(cur_means[0], b_cur, cur_means[1]),
+            proposal_aux=EpisodeMeans(new_means[0], b_new, new_means[1]),
             curiosity_weight=jnp.broadcast_to(w, accepted.shape))
         return new_states, info
 
     return kernel
 
 
+# Hyperparameters only the paper's per-chain Phi kernel (``kernels.cameo``) has.
+PAPER_ONLY = ("mu", "evaluation", "freeze_after", "ess_threshold", "self_normalised")
+
+
+def is_estimator(value: Any) -> bool:
+    return isinstance(value, (nv.Counts, nv.RND, nv.Forward)) or (isinstance(value, str) and value in nv.KINDS)
+
+
 def uses_novelty(model, hyper: dict) -> bool:
-    """CAMEO's ``curiosity`` (given, else the model's default) names a novelty estimator."""
-    c = hyper["curiosity"] if "curiosity" in hyper else model.defaults.get("curiosity")
-    return isinstance(c, (nv.Counts, nv.RND, nv.Forward)) or (isinstance(c, str) and c in nv.KINDS)
+    """Which CAMEO ``cameo(model, **hyper)`` builds: this one when ``curiosity`` names a novelty
+    estimator, or when it is not given, none of ``PAPER_ONLY`` is, and the model has novelty
+    defaults (``model.defaults["novelty"]``: the grids' default preset); else the paper's."""
+    if hyper.get("curiosity") is not None or "curiosity" in hyper:
+        return is_estimator(hyper["curiosity"])
+    return "novelty" in model.defaults and not any(hyper.get(k) is not None for k in PAPER_ONLY)
 
 
 def configure(model, **hyper: Any) -> tuple[NoveltyCAMEOConfig, Any, dict]:
-    """(config, prior, record) on ``model``: the model's defaults overridden by ``hyper``."""
+    """(config, prior, record) on ``model``: the model's defaults (``defaults["novelty"]`` over the
+    shared ones) overridden by ``hyper``."""
     unknown = sorted(set(hyper) - set(NOVELTY_HYPERPARAMETERS))
     if unknown:
         raise ValueError(f"unknown hyperparameter(s) {unknown} for cameo with novelty; "
                          f"allowed: {sorted(NOVELTY_HYPERPARAMETERS)}")
-    d = model.defaults
+    d = {**model.defaults, **model.defaults.get("novelty", {})}  # the novelty kernel's own defaults first
     h = resolve(model, {k: hyper.get(k) for k in ("sigma", "temperature", "num_episodes", "gamma", "prior")},
                 ("sigma", "temperature", "num_episodes", "gamma", "prior"), "cameo")
     get = lambda k, default: hyper[k] if hyper.get(k) is not None else d.get(k, default)  # noqa: E731
     h["utility"] = choice("utility", get("utility", "mean-exp"), UTILITIES)
-    h["curiosity"] = get("curiosity", "counts")
+    h["curiosity"] = hyper["curiosity"] if is_estimator(hyper.get("curiosity")) else d.get("curiosity", "counts")
+    if not is_estimator(h["curiosity"]):
+        h["curiosity"] = "counts"
     h["curiosity_options"] = dict(get("curiosity_options", {}) or {})
     estimator = nv.make(h["curiosity"], model.env, **h["curiosity_options"])
     h["curiosity_weight"] = get("curiosity_weight", 1.0)

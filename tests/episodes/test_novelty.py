@@ -10,6 +10,16 @@ import cameo_mcmc as cm
 from cameo_mcmc.episodes import novelty as nv
 
 
+def learn(est, state, key, traj):
+    """``update`` with the summaries of the points of ``traj`` ``[P, N, H]``."""
+    return est.update(state, key, jax.vmap(lambda t: est.summary(state, t))(traj))
+
+
+def score(est, state, traj):
+    """``bonus`` of one point's episodes ``[N, H]``."""
+    return est.bonus(state, est.summary(state, traj))
+
+
 def _episodes(name, points, n, seed=0, **env_kwargs):
     env = cm.envs.make(name, **env_kwargs)
     policy = cm.MLPPolicy.for_env(env, init_scale=2.0)
@@ -35,14 +45,14 @@ def test_counts_equal_a_numpy_count_of_the_same_episodes():
     dropping the final cell (the goal is only ever a final observation), off-by-one cells."""
     env, traj = _episodes("cliff", points=6, n=5, obs="coords")
     est = nv.make("counts", env)
-    state = est.update(est.init(jax.random.key(0)), jax.random.key(1), traj)
+    state = learn(est, est.init(jax.random.key(0)), jax.random.key(1), traj)
     visited = [_numpy_cells(env, traj, p) for p in range(6)]
     expected = np.zeros(env.num_cells)
     for cells in visited:
         expected[list(cells)] += 1
     np.testing.assert_array_equal(np.asarray(state.counts), expected)
     for p, cells in enumerate(visited):
-        got = est.bonus(state, jax.tree.map(lambda x, p=p: x[p], traj))
+        got = score(est, state, jax.tree.map(lambda x, p=p: x[p], traj))
         want = sum(1 / np.sqrt(1 + expected[c]) for c in cells)
         np.testing.assert_allclose(float(got), want, rtol=1e-5)
     assert expected.sum() > 6  # the random policies left the start cell
@@ -58,7 +68,7 @@ def test_counts_on_onehot_cells_match_the_coords_cells():
     counts = []
     for e, t in ((env, traj), (onehot_env, onehot)):
         est = nv.make("counts", e)
-        counts.append(np.asarray(est.update(est.init(jax.random.key(0)), jax.random.key(1), t).counts))
+        counts.append(np.asarray(learn(est, est.init(jax.random.key(0)), jax.random.key(1), t).counts))
     np.testing.assert_array_equal(counts[0], counts[1])
     assert counts[0].sum() > 4
 
@@ -70,7 +80,7 @@ def test_simhash_keys_are_the_sign_patterns_of_the_projections():
     est = nv.make("counts", env, bits=6)
     state = est.init(jax.random.key(3))
     assert est.num_keys == 64 and state.projection.shape == (4, 6)
-    new = est.update(state, jax.random.key(1), traj)
+    new = learn(est, state, jax.random.key(1), traj)
     A = np.asarray(state.projection)
     expected = np.zeros(64)
     for p in range(3):
@@ -98,7 +108,7 @@ def test_rnd_error_falls_with_visits_like_a_count():
     seen, unseen = jnp.array([0.5, 0.0, -0.5, 0.0]), jnp.array([-0.5, 1.0, 0.5, -1.0])
     first = None
     for i in range(60):
-        state = est.update(state, jax.random.fold_in(key, i), batch(jax.random.fold_in(key, 1000 + i), seen))
+        state = learn(est, state, jax.random.fold_in(key, i), batch(jax.random.fold_in(key, 1000 + i), seen))
         if i == 0:
             first = state
     target0 = jax.tree.map(np.asarray, first.target)
@@ -106,9 +116,9 @@ def test_rnd_error_falls_with_visits_like_a_count():
         np.testing.assert_array_equal(np.asarray(v), target0[k])  # the target network is fixed
     probe_seen = jax.tree.map(lambda x: x[0], batch(jax.random.key(7), seen))
     probe_unseen = jax.tree.map(lambda x: x[0], batch(jax.random.key(8), unseen))
-    b_seen, b_unseen = float(est.bonus(state, probe_seen)), float(est.bonus(state, probe_unseen))
+    b_seen, b_unseen = float(score(est, state, probe_seen)), float(score(est, state, probe_unseen))
     assert b_seen < 0.3 * b_unseen, (b_seen, b_unseen)
-    assert float(est.bonus(state, probe_seen)) < float(est.bonus(first, probe_seen))
+    assert float(score(est, state, probe_seen)) < float(score(est, first, probe_seen))
 
 
 def test_forward_bonus_is_the_papers_prediction_error():
@@ -119,9 +129,9 @@ def test_forward_bonus_is_the_papers_prediction_error():
     one = jax.tree.map(lambda x: x[0], traj)
     est = nv.make("forward", env)
     state = est.init(jax.random.key(0))
-    np.testing.assert_allclose(float(est.bonus(state, one)),
+    np.testing.assert_allclose(float(score(est, state, one)),
                                float(np.mean(cur.errors(est.config, state, one, env.num_actions))), rtol=1e-6)
-    trained = est.update(state, jax.random.key(1), traj)
+    trained = learn(est, state, jax.random.key(1), traj)
     assert int(trained.num_updates) == est.config.train_steps
 
 

@@ -1,4 +1,7 @@
-"""The CAMEO kernel: reductions, the frozen-Phi exact chain, the bootstrap, robustness."""
+"""The paper's CAMEO kernel (one Phi per chain inside R): reductions, the frozen-Phi exact
+chain, the bootstrap, robustness. On the grids' default preset ``cm.cameo`` builds the novelty
+kernel (tests/kernels/test_novelty_cameo.py) unless the paper's Phi or one of its options is
+given, as here."""
 
 import warnings
 import jax
@@ -70,7 +73,7 @@ def test_frozen_phi_is_the_exact_pseudo_marginal_chain_on_a_fixed_target(preset,
 
 def test_phi_learns_and_moves_the_target_when_not_frozen():
     m = models.get("cliff")
-    res = run(cm.cameo(m, num_episodes=5), chains=2, steps=20)
+    res = run(cm.cameo(m, num_episodes=5, curiosity=dict(aggregation="standardised")), chains=2, steps=20)
     assert np.asarray(res.infos.curiosity_trained).all()
     loss = np.asarray(res.infos.curiosity_loss)
     assert np.isfinite(loss).all() and loss[:, -5:].mean() < loss[:, :2].mean()

@@ -108,7 +108,8 @@ def test_zero_weight_is_the_exact_pseudo_marginal_chain_step_for_step():
 def test_the_shared_estimator_learns_from_every_chains_current_episodes():
     """One step: every chain holds the same counts afterwards, equal to the start's plus each
     chain's current (post-acceptance) episodes' cells; per chain, each holds its own. Guards an
-    update from one chain only, from the proposals, or copies that drift apart."""
+    update from one chain only, from the proposals, or copies that drift apart; and the stored
+    summary is the visited cells of the chain's current episodes."""
     m = models.get("cliff")
     for shared in (True, False):
         alg = cm.cameo(m, curiosity="counts", curiosity_weight=5.0, explore_steps=10, shared=shared,
@@ -117,8 +118,14 @@ def test_the_shared_estimator_learns_from_every_chains_current_episodes():
         positions = jax.vmap(m.policy.init)(jax.random.split(jax.random.key(0), 4))
         states = jax.vmap(alg.init)(positions, jax.random.split(jax.random.key(1), 4))
         new, info = alg.step(jax.random.split(jax.random.key(2), 4), states)
-        visits = np.stack([np.asarray(est.visited(None, jax.tree.map(lambda x, c=c: x[c], new.trajectories)))
-                           for c in range(4)])
+        visits = np.asarray(new.summary)
+        kept = np.where(np.asarray(info.is_accepted)[:, None], visits, np.asarray(states.summary))
+        np.testing.assert_array_equal(visits, kept)
+        start = jax.tree.map(lambda x: x[0], states)
+        again = jax.vmap(lambda th, k: est.visited(None, cm.rollout(m.env, m.policy, th, k, 3)))(
+            positions, jax.random.split(jax.random.key(1), 4))
+        np.testing.assert_array_equal(np.asarray(states.summary), np.asarray(again))  # the init's episodes
+        assert start.step == 0
         counts = np.asarray(new.novelty.counts)
         if shared:
             np.testing.assert_array_equal(counts, np.broadcast_to(visits.sum(0), counts.shape))
@@ -137,11 +144,12 @@ def test_after_the_exploration_phase_the_estimator_is_frozen_and_scores_nothing(
     assert (np.asarray(r.infos.current_aux.curiosity_error)[:, :6] > 0).all()
     assert np.asarray(r.final_state.novelty.counts).sum(-1).tolist() == [
         float(np.asarray(r.final_state.novelty.counts)[0].sum())] * 2
-    # the stored log-estimate is log U_N of the stored episodes: what the test uses once w = 0
-    from cameo_mcmc.episodes.estimators import log_utility
-
-    np.testing.assert_allclose(r.final_state.log_estimate,
-                               log_utility(r.final_state.trajectories.returns(1.0), 1.0), rtol=1e-6)
+    # once w = 0 the current point keeps the estimate it was accepted with (exact PM: no refresh,
+    # no bonus): step k's current estimate is step k-1's kept one
+    i = r.infos
+    kept = np.where(np.asarray(i.is_accepted), np.asarray(i.proposal_log_estimate), np.asarray(i.current_log_estimate))
+    np.testing.assert_array_equal(np.asarray(i.current_log_estimate)[:, 7:], kept[:, 6:-1])
+    np.testing.assert_array_equal(np.asarray(r.final_state.log_estimate), kept[:, -1])
 
 
 def test_exploration_is_warmup_in_the_inference_data(tmp_path):

@@ -59,9 +59,11 @@ def test_presets():
     assert algo.hyperparameters["curiosity_weight"] is None and algo.hyperparameters["refresh_current"]
     d = models.get("cliff")
     assert d.env.pit == "restart" and d.prior == "flat" and d.defaults["mu"] == 1.0
-    algo = cm.cameo(d)
-    assert algo.hyperparameters["curiosity"]["aggregation"] == "standardised"
-    assert not algo.hyperparameters["refresh_current"]
+    algo = cm.cameo(d)  # the default preset's CAMEO: the shared novelty, annealed off
+    assert algo.hyperparameters["curiosity"] == "counts" and algo.hyperparameters["explore_steps"] > 0
+    assert not algo.hyperparameters["refresh_current"] and d.algorithm().kernel_name == "cameo"
+    phi = cm.cameo(d, mu=1.0)  # an option of the paper's Phi selects that kernel
+    assert phi.hyperparameters["curiosity"]["aggregation"] == "standardised"
     again = models.get("cliff", **paper.options)
     assert again.env == paper.env and again.prior == paper.prior and again.defaults == paper.defaults
     # cartpole: the default preset's kernel is the study's choice, the paper preset the paper's
