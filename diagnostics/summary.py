@@ -39,10 +39,14 @@ def undefined_is_nan():
 
 
 def scalar_names(idata: az.InferenceData) -> list[str]:
-    """The per-draw scalars of the posterior (everything but theta), numeric ones only."""
+    """The per-draw scalars of the posterior (everything but theta), numeric ones only (not the
+    curiosity term of draws made after CAMEO's exploration phase, 0 there by construction)."""
     out = []
+    # after CAMEO's exploration phase the curiosity term is 0 by construction: no diagnostic of it
+    annealed = int(idata.posterior.attrs.get("exploration_steps", 0)) > 0
     for name, da in idata.posterior.data_vars.items():
-        if name != "theta" and da.ndim == 2 and np.issubdtype(da.dtype, np.number):
+        if name != "theta" and da.ndim == 2 and np.issubdtype(da.dtype, np.number) \
+                and not (annealed and name == "curiosity_error"):
             out.append(name)
     return out
 

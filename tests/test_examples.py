@@ -33,8 +33,10 @@ def test_numpyro_mcmc(capsys):
 def test_cameo_cliff(tmp_path, capsys):
     idata = load("cameo_cliff").main(["--steps", "30", "--chains", "2", "--out", str(tmp_path)])
     assert (tmp_path / "samples.nc").exists()
-    assert idata.posterior["theta"].shape[:2] == (2, 30)
-    assert "retained policies" in capsys.readouterr().out
+    # the exploration phase (its quarter of the run) is warmup: the posterior holds the rest
+    assert idata.posterior["theta"].shape[:2] == (2, 23) and idata.warmup_posterior.sizes["draw"] == 7
+    out = capsys.readouterr().out
+    assert "retained policies" in out and "final policy of each chain" in out
 
 
 @pytest.mark.slow  # the same code path as tests/cli/test_cli.py::test_compare_prints_and_writes_the_table
