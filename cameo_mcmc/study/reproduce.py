@@ -110,32 +110,35 @@ def variants(grids: tuple[str, ...] = ("cliff", "gridworld"),
             Variant("CAMEO, paper preset (box, mu=0.5, mean L, terminal pit)", g, "cameo",
                     preset="paper", group="paper"),
             Variant("MCwM, default preset", g, "mcwm", group="default"),
-            Variant("exact PM, default preset (the main job's kernel; lambda = 0)", g, "pm", group="default"),
-            Variant("CAMEO, default preset (lambda = 1, standardised L)", g, "cameo", group="default"),
+            Variant("exact PM, default preset (lambda = 0)", g, "pm", group="default"),
+            Variant(DEFAULT_CAMEO, g, "cameo", group="default"),
+            Variant("CAMEO, the paper's Phi on the default preset (lambda = 1, standardised L)", g, "cameo",
+                    hyper=_LAMBDA_STD, group="default"),
             # prior and pit, for the main job's kernel
             Variant("exact PM, prior: box (paper)", g, "pm", prior="box", group="ablation: prior"),
             Variant("exact PM, prior: box:5 (a wider box)", g, "pm", prior="box:5", group="ablation: prior"),
             Variant("exact PM, pit: terminal (ours before)", g, "pm", env=dict(pit="terminal"),
                     group="ablation: pit"),
             # prior
-            Variant("prior: box (paper)", g, "cameo", prior="box", group="ablation: prior"),
-            Variant("prior: box:5 (a wider box)", g, "cameo", prior="box:5", group="ablation: prior"),
-            Variant("prior: normal:5", g, "cameo", prior="normal:5", group="ablation: prior"),
+            Variant("prior: box (paper)", g, "cameo", prior="box", hyper=_LAMBDA_STD, group="ablation: prior"),
+            Variant("prior: box:5 (a wider box)", g, "cameo", prior="box:5", hyper=_LAMBDA_STD,
+                    group="ablation: prior"),
+            Variant("prior: normal:5", g, "cameo", prior="normal:5", hyper=_LAMBDA_STD, group="ablation: prior"),
             # curiosity aggregation
-            Variant("L: per-step mean (paper)", g, "cameo", hyper=dict(curiosity=dict(aggregation="mean")),
+            Variant("L: per-step mean (paper)", g, "cameo", hyper={**_LAMBDA_STD, "curiosity": dict(aggregation="mean")},
                     group="ablation: L aggregation"),
-            Variant("L: sum over steps", g, "cameo", hyper=dict(curiosity=dict(aggregation="sum")),
+            Variant("L: sum over steps", g, "cameo", hyper={**_LAMBDA_STD, "curiosity": dict(aggregation="sum")},
                     group="ablation: L aggregation"),
             # curiosity weight at a fixed extrinsic temperature (mu = 1, T fixed)
-            Variant("lambda = 3", g, "cameo", hyper=dict(curiosity_weight=3.0),
+            Variant("lambda = 3", g, "cameo", hyper={**_LAMBDA_STD, "curiosity_weight": 3.0},
                     group="ablation: curiosity weight"),
             Variant("mu = 0.5 mixing, R = 0.5 G + 0.5 L (G at T / mu)", g, "cameo",
-                    hyper=dict(mu=0.5, curiosity_weight=0.5), group="ablation: curiosity weight"),
+                    hyper={**_LAMBDA_STD, "mu": 0.5, "curiosity_weight": 0.5}, group="ablation: curiosity weight"),
             # estimator
-            Variant("MCwM-style refreshed current (paper)", g, "cameo", hyper=dict(refresh_current=True),
+            Variant("MCwM-style refreshed current (paper)", g, "cameo", hyper={**_LAMBDA_STD, "refresh_current": True},
                     group="ablation: exact PM vs MCwM"),
             # pit
-            Variant("pit: terminal (ours before)", g, "cameo", env=dict(pit="terminal"),
+            Variant("pit: terminal (ours before)", g, "cameo", env=dict(pit="terminal"), hyper=_LAMBDA_STD,
                     group="ablation: pit"),
             # parallel tempering at its own budget, and the single chains at that budget and T
             Variant(PT_LABEL, g, "pt-pm", group="tempering"),
@@ -147,6 +150,7 @@ def variants(grids: tuple[str, ...] = ("cliff", "gridworld"),
     return out
 
 
+DEFAULT_CAMEO = "CAMEO, default preset (shared counts, annealed off; the main job's kernel)"
 PT_LABEL = "pt-pm: NRPT over exact PM (12 levels, N(0, 1) reference, T = 0.5)"
 
 
@@ -309,7 +313,7 @@ def targets(rows: list[dict], job: dict | None) -> list[dict]:
             f"(solved chains per run {job['solved_per_run']}; chains solved {_fmt(job['chain_solved'], True)}; "
             f"wall {np.mean(job['wall_s']):.0f} s per run, compilation included)",
             job["runs_meeting"][0] >= 0.5)
-    main = "exact PM, default preset (the main job's kernel; lambda = 0)"
+    main = DEFAULT_CAMEO
     g = _find(rows, "gridworld", main)
     if g is not None:
         add("gridworld: >= 75 % of late retained draws solve (8 chains)", _fmt(g["late_solved"], True),
@@ -393,7 +397,7 @@ def claims(rows: list[dict]) -> list[dict]:
     for g in ("cliff", "gridworld"):
         for preset in ("paper", "default"):
             c = _find(rows, g, f"CAMEO, {preset} preset" + (" (box, mu=0.5, mean L, terminal pit)" if preset == "paper"
-                                                           else " (lambda = 1, standardised L)"))
+                                                           else DEFAULT_CAMEO[len("CAMEO, default preset"):]))
             m = _find(rows, g, f"MCwM, {preset} preset")
             if c is None or m is None:
                 continue

@@ -1,8 +1,10 @@
+import json
 import subprocess
 import sys
 
 import pytest
 
+from cameo_mcmc import diagnostics
 from cameo_mcmc.cli import main
 
 
@@ -209,3 +211,37 @@ def test_compilation_cache_folder(monkeypatch, tmp_path):
         assert compilation_cache() is None and jax.config.jax_compilation_cache_dir is None
     finally:
         jax.config.update("jax_compilation_cache_dir", before)
+
+
+def test_run_cameo_with_a_shared_novelty_knows_its_exploration_phase(tmp_path, capsys):
+    """``run cliff`` (the grids' default CAMEO) with ``--steps`` and no ``--explore-steps``
+    explores for the model's quarter of the run; samples.nc keeps that phase in its warmup
+    groups, run.json the flags (so --resume rebuilds the same kernel), and the report marks
+    it. Fails if the exploration ran past the run (no retained draws) or the phase was lost."""
+    out = tmp_path / "run"
+    args = ["run", "cliff", "--chains", "2", "--steps", "40", "--num-episodes", "2", "--curiosity-weight", "3",
+            "--no-progress", "--no-compare", "--out", str(out)]
+    assert main(args) == 0
+    printed = capsys.readouterr().out
+    assert "explored with its curiosity term for the first 10 steps" in printed
+    idata = diagnostics.load(out / "samples.nc")
+    assert idata.warmup_posterior.sizes["draw"] == 10 and idata.posterior.sizes["draw"] == 30
+    assert json.loads(idata.posterior.attrs["hyperparameters"])["curiosity_weight"] == 3.0
+    saved = json.loads((out / "run.json").read_text())  # --resume derives the same phase from them
+    assert saved["steps"] == 40 and "explore_steps" in saved and saved["curiosity_weight"] == 3.0
+    html = (out / "report.html").read_text()
+    assert "exploration phase" in html
+
+
+@pytest.mark.parametrize("extra,match", [
+    (["--explore-steps", "-1"], "explore_steps must be"),
+    (["--curiosity", "counts", "--aggregation", "sum"], "--aggregation is the paper's"),
+    (["--kernel", "pm", "--curiosity", "rnd"], "--curiosity is a CAMEO option"),
+    (["--explore-steps", "5", "--anneal-steps", "9"], "anneal_steps must be"),
+])
+def test_novelty_flags_bad_input_is_one_line(tmp_path, capsys, extra, match):
+    assert main(["run", "cliff", "--chains", "2", "--steps", "4", "--no-progress", "--no-compare",
+                 "--out", str(tmp_path / "r"), *extra]) == 2
+    err = capsys.readouterr().err
+    assert match in err and err.count("\n") == 1
+    assert not (tmp_path / "r" / "samples.nc").exists()

@@ -37,9 +37,9 @@ def test_claim_verdicts_follow_the_figures():
     """A CAMEO row far ahead of MCwM is 'reproduced', a tie is not; acrobot's -80 is judged
     on its interval. Fails if the verdicts were fixed strings."""
     rows = [
-        _row("cliff", "CAMEO, default preset (lambda = 1, standardised L)", 8, cosine=(0.1, 0.05, 0.15)),
+        _row("cliff", rp.DEFAULT_CAMEO, 8, cosine=(0.1, 0.05, 0.15)),
         _row("cliff", "MCwM, default preset", 0, cosine=(0.5, 0.4, 0.6)),
-        _row("gridworld", "CAMEO, default preset (lambda = 1, standardised L)", 3),
+        _row("gridworld", rp.DEFAULT_CAMEO, 3),
         _row("gridworld", "MCwM, default preset", 3),
         _row("acrobot", "acrobot: MCwM (paper)", 0, ret=(-95.0, -100.0, -90.0)),
     ]
@@ -63,7 +63,7 @@ def test_reproduce_quick_end_to_end(tmp_path, capsys):
     printed = capsys.readouterr().out
     md = (out / "reproduction.md").read_text()
     assert "## The paper's claims" in md and "## The project's targets" in md
-    assert "cameo-mcmc reproduce --quick" in md and "`cameo-mcmc run cliff` (pm, 4 chains" in md
+    assert "cameo-mcmc reproduce --quick" in md and "`cameo-mcmc run cliff` (cameo, 4 chains" in md
     html = (out / "reproduction.html").read_text()
     assert html.startswith("<!doctype html>") and "<table>" in html
     data = json.loads((out / "reproduction.json").read_text())
