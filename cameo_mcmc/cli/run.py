@@ -18,6 +18,7 @@ from cameo_mcmc.episodes.tuning import EFFICIENT_SD, log_estimate_sd_model
 from cameo_mcmc.files import atomic_write
 
 from .common import (
+    CAMEO_FLAGS,
     HYPER_FLAGS,
     TEMPERING_FLAGS,
     CLIError,
@@ -128,8 +129,8 @@ def compare(idata, model, kernel: str, hyper: dict, args: argparse.Namespace, su
         label = {"mcwm": "MCwM", "pm": "exact PM", "cameo": "CAMEO"}[base]
         print(f"{label} with the same budget ({budget:,} env steps, adaptation and exploration included) "
               f"for the report's comparison table")
-        given = shared if base == "mcwm" else {
-            **{k: v for k, v in hyper.items() if k not in TEMPERING_FLAGS}, **shared}
+        own = TEMPERING_FLAGS + (CAMEO_FLAGS if base != "cameo" else ())  # not the baseline's options
+        given = shared if base == "mcwm" else {**{k: v for k, v in hyper.items() if k not in own}, **shared}
         baseline = sample_model(model, base, given, args.chains, None, args.seed, False, budget=budget)
         comparison.append(comparison_row(baseline, model, seed=args.seed))
     with pd.option_context("display.width", 160, "display.precision", 3):

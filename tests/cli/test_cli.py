@@ -57,9 +57,11 @@ def test_run_writes_samples_and_report_then_report_rebuilds(tmp_path, capsys):
                  "--num-episodes", "4", "--out", str(out), "--no-progress"]) == 0
     assert (out / "samples.nc").exists() and (out / "report.html").exists()
     text = capsys.readouterr().out
-    assert "r_hat" in text and "note: CAMEO's target moves" in text
+    # the grids' CAMEO: a shared novelty for the first quarter (8 of 30 steps, rounded), then the exact chain
+    assert "r_hat" in text and "note: CAMEO explored with its curiosity term for the first 8 steps" in text
     html = (out / "report.html").read_text()
-    assert "MCwM with the same budget" in text and "cameo vs MCwM" in html
+    assert "exact PM with the same budget" in text and "MCwM with the same budget" in text
+    assert "cameo vs MCwM" in html
     assert "Final policy of each chain" in html
     (out / "report.html").unlink()
     assert main(["report", str(out)]) == 0

@@ -84,7 +84,7 @@ def test_presets():
     with pytest.raises(ValueError, match="restarts"):
         models.get("cliff", rewards="gymnasium", pit="terminal")
     # model.algorithm(): the preset's kernel by default, any of the three by name.
-    assert d.algorithm().kernel_name == "pm" and paper.algorithm().kernel_name == "cameo"
+    assert d.algorithm().kernel_name == "cameo" and paper.algorithm().kernel_name == "cameo"
     assert d.algorithm("mcwm").kernel_name == "mcwm"
     with pytest.raises(ValueError, match="kernel must be one of"):
         d.algorithm("hmc")
