@@ -139,7 +139,10 @@ def to_inference_data(result, model=None, *, seed: int | None = None) -> az.Infe
     if groups:  # ArviZ numbers each group's draws from 0: the warmup's stay 0..E-1, the retained E..K-1
         idata.posterior = idata.posterior.assign_coords(draw=np.arange(explore, K))
         idata.sample_stats = idata.sample_stats.assign_coords(draw=np.arange(explore, K))
-    moving = kernel in ("cameo", "pt-cameo") and hyper.get("curiosity") is not None and explore >= K
+    if getattr(info, "curiosity_weight", None) is None:  # the paper's Phi: the target moves while it trains
+        moving = kernel in ("cameo", "pt-cameo") and hyper.get("curiosity") is not None
+    else:  # a novelty weight that never reached 0 in the run
+        moving = explore >= K
     attrs = {
         "model": getattr(model, "name", meta.get("model") or "custom"),
         "model_options": json.dumps(jsonable(getattr(model, "options", {})), sort_keys=True),

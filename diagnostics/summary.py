@@ -122,6 +122,10 @@ def moving_target_note(idata: az.InferenceData) -> str:
                 f"warmup groups, not in these diagnostics); the curiosity weight is 0 from step {explore} "
                 f"on, where the chains are exact pseudo-marginal chains of p(θ) E[exp(G/T)]: R-hat and "
                 f"ESS describe that fixed target.")
+    if int(attrs.get("target_moves", 0)) and "curiosity_weight" in idata.sample_stats:
+        return ("CAMEO's curiosity weight never reached 0 in this run (an always-on or unfinished "
+                "exploration phase): the target moves with the novelty estimator, so R-hat and ESS "
+                "describe an adaptive chain, not a fixed posterior.")
     fa = int(attrs.get("freeze_after", -1))
     if not int(attrs.get("target_moves", 0)):
         return "CAMEO without a curiosity network: the target is fixed."

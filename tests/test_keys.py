@@ -35,8 +35,12 @@ ENTRY_POINTS = {
         k, m.algorithm("pm", num_episodes=3).init(jnp.zeros(m.policy.num_params), k)),
     "mcwm init+step": lambda m: lambda k: m.algorithm("mcwm", num_episodes=3).step(
         k, m.algorithm("mcwm", num_episodes=3).init(jnp.zeros(m.policy.num_params), k)),
-    "cameo init+step": lambda m: lambda k: m.algorithm("cameo", num_episodes=3).step(
-        k, m.algorithm("cameo", num_episodes=3).init(jnp.zeros(m.policy.num_params), k)),
+    "cameo init+step": lambda m: lambda k: m.algorithm("cameo", num_episodes=3, mu=1.0).step(
+        k, m.algorithm("cameo", num_episodes=3, mu=1.0).init(jnp.zeros(m.policy.num_params), k)),
+    # CAMEO with a shared novelty: a population step over a batch of chains (here one)
+    "cameo novelty init+step": lambda m: lambda k: m.algorithm("cameo", num_episodes=3, curiosity="counts").step(
+        jax.random.split(k, 1), jax.vmap(m.algorithm("cameo", num_episodes=3, curiosity="counts").init)(
+            jnp.zeros((1, m.policy.num_params)), jax.random.split(k, 1))),
     "pt-pm init+step": lambda m: lambda k: m.algorithm("pt-pm", num_levels=3, num_episodes=3).step(
         k, m.algorithm("pt-pm", num_levels=3, num_episodes=3).init(jnp.zeros(m.policy.num_params), k)),
     "sample": lambda m: lambda k: cm.sample(m.algorithm("pm", num_episodes=3), k, num_chains=2,

@@ -7,9 +7,11 @@ from cameo_mcmc import models
 
 @pytest.fixture(scope="session")
 def grid_run():
-    """A small CAMEO run on the gridworld, with in-scan evaluation episodes."""
+    """A small run of the paper's CAMEO (one Phi per chain) on the gridworld, with in-scan
+    evaluation episodes."""
     model = models.get("gridworld")
-    result = cm.sample(cm.cameo(model, num_episodes=8), jax.random.key(0), num_chains=3,
+    result = cm.sample(cm.cameo(model, num_episodes=8, curiosity=dict(aggregation="standardised")),
+                       jax.random.key(0), num_chains=3,
                        num_steps=120, progress=False, evaluation_episodes=4)
     return model, result
 

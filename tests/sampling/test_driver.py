@@ -80,7 +80,7 @@ def test_bad_input():
 
 def test_resuming_from_final_state_continues_the_chain():
     model = models.get("gridworld")
-    alg = cm.cameo(model, num_episodes=3)
+    alg = cm.cameo(model, num_episodes=3, curiosity=dict(aggregation="standardised"))  # the paper's Phi
     a = cm.sample(alg, jax.random.key(0), num_chains=2, num_steps=4, progress=False)
     b = cm.sample(alg, jax.random.key(1), num_chains=2, num_steps=3, progress=False,
                   initial_state=a.final_state)
