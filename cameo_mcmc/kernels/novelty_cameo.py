@@ -61,7 +61,8 @@ class NoveltyCAMEOState(NamedTuple):
     summary: Any  # the estimator's summary of the point's N episodes (the auxiliary variable's part
     # the target needs beside log U_N; ``episodes.novelty``)
     novelty: Any  # the estimator's state (the same copy on every chain when shared)
-    novelty_key: Array  # the estimator's update key (the same on every chain when shared)
+    novelty_key: Array  # the estimator's update key as raw threefry key data (what a checkpoint can
+    # hold; the same on every chain when shared)
     step: Array  # int32, MH steps taken (the schedule's clock)
 
 
@@ -110,10 +111,13 @@ def init(config: NoveltyCAMEOConfig, position: Array, rng_key: Array, logprior_f
     log_u = log_utility(traj.returns(config.gamma), config.temperature, config.utility)
     log_prior = jnp.asarray(logprior_fn(position), jnp.float32)
     check_initial_estimate(log_u, log_prior)
-    base = jax.random.key(config.novelty_seed) if config.shared else stream(rng_key, "novelty")
+    if config.shared:
+        base = jax.random.key(config.novelty_seed)
+    else:  # a threefry key from the chain's own stream, whatever the chain key's implementation
+        base = jax.random.wrap_key_data(jax.random.bits(stream(rng_key, "novelty"), (2,), jnp.uint32))
     estimator_state = config.estimator.init(base)
     return NoveltyCAMEOState(position, log_u, log_prior, _means(traj), config.estimator.summary(estimator_state, traj),
-                             estimator_state, stream(base, "updates"), jnp.int32(0))
+                             estimator_state, jax.random.key_data(stream(base, "updates")), jnp.int32(0))
 
 
 def _propose(config: NoveltyCAMEOConfig, logprior_fn, key: Array, state: NoveltyCAMEOState, novelty):
@@ -151,17 +155,17 @@ def build_kernel(config: NoveltyCAMEOConfig):
 
     def update(states: NoveltyCAMEOState, summaries, axis_name):
         if not config.shared:  # each chain's estimator from its own episodes
-            keys = jax.vmap(jax.random.split)(states.novelty_key)
+            keys = jax.vmap(jax.random.split)(jax.random.wrap_key_data(states.novelty_key))
             new = jax.vmap(lambda s, k, x: est.update(s, k, jax.tree.map(lambda a: a[None], x)))(
                 states.novelty, keys[:, 1], summaries)
-            return new, keys[:, 0]
+            return new, jax.random.key_data(keys[:, 0])
         gathered = summaries if axis_name is None else jax.tree.map(
             lambda x: jax.lax.all_gather(x, axis_name, tiled=True), summaries)
-        key_next, key_use = jax.random.split(first(states.novelty_key))
+        key_next, key_use = jax.random.split(jax.random.wrap_key_data(first(states.novelty_key)))
         new = est.update(first(states.novelty), key_use, gathered)
         local = states.position.shape[0]
         spread = lambda x: jnp.broadcast_to(x, (local, *jnp.shape(x)))  # noqa: E731
-        return jax.tree.map(spread, new), spread(key_next)
+        return jax.tree.map(spread, new), spread(jax.random.key_data(key_next))
 
     def kernel(keys, states: NoveltyCAMEOState, logprior_fn, axis_name: str | None = None):
         step = states.step[0]  # every chain is at the same step

@@ -195,3 +195,29 @@ def test_bad_settings_are_one_line_errors(kw, match):
     with pytest.raises(ValueError, match=match) as e:
         cm.cameo(models.get("cliff"), **{"curiosity": "counts", **kw})
     assert "\n" not in str(e.value)
+
+
+def test_checkpoint_resume_is_bitwise_across_the_exploration_phase(tmp_path, monkeypatch):
+    """A run checkpointed mid-exploration and resumed equals the uninterrupted run bitwise (the
+    shared counts, the estimator's key and the stored summaries are all in the checkpoint).
+    Fails on a kernel state a checkpoint cannot hold (a typed key) or one it drops."""
+    m = models.get("cliff")
+    alg = cm.cameo(m, curiosity="counts", curiosity_weight=5.0, explore_steps=4, num_episodes=2)
+    kw = dict(num_chains=2, num_steps=8, progress=False)
+    whole = cm.sample(alg, jax.random.key(4), **kw)
+    from cameo_mcmc.sampling import checkpoint as run_checkpoint
+
+    real = run_checkpoint.write_run
+
+    def die_after_first(*args, **kwargs):  # the process dies after its first checkpoint (step 3)
+        real(*args, **kwargs)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(run_checkpoint, "write_run", die_after_first)
+    with pytest.raises(KeyboardInterrupt):
+        cm.sample(alg, jax.random.key(4), checkpoint=str(tmp_path), checkpoint_every=3, **kw)
+    monkeypatch.setattr(run_checkpoint, "write_run", real)
+    resumed = cm.sample(alg, jax.random.key(4), checkpoint=str(tmp_path), checkpoint_every=3, **kw)
+    for a, b in zip(jax.tree.leaves((whole.positions, whole.infos, whole.final_state)),
+                    jax.tree.leaves((resumed.positions, resumed.infos, resumed.final_state))):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
