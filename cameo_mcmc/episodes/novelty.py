@@ -66,9 +66,6 @@ def _rows(traj: Trajectories) -> tuple[Array, Array]:
 # --- counts ------------------------------------------------------------------------------------
 
 
-ONE_HOT_KEYS = 256  # up to this many keys, visits are found by comparison, not by a scatter
-
-
 class CountsState(NamedTuple):
     counts: Array  # [num_keys] float32: for each key, how many points visited it
     projection: Array  # [obs_size, bits] SimHash's fixed projection ([obs_size, 0] for other keys)
@@ -112,9 +109,6 @@ class Counts:
         """``[num_keys]`` 1.0 where some episode of ``traj`` (leading axes ``[N]``) visited the key."""
         obs, valid = _rows(traj)
         keys = self.keys(state, obs)
-        if self.num_keys <= ONE_HOT_KEYS:  # a vectorised compare beats a serial scatter on the CPU
-            hit = (keys[:, None] == jnp.arange(self.num_keys, dtype=jnp.int32)) & valid[:, None]
-            return jnp.any(hit, axis=0).astype(jnp.float32)
         return jnp.zeros(self.num_keys, jnp.float32).at[keys].max(valid.astype(jnp.float32))
 
     summary = visited

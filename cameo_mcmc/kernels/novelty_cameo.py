@@ -219,24 +219,22 @@ def uses_novelty(model, hyper: dict) -> bool:
 
 
 def configure(model, **hyper: Any) -> tuple[NoveltyCAMEOConfig, Any, dict]:
-    """(config, prior, record) on ``model``: the model's defaults (``defaults["novelty"]`` over the
-    shared ones) overridden by ``hyper``."""
+    """(config, prior, record) on ``model``: ``hyper`` over the model's defaults (the novelty's own
+    in ``defaults["novelty"]``; sigma, T, N, gamma, utility and the prior shared with every kernel)."""
     unknown = sorted(set(hyper) - set(NOVELTY_HYPERPARAMETERS))
     if unknown:
         raise ValueError(f"unknown hyperparameter(s) {unknown} for cameo with novelty; "
                          f"allowed: {sorted(NOVELTY_HYPERPARAMETERS)}")
-    d = {**model.defaults, **model.defaults.get("novelty", {})}  # the novelty kernel's own defaults first
+    own = model.defaults.get("novelty", {})  # the novelty kernel's defaults (the grids' default preset)
     h = resolve(model, {k: hyper.get(k) for k in ("sigma", "temperature", "num_episodes", "gamma", "prior")},
                 ("sigma", "temperature", "num_episodes", "gamma", "prior"), "cameo")
-    get = lambda k, default: hyper[k] if hyper.get(k) is not None else d.get(k, default)  # noqa: E731
-    h["utility"] = choice("utility", get("utility", "mean-exp"), UTILITIES)
-    h["curiosity"] = hyper["curiosity"] if is_estimator(hyper.get("curiosity")) else d.get("curiosity", "counts")
-    if not is_estimator(h["curiosity"]):
-        h["curiosity"] = "counts"
+    get = lambda k, default: hyper[k] if hyper.get(k) is not None else own.get(k, default)  # noqa: E731
+    h["utility"] = choice("utility", hyper.get("utility") or model.defaults.get("utility", "mean-exp"), UTILITIES)
+    h["curiosity"] = hyper["curiosity"] if is_estimator(hyper.get("curiosity")) else own.get("curiosity", "counts")
     h["curiosity_options"] = dict(get("curiosity_options", {}) or {})
     estimator = nv.make(h["curiosity"], model.env, **h["curiosity_options"])
     h["curiosity_weight"] = get("curiosity_weight", 1.0)
-    explore = hyper["explore_steps"] if "explore_steps" in hyper else d.get("explore_steps")  # None: always on
+    explore = hyper["explore_steps"] if "explore_steps" in hyper else own.get("explore_steps")  # None: always on
     h["explore_steps"], h["anneal_steps"] = explore, get("anneal_steps", 0)
     schedule = CuriositySchedule(h["curiosity_weight"], explore, h["anneal_steps"])
     h["shared"] = flag("shared", get("shared", True))
