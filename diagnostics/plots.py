@@ -130,8 +130,8 @@ def chain_curves(idata):
     axes[1].set_title("count of retained (accepted) theta over steps")
     if has_err:
         axes[2].set_ylabel("curiosity term")
-        axes[2].set_title("curiosity term of the current policy (Phi's error L, or the novelty bonus B)"
-                          + (f"; shaded: the exploration phase (steps 0-{explore - 1})" if explore else ""))
+        axes[2].set_title("curiosity term of the current policy (Phi's L or the novelty B)"
+                          + (f"; shaded: exploration, steps 0-{explore - 1}" if explore else ""), fontsize=10)
     axes[-1].set_xlabel("MH step")
     fig.tight_layout()
     return fig
