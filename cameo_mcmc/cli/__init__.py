@@ -7,9 +7,11 @@ import os
 import sys
 import warnings
 
-# ArviZ prints a banner about its coming refactor on import: not the user's to act on, and
-# the command's output is its own lines only (set before the imports below load ArviZ).
-warnings.filterwarnings("ignore", message="ArviZ is undergoing a major refactor", category=FutureWarning)
+# ArviZ prints a banner about its coming refactor on import (once a day: a stamp in the user's
+# cache): not the user's to act on, and the command's output is its own lines only (set before
+# the imports below load ArviZ). The message starts with a newline: the pattern allows any
+# leading whitespace, since a filter's message matches from the start.
+warnings.filterwarnings("ignore", message=r"\s*ArviZ is undergoing a major refactor", category=FutureWarning)
 
 from cameo_mcmc.envs.grids import PIT_MODES
 from cameo_mcmc.episodes.curiosity import AGGREGATIONS
