@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import zipfile
 from typing import Any
 
@@ -22,6 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..files import atomic_write
 from ..kernels.base import step_all
 from .result import Evaluation
 
@@ -41,7 +41,8 @@ def path_of(folder: str | os.PathLike) -> str:
 
 
 def save(folder: str | os.PathLike, meta: dict, trees: dict[str, Any]) -> str:
-    """Write ``trees`` (name -> pytree of arrays) and ``meta`` (JSON) atomically."""
+    """Write ``trees`` (name -> pytree of arrays) and ``meta`` (JSON) atomically and durably
+    (``files.atomic_write``)."""
     folder = os.fspath(folder)
     os.makedirs(folder, exist_ok=True)
     arrays = {"meta": np.array(json.dumps({"format": FORMAT, **meta}, sort_keys=True))}
@@ -50,22 +51,7 @@ def save(folder: str | os.PathLike, meta: dict, trees: dict[str, Any]) -> str:
         arrays[f"{name}/count"] = np.array(len(leaves))
         for i, leaf in enumerate(leaves):
             arrays[f"{name}/{i}"] = _host(leaf)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-checkpoint-", suffix=".npz", dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path_of(folder))
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
-    dir_fd = os.open(folder, os.O_RDONLY)
-    try:
-        os.fsync(dir_fd)
-    finally:
-        os.close(dir_fd)
+    atomic_write(path_of(folder), lambda tmp: np.savez(tmp, **arrays), ".npz", durable=True)
     return path_of(folder)
 
 
