@@ -2,6 +2,7 @@ import arviz as az
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from numpyro.infer import MCMC
 
 import cameo_mcmc as cm
@@ -30,3 +31,13 @@ def test_generic_kernel_matches_the_driver_statistically():
     x = np.asarray(mcmc.get_samples(group_by_chain=True)["theta"][..., 0], np.float64)
     assert abs(x.mean()) < 4 * float(az.mcse(x, method="mean"))
     assert abs((x**2).mean() - 1) < 4 * float(az.mcse(x**2, method="mean"))
+
+
+@pytest.mark.parametrize("kernel", ["de", "cameo"])
+def test_population_kernels_are_refused_with_one_clear_error(kernel):
+    """DE and CAMEO's shared novelty move all chains at once; numpyro's MCMC steps one chain
+    (it ended in ``IndexError: tuple index out of range`` from inside)."""
+    algo = models.get("cliff").algorithm(kernel)
+    with pytest.raises(ValueError, match="population kernel") as e:
+        NumpyroKernel(algo)
+    assert "\n" not in str(e.value)
