@@ -121,3 +121,26 @@ def test_solved_filter_and_bad_inputs(tmp_path, cartpole_run):
         cm.load_portfolio(cartpole_run / "samples.nc")
     with pytest.raises(ValueError, match="policy index"):
         cm.load_policy(cm.portfolio(idata, num_episodes=5), 10_000)
+
+
+def test_export_never_replaces_the_run_and_checks_its_target_first(cartpole_run, tmp_path, capsys):
+    """``export RUN --out RUN/samples.nc`` replaced the run's own posterior (and ``report RUN``
+    then refused the folder); an existing file was overwritten silently; ``--out /proc/x.nc``
+    ended in a traceback. Each is now one line, exit 2, before any scoring; ``--force``
+    overwrites a file that is not the run's."""
+    before = (cartpole_run / "samples.nc").read_bytes()
+    for out in (cartpole_run / "samples.nc", cartpole_run / "report.html"):
+        assert cli.main(["export", str(cartpole_run), "--out", str(out), "--episodes", "2"]) == 2
+        assert "the run's own files" in capsys.readouterr().err
+        assert cli.main(["export", str(cartpole_run), "--out", str(out), "--episodes", "2", "--force"]) == 2
+    assert (cartpole_run / "samples.nc").read_bytes() == before
+    existing = tmp_path / "p.nc"
+    existing.write_text("keep")
+    assert cli.main(["export", str(cartpole_run), "--out", str(existing), "--episodes", "2"]) == 2
+    assert "--force" in capsys.readouterr().err and existing.read_text() == "keep"
+    assert cli.main(["export", str(cartpole_run), "--out", str(existing), "--episodes", "2", "--force"]) == 0
+    assert cm.load_portfolio(existing).sizes["policy"] >= 1
+    for bad in ("/proc/x.nc", "/sys/x.nc"):
+        assert cli.main(["export", str(cartpole_run), "--out", bad, "--episodes", "2"]) == 2
+        err = capsys.readouterr().err
+        assert "cannot create or write there" in err and err.count("\n") == 1

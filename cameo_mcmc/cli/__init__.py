@@ -134,7 +134,9 @@ def _results_parsers(sub) -> None:
     ex = sub.add_parser("export", help="the distinct retained policies of a run, with their risk "
                         "profiles, as a NetCDF portfolio (cameo_mcmc.load_policy replays them)")
     ex.add_argument("run", help="a run folder (with samples.nc) or a samples NetCDF file")
-    ex.add_argument("--out", required=True, help="the portfolio file to write (NetCDF)")
+    ex.add_argument("--out", required=True, help="the portfolio file to write (NetCDF; a new file, never the "
+                    "run's own samples.nc or report)")
+    ex.add_argument("--force", action="store_true", help="overwrite an existing --out file")
     ex.add_argument("--solved", action="store_true", help="only policies that solve the task in mean")
     ex.add_argument("--distinct", choices=DISTINCT, default=None,
                     help="one policy per greedy path (grids' default), per visitation law at "

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import tempfile
 
 import cameo_mcmc as cm
 from cameo_mcmc.diagnostics import model_from_idata, report, save
@@ -22,13 +23,38 @@ def report_command(args: argparse.Namespace) -> int:
     return 0
 
 
+RUN_FILES = ("samples.nc", "report.html", "run.json", "checkpoint.npz")  # what a run folder keeps
+
+
+def check_export_target(out: str, samples: str, force: bool) -> None:
+    """Before any work: ``--out`` is a new file (or ``--force``), never the run's own files, and
+    writable (checked by writing a probe there, as ``run`` checks its folder)."""
+    if os.path.isdir(out):
+        raise CLIError(f"--out {out} is a folder; give the portfolio's file name (e.g. portfolio.nc)")
+    target = os.path.realpath(out)
+    run_folder = os.path.dirname(os.path.realpath(samples))
+    if target == os.path.realpath(samples) or (
+            os.path.dirname(target) == run_folder and os.path.basename(target) in RUN_FILES):
+        raise CLIError(f"--out {out} is one of the run's own files ({', '.join(RUN_FILES)}): the portfolio "
+                       f"would replace it; choose another name")
+    if os.path.exists(out) and not force:
+        raise CLIError(f"--out {out} exists; pass --force to overwrite it or choose another name")
+    folder = os.path.dirname(os.path.abspath(out))
+    try:
+        os.makedirs(folder, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".probe-", dir=folder)
+        os.close(fd)
+        os.remove(probe)
+    except OSError as e:
+        raise CLIError(f"--out {out}: cannot create or write there ({e.strerror or type(e).__name__})") from None
+
+
 def export_command(args: argparse.Namespace) -> int:
-    _, idata = load_run(args.run)
+    samples, idata = load_run(args.run)
     model = model_from_idata(idata)
     if model is None:
         raise CLIError(f"{args.run}: the run's model is not one of cameo_mcmc.models")
-    if os.path.isdir(args.out):
-        raise CLIError(f"--out {args.out} is a folder; give the portfolio's file name (e.g. portfolio.nc)")
+    check_export_target(args.out, samples, args.force)
     try:
         ds = cm.portfolio(idata, model, solved=args.solved, distinct=args.distinct,
                           min_distance=args.min_distance, num_episodes=args.episodes,
