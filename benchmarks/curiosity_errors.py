@@ -19,12 +19,12 @@ from cameo_mcmc.episodes import curiosity as cn
 from cameo_mcmc.episodes.chunked import masked_time_mean
 from timing import interleaved
 
-B, H, O = 8, 500, 4
+B, H, D_OBS = 8, 500, 4
 
 
 def main(reps: int = 9):
     cfg = cn.Curiosity()
-    phis = jax.vmap(lambda k: cn.init(cfg, k, O, 2))(jax.random.split(jax.random.key(0), B))
+    phis = jax.vmap(lambda k: cn.init(cfg, k, D_OBS, 2))(jax.random.split(jax.random.key(0), B))
 
     def make(max_rows):
         def one(st, obs, nobs, mask):
@@ -34,7 +34,7 @@ def main(reps: int = 9):
         return jax.jit(jax.vmap(one))
 
     def data(E):
-        obs = jax.random.normal(jax.random.key(1), (B, E, H, O))
+        obs = jax.random.normal(jax.random.key(1), (B, E, H, D_OBS))
         return obs, obs + 0.1, jnp.ones((B, E, H), bool)
 
     d20, d40 = data(20), data(40)

@@ -87,7 +87,8 @@ def make(env, policy, E, C=50, muls=False, two=False, carry_flags=False, packed=
             else:
                 out = (obs, a_out, r_out, l_out, valid)
             if carry_flags:
-                term_acc = term_acc | (valid & term); trunc_acc = trunc_acc | (valid & trunc & ~term)
+                term_acc = term_acc | (valid & term)
+                trunc_acc = trunc_acc | (valid & trunc & ~term)
             else:
                 out = out + (valid & term, valid & trunc & ~term)
             state = jax.tree.map(keep, nstate, state)
@@ -128,12 +129,15 @@ def make_soa(env, policy, E, C=50):
     8-unit policy written out over them, instead of vmapped per-env code on [.., 4] rows."""
     H = env.max_steps
     def f(thetas, keys):
-        B = thetas.shape[0]; n_chunks = -(-H // C)
+        B = thetas.shape[0]
+        n_chunks = -(-H // C)
         split3 = jax.vmap(lambda k: jax.random.split(k, 3))(keys)
         reset_keys = jax.vmap(lambda k: jax.random.split(k, E))(split3[:, 0])
         obs0, state0 = jax.vmap(jax.vmap(env.reset))(reset_keys)
         (W1, b1), (W2, b2) = policy.unflatten(thetas)  # [B, 4, 8], [B, 8], [B, 8, 2], [B, 2]
-        e = env; tm = e.masspole + e.masscart; pml = e.masspole * e.length
+        e = env
+        tm = e.masspole + e.masscart
+        pml = e.masspole * e.length
         def one_step(carry, u):
             (x, xd, th, thd), t, done = carry
             obs = (x, xd, th, thd)
@@ -150,7 +154,8 @@ def make_soa(env, policy, E, C=50):
             xa = temp - pml * tha * c / tm
             nx, nxd, nth, nthd = x + e.tau * xd, xd + e.tau * xa, th + e.tau * thd, thd + e.tau * tha
             term = (nx < -e.x_threshold) | (nx > e.x_threshold) | (nth < -e.theta_threshold_radians) | (nth > e.theta_threshold_radians)
-            t1 = t + 1; trunc = t1 >= e.max_steps
+            t1 = t + 1
+            trunc = t1 >= e.max_steps
             valid = ~done
             keep = lambda n, o: jnp.where(valid, n, o)
             out = (jnp.stack(obs, -1), jnp.where(valid, a.astype(jnp.int32), 0), jnp.where(valid, 1.0, 0.0),

@@ -149,7 +149,8 @@ def _png(fig) -> str:
 
 
 def _img(fig, alt: str) -> str:
-    return f'<figure><img alt="{html.escape(alt)}" src="data:image/png;base64,{_png(fig)}"><figcaption>{html.escape(alt)}</figcaption></figure>'
+    return (f'<figure><img alt="{html.escape(alt)}" src="data:image/png;base64,{_png(fig)}">'
+            f'<figcaption>{html.escape(alt)}</figcaption></figure>')
 
 
 def _table(df: pd.DataFrame, fmt="{:.4g}") -> str:
@@ -192,7 +193,8 @@ def comparison_table(rows: list[dict]) -> pd.DataFrame:
 
 CSS = """body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
 h1{font-size:1.5em}h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:1.6em}
-table.t{border-collapse:collapse;font-size:.85em;margin:.6em 0}table.t td,table.t th{padding:.2em .6em;border-bottom:1px solid #eee;text-align:right}
+table.t{border-collapse:collapse;font-size:.85em;margin:.6em 0}
+table.t td,table.t th{padding:.2em .6em;border-bottom:1px solid #eee;text-align:right}
 .note{background:#fff6e0;border-left:4px solid #e0a000;padding:.5em 1em;margin:.6em 0}
 figure{margin:1em 0}figure img{max-width:100%}figcaption{font-size:.8em;color:#555}code{background:#f3f3f3;padding:0 .2em}"""
 
@@ -210,7 +212,8 @@ def _figure(make, alt: str) -> str:
     try:
         fig = make()
     except Exception as e:  # noqa: BLE001 - one figure must not cost the report
-        return f'<div class="note">Not drawn: {html.escape(alt)} ({html.escape(type(e).__name__)}: {html.escape(str(e)[:200])})</div>'
+        return (f'<div class="note">Not drawn: {html.escape(alt)} ({html.escape(type(e).__name__)}: '
+                f'{html.escape(str(e)[:200])})</div>')
     return _img(fig, alt)
 
 

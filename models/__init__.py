@@ -21,7 +21,8 @@ flat and the default kernel the correlated exact pseudo-marginal chain (``correl
 on the exp-mean utility (``utility="exp-mean"``: U = exp(mean return / T), another target,
 docs/design.md §1) with N = 5, T = 2 and K = 1000, about the paper's env steps; the paper preset keeps MCwM's N = 20,
 T = 1 and K = 200. Acrobot's default is the same chain on the box prior with K = 4000 (the
-paper's 3M env steps); its paper preset keeps N = 20, T = 1, K = 500. The defaults are the model's, shared by every kernel built on it
+paper's 3M env steps); its paper preset keeps N = 20, T = 1, K = 500. The defaults are the
+model's, shared by every kernel built on it
 (``cm.mcwm(models.get("cartpole"))`` also runs at N = 5, T = 2 on exp-mean).
 
 How each default was measured, with the commands: ``docs/tuning.md``.

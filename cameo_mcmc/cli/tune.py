@@ -38,7 +38,8 @@ def tune_command(args: argparse.Namespace) -> int:
         raise CLIError(str(e)) from None
     lo, hi = choice.target_sd
     print(f"sd of log U_N over {args.repeats} independent estimates at {len(thetas)} theta from {where} "
-          f"(T = {temperature:g}, {args.utility or model.defaults.get('utility', 'mean-exp')} utility); efficient range {lo:g}-{hi:g} (Doucet et al. 2015)")
+          f"(T = {temperature:g}, {args.utility or model.defaults.get('utility', 'mean-exp')} utility); "
+          f"efficient range {lo:g}-{hi:g} (Doucet et al. 2015)")
     print(choice.table().to_string(float_format=lambda v: f"{v:.3g}"))
     if choice.reached:
         print(f"chosen N = {choice.num_episodes}: the smallest with median sd <= {hi:g} "

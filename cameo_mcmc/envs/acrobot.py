@@ -71,7 +71,8 @@ class Acrobot(Environment):
     def reset_from_uniforms(self, u: Array) -> tuple[Array, AcrobotState]:
         """The reset with U(-b, b) state from ``u [4]`` in [0, 1), as ``jax.random.uniform`` maps them."""
         b = self.reset_bound
-        state = AcrobotState(jnp.maximum(-b, jnp.asarray(u, jnp.float32).reshape(4) * (jnp.float32(b) - jnp.float32(-b)) + jnp.float32(-b)),
+        low, high = jnp.float32(-b), jnp.float32(b)
+        state = AcrobotState(jnp.maximum(-b, jnp.asarray(u, jnp.float32).reshape(4) * (high - low) + low),
                              jnp.zeros((), jnp.int32))
         return self.observe(state), state
 

@@ -21,6 +21,10 @@ def cartpole_balancer(policy: MLPPolicy, gain: float = 2.0, sharpness: float = 8
         )
     h = policy.hidden[0]
     z = np.array([0.0, 0.3, 1.0, 0.6]) * gain  # x, x_dot, theta, theta_dot
-    W1 = np.zeros((4, h)); W1[:, 0] = z; W1[:, 1] = -z
-    W2 = np.zeros((h, 2)); W2[0, 1] = sharpness; W2[1, 0] = sharpness
+    W1 = np.zeros((4, h))
+    W1[:, 0] = z
+    W1[:, 1] = -z
+    W2 = np.zeros((h, 2))
+    W2[0, 1] = sharpness
+    W2[1, 0] = sharpness
     return np.concatenate([W1.ravel(), np.zeros(h), W2.ravel(), np.zeros(2)]).astype(np.float32)

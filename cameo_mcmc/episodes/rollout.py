@@ -331,19 +331,19 @@ def _rollout_chains(env, policy, thetas, keys, active, num_episodes, chunk_size,
 
 def _host_rollout(env, policy, theta, key, num_episodes):
     """Episodes in gymnasium on the host, through ``jax.pure_callback``."""
-    E, H, O = num_episodes, env.max_steps, env.obs_size
+    E, H, d = num_episodes, env.max_steps, env.obs_size
     k_seed, k_act = jax.random.split(key)
     seeds = jax.random.randint(k_seed, (E,), 0, np.iinfo(np.int32).max, jnp.int32)
     uniforms = jax.random.uniform(k_act, (E, H), jnp.float32)
     shapes = (
-        jax.ShapeDtypeStruct((E, H, O), jnp.float32),
+        jax.ShapeDtypeStruct((E, H, d), jnp.float32),
         jax.ShapeDtypeStruct((E, H), jnp.int32),
         jax.ShapeDtypeStruct((E, H), jnp.float32),
         jax.ShapeDtypeStruct((E, H), jnp.float32),
         jax.ShapeDtypeStruct((E, H), jnp.bool_),
         jax.ShapeDtypeStruct((E,), jnp.bool_),
         jax.ShapeDtypeStruct((E,), jnp.bool_),
-        jax.ShapeDtypeStruct((E, O), jnp.float32),
+        jax.ShapeDtypeStruct((E, d), jnp.float32),
     )
 
     def host(theta, seeds, uniforms):

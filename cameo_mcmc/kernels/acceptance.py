@@ -2,7 +2,8 @@
 
 For a proposal with log-estimate and log-prior (l', p') against the current point's (l, p):
 log alpha = (l' + p') - (l + p) + h, where h = log q(x | x') - log q(x' | x) is the Hastings term
-of an asymmetric proposal (0 for the symmetric random walk and DE moves; the Langevin kernel's), accepted with probability min(1, exp(log alpha)) by BlackJAX's
+of an asymmetric proposal (0 for the symmetric random walk and DE moves; the Langevin kernel's),
+accepted with probability min(1, exp(log alpha)) by BlackJAX's
 ``static_binomial_sampling``. A proposal whose estimate is NaN or +-inf, or whose prior is NaN
 or +inf, or whose Hastings term is not finite, is rejected and flagged (docs/design.md §3: rejected and counted, never accepted).
 """

@@ -25,7 +25,8 @@ A NaN or infinite proposal estimate rejects the proposal and is counted in the i
 (``is_nonfinite``). Proposals are ``x' = x + sigma * N(0, I)`` from BlackJAX's
 ``random_walk.normal`` (sigma a scalar, a vector of per-component scales, or a square
 *scale* matrix S: the move is S z with z ~ N(0, I), so its covariance is S S^T, BlackJAX's
-semantics; pass the Cholesky factor of the covariance you want). The MH test (``acceptance.metropolis_hastings``, shared with CAMEO) uses BlackJAX's
+semantics; pass the Cholesky factor of the covariance you want). The MH test
+(``acceptance.metropolis_hastings``, shared with CAMEO) uses BlackJAX's
 ``static_binomial_sampling`` and the same split of
 ``rng_key`` into (proposal, accept) keys as ``blackjax.additive_step_random_walk``; the
 estimator keys come from an independent stream (``keys.stream(rng_key, "estimate")``), so

@@ -448,7 +448,8 @@ def _table(rows: list[dict]) -> list[list[str]]:
             _fmt(r["solved"], True), _fmt(r["best_episode_solved"], True), _fmt(r["late_solved"], True),
             _fmt(r["goal_rate"], True) if p else "-", _fmt(r["final_mean_return"]), f"{r['acceptance']:.2f}",
             _fmt(r["cosine"]),
-            f"{p['distinct_goal_paths']} ({p['shortest_found']}/{p['shortest_total']}; {p['edge']} edge, {p['safe']} safe)" if p else "-",
+            (f"{p['distinct_goal_paths']} ({p['shortest_found']}/{p['shortest_total']}; "
+             f"{p['edge']} edge, {p['safe']} safe)") if p else "-",
         ])
     return [head] + body
 
@@ -473,7 +474,8 @@ def write(rows: list[dict], out: str, *, command: str, sizes: Sizes, seed: int, 
     os.makedirs(out, exist_ok=True)
     cl = claims(rows)
     tg = targets(rows, job)
-    machine = f"{platform.machine()}, {os.cpu_count()} cores, {platform.system()}, jax {jax.__version__} on {jax.devices()[0].platform}"
+    machine = (f"{platform.machine()}, {os.cpu_count()} cores, {platform.system()}, jax {jax.__version__} "
+               f"on {jax.devices()[0].platform}")
     intro = (
         f"Command: `{command}`  \nMachine: {machine}  \nStudy seed: {seed} (the defaults were chosen on "
         f"seeds 0-3 in probes; this run's chains use keys split from seed {seed}); {sizes.seeds} independent "

@@ -29,9 +29,12 @@ def test_forward_matches_numpy_and_log_probs_normalise():
                                rtol=1e-5, atol=1e-5)
     # Manual forward pass from the documented layout.
     th_np, o = np.asarray(th, np.float64), np.asarray(obs, np.float64)
-    W1 = th_np[:48].reshape(6, 8); b1 = th_np[48:56]
-    W2 = th_np[56:96].reshape(8, 5); b2 = th_np[96:101]
-    W3 = th_np[101:116].reshape(5, 3); b3 = th_np[116:119]
+    W1 = th_np[:48].reshape(6, 8)
+    b1 = th_np[48:56]
+    W2 = th_np[56:96].reshape(8, 5)
+    b2 = th_np[96:101]
+    W3 = th_np[101:116].reshape(5, 3)
+    b3 = th_np[116:119]
     h = np.maximum(np.maximum(o @ W1 + b1, 0) @ W2 + b2, 0)
     np.testing.assert_allclose(p.logits(th, obs), h @ W3 + b3, rtol=1e-4, atol=1e-4)
     np.testing.assert_allclose(jnp.exp(p.log_probs(th, obs)).sum(-1), 1.0, rtol=1e-6)
