@@ -1,4 +1,4 @@
-"""Novelty of the states a point's episodes visit: the curiosity term of CAMEO (docs/design.md §10).
+"""Novelty of the states a point's episodes visit: the curiosity term of CAMEO (docs/design.md §4).
 
 An estimator is a frozen dataclass (its settings) with a state that is a pytree and four pure
 functions:

@@ -1,5 +1,5 @@
 """CAMEO with a novelty estimator shared by the chains, annealed off before the retained draws
-(docs/design.md §10).
+(docs/design.md §4).
 
 Each chain is a random-walk pseudo-marginal chain over theta whose auxiliary variable is the
 current point's N episodes (its log U_N is a function of them). At step k every chain
@@ -16,7 +16,7 @@ then the estimator is updated from every chain's current episodes (``shared=True
 estimator, gathered over devices with ``all_gather``, so the chains push each other apart) or
 each chain's own (``shared=False``). While w_k > 0 the target moves with the estimator:
 adaptive MCMC, the exploration phase. Once w_k = 0 (step ``explore_steps`` on) the estimator
-is no longer scored or updated and l is log p + log U_N with the stored episodes: the exact
+is no longer scored or updated and l is log p + the stored log U_N: the exact
 pseudo-marginal chain of p(theta) E[exp(G / T)] (``refresh_current=False``), whose draws the
 diagnostics describe.
 

@@ -1,4 +1,4 @@
-"""The curiosity weight along the chain (docs/design.md §10).
+"""The curiosity weight along the chain (docs/design.md §4).
 
 CAMEO's log-target at step k is log p(theta) + log U_N(theta) + w_k B_k(theta's episodes), B_k the
 novelty estimator's bonus. ``CuriositySchedule(weight, explore_steps, anneal_steps)``:
