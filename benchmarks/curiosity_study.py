@@ -2,8 +2,9 @@
 
     python benchmarks/curiosity_study.py cliff --seeds 11 12 13 14 --configs pm counts:5:4000
 
-Each config is ``pm``, ``mcwm`` or ``KIND:W:E[:A]`` (CAMEO with the novelty estimator KIND =
-counts, rnd or forward, weight W, exploration phase of E steps, linear anneal over its last A),
+Each config is ``pm``, ``mcwm`` or ``KIND:W:E[:A][:per-chain]`` (CAMEO with the novelty estimator
+KIND = counts, rnd or forward, weight W, exploration phase of E steps, linear anneal over its last
+A; ``per-chain``: one estimator per chain instead of one shared),
 ``paper`` (the paper preset's CAMEO: per-chain Phi inside R, always on). One run per seed and
 config: ``--chains`` chains x the model's K steps from ``jax.random.key(seed)``. Per run: chains
 whose final policy solves the task in mean on 100 fresh episodes, chains whose final greedy path
@@ -35,9 +36,11 @@ def algorithm(model, config: str, steps: int):
     if config == "paper":
         paper = models.get(model.name, preset="paper")
         return paper.algorithm("cameo"), steps
-    kind, w, e, *a = config.split(":")
+    kind, w, e, *rest = config.split(":")
+    per_chain = "per-chain" in rest
+    a = [x for x in rest if x != "per-chain"]
     return model.algorithm("cameo", curiosity=kind, curiosity_weight=float(w), explore_steps=int(e),
-                           anneal_steps=int(a[0]) if a else 0), steps
+                           anneal_steps=int(a[0]) if a else 0, shared=not per_chain), steps
 
 
 def run(model, config: str, seed: int, chains: int, steps: int) -> dict:
