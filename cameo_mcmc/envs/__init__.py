@@ -1,7 +1,9 @@
 """Functional JAX environments: ``make(name)`` for the paper's four tasks.
 
-``make("gymnasium:ID")`` wraps any gymnasium id with a discrete action space that has no
-JAX port; its episodes run on the host (see ``gymnasium_adapter``).
+``make("gymnax:NAME")`` is a gymnax environment inside the compiled program (the optional
+extra ``cameo-mcmc[gymnax]``; ``gymnax_adapter``, and ``GymnaxEnv.wrap`` for a user's own env
+with gymnax's API); ``make("gymnasium:ID")`` wraps any gymnasium id with a discrete action
+space that has no JAX port; its episodes run on the host (see ``gymnasium_adapter``).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from .base import Environment
 from .cartpole import CartPole, CartPoleState
 from .grids import GridState, GridWorld, cliff, gridworld
 from .gymnasium_adapter import GymnasiumEnv
+from .gymnax_adapter import GYMNAX_PREFIX, GymnaxEnv, gymnax_env
 
 _REGISTRY = {
     "cartpole": CartPole,
@@ -25,15 +28,18 @@ GYMNASIUM_PREFIX = "gymnasium:"
 
 
 def make(name: str, **kwargs: Any) -> Environment:
-    """Build an environment by name: one of ``NAMES`` or ``"gymnasium:<id>"``.
+    """Build an environment by name: one of ``NAMES``, ``"gymnax:<name>"`` or ``"gymnasium:<id>"``.
 
     Keyword arguments go to the environment (e.g. ``make("cliff", rewards="gymnasium")``,
-    ``make("gridworld", obs="coords")``, ``make("cartpole", max_steps=200)``).
+    ``make("gridworld", obs="coords")``, ``make("cartpole", max_steps=200)``; for gymnax, fields
+    of its parameters: ``make("gymnax:MountainCar-v0", max_steps_in_episode=500)``).
     """
     if not isinstance(name, str):
         raise ValueError(f"name must be a string, one of {NAMES}, got {name!r}")
     if "max_steps" in kwargs and not (isinstance(kwargs["max_steps"], int) and kwargs["max_steps"] >= 1):
         raise ValueError(f"max_steps must be an integer >= 1, got {kwargs['max_steps']!r}")
+    if name.startswith(GYMNAX_PREFIX):
+        return gymnax_env(name[len(GYMNAX_PREFIX):], **kwargs)
     if name.startswith(GYMNASIUM_PREFIX):
         max_steps = int(kwargs.pop("max_steps", 0))
         return GymnasiumEnv(
@@ -42,8 +48,8 @@ def make(name: str, **kwargs: Any) -> Environment:
         )
     if name not in _REGISTRY:
         raise ValueError(
-            f"name must be one of {NAMES} (or 'gymnasium:<id>' for a host-side gymnasium "
-            f"env), got {name!r}"
+            f"name must be one of {NAMES} (or 'gymnax:<name>' for a gymnax env, 'gymnasium:<id>' for a "
+            f"host-side gymnasium env), got {name!r}"
         )
     try:
         return _REGISTRY[name](**kwargs)
@@ -53,5 +59,5 @@ def make(name: str, **kwargs: Any) -> Environment:
 
 __all__ = [
     "Acrobot", "AcrobotState", "CartPole", "CartPoleState", "Environment", "GridState",
-    "GridWorld", "GymnasiumEnv", "NAMES", "cliff", "gridworld", "make",
+    "GridWorld", "GymnasiumEnv", "GymnaxEnv", "NAMES", "cliff", "gridworld", "gymnax_env", "make",
 ]

@@ -1,0 +1,95 @@
+"""Any environment with gymnax's API as one of ours, inside the compiled program.
+
+gymnax (Lange 2022) environments are pure functions ``reset_env(key, params)`` and
+``step_env(key, state, action, params)`` with their parameters as data, as ours are. gymnax's
+public ``step`` resets automatically when an episode ends; the adapter calls ``step_env`` and
+``reset_env`` instead, so an episode ends where ours do and ``rollout`` masks what follows
+(docs/design.md §2). ``done`` from ``step_env`` is split into ``terminated`` (the task ended
+it) and ``truncated`` (the new state's ``time`` reached ``params.max_steps_in_episode``, the
+horizon, ``max_steps``). Observations are flattened to float32 vectors; the action space must
+be discrete.
+
+``gymnax_env("MountainCar-v0")`` builds one with ``gymnax.make`` (the optional extra
+``cameo-mcmc[gymnax]``); ``GymnaxEnv.wrap(env, params)`` takes a user's own object with the
+same API.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import jax.numpy as jnp
+import numpy as np
+
+from .base import Array, Environment
+
+GYMNAX_PREFIX = "gymnax:"
+API = ("reset_env", "step_env", "observation_space", "action_space")
+
+
+@dataclass(frozen=True, eq=False)
+class GymnaxEnv(Environment):
+    """A gymnax environment and its parameters (``GymnaxEnv.wrap``)."""
+
+    env: Any
+    params: Any
+    name: str = "gymnax"
+    obs_size: int = 0
+    num_actions: int = 0
+    max_steps: int = 0
+    obs_shape: tuple = field(default=())
+    stochastic: ClassVar[bool] = True  # gymnax steps may use their key: rollouts give each its own
+
+    @classmethod
+    def wrap(cls, env: Any, params: Any = None, name: str | None = None) -> "GymnaxEnv":
+        """``env`` (gymnax's API, ``API``) with ``params`` (default ``env.default_params``)."""
+        missing = [a for a in API if not callable(getattr(env, a, None))]
+        if missing:
+            raise ValueError(f"env must have gymnax's API ({', '.join(API)}); {type(env).__name__} lacks "
+                             f"{', '.join(missing)}")
+        params = env.default_params if params is None else params
+        space = env.action_space(params)
+        n = getattr(space, "n", None)
+        if not isinstance(n, (int, np.integer)) or n < 2:
+            raise ValueError(f"the action space must be discrete with >= 2 actions, got {space!r}")
+        shape = tuple(int(d) for d in env.observation_space(params).shape)
+        horizon = getattr(params, "max_steps_in_episode", None)
+        if not isinstance(horizon, (int, np.integer)) or horizon < 1:
+            raise ValueError("params.max_steps_in_episode (the horizon) must be an integer >= 1")
+        return cls(env, params, name or getattr(env, "name", type(env).__name__), int(np.prod(shape) or 1),
+                   int(n), int(horizon), shape)
+
+    def _obs(self, obs: Array) -> Array:
+        return jnp.asarray(obs, jnp.float32).reshape(self.obs_size)
+
+    def reset(self, key: Array):
+        obs, state = self.env.reset_env(key, self.params)
+        return self._obs(obs), state
+
+    def step(self, key: Array, state: Any, action: Array):
+        self.check_action(action)
+        obs, new_state, reward, done, _ = self.env.step_env(key, state, jnp.asarray(action, jnp.int32), self.params)
+        truncated = jnp.asarray(new_state.time) >= self.max_steps
+        done = jnp.asarray(done, bool)
+        return self._obs(obs), new_state, jnp.asarray(reward, jnp.float32), done & ~truncated, truncated
+
+    def observe(self, state: Any) -> Array:
+        return self._obs(self.env.get_obs(state, self.params))
+
+
+def gymnax_env(name: str, **params: Any) -> GymnaxEnv:
+    """``gymnax.make(name)`` as our environment; ``params`` replace fields of its default
+    parameters (e.g. ``max_steps_in_episode=200``)."""
+    try:
+        import gymnax
+    except ImportError:
+        raise ValueError("gymnax environments need the optional extra: pip install 'cameo-mcmc[gymnax]'") from None
+    if name not in gymnax.registered_envs:
+        raise ValueError(f"unknown gymnax environment {name!r}; gymnax has {', '.join(gymnax.registered_envs)}")
+    env, default = gymnax.make(name)
+    try:
+        chosen = default.replace(**params) if params else default
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"bad parameter for gymnax {name}: {e}") from None
+    return GymnaxEnv.wrap(env, chosen, name)
