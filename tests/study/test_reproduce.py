@@ -68,7 +68,9 @@ def test_reproduce_quick_end_to_end(tmp_path, capsys):
     assert html.startswith("<!doctype html>") and "<table>" in html
     data = json.loads((out / "reproduction.json").read_text())
     rows = data["rows"]
-    assert [r["kernel"] for r in rows] == ["mcwm", "pm", "cameo"]
+    # the default group: MCwM, exact PM, the default CAMEO (shared counts), CAMEO with the paper's Phi
+    assert [r["kernel"] for r in rows] == ["mcwm", "pm", "cameo", "cameo"]
+    assert rows[2]["label"] == rp.DEFAULT_CAMEO and "Phi" in rows[3]["label"]
     for r in rows:
         assert r["chains"] == rp.QUICK.seeds == len(r["per_chain"]["final_mean_return"])
         # Every grid row spends the budget or hits the MH-step cap, never stops early.
@@ -82,7 +84,7 @@ def test_reproduce_quick_end_to_end(tmp_path, capsys):
         line = next(line for line in printed.splitlines() if c["claim"] in line)
         assert f"| {c['verdict']} |" in line, (c, line)
     job = data["main_job"]
-    assert job["kernel"] == "pm" and len(job["solved_per_run"]) == rp.QUICK.main_job_runs
+    assert job["kernel"] == "cameo" and len(job["solved_per_run"]) == rp.QUICK.main_job_runs
     assert {t["verdict"] for t in data["targets"]} <= {"met", "not met"}
     # Re-rendering from the JSON gives the same page (the JSON holds everything it shows).
     rp.rewrite(str(out))
