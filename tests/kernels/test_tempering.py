@@ -102,6 +102,8 @@ def test_one_level_model_kernels_match_the_plain_kernels(kernel):
     level's sd, sigma times its scale 1)."""
     model = models.get("cliff")
     hyper = {"num_episodes": 4}
+    if kernel == "cameo":  # pt-cameo tempers the paper's per-chain Phi kernel: name it on both sides
+        hyper["curiosity"] = {"aggregation": "standardised"}
     a = cm.sample(pt.tempered(model, kernel, betas=[1.0], **hyper), jax.random.key(3), num_chains=2,
                   num_steps=15, progress=False)
     b = cm.sample(model.algorithm(kernel, **hyper), jax.random.key(3), num_chains=2, num_steps=15,
