@@ -32,7 +32,7 @@ def model_from_idata(idata):
 
     attrs = idata.posterior.attrs
     name = attrs.get("model")
-    if name not in models.NAMES:
+    if name not in models.NAMES and not str(name).startswith(models.GYMNAX_PREFIX):
         return None
     options = json.loads(attrs.get("model_options", "{}"))
     return models.get(name, **options)

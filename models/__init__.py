@@ -102,14 +102,58 @@ _CONTROL_DEFAULT = {
 _THRESHOLDS = {"cartpole": 475.0, "acrobot": -100.0}
 
 
+GYMNAX_PREFIX = envs.GYMNAX_PREFIX
+# gymnasium's thresholds for the gymnax ports that have one (Gymnasium's env specs)
+GYMNAX_THRESHOLDS = {"CartPole-v1": 475.0, "Acrobot-v1": -100.0, "MountainCar-v0": -110.0}
+# a gymnax model's defaults: the exact pseudo-marginal chain, N = 10, a proper prior
+_GYMNAX_DEFAULTS = dict(kernel="pm", sigma=0.5, temperature=10.0, num_episodes=10, gamma=1.0, num_steps=500,
+                        mu=0.5)
+
+
+def custom(env, *, name: str, solved_threshold: float, policy: MLPPolicy | None = None, prior: Any = "normal:1",
+           options: dict | None = None, **defaults: Any) -> Model:
+    """A model of one's own: ``env`` (any of our environments), ``policy`` (default: the paper's
+    1 x 8 MLP with sigma_p = ``defaults["sigma"]``), ``prior``, ``solved_threshold`` (the mean
+    return of evaluation episodes that solves it) and the kernels' ``defaults`` over a generic
+    set (``kernel="pm"``, sigma 0.5, T = 10, N = 10, gamma 1, K = 500). ``options`` are what
+    ``get`` rebuilds it from (a report or a resume)."""
+    if not isinstance(env, envs.Environment):
+        raise ValueError(f"env must be one of our environments (envs.make, envs.GymnaxEnv.wrap), got {type(env)}")
+    d = {**_GYMNAX_DEFAULTS, **defaults}
+    threshold = float(solved_threshold)
+    policy = policy or MLPPolicy.for_env(env, init_scale=d["sigma"])
+    model = Model(name=name, env=env, policy=policy, prior=prior, defaults=d, solved_threshold=threshold,
+                  options=dict(options or {}))
+    model.log_prior  # validate the prior now, not inside a trace
+    return model
+
+
+def gymnax_model(name: str, *, solved_threshold: float | None = None, prior: Any = "normal:1",
+                 **params: Any) -> Model:
+    """``"gymnax:NAME"`` as a model: ``envs.make`` of it (``params`` replace its parameters), the
+    threshold gymnasium gives the task (``GYMNAX_THRESHOLDS``) unless ``solved_threshold``."""
+    env = envs.make(GYMNAX_PREFIX + name, **params)
+    threshold = GYMNAX_THRESHOLDS.get(name) if solved_threshold is None else solved_threshold
+    if threshold is None:
+        raise ValueError(f"gymnax {name} has no known solved threshold: give solved_threshold "
+                         f"(--solved-threshold); known: {', '.join(GYMNAX_THRESHOLDS)}")
+    options = dict(params, solved_threshold=float(threshold))
+    if isinstance(prior, str):
+        options["prior"] = prior
+    return custom(env, name=GYMNAX_PREFIX + name, solved_threshold=threshold, prior=prior, options=options)
+
+
 def get(name: str, *, preset: str = "default", prior: Any = None,
         hidden: tuple[int, ...] = (8,), **env_kwargs: Any) -> Model:
-    """One of ``NAMES``. ``preset``: ``"default"`` (the measured best) or ``"paper"`` (the paper's setting as we read it).
+    """One of ``NAMES``, or ``"gymnax:NAME"`` (``gymnax_model``; ``env_kwargs`` are its
+    parameters and ``solved_threshold``). ``preset``: ``"default"`` (the measured best) or ``"paper"`` (the paper's setting as we read it).
     ``prior``: ``"box"`` (the paper's), ``"box:WIDTH"``, ``"normal:SCALE"``, ``"flat"``, a
     numpyro distribution or a callable (default: the preset's); ``env_kwargs`` go to
     ``envs.make`` (e.g. ``obs="coords"``, ``pit="restart"``) over the preset's."""
+    if isinstance(name, str) and name.startswith(GYMNAX_PREFIX):
+        return gymnax_model(name[len(GYMNAX_PREFIX):], prior=prior or "normal:1", **env_kwargs)
     if name not in NAMES:
-        raise ValueError(f"name must be one of {NAMES}, got {name!r}")
+        raise ValueError(f"name must be one of {NAMES} or 'gymnax:<name>', got {name!r}")
     if preset not in PRESETS:
         raise ValueError(f"preset must be one of {PRESETS}, got {preset!r}")
     spec: dict = {}
@@ -141,4 +185,4 @@ def get(name: str, *, preset: str = "default", prior: Any = None,
     return model
 
 
-__all__ = ["Model", "NAMES", "PRESETS", "get", "grid_optimal_return"]
+__all__ = ["GYMNAX_THRESHOLDS", "Model", "NAMES", "PRESETS", "custom", "get", "grid_optimal_return", "gymnax_model"]

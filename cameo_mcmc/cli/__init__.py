@@ -87,7 +87,11 @@ def _run_parser(sub) -> None:
                          epilog="Exit status: 0 done; 2 bad input (nothing sampled); 3 the samples were "
                                 "written (samples.nc, run.json) but the summary, comparison or report failed "
                                 "(one warning line each; `cameo-mcmc report OUT` rebuilds the report).")
-    run.add_argument("model", nargs="?", default=None, help="cartpole, acrobot, cliff or gridworld")
+    run.add_argument("model", nargs="?", default=None,
+                     help="cartpole, acrobot, cliff, gridworld, or gymnax:NAME (a gymnax environment: the "
+                          "[gymnax] extra)")
+    run.add_argument("--solved-threshold", dest="solved_threshold", type=float, default=None,
+                     help="gymnax:NAME: the mean return that solves it (default: gymnasium's, where it has one)")
     run.add_argument("--kernel", choices=KERNELS, default=None,
                      help="cameo (Algorithm 2), mcwm (Algorithm 1), pm (exact pseudo-marginal), "
                           "non-reversible parallel tempering over one of them (pt-pm, pt-mcwm, pt-cameo), or "

@@ -36,9 +36,20 @@ def fail(message: str) -> int:
     return 2
 
 
-def get_model(name: str, preset: str = "default", prior: str | None = None, pit: str | None = None):
+def get_model(name: str, preset: str = "default", prior: str | None = None, pit: str | None = None,
+              solved_threshold: float | None = None):
+    if name.startswith(models.GYMNAX_PREFIX):
+        if pit is not None or preset != "default":
+            raise CLIError("--pit and --preset are the paper's tasks' options, not a gymnax environment's")
+        try:
+            return models.gymnax_model(name[len(models.GYMNAX_PREFIX):], solved_threshold=solved_threshold,
+                                       prior=prior or "normal:1")
+        except ValueError as e:
+            raise CLIError(str(e)) from None
+    if solved_threshold is not None:
+        raise CLIError("--solved-threshold is for a gymnax:NAME model (the paper's tasks have their own)")
     if name not in models.NAMES:
-        raise CLIError(f"unknown model {name!r}; choose from {', '.join(models.NAMES)}")
+        raise CLIError(f"unknown model {name!r}; choose from {', '.join(models.NAMES)} or gymnax:NAME")
     kw = {}
     if pit is not None:
         if name not in ("cliff", "gridworld"):

@@ -87,3 +87,30 @@ def test_bad_gymnax_input_is_one_line(make, match):
     with pytest.raises(ValueError, match=match) as e:
         make()
     assert "\n" not in str(e.value)
+
+
+def test_cli_runs_a_gymnax_model_and_rebuilds_its_report(tmp_path, capsys):
+    """``cameo-mcmc run gymnax:MountainCar-v0``: samples.nc and a report, the final policies
+    scored on fresh episodes against gymnasium's threshold (-110), the MCwM comparison; ``report``
+    rebuilds the model from the run (its name and threshold). Unknown names and thresholds are
+    one line, exit 2."""
+    from cameo_mcmc import diagnostics
+    from cameo_mcmc.cli import main
+
+    out = tmp_path / "mc"
+    assert main(["run", "gymnax:MountainCar-v0", "--chains", "2", "--steps", "6", "--num-episodes", "2",
+                 "--no-progress", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "final policy of each chain on 100 fresh episodes (solved: mean return >= -110" in printed
+    assert "MCwM with the same budget" in printed
+    idata = diagnostics.load(out / "samples.nc")
+    assert idata.posterior.attrs["model"] == "gymnax:MountainCar-v0"
+    assert diagnostics.model_from_idata(idata).solved_threshold == -110.0
+    (out / "report.html").unlink()
+    assert main(["report", str(out)]) == 0 and (out / "report.html").exists()
+    for argv, match in ((["run", "gymnax:Nope-v0"], "unknown gymnax environment"),
+                        (["run", "gymnax:DeepSea-bsuite"], "no known solved threshold"),
+                        (["run", "cliff", "--solved-threshold", "3"], "--solved-threshold is for")):
+        assert main(argv + ["--out", str(tmp_path / "x"), "--no-progress"]) == 2
+        err = capsys.readouterr().err
+        assert match in err and err.count("\n") == 1
