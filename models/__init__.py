@@ -185,4 +185,5 @@ def get(name: str, *, preset: str = "default", prior: Any = None,
     return model
 
 
-__all__ = ["GYMNAX_THRESHOLDS", "Model", "NAMES", "PRESETS", "custom", "get", "grid_optimal_return", "gymnax_model"]
+__all__ = ["GYMNAX_THRESHOLDS", "Model", "NAMES", "PRESETS", "custom", "get", "grid_optimal_return",
+           "gymnax_model"]
