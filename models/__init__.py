@@ -146,7 +146,8 @@ def gymnax_model(name: str, *, solved_threshold: float | None = None, prior: Any
 def get(name: str, *, preset: str = "default", prior: Any = None,
         hidden: tuple[int, ...] = (8,), **env_kwargs: Any) -> Model:
     """One of ``NAMES``, or ``"gymnax:NAME"`` (``gymnax_model``; ``env_kwargs`` are its
-    parameters and ``solved_threshold``). ``preset``: ``"default"`` (the measured best) or ``"paper"`` (the paper's setting as we read it).
+    parameters and ``solved_threshold``). ``preset``: ``"default"`` (the measured best) or
+    ``"paper"`` (the paper's setting as we read it).
     ``prior``: ``"box"`` (the paper's), ``"box:WIDTH"``, ``"normal:SCALE"``, ``"flat"``, a
     numpyro distribution or a callable (default: the preset's); ``env_kwargs`` go to
     ``envs.make`` (e.g. ``obs="coords"``, ``pit="restart"``) over the preset's."""
