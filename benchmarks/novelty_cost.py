@@ -16,7 +16,6 @@ Rows: counts on the cliff, rnd and the paper's forward Phi on the cliff and on c
 from __future__ import annotations
 
 import argparse
-import time
 
 import jax
 import numpy as np
@@ -25,16 +24,7 @@ import cameo_mcmc as cm
 from cameo_mcmc import models
 from cameo_mcmc.keys import stream
 from summary import record
-
-
-def median_time(fn, reps):
-    jax.block_until_ready(fn(0))
-    times = []
-    for r in range(reps):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn(r + 1))
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times))
+from timing import interleaved
 
 
 def measure(name: str, kind: str, chains: int, reps: int) -> dict:
@@ -59,9 +49,9 @@ def measure(name: str, kind: str, chains: int, reps: int) -> dict:
     keys = lambda r: jax.random.split(jax.random.key(100 + r), chains)  # noqa: E731
     _, info = step(keys(1), states)
     assert int(np.asarray(info.env_steps).sum()) == int(bare(keys(1), thetas).sum()), "same episodes"
-    t_step = median_time(lambda r: step(keys(r), states), reps)
-    t_bare = median_time(lambda r: bare(keys(r), thetas), reps)
-    t_pm = median_time(lambda r: pm_step(keys(r), pm_states), reps)
+    t = interleaved({"step": lambda: step(keys(2), states), "bare": lambda: bare(keys(2), thetas),
+                     "pm": lambda: pm_step(keys(2), pm_states)}, reps)  # side by side, one round each
+    t_step, t_bare, t_pm = t["step"], t["bare"], t["pm"]
     return dict(model=name, curiosity=kind, chains=chains, episodes=N, step_ms=1e3 * t_step,
                 bare_ms=1e3 * t_bare, pm_ms=1e3 * t_pm, step_over_bare=t_step / t_bare, pm_over_bare=t_pm / t_bare)
 

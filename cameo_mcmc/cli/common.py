@@ -230,8 +230,9 @@ def sample_at_budget(algorithm, model, chains, seed, budget, progress):
     h = getattr(algorithm, "hyperparameters", {})
     if getattr(algorithm, "kernel_name", "") == "cameo" and h.get("explore_steps") and uses_novelty(model, {}):
         fraction = h["explore_steps"] / model.defaults["num_steps"]
-        keep = {k: h[k] for k in ("sigma", "temperature", "num_episodes", "gamma", "utility", "curiosity_weight",
-                                  "shared", "novelty_seed")}
+        # the run's own hyperparameters but the schedule (the prior is the model's; the estimator is
+        # rebuilt from its name and options)
+        keep = {k: v for k, v in h.items() if k not in ("explore_steps", "anneal_steps", "prior")}
         explore = model.algorithm("cameo", **keep, explore_steps=None)
         exact = model.algorithm("cameo", **keep, explore_steps=0)
         first = cm.sample_budget(explore, jax.random.fold_in(key, 1), num_chains=chains,
