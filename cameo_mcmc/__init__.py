@@ -10,7 +10,8 @@ import importlib
 from . import envs, tempering
 from .episodes.curiosity import Curiosity
 from .episodes.estimators import EpisodeSummary, UtilityEstimator, log_mean_exp_utility
-from .episodes.policy import MLPPolicy
+from .episodes.network_policy import NetworkPolicy
+from .episodes.policy import MLPPolicy, Policy
 from .episodes.rollout import Trajectories, rollout
 from .kernels.base import KernelInfo
 from .kernels.cameo import cameo
@@ -43,7 +44,7 @@ def __getattr__(name: str):
 
 
 __all__ = [
-    "Curiosity", "EpisodeSummary", "KernelInfo", "MLPPolicy", "SampleResult", "Trajectories",
+    "Curiosity", "EpisodeSummary", "KernelInfo", "MLPPolicy", "NetworkPolicy", "Policy", "SampleResult", "Trajectories",
     "UtilityEstimator", "box_log_prior", "cameo", "differential_evolution", "diagnostics", "envs", "langevin",
     "load_policy", "load_portfolio", "log_mean_exp_utility", "mcwm", "models", "portfolio", "pseudo_marginal",
     "pseudo_marginal_langevin", "rollout", "sample",

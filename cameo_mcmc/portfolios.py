@@ -119,7 +119,8 @@ def portfolio(idata, model=None, *, solved: bool = False, distinct: str | None =
         "temperature": float(hyper.get("temperature", float("nan"))),
         "run_seed": int(attrs_in.get("seed", -1)),
         "obs_size": int(model.policy.obs_size), "num_actions": int(model.policy.num_actions),
-        "hidden": json.dumps(list(model.policy.hidden)),
+        "hidden": json.dumps(list(getattr(model.policy, "hidden", ()))),
+        "policy": str(getattr(model.policy, "kind", "custom")), "policy_description": model.policy.describe(),
         "distinct": distinct, "min_distance": float(min_distance), "solved_only": int(bool(solved)),
         "num_episodes": int(num_episodes), "evaluation_seed": int(seed), "burn_in": float(burn_in),
         "candidates": int(len(thetas)), "candidates_solved": int(is_solved.sum()),
@@ -195,14 +196,30 @@ class GymnasiumPolicy:
         return int(min(np.sum(u > np.cumsum(p)[:-1]), len(p) - 1))
 
 
-def load_policy(path_or_portfolio, i: int = 0, *, greedy: bool = False, seed: int | None = None) -> GymnasiumPolicy:
-    """Policy ``i`` of a saved portfolio (a path or a Dataset) as ``policy(obs) -> action``."""
+def load_policy(path_or_portfolio, i: int = 0, *, greedy: bool = False, seed: int | None = None,
+                model=None) -> GymnasiumPolicy:
+    """Policy ``i`` of a saved portfolio (a path or a Dataset) as ``policy(obs) -> action``.
+    ``model``: the model it was sampled with, required for a model of one's own (a user's
+    network or environment cannot be rebuilt from the file); its parameters must match."""
     ds = path_or_portfolio if hasattr(path_or_portfolio, "attrs") else load(path_or_portfolio)
     n = ds.sizes["policy"]
     if isinstance(i, bool) or not (isinstance(i, (int, np.integer)) and -n <= i < n):
         raise ValueError(f"i must be a policy index in [0, {n}), got {i!r} (the portfolio holds {n})")
-    model = models.get(ds.attrs["model"], **json.loads(ds.attrs.get("model_options", "{}")))
+    model = model if model is not None else _rebuild(ds)
+    names = [str(x) for x in ds["param"].values]
+    if model.policy.num_params != len(names) or model.policy.param_names() != names:
+        raise ValueError(f"the model's policy ({model.policy.describe()}) is not the portfolio's "
+                         f"({ds.attrs.get('policy_description', len(names))}: {len(names)} parameters)")
     info = {k: ds[k].values[i].item() for k in ("chain", "draw", "mean_return", "cvar10", "failure_prob")}
     if "path" in ds:
         info["path"] = str(ds["path"].values[i])
     return GymnasiumPolicy(ds["theta"].values[i], model, greedy=greedy, seed=seed, info=info)
+
+
+def _rebuild(ds):
+    name = ds.attrs["model"]
+    if ds.attrs.get("policy", "mlp") != "mlp" or (name not in models.NAMES
+                                                  and not str(name).startswith(models.GYMNAX_PREFIX)):
+        raise ValueError(f"the portfolio's model {name!r} ({ds.attrs.get('policy_description', 'custom')}) "
+                         f"is one of your own: pass model= (the model it was sampled with)")
+    return models.get(name, **json.loads(ds.attrs.get("model_options", "{}")))

@@ -147,6 +147,8 @@ def to_inference_data(result, model=None, *, seed: int | None = None) -> az.Infe
         "model": getattr(model, "name", meta.get("model") or "custom"),
         "model_options": json.dumps(jsonable(getattr(model, "options", {})), sort_keys=True),
         "kernel": kernel,
+        "policy": str(getattr(getattr(model, "policy", None), "kind", "custom")),
+        "policy_description": str(model.policy.describe()) if model is not None else "",
         "hyperparameters": json.dumps(jsonable(hyper), sort_keys=True),
         "seed": -1 if seed is None else int(seed),
         "num_chains": int(C),

@@ -34,6 +34,8 @@ def model_from_idata(idata):
     name = attrs.get("model")
     if name not in models.NAMES and not str(name).startswith(models.GYMNAX_PREFIX):
         return None
+    if attrs.get("policy", "mlp") != "mlp":  # a user's network: only its code can rebuild it
+        return None
     options = json.loads(attrs.get("model_options", "{}"))
     return models.get(name, **options)
 
@@ -354,11 +356,12 @@ def _comparison(idata, comparison) -> list[str]:
 
 def report(idata, path: str | os.PathLike, *, comparison: list[dict] | None = None,
            num_episodes: int = 30, max_policies: int = 100, seed: int = 0,
-           summary: dict | None = None) -> str:
+           summary: dict | None = None, model=None) -> str:
     """Write the HTML report of ``idata`` to ``path`` (atomically) and return the path.
     ``summary``: a ``behaviour_summary`` of this run already computed (same sizes and seed).
+    ``model``: the run's (default: rebuilt from its attrs; a user's network must be given).
     A section or figure that cannot be built says so in the report instead of failing it."""
-    model = model_from_idata(idata)
+    model = model if model is not None else model_from_idata(idata)
     parts = _header(idata)
     parts += _guarded("Convergence (ArviZ)", lambda: _convergence(idata))
     parts += _guarded("Parallel tempering", lambda: _tempering(idata))
@@ -366,7 +369,8 @@ def report(idata, path: str | os.PathLike, *, comparison: list[dict] | None = No
         parts += _guarded("Final policy of each chain", lambda: _finals(idata, model, seed))
     parts += _chains(idata)
     if model is None:
-        parts += ["<h2>Retained policies: diversity and risk</h2>", "<p>Unknown model: no behavioural analysis.</p>"]
+        parts += ["<h2>Retained policies: diversity and risk</h2>",
+                  "<p>Unknown model (pass model= for a model of one's own): no behavioural analysis.</p>"]
     else:
         def retained():
             s = summary if summary is not None else behaviour_summary(

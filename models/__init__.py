@@ -37,7 +37,7 @@ from __future__ import annotations
 from typing import Any
 
 from cameo_mcmc import envs
-from cameo_mcmc.episodes.policy import MLPPolicy
+from cameo_mcmc.episodes.policy import MLPPolicy, Policy
 
 from .model import Model, grid_optimal_return
 
@@ -105,23 +105,38 @@ _THRESHOLDS = {"cartpole": 475.0, "acrobot": -100.0}
 GYMNAX_PREFIX = envs.GYMNAX_PREFIX
 # gymnasium's thresholds for the gymnax ports that have one (Gymnasium's env specs)
 GYMNAX_THRESHOLDS = {"CartPole-v1": 475.0, "Acrobot-v1": -100.0, "MountainCar-v0": -110.0}
-# a gymnax model's defaults: the exact pseudo-marginal chain, N = 10, a proper prior
-_GYMNAX_DEFAULTS = dict(kernel="pm", sigma=0.5, temperature=10.0, num_episodes=10, gamma=1.0, num_steps=500,
-                        mu=0.5)
+# a model of one's own: the exact pseudo-marginal chain, N = 10, a proper prior; sigma (the
+# random walk's scale) defaults to generic_sigma(num_params)
+_GYMNAX_DEFAULTS = dict(kernel="pm", temperature=10.0, num_episodes=10, gamma=1.0, num_steps=500, mu=0.5)
 
 
-def custom(env, *, name: str, solved_threshold: float, policy: MLPPolicy | None = None, prior: Any = "normal:1",
+def generic_sigma(num_params: int) -> float:
+    """2.38 / sqrt(d), at most 0.5: the random walk's optimal scale on a d-dimensional standard
+    normal (Roberts, Gelman & Gilks 1997), i.e. on the N(0, 1) prior where the returns are flat
+    (the plateau a sparse reward starts on); a fixed 0.5 accepts almost nothing beyond d ~ 50."""
+    return float(min(0.5, 2.38 / max(int(num_params), 1) ** 0.5))
+
+
+def custom(env, *, name: str, solved_threshold: float, policy: Policy | None = None, prior: Any = "normal:1",
            options: dict | None = None, **defaults: Any) -> Model:
-    """A model of one's own: ``env`` (any of our environments), ``policy`` (default: the paper's
-    1 x 8 MLP with sigma_p = ``defaults["sigma"]``), ``prior``, ``solved_threshold`` (the mean
+    """A model of one's own: ``env`` (any of our environments), ``policy`` (an ``MLPPolicy`` or a
+    ``NetworkPolicy`` of any JAX network; default: the paper's 1 x 8 MLP with sigma_p =
+    ``defaults["sigma"]``), ``prior``, ``solved_threshold`` (the mean
     return of evaluation episodes that solves it) and the kernels' ``defaults`` over a generic
-    set (``kernel="pm"``, sigma 0.5, T = 10, N = 10, gamma 1, K = 500). ``options`` are what
-    ``get`` rebuilds it from (a report or a resume)."""
+    set (``kernel="pm"``, sigma ``generic_sigma(num_params)``, T = 10, N = 10, gamma 1, K = 500).
+    ``options`` are what ``get`` rebuilds it from (a report or a resume)."""
     if not isinstance(env, envs.Environment):
         raise ValueError(f"env must be one of our environments (envs.make, envs.GymnaxEnv.wrap), got {type(env)}")
     d = {**_GYMNAX_DEFAULTS, **defaults}
     threshold = float(solved_threshold)
+    if "sigma" not in d:
+        d["sigma"] = generic_sigma((policy or MLPPolicy.for_env(env)).num_params)
     policy = policy or MLPPolicy.for_env(env, init_scale=d["sigma"])
+    if not isinstance(policy, Policy):
+        raise ValueError(f"policy must be an MLPPolicy or a NetworkPolicy, got {type(policy).__name__}")
+    if (policy.obs_size, policy.num_actions) != (env.obs_size, env.num_actions):
+        raise ValueError(f"policy (obs_size={policy.obs_size}, num_actions={policy.num_actions}) does not fit "
+                         f"{name} (obs_size={env.obs_size}, num_actions={env.num_actions})")
     model = Model(name=name, env=env, policy=policy, prior=prior, defaults=d, solved_threshold=threshold,
                   options=dict(options or {}))
     model.log_prior  # validate the prior now, not inside a trace
@@ -186,5 +201,5 @@ def get(name: str, *, preset: str = "default", prior: Any = None,
     return model
 
 
-__all__ = ["GYMNAX_THRESHOLDS", "Model", "NAMES", "PRESETS", "custom", "get", "grid_optimal_return",
-           "gymnax_model"]
+__all__ = ["GYMNAX_THRESHOLDS", "Model", "NAMES", "PRESETS", "custom", "generic_sigma", "get",
+           "grid_optimal_return", "gymnax_model"]

@@ -9,7 +9,7 @@ import jax.numpy as jnp
 
 from cameo_mcmc.envs.base import Array, Environment
 from cameo_mcmc.envs.grids import optimal_return
-from cameo_mcmc.episodes.policy import MLPPolicy
+from cameo_mcmc.episodes.policy import Policy
 from cameo_mcmc.episodes.rollout import rollout
 from cameo_mcmc.kernels import registry
 from cameo_mcmc.kernels.priors import as_log_prior
@@ -25,7 +25,7 @@ class Model:
 
     name: str
     env: Environment
-    policy: MLPPolicy
+    policy: Policy  # MLPPolicy (the paper's) or NetworkPolicy (any JAX network)
     prior: Any
     defaults: dict = field(default_factory=dict)
     solved_threshold: float = 0.0

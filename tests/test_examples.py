@@ -52,3 +52,19 @@ def test_paper_figures(tmp_path):
     names = {p.rsplit("/", 1)[-1].split("_")[0] for p in written}
     assert {"fig1", "fig2", "fig3", "fig4"} <= names
     assert all((tmp_path / p.rsplit("/", 1)[-1]).stat().st_size > 1000 for p in written)
+
+
+def test_readme_own_environment_and_network_script():
+    """The README's "your own environment and network" script, as written there: a flax module on
+    gymnax's MountainCar, CAMEO with counts over the observation box, reloaded for gymnasium.
+    Fails if the README's script drifted from the API."""
+    pytest.importorskip("gymnax")
+    import re
+
+    readme = (EXAMPLES.parent / "README.md").read_text()
+    block = re.search(r"Your own environment and network.*?```python\n(.*?)```", readme, re.S).group(1)
+    ns = {}
+    exec(compile(block, "README.md", "exec"), ns)
+    best, result = ns["best"], ns["result"]
+    assert result.positions.shape[:2] == (4, 200)
+    assert best(np.array([-0.5, 0.0], np.float32)) in (0, 1, 2)

@@ -47,6 +47,11 @@ def hyper_flags(p: argparse.ArgumentParser) -> None:
                    help="CAMEO: the novelty estimator shared by the chains (counts of visited cells or "
                         "SimHash keys, random network distillation, the paper's forward Phi; default: the "
                         "model's)")
+    p.add_argument("--curiosity-bins", dest="curiosity_bins", type=int, default=None,
+                   help="CAMEO with counts: key the states by a grid of this many cells per dimension over "
+                        "the observation box (low-dimensional bounded observations, e.g. MountainCar)")
+    p.add_argument("--curiosity-bits", dest="curiosity_bits", type=int, default=None,
+                   help="CAMEO with counts: key the states by SimHash with this many bits (default 12)")
     p.add_argument("--explore-steps", dest="explore_steps", type=int, default=None,
                    help="CAMEO with --curiosity: the exploration phase; the curiosity weight is 0 from this "
                         "step on and the draws after it are the retained ones (default: the model's fraction "
@@ -92,6 +97,9 @@ def _run_parser(sub) -> None:
                           "[gymnax] extra)")
     run.add_argument("--solved-threshold", dest="solved_threshold", type=float, default=None,
                      help="gymnax:NAME: the mean return that solves it (default: gymnasium's, where it has one)")
+    run.add_argument("--env-param", dest="env_params", action="append", default=None, metavar="KEY=VALUE",
+                     help="gymnax:NAME: a field of its parameters (max_steps_in_episode=200) or a keyword of its "
+                          "constructor (DeepSea-bsuite's size=10); repeat for more")
     run.add_argument("--kernel", choices=KERNELS, default=None,
                      help="cameo (Algorithm 2), mcwm (Algorithm 1), pm (exact pseudo-marginal), "
                           "non-reversible parallel tempering over one of them (pt-pm, pt-mcwm, pt-cameo), or "

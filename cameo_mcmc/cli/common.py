@@ -20,11 +20,12 @@ TEMPERING_FLAGS = ("num_levels", "reference", "rounds", "level_acceptance")
 
 HYPER_FLAGS = ("sigma", "temperature", "num_episodes", "gamma", "mu", "evaluation", "freeze_after",
                "curiosity_weight", "correlation", "utility", "common_resets", "max_drift", "curiosity",
-               "explore_steps", "anneal_steps", "shared")
+               "explore_steps", "anneal_steps", "shared", "curiosity_bins", "curiosity_bits")
 
 
 CAMEO_FLAGS = ("mu", "evaluation", "freeze_after", "curiosity_weight", "aggregation", "curiosity",
-               "explore_steps", "anneal_steps", "shared")
+               "explore_steps", "anneal_steps", "shared", "curiosity_bins", "curiosity_bits")
+COUNT_FLAGS = {"curiosity_bins": "bins", "curiosity_bits": "bits"}  # -> curiosity_options of counts
 
 
 class CLIError(Exception):
@@ -36,18 +37,36 @@ def fail(message: str) -> int:
     return 2
 
 
+def env_params(pairs: list[str] | None) -> dict:
+    """``--env-param KEY=VALUE`` pairs; a VALUE is read as JSON (10, 0.5, true), else as a string."""
+    import json
+
+    out = {}
+    for pair in pairs or ():
+        key, sep, value = str(pair).partition("=")
+        if not sep or not key.strip():
+            raise CLIError(f"--env-param takes KEY=VALUE, got {pair!r}")
+        try:
+            out[key.strip()] = json.loads(value)
+        except ValueError:
+            out[key.strip()] = value
+    return out
+
+
 def get_model(name: str, preset: str = "default", prior: str | None = None, pit: str | None = None,
-              solved_threshold: float | None = None):
+              solved_threshold: float | None = None, params: list[str] | None = None):
     if name.startswith(models.GYMNAX_PREFIX):
         if pit is not None or preset != "default":
             raise CLIError("--pit and --preset are the paper's tasks' options, not a gymnax environment's")
         try:
             return models.gymnax_model(name[len(models.GYMNAX_PREFIX):], solved_threshold=solved_threshold,
-                                       prior=prior or "normal:1")
+                                       prior=prior or "normal:1", **env_params(params))
         except ValueError as e:
             raise CLIError(str(e)) from None
     if solved_threshold is not None:
         raise CLIError("--solved-threshold is for a gymnax:NAME model (the paper's tasks have their own)")
+    if params:
+        raise CLIError("--env-param is for a gymnax:NAME model (the paper's tasks take --pit, --preset)")
     if name not in models.NAMES:
         raise CLIError(f"unknown model {name!r}; choose from {', '.join(models.NAMES)} or gymnax:NAME")
     kw = {}
@@ -77,6 +96,12 @@ def kernel_hyper(model, kernel: str, hyper: dict) -> dict:
     for k in CAMEO_FLAGS if base != "cameo" else ():
         if k in hyper:
             raise CLIError(f"{flag_of(k)} is a CAMEO option, not one of {kernel}")
+    count = {COUNT_FLAGS[k]: hyper.pop(k) for k in list(hyper) if k in COUNT_FLAGS}
+    if count:
+        if hyper.get("curiosity", "counts") != "counts":
+            raise CLIError("--curiosity-bins and --curiosity-bits are options of --curiosity counts")
+        hyper["curiosity"] = "counts"
+        hyper["curiosity_options"] = count
     if "utility" in hyper and kernel not in ("pm", "mcwm", "de", "langevin"):
         raise CLIError(f"--utility is for --kernel pm, mcwm, de or langevin, not {kernel}")
     if "correlation" in hyper and kernel not in ("pm", "langevin"):

@@ -34,7 +34,8 @@ from .common import (
 RUN_FILE = "run.json"  # the run's arguments, for --resume
 
 
-RUN_ARGS = ("model", "kernel", "preset", "prior", "pit", "solved_threshold", "chains", "steps", "seed", "no_compare",
+RUN_ARGS = ("model", "kernel", "preset", "prior", "pit", "solved_threshold", "env_params",
+            "chains", "steps", "seed", "no_compare",
             "checkpoint_every") + HYPER_FLAGS + ("aggregation",) + TEMPERING_FLAGS
 
 
@@ -67,7 +68,7 @@ def run_command(args: argparse.Namespace) -> int:
         args = resume_args(args)
     elif args.model is None:
         raise CLIError("give a MODEL (cartpole, acrobot, cliff, gridworld, gymnax:NAME) or --resume DIR")
-    model = get_model(args.model, args.preset, args.prior, args.pit, args.solved_threshold)
+    model = get_model(args.model, args.preset, args.prior, args.pit, args.solved_threshold, args.env_params)
     hyper = {k: getattr(args, k) for k in HYPER_FLAGS + ("aggregation",) + TEMPERING_FLAGS}
     kernel = args.kernel or model.defaults.get("kernel", "cameo")
     hyper = fit_exploration(model, kernel, hyper, args.steps)

@@ -7,7 +7,8 @@ public ``step`` resets automatically when an episode ends; the adapter calls ``s
 (docs/design.md §2). ``done`` from ``step_env`` is split into ``terminated`` (the task ended
 it) and ``truncated`` (the new state's ``time`` reached ``params.max_steps_in_episode``, the
 horizon, ``max_steps``). Observations are flattened to float32 vectors; the action space must
-be discrete.
+be discrete. ``obs_low`` / ``obs_high`` are the observation space's bounds (flattened; empty
+where it has none), which a count-based novelty can grid (``novelty.make("counts", bins=)``).
 
 ``gymnax_env("MountainCar-v0")`` builds one with ``gymnax.make`` (the optional extra
 ``cameo-mcmc[gymnax]``); ``GymnaxEnv.wrap(env, params)`` takes a user's own object with the
@@ -16,6 +17,7 @@ same API.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -39,6 +41,8 @@ class GymnaxEnv(Environment):
     num_actions: int = 0
     max_steps: int = 0
     obs_shape: tuple = field(default=())
+    obs_low: tuple = field(default=())
+    obs_high: tuple = field(default=())
     stochastic: ClassVar[bool] = True  # gymnax steps may use their key: rollouts give each its own
 
     @classmethod
@@ -53,12 +57,14 @@ class GymnaxEnv(Environment):
         n = getattr(space, "n", None)
         if not isinstance(n, (int, np.integer)) or n < 2:
             raise ValueError(f"the action space must be discrete with >= 2 actions, got {space!r}")
-        shape = tuple(int(d) for d in env.observation_space(params).shape)
+        obs_space = env.observation_space(params)
+        shape = tuple(int(d) for d in obs_space.shape)
         horizon = getattr(params, "max_steps_in_episode", None)
         if not isinstance(horizon, (int, np.integer)) or horizon < 1:
             raise ValueError("params.max_steps_in_episode (the horizon) must be an integer >= 1")
+        low, high = _bounds(obs_space, shape)
         return cls(env, params, name or getattr(env, "name", type(env).__name__), int(np.prod(shape) or 1),
-                   int(n), int(horizon), shape)
+                   int(n), int(horizon), shape, low, high)
 
     def _obs(self, obs: Array) -> Array:
         return jnp.asarray(obs, jnp.float32).reshape(self.obs_size)
@@ -78,18 +84,35 @@ class GymnaxEnv(Environment):
         return self._obs(self.env.get_obs(state, self.params))
 
 
+def _bounds(space: Any, shape: tuple) -> tuple[tuple, tuple]:
+    """The observation box's bounds, flattened, or ``((), ())`` where they are not finite."""
+    try:
+        low = np.broadcast_to(np.asarray(space.low, np.float64), shape).ravel()
+        high = np.broadcast_to(np.asarray(space.high, np.float64), shape).ravel()
+    except (AttributeError, ValueError, TypeError):
+        return (), ()
+    if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(high > low)):
+        return (), ()
+    return tuple(map(float, low)), tuple(map(float, high))
+
+
 def gymnax_env(name: str, **params: Any) -> GymnaxEnv:
     """``gymnax.make(name)`` as our environment; ``params`` replace fields of its default
-    parameters (e.g. ``max_steps_in_episode=200``)."""
+    parameters (e.g. ``max_steps_in_episode=200``), and any other keyword goes to the
+    environment's constructor (e.g. DeepSea's ``size=10``)."""
     try:
         import gymnax
     except ImportError:
         raise ValueError("gymnax environments need the optional extra: pip install 'cameo-mcmc[gymnax]'") from None
     if name not in gymnax.registered_envs:
         raise ValueError(f"unknown gymnax environment {name!r}; gymnax has {', '.join(gymnax.registered_envs)}")
-    env, default = gymnax.make(name)
+    fields = {f.name for f in dataclasses.fields(gymnax.make(name)[1])}
+    env_kwargs = {k: v for k, v in params.items() if k not in fields}
+    params = {k: v for k, v in params.items() if k in fields}
     try:
+        env, default = gymnax.make(name, **env_kwargs)
         chosen = default.replace(**params) if params else default
     except (TypeError, ValueError) as e:
-        raise ValueError(f"bad parameter for gymnax {name}: {e}") from None
+        raise ValueError(f"bad parameter for gymnax {name} (its parameters: {', '.join(sorted(fields))}; "
+                         f"other keywords go to its constructor): {e}") from None
     return GymnaxEnv.wrap(env, chosen, name)

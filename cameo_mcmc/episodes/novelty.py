@@ -17,9 +17,11 @@ final observation (on the grids: the goal or the pit cell an episode ends in).
 - ``Counts`` (Bellemare et al. 2016; Tang et al. 2017): visit counts n over a discrete key of
   the observation; S = which keys the N episodes visited; B = sum over them of 1 / sqrt(1 + n).
   An update adds, for each key, the number of the P points that visited it. Keys: the grids'
-  cell (``env.index_from_obs``), a user's ``key_fn``, or SimHash (Tang et al. 2017,
-  "#Exploration"): the sign pattern of ``bits`` fixed random projections of the observation,
-  one of 2^bits keys.
+  cell (``env.index_from_obs``), a user's ``key_fn``, a grid of ``bins`` equal cells per
+  dimension over a bounded observation box (``BoxGrid``: the env's ``obs_low`` / ``obs_high``;
+  for low-dimensional continuous observations, where SimHash's hyperplanes through the origin
+  cut few cells), or SimHash (Tang et al. 2017, "#Exploration"): the sign pattern of ``bits``
+  fixed random projections of the observation, one of 2^bits keys.
 - ``RND`` (random network distillation; Burda, Edwards, Storkey & Klimov 2019): a fixed random
   target network f and a predictor f_hat (1 x 150 ReLU, the paper's Phi) trained with optax to
   match it on the visited states; e(s) = mean_d (f_hat(s) - f(s))^2 falls where the predictor
@@ -75,6 +77,35 @@ def simhash(projection: Array, obs: Array) -> Array:
     """SimHash key of ``obs [..., d]``: sum_i 2^i [obs . A_i > 0], in [0, 2^bits)."""
     bits = (obs @ projection > 0).astype(jnp.int32)
     return jnp.sum(bits * (2 ** jnp.arange(projection.shape[-1], dtype=jnp.int32)), axis=-1)
+
+
+@dataclass(frozen=True)
+class BoxGrid:
+    """The key of ``obs [..., d]`` on a grid of ``bins`` equal cells per dimension over the box
+    [low, high] (outside it: the nearest cell): sum_i bins^i * cell_i, in [0, bins^d)."""
+
+    low: tuple
+    high: tuple
+    bins: int
+
+    def __post_init__(self):
+        if not (isinstance(self.bins, int) and self.bins >= 2):
+            raise ValueError(f"bins must be an integer >= 2, got {self.bins!r}")
+        if len(self.low) != len(self.high) or not self.low:
+            raise ValueError("low and high must be non-empty and of one length")
+        if self.num_keys > 2**20:
+            raise ValueError(f"bins^d = {self.bins}^{len(self.low)} keys is over 2^20: use fewer bins, a key_fn "
+                             f"or SimHash (bits)")
+
+    @property
+    def num_keys(self) -> int:
+        return int(self.bins) ** len(self.low)
+
+    def __call__(self, obs: Array) -> Array:
+        low, high = jnp.asarray(self.low, jnp.float32), jnp.asarray(self.high, jnp.float32)
+        cell = jnp.floor((obs - low) / (high - low) * self.bins).astype(jnp.int32)
+        cell = jnp.clip(cell, 0, self.bins - 1)
+        return jnp.sum(cell * self.bins ** jnp.arange(len(self.low), dtype=jnp.int32), axis=-1)
 
 
 @dataclass(frozen=True)
@@ -286,13 +317,14 @@ class Forward:
 
 Novelty = Counts | RND | Forward
 
-COUNT_OPTIONS = ("bits",)
+COUNT_OPTIONS = ("bits", "bins")
 
 
 def make(kind: Any, env: Environment, **options: Any) -> Novelty:
-    """The estimator ``kind`` for ``env``: ``"counts"`` (the grids' cells, else SimHash with
-    ``bits``, default 12), ``"rnd"`` (``RND``'s options), ``"forward"`` (``curiosity.Curiosity``'s
-    options); an estimator instance is returned as it is."""
+    """The estimator ``kind`` for ``env``: ``"counts"`` (the grids' cells; ``bins``: a ``BoxGrid``
+    over the env's observation bounds; else SimHash with ``bits``, default 12), ``"rnd"``
+    (``RND``'s options), ``"forward"`` (``curiosity.Curiosity``'s options); an estimator instance
+    is returned as it is."""
     if isinstance(kind, (Counts, RND, Forward)):
         return kind
     if kind not in KINDS:
@@ -304,6 +336,15 @@ def make(kind: Any, env: Environment, **options: Any) -> Novelty:
                 raise TypeError(f"unexpected option(s) {unknown}; counts takes {COUNT_OPTIONS}")
             if hasattr(env, "index_from_obs") and not options:
                 return Counts(env.obs_size, env.num_cells, env.index_from_obs)
+            if "bins" in options:
+                if "bits" in options:
+                    raise TypeError("give bins (a grid over the observation box) or bits (SimHash), not both")
+                low, high = tuple(getattr(env, "obs_low", ())), tuple(getattr(env, "obs_high", ()))
+                if not low:
+                    raise TypeError(f"bins needs an observation box with finite bounds (obs_low, obs_high); "
+                                    f"{getattr(env, 'name', env)} has none: use bits (SimHash)")
+                grid = BoxGrid(low, high, options["bins"])
+                return Counts(env.obs_size, grid.num_keys, grid)
             bits = options.get("bits", 12)
             return Counts(env.obs_size, 2 ** bits if isinstance(bits, int) and 0 < bits <= 20 else 1, None, bits)
         if kind == "rnd":

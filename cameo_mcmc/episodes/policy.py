@@ -1,15 +1,21 @@
-"""Softmax MLP policies over a flat parameter vector theta (the MCMC state).
+"""Softmax policies over a flat parameter vector theta (the MCMC state).
 
-The paper's agent (Sec. V-A): one hidden layer of 8 ReLU units and a softmax over actions.
-Stochastic policies are required: the trajectory bootstrap's importance weights
-pi_theta'(a|s) / pi_theta(a|s) need every action to have positive probability.
-theta is laid out layer by layer as (W_1 row-major [in, out], b_1, W_2, b_2, ...).
+A policy is what ``rollout``, every kernel, the portfolio and ``load_policy`` use: ``obs_size``,
+``num_actions``, ``num_params``, ``param_names()``, ``init(key)``, ``check_theta(theta)`` and
+``logits(theta, obs)`` / ``numpy_logits``; the softmax over the logits (``SoftmaxPolicy``) gives
+``log_probs``, ``log_prob``, ``sample`` and ``greedy``. Stochastic policies are required: the
+trajectory bootstrap's importance weights pi_theta'(a|s) / pi_theta(a|s) need every action to
+have positive probability.
+
+``MLPPolicy`` is the paper's agent (Sec. V-A): one hidden layer of 8 ReLU units; theta is laid
+out layer by layer as (W_1 row-major [in, out], b_1, W_2, b_2, ...). Any other JAX network
+(flax, equinox, a plain function) is ``network_policy.NetworkPolicy``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import jax
 import jax.numpy as jnp
@@ -18,8 +24,71 @@ import numpy as np
 from ..envs.base import Array, Environment
 
 
+@runtime_checkable
+class Policy(Protocol):
+    """What the package needs of a policy over a flat theta (module docstring)."""
+
+    obs_size: int
+    num_actions: int
+
+    @property
+    def num_params(self) -> int: ...
+
+    def param_names(self) -> list[str]: ...
+
+    def init(self, key: Array) -> Array: ...
+
+    def check_theta(self, theta: Any) -> None: ...
+
+    def describe(self) -> str: ...
+
+    def logits(self, theta: Array, obs: Array) -> Array: ...
+
+    def numpy_logits(self, theta: np.ndarray, obs: np.ndarray) -> np.ndarray: ...
+
+    def log_probs(self, theta: Array, obs: Array) -> Array: ...
+
+    def log_prob(self, theta: Array, obs: Array, action: Array) -> Array: ...
+
+    def sample(self, key: Array, theta: Array, obs: Array) -> Array: ...
+
+    def greedy(self, theta: Array, obs: Array) -> Array: ...
+
+
+class SoftmaxPolicy:
+    """pi_theta(. | obs) = softmax(logits(theta, obs)): the part every policy shares."""
+
+    def check_theta(self, theta: Any) -> None:
+        shape = np.shape(theta)
+        if not shape or shape[-1] != self.num_params:
+            raise ValueError(
+                f"theta must have last dimension num_params={self.num_params} "
+                f"({self.describe()}), got shape {shape}"
+            )
+
+    def log_probs(self, theta: Array, obs: Array) -> Array:
+        """log pi_theta(. | obs), shape ``[..., num_actions]``."""
+        return jax.nn.log_softmax(self.logits(theta, obs), axis=-1)
+
+    def log_prob(self, theta: Array, obs: Array, action: Array) -> Array:
+        """log pi_theta(action | obs)."""
+        lp = self.log_probs(theta, obs)
+        return jnp.take_along_axis(lp, jnp.asarray(action)[..., None], axis=-1)[..., 0]
+
+    def sample(self, key: Array, theta: Array, obs: Array) -> Array:
+        """Draw actions from pi_theta(. | obs)."""
+        return jax.random.categorical(key, self.logits(theta, obs), axis=-1)
+
+    def greedy(self, theta: Array, obs: Array) -> Array:
+        """The most probable action (used to read off a policy's path)."""
+        return jnp.argmax(self.logits(theta, obs), axis=-1)
+
+
 @dataclass(frozen=True)
-class MLPPolicy:
+class MLPPolicy(SoftmaxPolicy):
+    """The paper's softmax MLP; ``models.get`` rebuilds it from a run's attributes."""
+
+    kind = "mlp"
     obs_size: int
     num_actions: int
     hidden: tuple[int, ...] = (8,)
@@ -64,13 +133,8 @@ class MLPPolicy:
         """theta_0 ~ N(0, init_scale^2 I), float32 of length ``num_params``."""
         return self.init_scale * jax.random.normal(key, (self.num_params,), jnp.float32)
 
-    def check_theta(self, theta: Any) -> None:
-        shape = np.shape(theta)
-        if not shape or shape[-1] != self.num_params:
-            raise ValueError(
-                f"theta must have last dimension num_params={self.num_params} "
-                f"(layers {self.layer_sizes}), got shape {shape}"
-            )
+    def describe(self) -> str:
+        return f"MLP layers {self.layer_sizes}"
 
     def unflatten(self, theta):
         """List of (W [in, out], b [out]) from a flat theta (jax or numpy)."""
@@ -90,23 +154,6 @@ class MLPPolicy:
     def numpy_logits(self, theta: np.ndarray, obs: np.ndarray) -> np.ndarray:
         """The same forward pass in numpy (host-side rollouts, reference benchmarks)."""
         return _forward(self.unflatten(np.asarray(theta)), np.asarray(obs), np)
-
-    def log_probs(self, theta: Array, obs: Array) -> Array:
-        """log pi_theta(. | obs), shape ``[..., num_actions]``."""
-        return jax.nn.log_softmax(self.logits(theta, obs), axis=-1)
-
-    def log_prob(self, theta: Array, obs: Array, action: Array) -> Array:
-        """log pi_theta(action | obs)."""
-        lp = self.log_probs(theta, obs)
-        return jnp.take_along_axis(lp, jnp.asarray(action)[..., None], axis=-1)[..., 0]
-
-    def sample(self, key: Array, theta: Array, obs: Array) -> Array:
-        """Draw actions from pi_theta(. | obs)."""
-        return jax.random.categorical(key, self.logits(theta, obs), axis=-1)
-
-    def greedy(self, theta: Array, obs: Array) -> Array:
-        """The most probable action (used to read off a policy's path)."""
-        return jnp.argmax(self.logits(theta, obs), axis=-1)
 
 
 def _forward(layers, obs, xp):

@@ -110,7 +110,24 @@ CLI = [
     ("resume without run.json", ["run", "--resume", "/nonexistent/run"], "run.json"),
     ("report of an empty file", ["report", "EMPTY"], "not a readable NetCDF"),
     ("compare budget 0", ["compare", "cliff", "--budget", "0"], "--budget"),
+    ("env-param on a paper task", RUN + ["--env-param", "size=3"], "gymnax:NAME"),
+    ("curiosity-bins with rnd", RUN + ["--kernel", "cameo", "--curiosity", "rnd", "--curiosity-bins", "8"],
+     "options of --curiosity counts"),
+    ("curiosity-bins on pm", RUN + ["--kernel", "pm", "--curiosity-bins", "8"], "CAMEO option"),
+    ("curiosity-bins on a grid without bounds", RUN + ["--kernel", "cameo", "--curiosity-bins", "8"],
+     "observation box"),
 ]
+try:
+    import gymnax  # noqa: F401
+
+    GYM = ["run", "gymnax:MountainCar-v0", "--no-progress", "--no-compare", "--chains", "1", "--steps", "2"]
+    CLI += [
+        ("env-param without =", GYM + ["--env-param", "size"], "KEY=VALUE"),
+        ("env-param unknown", GYM + ["--env-param", "size=3"], "bad parameter for gymnax"),
+        ("curiosity-bins too many", GYM + ["--kernel", "cameo", "--curiosity-bins", "2000"], "over 2^20"),
+    ]
+except ImportError:  # the [gymnax] extra is not installed
+    pass
 
 
 @pytest.mark.parametrize("name,argv,match", CLI, ids=[c[0] for c in CLI])

@@ -147,3 +147,21 @@ def test_bad_settings_are_one_line_errors(kind, options, match):
     with pytest.raises(ValueError, match=match) as e:
         nv.make(kind, cm.envs.make("cartpole"), **options)
     assert "\n" not in str(e.value)
+
+
+def test_box_grid_keys_are_numpys_digitised_cells():
+    """``bins`` keys: each dimension's cell by numpy's digitize over equal edges of [low, high],
+    clipped at the ends, combined in base ``bins``. Fails on a key that swaps the dimensions'
+    place values or lets a bound fall outside the last cell."""
+    from cameo_mcmc.episodes.novelty import BoxGrid
+
+    low, high, bins = (-1.2, -0.07), (0.6, 0.07), 5
+    grid = BoxGrid(low, high, bins)
+    obs = np.random.default_rng(0).uniform(np.array(low) - 0.1, np.array(high) + 0.1, (500, 2)).astype(np.float32)
+    obs[:2] = [low, high]
+    cells = [np.clip(np.digitize(obs[:, i], np.linspace(low[i], high[i], bins + 1)[1:-1]), 0, bins - 1)
+             for i in range(2)]
+    np.testing.assert_array_equal(np.asarray(grid(jnp.asarray(obs))), cells[0] + bins * cells[1])
+    assert grid.num_keys == 25
+    with pytest.raises(ValueError, match="over 2"):
+        BoxGrid((0.0,) * 8, (1.0,) * 8, 16)
