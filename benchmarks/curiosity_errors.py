@@ -29,7 +29,7 @@ def main(reps: int = 9):
     def make(max_rows):
         def one(st, obs, nobs, mask):
             def fn(s, o, no):
-                return cn._sq_errors(cfg, s.params, s, o, jnp.zeros(o.shape[:-1], jnp.int32), no, 2)
+                return cn.step_errors(cfg, s.params, s, o, jnp.zeros(o.shape[:-1], jnp.int32), no, 2)
             return masked_time_mean(fn, st, (obs, nobs), mask, H, max_rows)
         return jax.jit(jax.vmap(one))
 

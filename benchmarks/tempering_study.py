@@ -5,7 +5,7 @@ sigma, prior): what `cameo-mcmc run cliff --kernel pt-pm --chains 8` does, repea
     python benchmarks/tempering_study.py [--seeds 3026 ... ] [--model cliff]
 
 Seeds 3026-3033 by default (the study's main-job seeds; the tempering defaults were chosen
-on seeds 1 and 2, ``benchmarks/tempering_probe.py``). Solved: the final policy's mean return
+on seeds 1 and 2, ``benchmarks/tempering_probe.py@2a7350c``). Solved: the final policy's mean return
 over 100 fresh episodes reaches the model's threshold. Prints one row per seed and kernel,
 then the pooled fraction of chains solved with a 90 % Wilson interval.
 """

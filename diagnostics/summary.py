@@ -83,9 +83,8 @@ def theta_spread(idata: az.InferenceData, max_draws: int | None = THETA_DRAWS) -
     """min / median / max over theta's components of R-hat, bulk ESS and tail ESS.
 
     On chains longer than ``max_draws`` the diagnostics are of every k-th draw (k the least
-    that leaves at most ``max_draws``; ``attrs["thinned_by"]``): on the main job's 60
-    components of 4 x 8000 draws this takes 2.6-3.3 s here against 8.5-11.4 s for every
-    draw (docs/benchmarks.md). The ESS of a thinned chain is at
+    that leaves at most ``max_draws``; ``attrs["thinned_by"]``), a fraction of the time of
+    every draw on long runs (docs/benchmarks.md). The ESS of a thinned chain is at
     most its length, and at most the full chain's ESS (about it when the autocorrelation
     spans many draws, as where the flag matters); ``max_draws=None`` uses every draw."""
     theta = idata.posterior[["theta"]]

@@ -81,17 +81,11 @@ _GRID_DEFAULT = dict(
                                  temperature=0.5)),
 )
 
-# preset="default" on cartpole: the box prior held the balancing policies back (tuning
-# seeds 1-2, 8 chains x K = 200, MCwM: box 1/8 solved, flat 3/8 and 2/8). The kernel is the
-# correlated exact pseudo-marginal chain (rho = 0.9) on the exp-mean utility, N = 5, T = 2,
-# K = 1000 (about the paper's 1.4M env steps a chain): chosen on tuning seeds 11-12 (29 of 32
-# chains solved; uncorrelated 27 of 32; the paper's MCwM 12 of 32), reported on seeds 21-24 and
-# 31-38 (docs/status.md, "Search"; docs/search.md). MCwM built on this model drops the
-# correlation (it has no stored noise).
-# Acrobot's default is the same chain (box prior, sigma = 0.5) with K = 4000, about the paper's
-# 3M env steps a chain (4100 MH steps on tuning seed 11): chosen on tuning seed 11 (-86.1, 8/8
-# solved; the paper's MCwM -92.4) and reported on seeds 31-38 (mean -91.2, 59/64 solved, against
-# CAMEO's -96.6, 53/64; docs/search.md).
+# preset="default" on cartpole: the flat prior and the correlated exact pseudo-marginal chain
+# (rho = 0.9) on the exp-mean utility, N = 5, T = 2, K = 1000 (about the paper's env steps a
+# chain); on acrobot the same chain on the box prior with K = 4000. MCwM built on these models
+# drops the correlation (it has no stored noise). How each was chosen, and on which seeds:
+# docs/tuning.md, "Where the control tasks' defaults come from".
 _CONTROL_DEFAULT = {
     "cartpole": dict(prior="flat", defaults=dict(kernel="pm", utility="exp-mean", num_episodes=5,
                                                  temperature=2.0, correlation=0.9, num_steps=1000)),

@@ -68,3 +68,20 @@ def test_readme_own_environment_and_network_script():
     best, result = ns["best"], ns["result"]
     assert result.positions.shape[:2] == (4, 200)
     assert best(np.array([-0.5, 0.0], np.float32)) in (0, 1, 2)
+
+
+def test_sparse_gymnax_counts_goals_and_budgets(capsys):
+    """The MountainCar / DeepSea comparison at a toy size: every method's row, the baselines at
+    CAMEO's env-step budget (within a segment), and a goal counted only where an episode beat the
+    plateau. Fails if the baselines ran another budget or the goal test read the wrong field."""
+    pytest.importorskip("gymnax")
+    mod = load("sparse_gymnax")
+    rows = mod.main(["deepsea", "--size", "4", "--seeds", "1", "--steps", "40", "--chains", "2"])
+    assert set(rows) == {"cameo", "pm", "mcwm"}
+    budget = rows["cameo"][0]["env"]
+    for method in ("pm", "mcwm"):  # sample_budget overshoots by less than one segment of 25 steps
+        assert budget <= rows[method][0]["env"] <= budget + 25 * 2 * 2 * 10 * 5
+    for r in (x[0] for x in rows.values()):
+        assert np.all(np.isnan(r["first"]) == ~r["reached"])
+    out = capsys.readouterr().out
+    assert "over all seeds" in out and "cameo: reached" in out

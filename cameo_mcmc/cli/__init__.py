@@ -204,7 +204,7 @@ def _tools_parsers(sub) -> None:
                     "(default runs/reproduction[-quick])")
     rp.add_argument("--models", nargs="+", default=None, help="subset of the four problems")
     rp.add_argument("--groups", nargs="+", default=None, choices=GROUPS, help="subset of the study's groups")
-    rp.add_argument("--seed", type=int, default=2026, help="study seed (default 2026; defaults were tuned on 0-3)")
+    rp.add_argument("--seed", type=int, default=2026, help="study seed (default 2026; the defaults were chosen on others)")
     rp.add_argument("--no-progress", action="store_true")
     rp.set_defaults(func=reproduce_command)
 

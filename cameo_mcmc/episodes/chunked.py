@@ -2,7 +2,7 @@
 time chunks where no episode of any chain is alive.
 
 Episodes are stored padded to ``max_steps`` (static shapes), and for near-random policies
-~95 % of a CartPole batch is padding; an expensive per-step function (the curiosity
+most of a CartPole batch is padding; an expensive per-step function (the curiosity
 network, 2.4k FLOPs per transition) must not be paid there. Time is cut into chunks, each
 a ``lax.cond`` that skips the chunk when its mask is empty. Under ``vmap`` over chains the
 predicate would be batched and the ``cond`` would compute both branches, so (as in

@@ -14,7 +14,7 @@ from .policy import MLPPolicy
 
 def cartpole_balancer(policy: MLPPolicy, gain: float = 2.0, sharpness: float = 8.0) -> np.ndarray:
     """theta of a stochastic CartPole controller; gain >= 2 balances for all 500 steps,
-    gain 0.25 gives episodes of ~50 steps (measured over 50 episodes)."""
+    a small gain (0.25) lets the pole fall long before the horizon."""
     if policy.layer_sizes[0] != 4 or policy.num_actions != 2 or len(policy.hidden) != 1 or policy.hidden[0] < 2:
         raise ValueError(
             f"policy must be a CartPole MLP with one hidden layer of >= 2 units, got layers {policy.layer_sizes}"

@@ -145,7 +145,8 @@ def _predict(config: Curiosity, params: dict, state: CuriosityState, obs: Array,
     return h @ params["W2"] + params["b2"]
 
 
-def _sq_errors(config, params, state, obs, actions, next_obs, num_actions):
+def step_errors(config, params, state, obs, actions, next_obs, num_actions):
+    """Phi's squared prediction error of each transition ``obs [..., d] -> next_obs``, ``[...]``."""
     pred = _predict(config, params, state, obs, actions, num_actions)
     return jnp.mean((pred - _normalise(config, state, next_obs)) ** 2, axis=-1)
 
@@ -156,7 +157,7 @@ def errors(config: Curiosity, state: CuriosityState, traj: Trajectories, num_act
     Computed in time chunks that skip padding (``chunked.masked_time_mean``)."""
 
     def fn(st, obs, actions, next_obs):
-        return _sq_errors(config, st.params, st, obs, actions, next_obs, num_actions)
+        return step_errors(config, st.params, st, obs, actions, next_obs, num_actions)
 
     # Chunks of at most 320 transitions over the whole batch (chains x episodes x steps) keep
     # the hidden activations (320 x 150 floats) in cache; the chunk size is the fastest one
@@ -239,15 +240,15 @@ def update(
     base = jax.tree.map(lambda new, old: jnp.where(enabled, new, old), normed, state)
     opt = config.optimizer()
 
-    # Every step's minibatch drawn and gathered up front (the same draws as one per step,
-    # ~10 % cheaper than inside the loop: fewer ops per Adam step).
+    # Every step's minibatch drawn and gathered up front: the same draws as one per step, with
+    # fewer ops inside the loop of Adam steps.
     keys = jax.random.split(key, config.train_steps)
     u = jax.vmap(lambda k: jax.random.randint(k, (config.batch_size,), 0, jnp.maximum(counts[-1], 1)))(keys)
     idx = jnp.searchsorted(counts, u, side="right")  # [train_steps, batch_size]
     minibatches = (obs[idx], actions[idx], next_obs[idx])
 
     def loss_fn(params, batch):
-        return jnp.mean(_sq_errors(config, params, base, *batch, num_actions))
+        return jnp.mean(step_errors(config, params, base, *batch, num_actions))
 
     def one(carry, batch):
         params, opt_state, bad, total = carry

@@ -3,13 +3,13 @@
 ``rollout`` runs ``num_episodes`` episodes of pi_theta from independent resets. Time is a
 ``lax.scan`` over chunks of ``chunk_size`` steps, each chunk a ``lax.cond`` that skips the
 simulation once every episode has ended (episodes of near-random policies end after ~10 of 500
-steps: a fixed-length scan would be ~98 % padding); episodes are a batch dimension.
+steps: a fixed-length scan would be mostly padding); episodes are a batch dimension.
 Actions are drawn by inverse CDF from the entries of one ``jax.random.uniform`` array per
 rollout (one per step and episode, so results do not depend on ``chunk_size``), which is
 cheaper than splitting a key and calling ``categorical`` every step. Each chunk computes its
 own rows of that array (``uniform_rows``, threefry keys), so chunks skipped by the early exit
-draw nothing (the same draws bit for bit; ``benchmarks/rollout_levers.py`` compares it with
-drawing every step up front, docs/benchmarks.md).
+draw nothing (the same draws bit for bit; docs/benchmarks.md compares it with drawing every
+step up front).
 Everything after the end of an episode is masked: the state is frozen there, rewards and
 log-probabilities are zero.
 
@@ -109,9 +109,8 @@ def rollout(
 
     ``chunk_size`` is the number of steps between early-exit checks; ``chunk_size =
     env.max_steps`` gives a single fixed-length scan (no early exit). The default,
-    ``max(10, max_steps // 10)``, was measured on CartPole at 8 chains x 20 episodes: 3x
-    faster than the fixed scan on prior-draw thetas (~20-step episodes), within ~20 % of it
-    on balancing thetas (500-step episodes); see ``benchmarks/rollouts.py``.
+    ``max(10, max_steps // 10)``, trades the early exit on short episodes against the checks'
+    cost on long ones (docs/benchmarks.md, ``benchmarks/rollouts.py``).
 
     ``action_uniforms`` (``[num_episodes, max_steps]`` in [0, 1)) are the uniforms that pick
     the actions (inverse CDF of pi_theta(. | s_t)); by default they are drawn from ``key``,

@@ -478,7 +478,7 @@ def write(rows: list[dict], out: str, *, command: str, sizes: Sizes, seed: int, 
                f"on {jax.devices()[0].platform}")
     intro = (
         f"Command: `{command}`  \nMachine: {machine}  \nStudy seed: {seed} (the defaults were chosen on "
-        f"seeds 0-3 in probes; this run's chains use keys split from seed {seed}); {sizes.seeds} independent "
+        f"other seeds, docs/tuning.md; this run's chains use keys split from seed {seed}); {sizes.seeds} independent "
         f"chains per variant; wall time {wall_s / 60:.1f} min.  \n"
         f"Budgets: grids {sizes.grid_budget} env steps per chain (every grid variant gets the same), "
         f"capped at {sizes.max_steps} MH steps: a row whose env steps fall short of the budget hit the cap "
