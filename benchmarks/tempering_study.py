@@ -19,7 +19,7 @@ import numpy as np
 import cameo_mcmc as cm
 from cameo_mcmc import models
 from cameo_mcmc.diagnostics.inference_data import env_steps
-from cameo_mcmc.sampling.tempering import sample_tempered
+from cameo_mcmc.sampling.ladder_adaptation import sample_tempered
 from cameo_mcmc.study.reproduce import wilson
 
 

@@ -1,7 +1,7 @@
-"""Non-reversible parallel tempering: the kernel (``kernels.tempering``) and its driver with
-the ladder adaptation (``sampling.tempering``), under one name."""
+"""Non-reversible parallel tempering: the kernel (``kernels.parallel_tempering``) and its driver with
+the ladder adaptation (``sampling.ladder_adaptation``), under one name."""
 
-from .kernels.tempering import (
+from .kernels.parallel_tempering import (
                                 Replica,
                                 TemperingInfo,
                                 TemperingState,
@@ -18,7 +18,7 @@ from .kernels.tempering import (
                                 retemper,
                                 tempered,
 )
-from .sampling.tempering import Adaptation, adapt, sample_tempered
+from .sampling.ladder_adaptation import Adaptation, adapt, sample_tempered
 
 __all__ = [
     "Adaptation", "Replica", "TemperingInfo", "TemperingState", "adapt", "as_top_level_api", "build_kernel",

@@ -12,8 +12,8 @@ from cameo_mcmc.diagnostics import load, moving_target_note, summary_table, to_i
 from cameo_mcmc.diagnostics.report import chain_finals, goal_paths_table
 from cameo_mcmc.diagnostics.summary import round_trips, tempering_table
 from cameo_mcmc.kernels.novelty_cameo import uses_novelty
-from cameo_mcmc.kernels.tempering import tempered
-from cameo_mcmc.sampling.tempering import check_level_acceptance, sample_tempered
+from cameo_mcmc.kernels.parallel_tempering import tempered
+from cameo_mcmc.sampling.ladder_adaptation import check_level_acceptance, sample_tempered
 
 TEMPERING_FLAGS = ("num_levels", "reference", "rounds", "level_acceptance")
 

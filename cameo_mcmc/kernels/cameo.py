@@ -33,7 +33,7 @@ step under the same keys.
 The code follows those steps: ``build_kernel``'s ``kernel`` is Algorithm 2 in a few lines
 (propose, ``evaluate``, ``acceptance.metropolis_hastings``, ``train_curiosity``), and the
 evaluation strategies (``EVALUATION_STRATEGIES``: ``fresh_rollouts``, ``importance_sampled``)
-share one signature, ``(config, keys, theta, theta', stored episodes, Phi, T) -> Evaluation``.
+share one signature, ``(config, keys, theta, theta', stored episodes, Phi, T) -> StepEvaluation``.
 ``fresh_rollouts`` simulates theta and theta' in one batched rollout and scores the 2N
 episodes in one Phi pass. Work that cannot change the chain is not done: with lambda = 0 no
 Phi exists; once frozen, Phi's training is skipped (not masked) when no chain trains;
@@ -167,7 +167,7 @@ class Estimate(NamedTuple):
     mean_length: Array
 
 
-class Evaluation(NamedTuple):
+class StepEvaluation(NamedTuple):
     """What an evaluation strategy returns for one MH step."""
 
     current: Estimate
@@ -195,7 +195,7 @@ def _estimate(config, G, L, R, traj, temperature, reset) -> Estimate:
                     jnp.mean(L), _mean_length(traj))
 
 
-def fresh_rollouts(config: CAMEOConfig, keys, theta, new_theta, stored, phi, temperature) -> Evaluation:
+def fresh_rollouts(config: CAMEOConfig, keys, theta, new_theta, stored, phi, temperature) -> StepEvaluation:
     """Algorithm 2 as written: N fresh episodes of theta' and (refreshing) of theta, simulated
     in one batched rollout and scored by the same Phi in one pass over the 2N episodes."""
     env, policy, N = config.env, config.policy, config.num_episodes
@@ -211,7 +211,7 @@ def fresh_rollouts(config: CAMEOConfig, keys, theta, new_theta, stored, phi, tem
     G, L, R = score(config, phi, both)
     reset = _blown_up(config, L)
     prop_traj, cur_traj = (jax.tree.map(lambda x: x[i], both) for i in (0, 1))
-    return Evaluation(
+    return StepEvaluation(
         current=_estimate(config, G[1], L[1], R[1], cur_traj, temperature, reset),
         proposal=_estimate(config, G[0], L[0], R[0], prop_traj, temperature, reset),
         current_trajectories=cur_traj, proposal_trajectories=prop_traj,
@@ -219,7 +219,7 @@ def fresh_rollouts(config: CAMEOConfig, keys, theta, new_theta, stored, phi, tem
         bootstrap_ess=jnp.float32(jnp.nan), used_fallback=jnp.bool_(False), env_steps=steps)
 
 
-def importance_sampled(config: CAMEOConfig, keys, theta, new_theta, stored, phi, temperature) -> Evaluation:
+def importance_sampled(config: CAMEOConfig, keys, theta, new_theta, stored, phi, temperature) -> StepEvaluation:
     """Sec. IV-B: N fresh episodes of theta score theta' too, by importance sampling
     (``"bootstrap"``) or the first-order TD estimator (``"td"``); where the weights' ESS is
     below ``ess_threshold * N`` the proposal gets N fresh episodes of its own (the fallback)."""
@@ -253,7 +253,7 @@ def importance_sampled(config: CAMEOConfig, keys, theta, new_theta, stored, phi,
     current = _estimate(config, G_cur, L_cur, R_cur, cur_traj, temperature, late)
     own = _estimate(config, G_f, L_f, R_f, fresh, temperature, late)
     importance = Estimate(log_u_is, ret_is, err_is, bs.is_mean(log_w, cur_traj.lengths.astype(jnp.float32)))
-    return Evaluation(
+    return StepEvaluation(
         current=current,
         proposal=jax.tree.map(lambda f, i: jnp.where(fallback, f, i), own, importance),
         current_trajectories=cur_traj,
@@ -269,13 +269,13 @@ EVALUATION_STRATEGIES = {"rollout": fresh_rollouts, "bootstrap": importance_samp
 # --- Phi's update --------------------------------------------------------------------------
 
 
-def _accepted_trajectories(ev: Evaluation, accepted: Array) -> Trajectories:
+def _accepted_trajectories(ev: StepEvaluation, accepted: Array) -> Trajectories:
     """The episodes of the point the chain moved to."""
     return jax.tree.map(lambda p, c: jnp.where(accepted, p, c),
                         ev.proposal_trajectories, ev.current_trajectories)
 
 
-def train_curiosity(config: CAMEOConfig, rng_key: Array, phi, step: Array, ev: Evaluation,
+def train_curiosity(config: CAMEOConfig, rng_key: Array, phi, step: Array, ev: StepEvaluation,
                     accepted: Array):
     """Phi after the MH test (``(phi, loss, nonfinite, trained)``): reset if it blew up,
     error scale and weights trained on the proposal's episodes (the paper) or the accepted
@@ -306,7 +306,7 @@ def train_curiosity(config: CAMEOConfig, rng_key: Array, phi, step: Array, ev: E
 # --- the kernel ------------------------------------------------------------------------------
 
 
-def _info(ev: Evaluation, accepted, p_accept, nonfinite, log_prior, new_log_prior, loss, phi_bad,
+def _info(ev: StepEvaluation, accepted, p_accept, nonfinite, log_prior, new_log_prior, loss, phi_bad,
           trained) -> CAMEOInfo:
     cur, prop = ev.current, ev.proposal
     means = lambda e: EpisodeMeans(e.mean_return, e.curiosity_error, e.mean_length)  # noqa: E731

@@ -10,7 +10,7 @@ from .cameo import EVALUATIONS, cameo
 from .differential_evolution import differential_evolution
 from .langevin import langevin
 from .mcwm import mcwm
-from .tempering import tempered
+from .parallel_tempering import tempered
 
 __all__ = ["EVALUATIONS", "KERNELS", "TEMPERABLE", "build"]
 

@@ -36,7 +36,7 @@ from cameo_mcmc.diagnostics.behaviour import cosine_similarity, final_policies, 
 from cameo_mcmc.diagnostics.inference_data import env_steps
 from cameo_mcmc.envs.grids import GridWorld, shortest_paths
 from cameo_mcmc.files import jsonable
-from cameo_mcmc.sampling.tempering import sample_tempered
+from cameo_mcmc.sampling.ladder_adaptation import sample_tempered
 
 Z90 = 1.6448536269514722  # two-sided 90 %
 

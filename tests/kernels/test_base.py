@@ -11,7 +11,7 @@ from cameo_mcmc.kernels.base import CORE_FIELDS, KERNELS, ModelSamplingAlgorithm
 from cameo_mcmc.kernels.cameo import CAMEOInfo
 from cameo_mcmc.kernels.pseudo_marginal import PseudoMarginalInfo
 from cameo_mcmc.kernels.registry import build
-from cameo_mcmc.kernels.tempering import TemperingInfo
+from cameo_mcmc.kernels.parallel_tempering import TemperingInfo
 
 
 @pytest.mark.parametrize("info_type", [PseudoMarginalInfo, CAMEOInfo, TemperingInfo])

@@ -250,7 +250,7 @@ def test_adapt_moves_each_level_scale_toward_the_target_acceptance():
     larger scale, one below A a smaller, by ``scale_update``'s rule, and the state handed to
     the sampling run carries them. Fails on a flipped sign, scales attached to the wrong
     levels, or scales left out of the state (they would silently reset to 1)."""
-    from cameo_mcmc.sampling.tempering import scale_update
+    from cameo_mcmc.sampling.ladder_adaptation import scale_update
 
     model = models.get("cliff")
     a = pt.adapt(model, jax.random.key(0), kernel="pm", num_chains=2, num_levels=4, rounds=2,

@@ -1,5 +1,5 @@
 """Parallel tempering's driver: the ladder adapted from preliminary runs, then a fixed-ladder
-run (``kernels.tempering`` is the kernel; this module runs it)."""
+run (``kernels.parallel_tempering`` is the kernel; this module runs it)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,8 @@ import numpy as np
 
 from ..envs.base import Array
 from ..kernels.base import core
-from ..kernels.tempering import TemperingState, check_betas, communication_barrier, equalise, ladder, rescale, retemper, tempered
+from ..kernels.parallel_tempering import (TemperingState, check_betas, communication_barrier, equalise, ladder,
+                                         rescale, retemper, tempered)
 from .driver import sample
 
 
