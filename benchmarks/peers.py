@@ -30,7 +30,7 @@ from evosax.algorithms import CMA_ES, Open_ES, SimpleGA
 
 from cameo_mcmc import models
 from cameo_mcmc.episodes.rollout import batched_rollout
-from cameo_mcmc.study.reproduce import wilson
+from cameo_mcmc.study.statistics import wilson
 
 PEERS = {"CMA-ES": CMA_ES, "OpenES": Open_ES, "SimpleGA": SimpleGA}
 

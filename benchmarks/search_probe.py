@@ -29,7 +29,7 @@ from cameo_mcmc import models
 from cameo_mcmc.diagnostics.behaviour import final_policies
 from cameo_mcmc.episodes.rollout import batched_rollout
 from cameo_mcmc.sampling.warmup import sample_adapted
-from cameo_mcmc.study.reproduce import wilson
+from cameo_mcmc.study.statistics import wilson
 
 
 def first_solves(model, checks, key) -> np.ndarray:

@@ -29,7 +29,7 @@ import search_probe  # noqa: E402
 
 from cameo_mcmc import models  # noqa: E402
 from cameo_mcmc.diagnostics.behaviour import count_shortest_paths, greedy_path  # noqa: E402
-from cameo_mcmc.study.reproduce import mean_interval, wilson  # noqa: E402
+from cameo_mcmc.study.statistics import mean_interval, wilson  # noqa: E402
 
 # a chain's (or an ES run's) env steps: the paper's K of MCwM on the control tasks, the
 # reproduction study's grid budgets (docs/reproduction.md)

@@ -20,7 +20,7 @@ import cameo_mcmc as cm
 from cameo_mcmc import models
 from cameo_mcmc.diagnostics.inference_data import env_steps
 from cameo_mcmc.sampling.ladder_adaptation import sample_tempered
-from cameo_mcmc.study.reproduce import wilson
+from cameo_mcmc.study.statistics import wilson
 
 
 def solved(model, positions, seed):

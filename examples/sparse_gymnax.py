@@ -34,7 +34,7 @@ import numpy as np
 import cameo_mcmc as cm
 from cameo_mcmc import models
 from cameo_mcmc.diagnostics.behaviour import final_policies
-from cameo_mcmc.study.reproduce import wilson
+from cameo_mcmc.study.statistics import wilson
 
 METHODS = ("cameo", "pm", "mcwm")
 
@@ -62,12 +62,12 @@ def problem(name: str, size: int, steps: int | None, **over):
     over = {k: v for k, v in over.items() if v is not None}
     if name == "mountaincar":
         env = cm.envs.make("gymnax:MountainCar-v0")
-        d = dict(temperature=10.0, num_episodes=10, num_steps=steps or 500, **over)
+        d = {**dict(temperature=10.0, num_episodes=10, num_steps=steps or 500), **over}
         model = models.custom(env, name="gymnax:MountainCar-v0", solved_threshold=-110.0, policy=box_mlp(env), **d)
         return model, -200.0, dict(curiosity_options=dict(bins=16), curiosity_weight=weight)
     # DeepSea: every episode ends after `size` steps; the horizon is one more, so none is truncated
     env = cm.envs.make("gymnax:DeepSea-bsuite", size=size, max_steps_in_episode=size + 1)
-    d = dict(temperature=0.1, num_episodes=10, num_steps=steps or 2000, **over)
+    d = {**dict(temperature=0.1, num_episodes=10, num_steps=steps or 2000), **over}
     model = models.custom(env, name=f"gymnax:DeepSea-bsuite:{size}", solved_threshold=0.5, **d)
     return model, 0.0, dict(curiosity_options=dict(bits=12), curiosity_weight=weight)
 

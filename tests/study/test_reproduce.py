@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from cameo_mcmc.study import reproduce as rp
+from cameo_mcmc.study import variants
 from cameo_mcmc.cli import main
 
 
@@ -22,14 +23,26 @@ def test_wilson_interval_against_scipy():
     assert np.isnan(rp.wilson(0, 0)[0])
 
 
+def test_variant_ids_are_unique_and_budgets_refer_to_them():
+    """Every row of a model has its own id, and a row run at another's budget names an id of its
+    model that comes before it. Fails on a typo in a budget_of (the row would run unbudgeted)."""
+    rows = variants.variants()
+    seen = {}
+    for v in rows:
+        assert v.id not in seen.setdefault(v.model, set()), v
+        if v.budget_of is not None:
+            assert v.budget_of in seen[v.model], v
+        seen[v.model].add(v.id)
+
+
 def test_mean_interval_is_student_t():
     m, lo, hi = rp.mean_interval([1.0, 2.0, 3.0, 4.0])
     assert m == 2.5 and (hi - lo) / 2 == pytest.approx(2.3534 * np.std([1, 2, 3, 4], ddof=1) / 2, rel=1e-3)
     assert np.isnan(rp.mean_interval([np.nan])[0])
 
 
-def _row(model, label, solved, n=8, cosine=(0.5, 0.4, 0.6), ret=(-2.0, -3.0, -1.0)):
-    return dict(model=model, label=label, solved=rp.wilson(solved, n), late_solved=(0.5, 0.4, 0.6),
+def _row(model, vid, solved, n=8, cosine=(0.5, 0.4, 0.6), ret=(-2.0, -3.0, -1.0)):
+    return dict(model=model, id=vid, label=vid, solved=rp.wilson(solved, n), late_solved=(0.5, 0.4, 0.6),
                 cosine=cosine, final_mean_return=ret, mh_steps=200)
 
 
@@ -37,11 +50,11 @@ def test_claim_verdicts_follow_the_figures():
     """A CAMEO row far ahead of MCwM is 'reproduced', a tie is not; acrobot's -80 is judged
     on its interval. Fails if the verdicts were fixed strings."""
     rows = [
-        _row("cliff", rp.DEFAULT_CAMEO, 8, cosine=(0.1, 0.05, 0.15)),
-        _row("cliff", "MCwM, default preset", 0, cosine=(0.5, 0.4, 0.6)),
-        _row("gridworld", rp.DEFAULT_CAMEO, 3),
-        _row("gridworld", "MCwM, default preset", 3),
-        _row("acrobot", "acrobot: MCwM (paper)", 0, ret=(-95.0, -100.0, -90.0)),
+        _row("cliff", variants.CAMEO_DEFAULT, 8, cosine=(0.1, 0.05, 0.15)),
+        _row("cliff", variants.MCWM_DEFAULT, 0, cosine=(0.5, 0.4, 0.6)),
+        _row("gridworld", variants.CAMEO_DEFAULT, 3),
+        _row("gridworld", variants.MCWM_DEFAULT, 3),
+        _row("acrobot", variants.MCWM_PAPER, 0, ret=(-95.0, -100.0, -90.0)),
     ]
     got = {c["claim"]: c["verdict"] for c in rp.claims(rows)}
     cliff = [v for k, v in got.items() if k.startswith("cliff: CAMEO solves")]
@@ -70,7 +83,7 @@ def test_reproduce_quick_end_to_end(tmp_path, capsys):
     rows = data["rows"]
     # the default group: MCwM, exact PM, the default CAMEO (shared counts), CAMEO with the paper's Phi
     assert [r["kernel"] for r in rows] == ["mcwm", "pm", "cameo", "cameo"]
-    assert rows[2]["label"] == rp.DEFAULT_CAMEO and "Phi" in rows[3]["label"]
+    assert rows[2]["id"] == variants.CAMEO_DEFAULT and "Phi" in rows[3]["label"]
     for r in rows:
         assert r["chains"] == rp.QUICK.seeds == len(r["per_chain"]["final_mean_return"])
         # Every grid row spends the budget or hits the MH-step cap, never stops early.
