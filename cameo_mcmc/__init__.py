@@ -13,7 +13,7 @@ from .episodes.estimators import EpisodeSummary, UtilityEstimator, log_mean_exp_
 from .episodes.network_policy import NetworkPolicy
 from .episodes.policy import MLPPolicy, Policy
 from .episodes.rollout import Trajectories, rollout
-from .kernels.base import KernelInfo
+from .kernels.base import KernelInfo, ModelAlgorithm, PopulationAlgorithm
 from .kernels.cameo import cameo
 from .kernels.differential_evolution import differential_evolution
 from .kernels.langevin import as_top_level_api as pseudo_marginal_langevin
@@ -44,7 +44,8 @@ def __getattr__(name: str):
 
 
 __all__ = [
-    "Curiosity", "EpisodeSummary", "KernelInfo", "MLPPolicy", "NetworkPolicy", "Policy", "SampleResult", "Trajectories",
+    "Curiosity", "EpisodeSummary", "KernelInfo", "MLPPolicy", "ModelAlgorithm",
+    "PopulationAlgorithm", "NetworkPolicy", "Policy", "SampleResult", "Trajectories",
     "UtilityEstimator", "box_log_prior", "cameo", "differential_evolution", "diagnostics", "envs", "langevin",
     "load_policy", "load_portfolio", "log_mean_exp_utility", "mcwm", "models", "portfolio", "pseudo_marginal",
     "pseudo_marginal_langevin", "rollout", "sample",

@@ -18,7 +18,7 @@ import argparse
 import jax
 
 from cameo_mcmc import models
-from cameo_mcmc.kernels.base import KERNELS, is_population
+from cameo_mcmc.kernels.base import KERNELS, is_population, min_chains
 
 
 def main(argv=None):
@@ -33,9 +33,9 @@ def main(argv=None):
     model = models.get(args.model, preset=args.preset)
     algorithm = model.algorithm(args.kernel)  # the kernel with the model's defaults
     steps = args.steps or model.defaults["num_steps"]
-    print(f"{algorithm.kernel_name} on {model.name}: {algorithm.hyperparameters}")
+    print(f"{algorithm.kernel_name} on {model.name}: {dict(algorithm.hyperparameters)}")
     population = is_population(algorithm)
-    chains = getattr(algorithm, "min_chains", 1) if population else 1
+    chains = min_chains(algorithm)
     step = jax.jit(algorithm.step if population else jax.vmap(algorithm.step))
 
     key = jax.random.key(args.seed)

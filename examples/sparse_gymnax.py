@@ -3,8 +3,8 @@ visit-count novelty shared by the chains, annealed off) against exact PM and MCw
 env-step budget, over independent seeds (the ``gymnax`` extra; ``--peers`` adds evosax's
 CMA-ES, OpenES and SimpleGA at one chain's budget: the ``peers`` extra).
 
-    python examples/sparse_gymnax.py mountaincar --seeds 31 32 33 34 35 36 37 38
-    python examples/sparse_gymnax.py deepsea --size 10 --seeds 31 32 33 34 35 36 37 38 [--peers]
+    python examples/sparse_gymnax.py mountaincar --seeds 31 32 33 34 35 36 37 38 [--peers]
+    python examples/sparse_gymnax.py deepsea --seeds 31 32 33 34 35 36 37 38 [--peers OpenES SimpleGA]
 
 MountainCar-v0: -1 a step until the flag, 200 steps: a random policy almost never sees the
 flag, so every episode returns -200 (the cliff's plateau again); the policy is the paper's
@@ -62,12 +62,13 @@ def problem(name: str, size: int, steps: int | None, **over):
     over = {k: v for k, v in over.items() if v is not None}
     if name == "mountaincar":
         env = cm.envs.make("gymnax:MountainCar-v0")
-        d = {**dict(temperature=10.0, num_episodes=10, num_steps=steps or 500), **over}
+        d = {**dict(temperature=2.0, utility="exp-mean", num_episodes=20, num_steps=steps or 3000,
+                    prior="normal:3"), **over}
         model = models.custom(env, name="gymnax:MountainCar-v0", solved_threshold=-110.0, policy=box_mlp(env), **d)
         return model, -200.0, dict(curiosity_options=dict(bins=16), curiosity_weight=weight)
     # DeepSea: every episode ends after `size` steps; the horizon is one more, so none is truncated
     env = cm.envs.make("gymnax:DeepSea-bsuite", size=size, max_steps_in_episode=size + 1)
-    d = {**dict(temperature=0.1, num_episodes=10, num_steps=steps or 2000), **over}
+    d = {**dict(temperature=0.1, utility="exp-mean", num_episodes=10, num_steps=steps or 8000), **over}
     model = models.custom(env, name=f"gymnax:DeepSea-bsuite:{size}", solved_threshold=0.5, **d)
     return model, 0.0, dict(curiosity_options=dict(bits=12), curiosity_weight=weight)
 
@@ -109,13 +110,16 @@ def run_seed(model, plateau, cameo_options, seed: int, chains: int, explore: flo
     return rows
 
 
-def peers(model, seed: int, budget: int) -> dict:
-    """evosax's CMA-ES, OpenES and SimpleGA (``benchmarks/peers.py``) at one chain's budget."""
+PEERS = ("CMA-ES", "OpenES", "SimpleGA")
+
+
+def peers(model, seed: int, budget: int, names) -> dict:
+    """evosax's ES (``benchmarks/peers.py``) at one chain's budget, from the policy's init scale."""
     sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "benchmarks"))
-    from peers import PEERS, run
+    from peers import run
 
     return {name: run(model, name, seed, budget, model.defaults["num_episodes"], 5, model.policy.init_scale)
-            for name in PEERS}
+            for name in names}
 
 
 def _interval(k: int, n: int) -> str:
@@ -126,18 +130,22 @@ def _interval(k: int, n: int) -> str:
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("problem", choices=("mountaincar", "deepsea"))
-    ap.add_argument("--size", type=int, default=10, help="DeepSea's N (default 10)")
+    ap.add_argument("--size", type=int, default=20, help="DeepSea's N (default 20)")
     ap.add_argument("--seeds", type=int, nargs="+", default=list(range(31, 39)))
     ap.add_argument("--chains", type=int, default=4)
-    ap.add_argument("--steps", type=int, default=None, help="CAMEO's K (default 500 MountainCar, 2000 DeepSea)")
+    ap.add_argument("--steps", type=int, default=None, help="CAMEO's K (default 3000 MountainCar, 8000 DeepSea)")
     ap.add_argument("--explore", type=float, default=0.25, help="CAMEO's exploration phase, a fraction of K")
-    ap.add_argument("--peers", action="store_true", help="evosax's CMA-ES, OpenES, SimpleGA at one chain's budget")
-    ap.add_argument("--temperature", type=float, default=None, help="T (default 10 MountainCar, 0.1 DeepSea)")
-    ap.add_argument("--utility", choices=("mean-exp", "exp-mean"), default=None, help="default: mean-exp")
+    ap.add_argument("--peers", nargs="*", choices=PEERS, default=None,
+                    help="evosax's ES at one chain's budget (no names: all three; CMA-ES's D x D covariance makes "
+                         "it slow on DeepSea's thousands of parameters)")
+    ap.add_argument("--temperature", type=float, default=None, help="T (default 2 MountainCar, 0.1 DeepSea)")
+    ap.add_argument("--utility", choices=("mean-exp", "exp-mean"), default=None, help="default: exp-mean")
+    ap.add_argument("--prior", default=None, help="default: normal:3 MountainCar, normal:1 DeepSea")
     ap.add_argument("--weight", type=float, default=None, help="CAMEO's curiosity weight w (default 1)")
     args = ap.parse_args(argv)
     model, plateau, cameo_options = problem(args.problem, args.size, args.steps, temperature=args.temperature,
-                                            utility=args.utility, curiosity_weight=args.weight)
+                                            utility=args.utility, curiosity_weight=args.weight,
+                                            prior=args.prior)
     print(f"{model.name}: {args.chains} chains, CAMEO K = {model.defaults['num_steps']} (exploration "
           f"{args.explore:.0%}, {cameo_options}), N = {model.defaults['num_episodes']}, "
           f"T = {model.defaults['temperature']:g}, utility {model.defaults.get('utility', 'mean-exp')}, "
@@ -147,8 +155,8 @@ def main(argv=None) -> dict:
     allrows: dict[str, list] = {}
     for seed in args.seeds:
         rows = run_seed(model, plateau, cameo_options, seed, args.chains, args.explore)
-        if args.peers:
-            for name, r in peers(model, seed, rows["cameo"]["env"] // args.chains).items():
+        if args.peers is not None:
+            for name, r in peers(model, seed, rows["cameo"]["env"] // args.chains, args.peers or PEERS).items():
                 rows[name] = dict(reached=np.array([np.nan]), first=np.array([r["first"] or np.nan], float),
                                   solved=np.array([r["solved"]]), final=np.array([r["ret"]]), env=r["env"])
         for method, r in rows.items():

@@ -1,5 +1,6 @@
-"""What every kernel shares: the info core, the model-aware ``SamplingAlgorithm``, and the
-checks of counts.
+"""What every kernel shares: the info core, the population kernels' own type, the record of a
+kernel built on a model (``ModelAlgorithm``: the plain algorithm and its model, name and
+hyperparameters beside it), and the checks of counts.
 
 Every kernel's info record (``PseudoMarginalInfo``, ``CAMEOInfo``, ``TemperingInfo``) begins
 with the fields of ``KernelInfo``, in that order and under those names, so the drivers, the
@@ -10,7 +11,10 @@ per-point summaries of the episodes (mean return, mean length, curiosity error) 
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+import dataclasses
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any, Callable, Mapping, NamedTuple
 
 import jax
 import numpy as np
@@ -62,65 +66,91 @@ def kept(info: Any, proposal: Any, current: Any) -> Any:
     return np.where(np.asarray(info.is_accepted), np.asarray(proposal), np.asarray(current))
 
 
-class ModelSamplingAlgorithm(SamplingAlgorithm):
-    """A ``SamplingAlgorithm`` that also knows the model it samples (``mcwm``, ``cameo``, ``pt-*``).
-
-    It is still the ``(init, step)`` NamedTuple BlackJAX users expect (unpacking, indexing,
-    ``blackjax`` utilities); ``model``, ``kernel_name``, ``hyperparameters`` and, for parallel
-    tempering, ``replica`` are declared constructor arguments that ``_replace`` carries over.
-    They let ``sample`` draw initial positions from the model's policy and the diagnostics
-    record the kernel and its hyperparameters.
-    """
-
-    model: Any
-    kernel_name: str
-    hyperparameters: dict
-    replica: Any
-
-    _META = ("model", "kernel_name", "hyperparameters", "replica")
-
-    def __new__(cls, init, step, model=None, kernel_name: str = "custom",
-                hyperparameters: dict | None = None, replica: Any = None):
-        self = super().__new__(cls, init, step)
-        self.model, self.kernel_name = model, kernel_name
-        self.hyperparameters, self.replica = dict(hyperparameters or {}), replica
-        return self
-
-    def _replace(self, **changes):
-        meta = {k: changes.pop(k, getattr(self, k)) for k in self._META}
-        base = SamplingAlgorithm(self.init, self.step)._replace(**changes)
-        return ModelSamplingAlgorithm(base.init, base.step, **meta)
-
-
-class PopulationAlgorithm(ModelSamplingAlgorithm):
-    """A ``SamplingAlgorithm`` whose ``step(keys[chain], states[chain], axis_name=None)`` moves
-    all chains at once, each chain's proposal drawing on the others (``init`` is per chain);
+class PopulationAlgorithm(NamedTuple):
+    """A kernel whose ``step(keys[chain], states[chain], axis_name=None)`` moves all chains at
+    once, each chain's move drawing on the others (``init(position, rng_key)`` is per chain):
+    its own type, not a ``SamplingAlgorithm``, so nothing steps it one chain at a time.
     ``axis_name`` is the mesh axis of the chains when they are sharded over devices."""
 
-    population = True
-    min_chains = MIN_POPULATION  # differential evolution: two halves of at least two chains
-    chain_multiple = 2  # the chains on each device: a multiple of this (the halves by parity)
-
-    def _replace(self, **changes):
-        r = super()._replace(**changes)
-        return type(self)(r.init, r.step, r.model, r.kernel_name, r.hyperparameters, r.replica)
+    init: Callable
+    step: Callable
+    min_chains: int = MIN_POPULATION  # differential evolution: two halves of at least two chains
+    chain_multiple: int = 2  # the chains on each device: a multiple of this (the halves by parity)
 
 
-class SharedStateAlgorithm(PopulationAlgorithm):
+def shared_state_algorithm(init: Callable, step: Callable) -> PopulationAlgorithm:
     """A population kernel whose chains move independently given a state they share (CAMEO's
     shared novelty estimator): any number of chains, on any number of devices."""
-
-    min_chains = 1
-    chain_multiple = 1
+    return PopulationAlgorithm(init, step, min_chains=1, chain_multiple=1)
 
 
-def is_population(algorithm) -> bool:
-    return bool(getattr(algorithm, "population", False))
+Algorithm = SamplingAlgorithm | PopulationAlgorithm
 
 
-def chain_multiple(algorithm) -> int:
+@dataclass(frozen=True, eq=False)
+class ModelAlgorithm:
+    """A kernel built on a model (``cm.mcwm``, ``cm.cameo``, ``model.algorithm(...)``): the plain
+    ``algorithm`` (a BlackJAX ``SamplingAlgorithm``, or a ``PopulationAlgorithm``) and the record
+    ``sample`` and the diagnostics read beside it: the ``model`` (initial positions, scoring),
+    ``kernel_name``, its ``hyperparameters`` (read-only) and, for parallel tempering, the
+    ``replica``. ``init`` / ``step`` and unpacking (``init, step = algo``) are the algorithm's."""
+
+    algorithm: Algorithm
+    model: Any = None
+    kernel_name: str = "custom"
+    hyperparameters: Mapping[str, Any] = field(default_factory=dict)
+    replica: Any = None
+
+    def __post_init__(self):
+        if not isinstance(self.algorithm, (SamplingAlgorithm, PopulationAlgorithm)):
+            raise ValueError(f"algorithm must be a SamplingAlgorithm or a PopulationAlgorithm, got "
+                             f"{type(self.algorithm).__name__}")
+        object.__setattr__(self, "hyperparameters", MappingProxyType(dict(self.hyperparameters)))
+
+    @property
+    def init(self) -> Callable:
+        return self.algorithm.init
+
+    @property
+    def step(self) -> Callable:
+        return self.algorithm.step
+
+    def __iter__(self):
+        return iter((self.algorithm.init, self.algorithm.step))
+
+    def replace(self, **changes: Any) -> "ModelAlgorithm":
+        """The same record with some fields changed (e.g. ``algorithm=`` a wrapped step)."""
+        return dataclasses.replace(self, **changes)
+
+
+def plain(algorithm: Any) -> Any:
+    """The bare algorithm of a ``ModelAlgorithm`` (anything else as it is)."""
+    return algorithm.algorithm if isinstance(algorithm, ModelAlgorithm) else algorithm
+
+
+def is_population(algorithm: Any) -> bool:
+    return isinstance(plain(algorithm), PopulationAlgorithm)
+
+
+def min_chains(algorithm: Any) -> int:
+    """The fewest chains the kernel runs (1 for a per-chain kernel)."""
+    return int(plain(algorithm).min_chains) if is_population(algorithm) else 1
+
+
+def chain_multiple(algorithm: Any) -> int:
     """How many chains each device must hold a multiple of (1 for a per-chain kernel)."""
-    return int(getattr(algorithm, "chain_multiple", 1)) if is_population(algorithm) else 1
+    return int(plain(algorithm).chain_multiple) if is_population(algorithm) else 1
+
+
+def check_algorithm(algorithm: Any, population: bool = True) -> None:
+    """A ``SamplingAlgorithm``, a ``PopulationAlgorithm`` (where ``population``) or a
+    ``ModelAlgorithm`` of one, else one clear error."""
+    if not population and is_population(algorithm):
+        raise ValueError(f"{getattr(algorithm, 'kernel_name', 'this')} is a population kernel (its step moves all "
+                         f"chains at once): it cannot be stepped one chain at a time; run it with cameo_mcmc.sample")
+    if not isinstance(plain(algorithm), (SamplingAlgorithm, PopulationAlgorithm)):
+        raise ValueError(f"algorithm must be a blackjax SamplingAlgorithm, a PopulationAlgorithm or a "
+                         f"ModelAlgorithm of one, got {type(algorithm).__name__}")
 
 
 def step_all(algorithm, keys, states, axis_name: str | None = None):
@@ -130,10 +160,10 @@ def step_all(algorithm, keys, states, axis_name: str | None = None):
     return jax.vmap(algorithm.step)(keys, states)
 
 
-def with_model(algorithm: SamplingAlgorithm, model, kernel_name: str, hyperparameters: dict,
-               replica: Any = None) -> ModelSamplingAlgorithm:
-    """``algorithm`` with its model, name and hyperparameters attached."""
-    return ModelSamplingAlgorithm(algorithm.init, algorithm.step, model, kernel_name, hyperparameters, replica)
+def with_model(algorithm: Algorithm, model, kernel_name: str, hyperparameters: dict,
+               replica: Any = None) -> ModelAlgorithm:
+    """``algorithm`` with its model, name and hyperparameters beside it."""
+    return ModelAlgorithm(algorithm, model, kernel_name, hyperparameters, replica)
 
 
 def prior_name(prior: Any) -> str:

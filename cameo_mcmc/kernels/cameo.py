@@ -59,7 +59,7 @@ from ..episodes.rollout import Trajectories, rollout
 from ..keys import as_key, stream
 from . import hyperparameters as hp
 from .acceptance import metropolis_hastings
-from .base import EpisodeMeans, ModelSamplingAlgorithm, prior_name, with_model
+from .base import EpisodeMeans, ModelAlgorithm, prior_name, with_model
 from .batching import when_any
 from .hyperparameters import resolve
 from .novelty_cameo import novelty_cameo, uses_novelty
@@ -428,7 +428,7 @@ def configure(model, **hyper: Any) -> tuple[CAMEOConfig, Any, dict]:
     return config, prior, record
 
 
-def cameo(model, **hyper: Any) -> ModelSamplingAlgorithm:
+def cameo(model, **hyper: Any) -> ModelAlgorithm:
     """CAMEO as a ``SamplingAlgorithm`` over flat theta.
 
     With ``curiosity`` one of ``"counts"``, ``"rnd"``, ``"forward"`` (or an estimator of

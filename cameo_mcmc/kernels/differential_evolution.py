@@ -37,7 +37,7 @@ import numpy as np
 from ..envs.base import Array
 from ..episodes.estimators import UTILITIES, UtilityEstimator
 from ..keys import stream
-from .base import PopulationAlgorithm, prior_name
+from .base import ModelAlgorithm, PopulationAlgorithm, prior_name, with_model
 from .hyperparameters import choice, number, resolve, unit_interval
 from .priors import as_log_prior
 from .pseudo_marginal import PseudoMarginalState, accept, call_estimator
@@ -111,6 +111,20 @@ def build_kernel(has_aux: bool = False) -> Callable:
     return kernel
 
 
+def settings(num_params: int, de_scale: float | None = None, jitter: float = 1e-3,
+             jump_probability: float = 0.1) -> dict:
+    """The moves' settings, checked: ``de_scale`` (default ``default_scale``), ``jitter``,
+    ``jump_probability``."""
+    scale = default_scale(num_params) if de_scale is None else number("de_scale", de_scale, "a number > 0")
+    if not scale > 0:
+        raise ValueError(f"de_scale must be > 0, got {de_scale!r}")
+    jitter = number("jitter", jitter, "a number >= 0")
+    if not (jitter >= 0 and np.isfinite(jitter)):
+        raise ValueError(f"jitter must be a finite number >= 0, got {jitter!r}")
+    return {"de_scale": scale, "jitter": jitter, "jump_probability": unit_interval("jump_probability",
+                                                                                  jump_probability)}
+
+
 def as_top_level_api(log_estimate_fn: Callable, num_params: int, *, logprior_fn: Callable | None = None,
                      has_aux: bool = False, de_scale: float | None = None, jitter: float = 1e-3,
                      jump_probability: float = 0.1) -> PopulationAlgorithm:
@@ -118,13 +132,7 @@ def as_top_level_api(log_estimate_fn: Callable, num_params: int, *, logprior_fn:
     ``log_estimate_fn(rng_key, x) -> log L_hat(x)`` over flat ``x`` of ``num_params``."""
     if not callable(log_estimate_fn):
         raise ValueError("log_estimate_fn must be callable (rng_key, position) -> log-estimate")
-    scale = default_scale(num_params) if de_scale is None else number("de_scale", de_scale, "a number > 0")
-    if not scale > 0:
-        raise ValueError(f"de_scale must be > 0, got {de_scale!r}")
-    jitter = number("jitter", jitter, "a number >= 0")
-    if not (jitter >= 0 and np.isfinite(jitter)):
-        raise ValueError(f"jitter must be a finite number >= 0, got {jitter!r}")
-    jump = unit_interval("jump_probability", jump_probability)
+    scale, jitter, jump = settings(num_params, de_scale, jitter, jump_probability).values()
     kernel = build_kernel(has_aux)
 
     def init_fn(position, rng_key):
@@ -134,11 +142,10 @@ def as_top_level_api(log_estimate_fn: Callable, num_params: int, *, logprior_fn:
         return kernel(keys, states, log_estimate_fn, logprior_fn, jnp.float32(scale), jnp.float32(jitter),
                       jnp.float32(jump), axis_name)
 
-    record = {"de_scale": scale, "jitter": jitter, "jump_probability": jump}
-    return PopulationAlgorithm(init_fn, step_fn, None, "de-custom", record)
+    return PopulationAlgorithm(init_fn, step_fn)
 
 
-def differential_evolution(model, **hyper: Any) -> PopulationAlgorithm:
+def differential_evolution(model, **hyper: Any) -> ModelAlgorithm:
     """DE population moves on ``model``: exact pseudo-marginal chains on
     p(theta) E[exp(G / T)] (``num_episodes`` N per estimate, ``temperature`` T, ``gamma``,
     ``prior``: the model's unless given), proposing from the other chains' differences
@@ -160,11 +167,11 @@ def differential_evolution(model, **hyper: Any) -> PopulationAlgorithm:
                                  h["utility"])
     base = as_top_level_api(estimator, model.policy.num_params, logprior_fn=as_log_prior(prior), has_aux=True,
                             **own)
-    init, step = base
+    init, step = base.init, base.step
 
     def init_fn(position, rng_key):
         model.policy.check_theta(position)
         return init(position, rng_key)
 
-    record = {**h, **base.hyperparameters, "prior": prior_name(prior)}
-    return PopulationAlgorithm(init_fn, step, model, "de", record)
+    record = {**h, **settings(model.policy.num_params, **own), "prior": prior_name(prior)}
+    return with_model(PopulationAlgorithm(init_fn, step), model, "de", record)

@@ -12,7 +12,7 @@ from __future__ import annotations
 from typing import Any
 
 from ..episodes.estimators import UTILITIES, UtilityEstimator
-from .base import ModelSamplingAlgorithm, prior_name, with_model
+from .base import ModelAlgorithm, prior_name, with_model
 from .hyperparameters import choice, common_resets, resolve
 from .priors import as_log_prior
 from .pseudo_marginal import as_top_level_api as pseudo_marginal
@@ -21,7 +21,7 @@ MCWM_HYPERPARAMETERS = ("sigma", "temperature", "num_episodes", "gamma", "refres
                         "correlation", "utility", "common_resets")
 
 
-def mcwm(model, **hyper: Any) -> ModelSamplingAlgorithm:
+def mcwm(model, **hyper: Any) -> ModelAlgorithm:
     """Algorithm 1 as a ``SamplingAlgorithm`` over flat theta (2N episodes per step).
 
     Hyperparameters (defaults from ``model.defaults``): ``sigma``, ``temperature``,

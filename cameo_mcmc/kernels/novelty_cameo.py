@@ -42,7 +42,7 @@ from ..episodes.policy import MLPPolicy
 from ..episodes.rollout import Trajectories, rollout
 from ..keys import as_key, stream
 from .acceptance import metropolis_hastings
-from .base import EpisodeMeans, SharedStateAlgorithm, prior_name
+from .base import EpisodeMeans, ModelAlgorithm, prior_name, shared_state_algorithm, with_model
 from .hyperparameters import choice, flag, resolve
 from .priors import as_log_prior
 from .pseudo_marginal import check_initial_estimate, check_sigma
@@ -251,8 +251,8 @@ def configure(model, **hyper: Any) -> tuple[NoveltyCAMEOConfig, Any, dict]:
     return config, prior, record
 
 
-def novelty_cameo(model, **hyper: Any) -> SharedStateAlgorithm:
-    """CAMEO with a novelty estimator (module docstring) as a population ``SamplingAlgorithm``:
+def novelty_cameo(model, **hyper: Any) -> ModelAlgorithm:
+    """CAMEO with a novelty estimator (module docstring) as a ``PopulationAlgorithm``:
     ``step(keys[chain], states[chain], axis_name=None)``.
 
     Hyperparameters (defaults from ``model.defaults``): ``curiosity`` (``"counts"``, ``"rnd"``,
@@ -273,4 +273,4 @@ def novelty_cameo(model, **hyper: Any) -> SharedStateAlgorithm:
     def step_fn(keys, states, axis_name=None):
         return kernel(keys, states, log_prior, axis_name)
 
-    return SharedStateAlgorithm(init_fn, step_fn, model, "cameo", record)
+    return with_model(shared_state_algorithm(init_fn, step_fn), model, "cameo", record)

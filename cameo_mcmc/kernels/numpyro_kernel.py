@@ -21,7 +21,7 @@ from blackjax.base import SamplingAlgorithm
 from numpyro.infer.mcmc import MCMCKernel
 
 from ..envs.base import Array
-from .base import is_population
+from .base import check_algorithm
 
 
 class NumpyroKernelState(NamedTuple):
@@ -38,12 +38,7 @@ class NumpyroKernel(MCMCKernel):
     sample_field = "z"
 
     def __init__(self, algorithm: SamplingAlgorithm):
-        if not isinstance(algorithm, SamplingAlgorithm):
-            raise ValueError(f"algorithm must be a blackjax SamplingAlgorithm, got {type(algorithm)}")
-        if is_population(algorithm):  # its step moves all chains at once: numpyro steps one chain
-            raise ValueError(f"{getattr(algorithm, 'kernel_name', 'this')} is a population kernel "
-                             f"(step(keys[chain], states[chain]) moves all chains at once); numpyro's MCMC "
-                             f"steps one chain at a time: run it with cameo_mcmc.sample")
+        check_algorithm(algorithm, population=False)  # numpyro's MCMC steps one chain at a time
         self.algorithm = algorithm
         self.model = None  # no numpyro model: the target is the kernel's own (for ArviZ)
         self._batched = False

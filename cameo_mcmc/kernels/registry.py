@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from .base import KERNELS, TEMPERABLE, ModelSamplingAlgorithm
+from .base import KERNELS, TEMPERABLE, ModelAlgorithm
 from .cameo import EVALUATIONS, cameo
 from .differential_evolution import differential_evolution
 from .langevin import langevin
@@ -15,7 +15,7 @@ from .parallel_tempering import tempered
 __all__ = ["EVALUATIONS", "KERNELS", "TEMPERABLE", "build"]
 
 
-def build(model, kernel: str, **hyper: Any) -> ModelSamplingAlgorithm:
+def build(model, kernel: str, **hyper: Any) -> ModelAlgorithm:
     """The ``SamplingAlgorithm`` of ``kernel`` on ``model``: ``"cameo"`` (Algorithm 2),
     ``"mcwm"`` (Algorithm 1), ``"pm"`` (exact pseudo-marginal), or parallel tempering over
     one of them, ``"pt-pm"``, ``"pt-mcwm"``, ``"pt-cameo"`` (``tempering.tempered``), ``"de"``

@@ -103,7 +103,7 @@ def restore(template: Any, leaves: list[np.ndarray], what: str) -> Any:
 def run_identity(algorithm, rng_key, num_chains: int, num_steps: int, evaluation_episodes: int) -> dict:
     """What makes a checkpoint this run's: the kernel, its hyperparameters, the sizes, the key."""
     return {"kernel": getattr(algorithm, "kernel_name", "custom"),
-            "hyperparameters": json.dumps(getattr(algorithm, "hyperparameters", {}), sort_keys=True, default=repr),
+            "hyperparameters": json.dumps(dict(getattr(algorithm, "hyperparameters", {})), sort_keys=True, default=repr),
             "num_chains": num_chains, "num_steps": num_steps, "evaluation_episodes": evaluation_episodes,
             "rng_key": np.asarray(jax.random.key_data(rng_key)).ravel().tolist()}
 

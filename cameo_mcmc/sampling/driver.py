@@ -15,7 +15,7 @@ from blackjax.base import SamplingAlgorithm
 
 from ..envs.base import Array, is_concrete
 from ..episodes.rollout import rollout
-from ..kernels.base import chain_multiple, is_population, step_all
+from ..kernels.base import chain_multiple, check_algorithm, is_population, min_chains, step_all
 from ..kernels.hyperparameters import count
 from ..keys import as_key, stream
 from . import checkpoint as ckpt
@@ -39,12 +39,11 @@ def _check_arguments(algorithm, num_chains, num_steps, evaluation_episodes, chec
                      checkpoint_every) -> tuple[int, int, int, int | None]:
     num_chains = count("num_chains", num_chains)
     num_steps = count("num_steps", num_steps)
-    if not isinstance(algorithm, SamplingAlgorithm):
-        raise ValueError(f"algorithm must be a blackjax SamplingAlgorithm, got {type(algorithm)}")
+    check_algorithm(algorithm)
     if isinstance(evaluation_episodes, bool) or not isinstance(evaluation_episodes, (int, np.integer)) \
             or evaluation_episodes < 0:
         raise ValueError(f"evaluation_episodes must be an integer >= 0, got {evaluation_episodes!r}")
-    need, multiple = getattr(algorithm, "min_chains", 1), chain_multiple(algorithm)
+    need, multiple = min_chains(algorithm), chain_multiple(algorithm)
     if is_population(algorithm) and (num_chains < need or num_chains % multiple):
         raise ValueError(f"num_chains must be even and >= {need} for a population kernel "
                          f"({getattr(algorithm, 'kernel_name', 'de')}: two halves of at least two chains), "

@@ -1,5 +1,6 @@
 """The kernel base: every kernel's info begins with the ``KernelInfo`` core and reports its
-env steps; the registry builds every kernel name; ``ModelSamplingAlgorithm`` keeps its model."""
+env steps; the registry builds every kernel name, each with BlackJAX's calling convention and
+its record (``ModelAlgorithm``) beside the plain algorithm."""
 
 import jax
 import numpy as np
@@ -7,8 +8,11 @@ import pytest
 
 import cameo_mcmc as cm
 from cameo_mcmc import models
-from cameo_mcmc.kernels.base import CORE_FIELDS, KERNELS, ModelSamplingAlgorithm, core
+from blackjax.base import SamplingAlgorithm
+
+from cameo_mcmc.kernels.base import CORE_FIELDS, KERNELS, ModelAlgorithm, PopulationAlgorithm, core
 from cameo_mcmc.kernels.cameo import CAMEOInfo
+from cameo_mcmc.kernels.numpyro_kernel import NumpyroKernel
 from cameo_mcmc.kernels.pseudo_marginal import PseudoMarginalInfo
 from cameo_mcmc.kernels.registry import build
 from cameo_mcmc.kernels.parallel_tempering import TemperingInfo
@@ -40,15 +44,42 @@ def test_registry_builds_every_name_and_refuses_others():
     model = models.get("gridworld")
     for name in KERNELS:
         algo = build(model, name, num_episodes=2)
-        assert isinstance(algo, ModelSamplingAlgorithm) and algo.kernel_name == name and algo.model is model
+        assert isinstance(algo, ModelAlgorithm) and algo.kernel_name == name and algo.model is model
+        assert type(algo.algorithm) in (SamplingAlgorithm, PopulationAlgorithm)  # a plain pair, no attributes
     with pytest.raises(ValueError, match="kernel must be one of"):
         build(model, "hmc")
 
 
-def test_replace_keeps_the_model():
-    """``_replace`` (BlackJAX utilities use it) keeps model, name and hyperparameters."""
+@pytest.mark.parametrize("name", KERNELS)
+def test_every_kernel_takes_blackjaxs_calling_convention(name):
+    """``init(position, rng_key)`` then ``step(rng_key, state)`` for a per-chain kernel, or
+    ``step(keys[chain], states[chain])`` for a population kernel, whose type says so. Fails if a
+    kernel's module swapped the argument order or a population kernel passed for a per-chain one."""
+    model = models.get("gridworld")
+    hyper = dict(num_episodes=2, num_levels=2) if name.startswith("pt-") else dict(num_episodes=2)
+    algo = build(model, name, **hyper)
+    theta = model.policy.init(jax.random.key(0))
+    if isinstance(algo.algorithm, PopulationAlgorithm):
+        keys = jax.random.split(jax.random.key(1), 4)
+        states = jax.vmap(algo.init)(jax.numpy.stack([theta] * 4), keys)
+        new, info = algo.step(jax.random.split(jax.random.key(2), 4), states)
+        assert new.position.shape == (4, model.policy.num_params) and info.is_accepted.shape == (4,)
+        with pytest.raises(ValueError, match="population kernel"):
+            NumpyroKernel(algo)
+    else:
+        state = algo.init(theta, jax.random.key(1))
+        new, info = algo.step(jax.random.key(2), state)
+        assert new.position.shape == theta.shape and info.is_accepted.shape == ()
+
+
+def test_the_record_is_read_only_and_replace_keeps_it():
+    """A kernel's record cannot be changed in place (a study once rewrote an algorithm's
+    hyperparameters after the run); ``replace(algorithm=...)`` wraps the step and keeps the
+    model, name and hyperparameters; unpacking gives the algorithm's pair."""
     algo = cm.mcwm(models.get("gridworld"), num_episodes=2)
-    again = algo._replace(step=algo.step)
+    with pytest.raises(TypeError):
+        algo.hyperparameters["sigma"] = 1.0
+    again = algo.replace(algorithm=SamplingAlgorithm(algo.init, lambda k, s: algo.step(k, s)))
     assert again.model is algo.model and again.kernel_name == "mcwm" and again.hyperparameters == algo.hyperparameters
-    init, step = again  # still the (init, step) NamedTuple
-    assert step is algo.step
+    init, step = again
+    assert init is algo.init and step is again.algorithm.step

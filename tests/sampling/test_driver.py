@@ -163,15 +163,18 @@ def test_progress_bar_does_not_recompile():
 
 
 def test_model_algorithm_keeps_its_model_through_replace():
-    """``_replace`` on a model kernel (e.g. to wrap its step) used to return a bare NamedTuple
-    without the model, so ``sample`` then asked for initial positions and the diagnostics lost
-    the kernel's name; the metadata are now constructor arguments that ``_replace`` carries."""
+    """A model kernel's step wrapped with ``replace(algorithm=...)`` keeps its model (so ``sample``
+    draws the initial positions) and its name (so the diagnostics record the kernel); the bare
+    algorithm is a plain ``SamplingAlgorithm`` that ``sample`` runs from given positions."""
     model = models.get("gridworld")
     algo = cm.mcwm(model, num_episodes=2)
-    wrapped = algo._replace(step=lambda k, s: algo.step(k, s))
+    bare = blackjax.base.SamplingAlgorithm(algo.init, lambda k, s: algo.step(k, s))
+    wrapped = algo.replace(algorithm=bare)
     assert wrapped.model is model and wrapped.kernel_name == "mcwm"
     assert wrapped.hyperparameters == algo.hyperparameters
-    init, step = wrapped  # still the (init, step) pair
-    assert init is algo.init and isinstance(wrapped, blackjax.base.SamplingAlgorithm)
     res = cm.sample(wrapped, jax.random.key(0), num_chains=1, num_steps=2, progress=False)
     assert res.metadata["kernel"] == "mcwm"
+    plain = cm.sample(bare, jax.random.key(0), num_chains=1, num_steps=2, progress=False,
+                      initial_positions=res.initial_positions)
+    assert plain.metadata["kernel"] == "custom"
+    np.testing.assert_array_equal(np.asarray(plain.positions), np.asarray(res.positions))
