@@ -30,3 +30,6 @@ def metropolis_hastings(key: Array, new_log_estimate: Array, new_log_prior: Arra
     log_ratio = jnp.where(nonfinite | jnp.isnan(log_ratio), -jnp.inf, log_ratio)
     kept, (accepted, p_accept, _) = static_binomial_sampling(key, log_ratio, current, proposed)
     return kept, accepted, p_accept, nonfinite
+
+
+__all__ = ["metropolis_hastings"]

@@ -169,3 +169,8 @@ def with_model(algorithm: Algorithm, model, kernel_name: str, hyperparameters: d
 def prior_name(prior: Any) -> str:
     """How a prior is recorded: its spec string, or the repr of a distribution or callable."""
     return prior if isinstance(prior, str) else repr(prior)
+
+
+__all__ = ["CORE_FIELDS", "EpisodeMeans", "KERNELS", "KernelInfo", "MIN_POPULATION", "ModelAlgorithm",
+           "PopulationAlgorithm", "TEMPERABLE", "chain_multiple", "check_algorithm", "core", "is_population", "kept",
+           "min_chains", "plain", "prior_name", "shared_state_algorithm", "step_all", "with_model"]

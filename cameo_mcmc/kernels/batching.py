@@ -49,3 +49,6 @@ def _skip(true_fn: Callable, false_fn: Callable):
         return out, jax.tree.map(lambda _: True, out)
 
     return f
+
+
+__all__ = ["when_any"]

@@ -43,7 +43,7 @@ episodes are carried in the state only where the kernel reuses them.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any, Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -54,7 +54,7 @@ from ..envs.base import Array, Environment
 from ..episodes import bootstrap as bs
 from ..episodes import curiosity as curiosity_net
 from ..episodes.estimators import log_mean_exp_utility
-from ..episodes.policy import MLPPolicy
+from ..episodes.policy import Policy
 from ..episodes.rollout import Trajectories, rollout
 from ..keys import as_key, stream
 from . import hyperparameters as hp
@@ -107,7 +107,7 @@ class CAMEOInfo(NamedTuple):
 @dataclass(frozen=True)
 class CAMEOConfig:
     env: Environment
-    policy: MLPPolicy
+    policy: Policy
     sigma: Any
     temperature: float
     num_episodes: int
@@ -452,14 +452,23 @@ def cameo(model, **hyper: Any) -> ModelAlgorithm:
     if uses_novelty(model, hyper):
         return novelty_cameo(model, **hyper)
     config, prior, record = configure(model, **hyper)
-    log_prior = as_log_prior(prior)
+    return with_model(as_top_level_api(config, as_log_prior(prior)), model, "cameo", record)
+
+
+def as_top_level_api(config: CAMEOConfig, logprior_fn: Callable[[Array], Array]) -> SamplingAlgorithm:
+    """The paper's Algorithm 2 for any environment and policy (``config``: ``CAMEOConfig``, its
+    curiosity network and evaluation included) and any ``logprior_fn(theta)``: the plain pair."""
     kernel = build_kernel(config)
 
     def init_fn(position: Array, rng_key: Array) -> CAMEOState:
-        model.policy.check_theta(position)
-        return init(config, position, rng_key, log_prior)
+        config.policy.check_theta(position)
+        return init(config, position, rng_key, logprior_fn)
 
     def step_fn(rng_key: Array, state: CAMEOState):
-        return kernel(rng_key, state, log_prior)
+        return kernel(rng_key, state, logprior_fn)
 
-    return with_model(SamplingAlgorithm(init_fn, step_fn), model, "cameo", record)
+    return SamplingAlgorithm(init_fn, step_fn)
+
+
+__all__ = ["CAMEOConfig", "CAMEOInfo", "CAMEOState", "EVALUATIONS", "as_top_level_api", "build_kernel", "cameo",
+           "configure", "init"]

@@ -111,6 +111,12 @@ def build_kernel(has_aux: bool = False) -> Callable:
     return kernel
 
 
+def init(position: Array, rng_key: Array, log_estimate_fn: Callable, logprior_fn: Callable | None = None,
+         has_aux: bool = False):
+    """A chain's state: the exact pseudo-marginal chain's (``pseudo_marginal.init``)."""
+    return pm_init(position, rng_key, log_estimate_fn, logprior_fn, has_aux)
+
+
 def settings(num_params: int, de_scale: float | None = None, jitter: float = 1e-3,
              jump_probability: float = 0.1) -> dict:
     """The moves' settings, checked: ``de_scale`` (default ``default_scale``), ``jitter``,
@@ -136,7 +142,7 @@ def as_top_level_api(log_estimate_fn: Callable, num_params: int, *, logprior_fn:
     kernel = build_kernel(has_aux)
 
     def init_fn(position, rng_key):
-        return pm_init(position, rng_key, log_estimate_fn, logprior_fn, has_aux)
+        return init(position, rng_key, log_estimate_fn, logprior_fn, has_aux)
 
     def step_fn(keys, states, axis_name=None):
         return kernel(keys, states, log_estimate_fn, logprior_fn, jnp.float32(scale), jnp.float32(jitter),
@@ -175,3 +181,7 @@ def differential_evolution(model, **hyper: Any) -> ModelAlgorithm:
 
     record = {**h, **settings(model.policy.num_params, **own), "prior": prior_name(prior)}
     return with_model(PopulationAlgorithm(init_fn, step), model, "de", record)
+
+
+__all__ = ["DE_HYPERPARAMETERS", "as_top_level_api", "build_kernel", "default_scale", "differential_evolution",
+           "differential_proposal", "init", "settings"]

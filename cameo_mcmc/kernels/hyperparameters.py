@@ -106,3 +106,7 @@ def resolve(model, hyper: dict, allowed: tuple[str, ...], kernel: str) -> dict:
     h["num_episodes"] = count("num_episodes", h["num_episodes"])
     h["gamma"] = discount("gamma", h["gamma"])
     return h
+
+
+__all__ = ["choice", "common_resets", "count", "discount", "flag", "merge", "number", "positive", "resolve", "scale",
+           "unit_interval"]

@@ -195,3 +195,7 @@ def langevin(model, **hyper: Any):
         return init(position, rng_key)
 
     return with_model(SamplingAlgorithm(init_fn, step), model, "langevin", {**h, "prior": prior_name(prior)})
+
+
+__all__ = ["LANGEVIN_HYPERPARAMETERS", "LangevinState", "as_top_level_api", "build_kernel", "check_max_drift",
+           "init", "langevin", "whitened_drift"]

@@ -58,3 +58,6 @@ def mcwm(model, **hyper: Any) -> ModelAlgorithm:
     )
     name = "mcwm" if h["refresh_current"] else "pm"
     return with_model(algorithm, model, name, {**h, "prior": prior_name(prior)})
+
+
+__all__ = ["MCWM_HYPERPARAMETERS", "mcwm"]

@@ -29,7 +29,7 @@ states, and the draws on one and two devices are equal.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any, Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -38,11 +38,11 @@ from blackjax.mcmc.random_walk import normal as normal_step
 from ..envs.base import Array, Environment
 from ..episodes import novelty as nv
 from ..episodes.estimators import UTILITIES, log_utility
-from ..episodes.policy import MLPPolicy
+from ..episodes.policy import Policy
 from ..episodes.rollout import Trajectories, rollout
 from ..keys import as_key, stream
 from .acceptance import metropolis_hastings
-from .base import EpisodeMeans, ModelAlgorithm, prior_name, shared_state_algorithm, with_model
+from .base import EpisodeMeans, ModelAlgorithm, PopulationAlgorithm, prior_name, shared_state_algorithm, with_model
 from .hyperparameters import choice, flag, resolve
 from .priors import as_log_prior
 from .pseudo_marginal import check_initial_estimate, check_sigma
@@ -86,7 +86,7 @@ class NoveltyCAMEOInfo(NamedTuple):
 @dataclass(frozen=True)
 class NoveltyCAMEOConfig:
     env: Environment
-    policy: MLPPolicy
+    policy: Policy
     sigma: Any
     temperature: float
     num_episodes: int
@@ -263,14 +263,25 @@ def novelty_cameo(model, **hyper: Any) -> ModelAlgorithm:
     (default False: exact once w = 0); ``novelty_seed``; ``sigma``, ``temperature``,
     ``num_episodes``, ``gamma``, ``utility``, ``prior`` as for ``mcwm``."""
     config, prior, record = configure(model, **hyper)
-    log_prior = as_log_prior(prior)
+    return with_model(as_top_level_api(config, as_log_prior(prior)), model, "cameo", record)
+
+
+def as_top_level_api(config: NoveltyCAMEOConfig, logprior_fn: Callable[[Array], Array]) -> PopulationAlgorithm:
+    """CAMEO with a novelty term for any environment, policy and estimator (``config``: the env,
+    the policy, sigma, T, N, gamma, the utility, an ``episodes.novelty`` estimator, a
+    ``CuriositySchedule``, shared or per chain, refresh_current, novelty_seed) and any
+    ``logprior_fn(theta)``: the plain population pair, no model needed."""
     kernel = build_kernel(config)
 
     def init_fn(position: Array, rng_key: Array) -> NoveltyCAMEOState:
-        model.policy.check_theta(position)
-        return init(config, position, rng_key, log_prior)
+        config.policy.check_theta(position)
+        return init(config, position, rng_key, logprior_fn)
 
     def step_fn(keys, states, axis_name=None):
-        return kernel(keys, states, log_prior, axis_name)
+        return kernel(keys, states, logprior_fn, axis_name)
 
-    return with_model(shared_state_algorithm(init_fn, step_fn), model, "cameo", record)
+    return shared_state_algorithm(init_fn, step_fn)
+
+
+__all__ = ["NoveltyCAMEOConfig", "NoveltyCAMEOInfo", "NoveltyCAMEOState", "as_top_level_api", "build_kernel",
+           "configure", "init", "novelty_cameo", "uses_novelty"]

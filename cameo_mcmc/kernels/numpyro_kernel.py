@@ -83,3 +83,6 @@ class NumpyroKernel(MCMCKernel):
 
     def postprocess_fn(self, model_args, model_kwargs):
         return lambda z: z
+
+
+__all__ = ["NumpyroKernel", "NumpyroKernelState"]

@@ -469,3 +469,8 @@ def rescale(state: TemperingState, scales: Any) -> TemperingState:
     if s.shape[0] != state.scales.shape[-1] or not np.all(np.isfinite(s)) or not np.all(s > 0):
         raise ValueError(f"scales must be {state.scales.shape[-1]} finite numbers > 0, got {scales!r}")
     return state._replace(scales=jnp.broadcast_to(jnp.asarray(s, jnp.float32), state.scales.shape))
+
+
+__all__ = ["Replica", "TemperingInfo", "TemperingState", "as_top_level_api", "build_kernel", "cameo_replica",
+           "check_betas", "communication_barrier", "equalise", "init", "ladder", "pseudo_marginal_replica",
+           "rescale", "retemper", "tempered"]

@@ -75,3 +75,6 @@ def as_log_prior(prior: Any, name: str = "prior") -> LogPrior:
     if callable(prior):
         return prior
     raise ValueError(f"{name} must be one of {PRIOR_NAMES}, a numpyro distribution or a callable, got {prior!r}")
+
+
+__all__ = ["PRIOR_NAMES", "as_log_prior", "box_log_prior", "flat_log_prior", "normal_log_prior"]

@@ -262,3 +262,8 @@ def as_top_level_api(
         return kernel(rng_key, state, log_estimate_fn, logprior_fn, sigma)
 
     return SamplingAlgorithm(init_fn, step_fn)
+
+
+__all__ = ["PseudoMarginalInfo", "PseudoMarginalState", "accept", "as_top_level_api", "build_kernel",
+           "call_estimator", "check_correlation", "check_initial_estimate", "check_sigma", "estimate_env_steps",
+           "init"]

@@ -51,3 +51,6 @@ class CuriositySchedule:
         end = jnp.float32(self.explore_steps)
         ramp = jnp.clip((end - k) / max(self.anneal_steps, 1), 0.0, 1.0) if self.anneal_steps else (k < end)
         return w * jnp.asarray(ramp, jnp.float32)
+
+
+__all__ = ["CuriositySchedule"]
