@@ -6,7 +6,7 @@ Side by side, interleaved (median of 11), for prior-draw thetas (short episodes)
 balancing controller (500-step episodes), the pieces of one vmapped step of
 ``cameo(model)`` (evaluation="rollout", refresh_current=True) timed on their own:
   rollout 2N      theta and theta' in one batched rollout (what the step simulates)
-  Phi pass 2N     L of the 2N episodes (``cameo.score``: one pass, chunks of <= 320 rows)
+  Phi pass 2N     L of the 2N episodes (``cameo_step.score``: one pass, chunks of <= 320 rows)
   Phi update      ``curiosity.update``: normaliser + 5 Adam steps on 256 transitions
   Phi 0 steps     the same with no Adam step (normaliser, sampling set-up)
   step            the whole kernel step, and step / rollout 2N
@@ -15,7 +15,6 @@ balancing controller (500-step episodes), the pieces of one vmapped step of
 from __future__ import annotations
 
 import dataclasses
-import importlib
 
 import jax
 import jax.numpy as jnp
@@ -28,7 +27,8 @@ from cameo_mcmc.episodes.controllers import cartpole_balancer
 from cameo_mcmc.kernels.priors import as_log_prior
 from timing import interleaved
 
-kernel_module = importlib.import_module("cameo_mcmc.cameo")  # the module, not the function
+from cameo_mcmc.kernels import cameo as kernel_module  # the module, not the function
+from cameo_mcmc.kernels.cameo_step import score as step_score
 
 
 def main(chains: int = 8, reps: int = 11):
@@ -45,7 +45,7 @@ def main(chains: int = 8, reps: int = 11):
     pair = jax.vmap(lambda t, k: jax.vmap(lambda tt, kk: cm.rollout(model.env, model.policy, tt, kk, N))(
         jnp.stack([t, t]), jax.random.split(k)))
     rollout2 = jax.jit(pair)
-    score = jax.jit(jax.vmap(lambda p, tr: kernel_module.score(config, p, tr)[2]))
+    score = jax.jit(jax.vmap(lambda p, tr: step_score(config, p, tr)[2]))
     no_steps = dataclasses.replace(cfg, train_steps=0)
     update = {c: jax.jit(jax.vmap(lambda p, k, tr, c=c: cn.update(c, p, k, jax.tree.map(lambda x: x[0], tr), 2)))
               for c in (cfg, no_steps)}

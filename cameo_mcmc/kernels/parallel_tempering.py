@@ -38,7 +38,6 @@ barrier Lambda, their Sec. 5), and suggests K ~ 2 Lambda + 1.
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any, Callable, NamedTuple
 
 import jax
@@ -47,44 +46,17 @@ import numpy as np
 from blackjax.base import SamplingAlgorithm
 
 from ..envs.base import Array
-from ..episodes.estimators import UtilityEstimator, log_mean_exp
+from ..episodes.estimators import UtilityEstimator
 from ..keys import as_key, stream
 from .base import TEMPERABLE, core, prior_name, with_model
-from .cameo import build_kernel as _cameo_kernel
 from .cameo import configure as _cameo_configure
-from .cameo import init as _cameo_init
-from .cameo import score as _cameo_score
-from .hyperparameters import number, resolve
+from .hyperparameters import resolve
+from .ladder import check_betas, communication_barrier, equalise, ladder
 from .mcwm import MCWM_HYPERPARAMETERS
 from .priors import as_log_prior
-from .pseudo_marginal import build_kernel as _pm_kernel
-from .pseudo_marginal import check_sigma, estimate_env_steps
-from .pseudo_marginal import init as _pm_init
+from .replicas import Replica, cameo_replica, pseudo_marginal_replica
 
 ArrayTree = Any
-
-
-def _tempered_log_mean_exp(terms: Array, beta: Array | float) -> Array:
-    """log((1/N) sum_i exp(beta ell_i)) over the last axis."""
-    return log_mean_exp(beta * terms)
-
-
-class Replica(NamedTuple):
-    """What the tempering wrapper needs of a kernel, at inverse temperature ``beta``.
-
-    ``init(position, key, beta) -> state``; ``step(key, state, beta, scale) -> (state, info)``
-    (``scale`` multiplies the kernel's proposal sd: the level's, from ``TemperingState.scales``);
-    ``log_density(moving, resident, beta)``: the log extended target at a level of the
-    replica ``moving`` if it came to the level whose present state is ``resident`` (whose
-    level-bound parts, e.g. Phi, it would use); ``settle(moving, resident, beta)``: the
-    state that level holds after the swap; ``mean_return(state)``: the undiscounted mean
-    return of the state's stored episodes (NaN when there are none), for the diagnostics."""
-
-    init: Callable
-    step: Callable
-    log_density: Callable
-    settle: Callable
-    mean_return: Callable
 
 
 class TemperingState(NamedTuple):
@@ -195,97 +167,6 @@ def init(replica: Replica, positions: ArrayTree, rng_key: Array, betas: Array) -
         round_trips=jnp.zeros(K, jnp.int32), step=jnp.int32(0), scales=jnp.ones(K, jnp.float32))
 
 
-def check_betas(betas: Any) -> np.ndarray:
-    """0 <= beta_1 < ... < beta_K = 1."""
-    b = np.asarray(betas, dtype=np.float64).reshape(-1)
-    if b.size < 1 or not np.all(np.isfinite(b)) or b[0] < 0 or not np.all(np.diff(b) > 0) \
-            or b[-1] != 1.0:
-        raise ValueError(f"betas must increase strictly from >= 0 to exactly 1, got {list(b)}")
-    return b
-
-
-def ladder(num_levels: int, min_beta: float = 1e-3) -> np.ndarray:
-    """A geometric ladder from ``min_beta`` to 1 (``num_levels = 1``: [1.0]); ``adapt``
-    replaces it with one of equal swap rates."""
-    if isinstance(num_levels, bool) or not isinstance(num_levels, (int, np.integer)) or num_levels < 1:
-        raise ValueError(f"num_levels must be an integer >= 1, got {num_levels!r}")
-    if num_levels == 1:
-        return np.ones(1)
-    if not 0.0 < number("min_beta", min_beta, "a number in (0, 1)") < 1.0:
-        raise ValueError(f"min_beta must be in (0, 1), got {min_beta!r}")
-    b = np.geomspace(min_beta, 1.0, num_levels)
-    b[-1] = 1.0
-    return b
-
-
-# --- the pseudo-marginal / MCwM replica ------------------------------------------------------
-
-
-def _level_prior(logprior_fn, reference_fn, reference_power: float = 1.0):
-    """log p(x) + (1 - beta)^a log q(x): a = 1 is the linear path of Syed et al.; a > 1 lets
-    the reference fade faster towards beta = 1 (every level is still a proper target and the
-    beta = 1 level is the target itself, so exactness is unchanged)."""
-    def at(beta):
-        def log_p(x):
-            lp = jnp.asarray(logprior_fn(x) if logprior_fn is not None else 0.0, jnp.float32)
-            if reference_fn is not None:
-                lp = lp + (1.0 - beta) ** reference_power * reference_fn(x)
-            return lp
-        return log_p
-    return at
-
-
-def pseudo_marginal_replica(
-    log_terms_fn: Callable,
-    sigma: Any,
-    *,
-    refresh_current: bool = False,
-    logprior_fn: Callable | None = None,
-    reference_fn: Callable | None = None,
-    has_aux: bool = False,
-    reference_power: float = 1.0,
-) -> Replica:
-    """``log_terms_fn(key, x) -> ell [N]`` (or ``(ell, aux)``): log-terms whose mean of
-    exp is an unbiased likelihood estimate (ell_i = G_i / T for episodes). Level beta
-    estimates with mean exp(beta ell) and keeps ell in the state (``aux = (aux, ell)``)."""
-    sigma = check_sigma(sigma)
-    kernel = _pm_kernel(bool(refresh_current), has_aux=True)
-    level_prior = _level_prior(logprior_fn, reference_fn, reference_power)
-
-    def estimator(beta):
-        def estimate(key, x):
-            out = log_terms_fn(key, x)
-            terms, aux = out if has_aux else (out, ())
-            terms = jnp.asarray(terms, jnp.float32)
-            return _tempered_log_mean_exp(terms, beta), (aux, terms)
-        return estimate
-
-    def strip(info):  # the info of the wrapped kernel, with the user's aux only (and its env steps)
-        cur, prop = info.current_aux[0], info.proposal_aux[0]
-        steps = estimate_env_steps(prop) + estimate_env_steps(cur) * (info.num_estimates == 2)
-        return info._replace(current_aux=cur, proposal_aux=prop, env_steps=steps)
-
-    def init_fn(position, key, beta):
-        return _pm_init(position, key, estimator(beta), level_prior(beta), has_aux=True)
-
-    def step_fn(key, state, beta, scale=1.0):
-        state, info = kernel(key, state, estimator(beta), level_prior(beta), sigma * scale)
-        return state, strip(info)
-
-    def log_density(moving, resident, beta):
-        return _tempered_log_mean_exp(moving.aux[1], beta) + level_prior(beta)(moving.position)
-
-    def settle(moving, resident, beta):
-        return moving._replace(log_estimate=_tempered_log_mean_exp(moving.aux[1], beta),
-                               log_prior=level_prior(beta)(moving.position))
-
-    def mean_return(state):
-        aux = state.aux[0]
-        return aux.mean_return if hasattr(aux, "mean_return") else jnp.float32(jnp.nan)
-
-    return Replica(init_fn, step_fn, log_density, settle, mean_return)
-
-
 def as_top_level_api(
     log_terms_fn: Callable,
     sigma: Any,
@@ -314,38 +195,6 @@ def as_top_level_api(
         return init(replica, positions, rng_key, b)
 
     return SamplingAlgorithm(init_fn, build_kernel(replica))
-
-
-# --- CAMEO replicas ---------------------------------------------------------------------------
-
-
-def cameo_replica(config, logprior_fn: Callable, reference_fn: Callable | None = None,
-                  reference_power: float = 1.0) -> Replica:
-    """CAMEO at level beta: U = exp(beta R / T); Phi (and the step count that freezes it)
-    stays with the level, the replica (theta and its episodes) travels. The kernel keeps the
-    accepted episodes even when it refreshes them, because a swap scores them."""
-    config = dataclasses.replace(config, store_trajectories=True)
-    kernel = _cameo_kernel(config)
-    level_prior = _level_prior(logprior_fn, reference_fn, reference_power)
-
-    def init_fn(position, key, beta):
-        return _cameo_init(config, position, key, level_prior(beta))
-
-    def step_fn(key, state, beta, scale=1.0):
-        return kernel(key, state, level_prior(beta), beta, scale)
-
-    def log_density(moving, resident, beta):
-        _, _, R = _cameo_score(config, resident.curiosity, moving.trajectories)
-        return _tempered_log_mean_exp(R / config.temperature, beta) + level_prior(beta)(moving.position)
-
-    def settle(moving, resident, beta):
-        return moving._replace(curiosity=resident.curiosity, step=resident.step,
-                               log_prior=level_prior(beta)(moving.position))
-
-    def mean_return(state):
-        return jnp.mean(state.trajectories.returns(1.0))
-
-    return Replica(init_fn, step_fn, log_density, settle, mean_return)
 
 
 # --- models: pt-pm, pt-mcwm, pt-cameo -----------------------------------------------------------
@@ -414,36 +263,6 @@ def tempered(model, kernel: str = "pm", *, num_levels: int = 8, betas: Any = Non
     algorithm = with_model(SamplingAlgorithm(init_fn, build_kernel(replica)), model, f"pt-{kernel}", record,
                            replica=replica)
     return algorithm
-
-
-# --- the ladder from preliminary runs ------------------------------------------------------------
-
-
-def communication_barrier(betas: Any, rejection: Any) -> np.ndarray:
-    """Lambda(beta_k) = sum_{j < k} r_j, the cumulative swap rejection (Syed et al. 2021,
-    Sec. 5: Lambda(1) is the global communication barrier)."""
-    r = np.clip(np.asarray(rejection, np.float64), 0.0, 1.0)
-    return np.concatenate([[0.0], np.cumsum(r)])
-
-
-def equalise(betas: Any, rejection: Any, num_levels: int | None = None) -> np.ndarray:
-    """A ladder of ``num_levels`` (default: as many) whose adjacent pairs share Lambda(1)
-    equally, from the rejection rates of the pairs of ``betas``: the inverse of the
-    piecewise-linear Lambda at evenly spaced barrier values; beta_1 and beta_K kept."""
-    b = check_betas(betas)
-    K = len(b) if num_levels is None else int(num_levels)
-    if len(b) < 2 or K < 2:
-        return b if K == len(b) else ladder(K)
-    lam = communication_barrier(b, rejection)
-    lam = lam + 1e-9 * np.arange(len(lam))  # strictly increasing where a pair never rejects
-    new = np.interp(np.linspace(lam[0], lam[-1], K), lam, b)
-    new[0], new[-1] = b[0], 1.0
-    new = np.maximum.accumulate(new)
-    for k in range(1, K):  # keep it strictly increasing
-        if new[k] <= new[k - 1]:
-            new[k] = np.nextafter(new[k - 1], 2.0)
-    new[-1] = 1.0
-    return check_betas(new)
 
 
 def retemper(algorithm, state: TemperingState, betas: Any) -> TemperingState:
