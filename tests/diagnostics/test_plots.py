@@ -78,3 +78,27 @@ def test_a_failing_figure_is_a_note_not_a_lost_report(grid_run, tmp_path, monkey
     text = open(dg.report(idata, tmp_path / "r.html", num_episodes=4, max_policies=8), encoding="utf-8").read()
     assert "Not drawn: Trace of the per-draw scalars (ValueError: Too many bins" in text
     assert "Autocorrelation" in text and "Retained policies" in text
+
+
+def test_the_figures_draw_the_chains_own_values(grid_run):
+    """The trace's line of chain c is chain c's draws of the scalar, and the curves' count of
+    retained theta is chain c's cumulative acceptances: fails if a figure mixed chains, dropped
+    draws or plotted another variable under a scalar's title."""
+    model, result = grid_run
+    idata = dg.to_inference_data(result, model)
+    fig = plots.trace(idata, var_names=["mean_return"])
+    lines = fig.axes[1].get_lines()
+    want = idata.posterior["mean_return"].values
+    assert len(lines) == want.shape[0] and "mean_return" in fig.axes[1].get_title()
+    for c, line in enumerate(lines):
+        np.testing.assert_allclose(line.get_ydata(), want[c])
+    plt.close(fig)
+    fig = plots.chain_curves(idata)
+    counts = fig.axes[1].get_lines()
+    accepted = idata.sample_stats["is_accepted"].values
+    for c, line in enumerate(counts):
+        np.testing.assert_array_equal(line.get_ydata(), np.cumsum(accepted[c]))
+    current = [ln for ln in fig.axes[0].get_lines() if ln.get_label().startswith("chain")]
+    for c, line in enumerate(current):
+        np.testing.assert_allclose(line.get_ydata(), idata.posterior["mean_return"].values[c])
+    plt.close(fig)

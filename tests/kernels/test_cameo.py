@@ -5,6 +5,7 @@ given, as here."""
 
 import warnings
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -51,12 +52,10 @@ def test_frozen_phi_is_the_exact_pseudo_marginal_chain_on_a_fixed_target(preset,
         return log_mean_exp_utility(R, 2.0)
 
     ref = cm.pseudo_marginal(log_estimate, m.defaults["sigma"], logprior_fn=m.log_prior)
-    # Same key use: the initial estimate of the reference comes from the same rollout key.
-    ref_state = ref.init(x0, jax.random.split(jax.random.key(2))[0])
-    np.testing.assert_allclose(ref_state.log_estimate,
-                               log_mean_exp_utility(mu * state.trajectories.returns()
-                                                    + lam * cur.errors(cfg, phi0, state.trajectories, 4), 2.0),
-                               rtol=1e-6)
+    # The reference starts where CAMEO starts: at x0 with the estimate of CAMEO's own episodes.
+    start = log_mean_exp_utility(mu * state.trajectories.returns() + lam * cur.errors(cfg, phi0, state.trajectories, 4),
+                                 2.0)
+    ref_state = ref.init(x0, jax.random.key(0))._replace(log_estimate=jnp.asarray(start, jnp.float32))
     step_c, step_r = jax.jit(alg.step), jax.jit(ref.step)
     moves = 0
     for k in jax.random.split(jax.random.key(3), 40):
@@ -72,12 +71,24 @@ def test_frozen_phi_is_the_exact_pseudo_marginal_chain_on_a_fixed_target(preset,
 
 
 def test_phi_learns_and_moves_the_target_when_not_frozen():
+    """Phi trains every step (its loss falls), and the target moves with it: a chain that keeps
+    its point and its stored episodes (a rejection, exact PM) sees that point's estimate change
+    from one step to the next, where with Phi frozen it stays put to the bit. Fails if Phi's
+    update never reached the scoring (a "learning" Phi that changes nothing)."""
     m = models.get("cliff")
-    res = run(cm.cameo(m, num_episodes=5, curiosity=dict(aggregation="standardised")), chains=2, steps=20)
+    hyper = dict(num_episodes=5, curiosity=dict(aggregation="standardised"), refresh_current=False)
+    res = run(cm.cameo(m, **hyper), chains=2, steps=20)
     assert np.asarray(res.infos.curiosity_trained).all()
     loss = np.asarray(res.infos.curiosity_loss)
     assert np.isfinite(loss).all() and loss[:, -5:].mean() < loss[:, :2].mean()
     assert int(res.final_state.curiosity.num_updates[0]) == 20 * 5
+    for hyper_extra, moves in ((dict(), True), (dict(freeze_after=0), False)):
+        r = run(cm.cameo(m, **hyper, **hyper_extra), chains=2, steps=20)
+        kept = ~np.asarray(r.infos.is_accepted)[:, :-1]  # step k rejected: step k+1 scores the same point
+        est = np.asarray(r.infos.current_log_estimate)
+        changed = est[:, 1:] != est[:, :-1]
+        assert kept.sum() >= 5
+        assert (changed[kept].all() if moves else not changed[kept].any()), (hyper_extra, changed[kept])
 
 
 def test_freeze_after_stops_training_at_step_k():
@@ -98,29 +109,33 @@ def test_freeze_after_stops_training_at_step_k():
 
 
 def test_fused_evaluation_scores_each_point_on_its_own_episodes():
-    """One batched rollout of (theta', theta) and one Phi pass over the 2N episodes give the
-    estimates two separate rollouts and two separate Phi passes give. Fails if the halves of
-    the fused batch were swapped (theta scored on theta''s episodes), if the keys differed
-    from the documented use, or if the fused pass changed L."""
-    from cameo_mcmc.kernels.cameo import configure, build_kernel, init
-    from cameo_mcmc.keys import stream
+    """One batched rollout of (theta', theta) and one Phi pass over the 2N episodes: each point's
+    estimate is its own episodes' R under this step's Phi, recomputed here from the episodes the
+    chain stores (theta's before the step; theta''s after an accepted one). Fails if the halves
+    of the fused batch were swapped (theta scored on theta''s episodes) or the fused pass
+    changed L."""
+    from cameo_mcmc.kernels.cameo import build_kernel, configure, init
     m = models.get("cartpole", preset="paper")
-    config, prior, _ = configure(m, num_episodes=6, curiosity=dict(aggregation="standardised"))
+    config, prior, _ = configure(m, num_episodes=6, refresh_current=False, curiosity=dict(aggregation="standardised"))
     lp = m.log_prior
+    step = jax.jit(lambda k, s: build_kernel(config)(k, s, lp))
     state = init(config, m.policy.init(jax.random.key(4)), jax.random.key(5), lp)
-    state, _ = jax.jit(lambda k, s: build_kernel(config)(k, s, lp))(jax.random.key(6), state)  # Phi has trained
-    key = jax.random.key(7)
-    _, info = jax.jit(lambda k, s: build_kernel(config)(k, s, lp))(key, state)
-    key_proposal, _ = jax.random.split(key)
-    key_estimate, key_refresh = jax.random.split(stream(key, "estimate"))
-    theta = state.position
-    new_theta = theta + config.sigma * jax.random.normal(key_proposal, theta.shape)
-    for th, k, got in ((theta, key_refresh, info.current_log_estimate),
-                       (new_theta, key_estimate, info.proposal_log_estimate)):
-        traj = cm.rollout(m.env, m.policy, th, k, 6)
-        R = config.mu * traj.returns(1.0) + config.curiosity_weight * cur.errors(
-            config.curiosity, state.curiosity, traj, 2)
-        np.testing.assert_allclose(got, log_mean_exp_utility(R, config.temperature), rtol=1e-5)
+    state, _ = step(jax.random.key(6), state)  # Phi has trained
+
+    def estimate(phi, traj):
+        R = config.mu * traj.returns(1.0) + config.curiosity_weight * cur.errors(config.curiosity, phi, traj, 2)
+        return log_mean_exp_utility(R, config.temperature)
+
+    accepted = 0
+    for k in jax.random.split(jax.random.key(7), 30):
+        new, info = step(k, state)
+        np.testing.assert_allclose(info.current_log_estimate, estimate(state.curiosity, state.trajectories), rtol=1e-5)
+        if bool(info.is_accepted):
+            accepted += 1
+            np.testing.assert_allclose(info.proposal_log_estimate, estimate(state.curiosity, new.trajectories),
+                                       rtol=1e-5)
+        state = new
+    assert accepted >= 2
 
 
 def test_no_dead_state_or_work():

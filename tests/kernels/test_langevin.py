@@ -85,22 +85,27 @@ def _episodes(model, seed=0, n=6):
 
 @pytest.mark.parametrize("utility", ["mean-exp", "exp-mean"])
 def test_the_likelihood_ratio_gradient_is_its_definition(utility):
-    """sum_i c_i S_i with S_i the score of episode i over its own steps only, c_i = w_i - 1/N
-    (mean-exp, w = softmax(G / T)) or N (w_i - 1/N) with w = softmax(G / (N T)) (exp-mean): fails
-    on scores that count the padded steps after an episode ends, or the wrong temperature."""
+    """The gradient at theta of the log of the utility's importance-sampled estimate at theta'
+    from theta's own episodes (weights p_theta'(tau_i) / p_theta(tau_i)), less the mean score
+    (a zero-mean baseline), by autodiff: an independent route to sum_i c_i S_i. Fails on scores
+    that count the padded steps after an episode ends, or the wrong temperature (exp-mean's
+    (E[exp(G / (N T))])^N has N T inside and N outside)."""
     model = models.get("cartpole")
     theta, traj = _episodes(model)
     g, t = traj.returns(1.0), 7.0
     n = g.shape[0]
+    outside, temp = (n, n * t) if utility == "exp-mean" else (1.0, t)
 
-    def episode_log_lik(th, i):
-        lp = model.policy.log_prob(th, traj.obs[i], traj.actions[i])
-        return jnp.sum(lp[: int(traj.lengths[i])])
+    def log_lik(th):
+        lp = model.policy.log_prob(th, traj.obs, traj.actions)  # [N, H]
+        return jnp.sum(jnp.where(traj.mask, lp, 0.0), axis=-1)
 
-    scores = np.stack([np.asarray(jax.grad(episode_log_lik)(theta, i)) for i in range(n)])
-    w = np.asarray(jax.nn.softmax(g / (n * t) if utility == "exp-mean" else g / t), np.float64)
-    c = (n if utility == "exp-mean" else 1.0) * (w - 1.0 / n)
-    expected = c @ scores
+    def surrogate(th):
+        log_r = log_lik(th) - jax.lax.stop_gradient(log_lik(theta))
+        log_estimate = jax.scipy.special.logsumexp(g / temp + log_r) - jnp.log(n)
+        return outside * (log_estimate - jnp.mean(log_r))
+
+    expected = np.asarray(jax.grad(surrogate)(theta))
     got = np.asarray(likelihood_ratio_gradient(model.policy, theta, traj, g, t, utility))
     np.testing.assert_allclose(got, expected, rtol=2e-4, atol=1e-5)
     assert np.linalg.norm(expected) > 1e-2  # the comparison is not between two zeros

@@ -208,8 +208,9 @@ def test_pt_cameo_keeps_phi_with_its_level():
     assert np.asarray(res.infos.swap_accepted).any()
     moved = np.asarray(res.infos.index)[:, -1]
     assert (moved != np.arange(3)).any()  # replicas did change levels
-    init_state = jax.vmap(algo.init)(res.initial_positions,
-                                     jax.random.split(jax.random.split(jax.random.key(2), 3)[1], 2))
+    from cameo_mcmc.sampling.driver import initial_states
+
+    init_state = initial_states(algo, jax.random.key(2), num_chains=2)  # the states the run started from
     for a, b in zip(jax.tree.leaves(init_state.replicas.curiosity.params),
                     jax.tree.leaves(res.final_state.replicas.curiosity.params)):
         # (allclose: the init inside the compiled program rounds a little differently)
@@ -249,8 +250,12 @@ def test_adapt_moves_each_level_scale_toward_the_target_acceptance():
     """``adapt(level_acceptance=A)``: after a round, a level whose acceptance was above A has a
     larger scale, one below A a smaller, by ``scale_update``'s rule, and the state handed to
     the sampling run carries them. Fails on a flipped sign, scales attached to the wrong
-    levels, or scales left out of the state (they would silently reset to 1)."""
-    from cameo_mcmc.sampling.ladder_adaptation import scale_update
+    levels, or scales left out of the state (they would silently reset to 1). The expected
+    scales are the documented rule computed here in numpy: log s += 2 (a - A), in bounds."""
+    from cameo_mcmc.sampling.ladder_adaptation import SCALE_BOUNDS
+
+    def scale_update(scales, acceptance, target):  # the rule as documented, not the code's function
+        return np.clip(np.exp(np.log(scales) + 2.0 * (np.asarray(acceptance) - target)), *SCALE_BOUNDS)
 
     model = models.get("cliff")
     a = pt.adapt(model, jax.random.key(0), kernel="pm", num_chains=2, num_levels=4, rounds=2,

@@ -236,11 +236,13 @@ def test_correlated_kernel_recovers_the_latent_variable_posterior():
             z = abs(f.mean() - truth) / float(az.mcse(f, method="mean"))
             assert z < Z, (rho, truth, f.mean(), z)
         assert float(az.ess(x)) > 1000
-    # The log-ratio at x' = x: independent noise vs the CN move.
-    u = jax.random.normal(jax.random.key(0), (2000, N_Z))
-    eps = jax.random.normal(jax.random.key(1), (2000, N_Z))
-    est = jax.vmap(lambda n: _latent_estimator(None, jnp.zeros(1), n))
-    sd = {rho: float(jnp.std(est(rho * u + np.sqrt(1 - rho**2) * eps) - est(u))) for rho in (0.0, 0.99)}
+    # The kernel's own log-ratio of the estimates with x' ~ x (sigma tiny): with fresh noise
+    # (rho = 0) it is the estimator's noise, with the kernel's correlated move at 0.99 a fraction.
+    sd = {}
+    for rho in (0.0, 0.99):
+        alg = cm.pseudo_marginal(_latent_estimator, 1e-4, logprior_fn=prior, correlation=rho, noise_shape=(N_Z,))
+        infos = run(alg, [0.0], chains=8, steps=300, seed=3).infos
+        sd[rho] = float(np.std(np.asarray(infos.proposal_log_estimate) - np.asarray(infos.current_log_estimate)))
     assert sd[0.99] < 0.2 * sd[0.0], sd
 
 
