@@ -20,6 +20,11 @@ chain's first goal, and the fraction whose *final* policy solves the task on 100
 episodes (MountainCar: mean return >= -110, gymnasium's threshold; DeepSea: mean return >=
 0.5, the treasure in most episodes). CAMEO runs K steps; exact PM and MCwM run until they
 have spent CAMEO's env steps. Intervals: 90 % Wilson over the chains of all seeds.
+
+Settings (chosen on tuning seed 11, reported on 31-38: docs/sparse-gymnax.md): MountainCar
+exp-mean utility, T = 2, N = 20, a N(0, 3^2) prior, K = 3000; DeepSea N = 20 (size), exp-mean,
+T = 0.1 (its returns lie in [0, 1]), N = 10, the N(0, 1) prior, K = 8000; CAMEO's weight 1 for
+the first quarter of K, then 0; sigma = ``models.generic_sigma``.
 """
 
 from __future__ import annotations
@@ -34,7 +39,7 @@ import numpy as np
 import cameo_mcmc as cm
 from cameo_mcmc import models
 from cameo_mcmc.diagnostics.behaviour import final_policies
-from cameo_mcmc.study.statistics import wilson
+from cameo_mcmc.study.statistics import mean_interval, wilson
 
 METHODS = ("cameo", "pm", "mcwm")
 
@@ -167,14 +172,17 @@ def main(argv=None) -> dict:
                   f"{int(r['solved'].sum())}/{len(r['solved']):<4} {np.mean(r['final']):>12.2f}", flush=True)
     print("\nover all seeds: chains that reached the goal; chains whose final policy solves it (90 % Wilson); "
           "median env steps (of a chain, or of an ES run) to the first goal (peers: to the first solve of their "
-          "mean, checked every 5 generations)")
+          "mean, checked every 5 generations); the final policies' mean return, the mean over seeds of each "
+          "seed's mean (90 % Student t over seeds)")
     for method, rs in allrows.items():
         reached = np.concatenate([r["reached"] for r in rs])
         solved = np.concatenate([r["solved"] for r in rs])
         first = np.concatenate([r["first"] for r in rs])
         got = "-" if np.isnan(reached.astype(float)).all() else _interval(int(np.sum(reached)), len(reached))
         med = f"{np.nanmedian(first) / 1e6:.3f}M" if np.isfinite(first).any() else "never"
-        print(f"  {method:>8}: reached {got}; solved {_interval(int(solved.sum()), len(solved))}; first {med}")
+        ret = mean_interval([np.mean(r["final"]) for r in rs])  # over seeds: a seed's chains are one run
+        print(f"  {method:>8}: reached {got}; solved {_interval(int(solved.sum()), len(solved))}; first {med}; "
+              f"final return {ret[0]:.2f} [{ret[1]:.2f}, {ret[2]:.2f}]")
     return allrows
 
 
