@@ -7,6 +7,7 @@ import os
 import tempfile
 
 import cameo_mcmc as cm
+from cameo_mcmc.files import atomic_write
 from cameo_mcmc.diagnostics import model_from_idata, report, save
 from cameo_mcmc.diagnostics.report import comparison_row, comparison_table
 
@@ -106,9 +107,13 @@ def compare_command(args: argparse.Namespace) -> int:
         print(table.to_string(index=False))
     if args.out:
         os.makedirs(args.out, exist_ok=True)
-        table.to_csv(os.path.join(args.out, "compare.csv"), index=False)
-        with open(os.path.join(args.out, "compare.json"), "w") as f:
-            json.dump(rows, f, indent=1, default=float)
+        atomic_write(os.path.join(args.out, "compare.csv"), lambda tmp: table.to_csv(tmp, index=False), ".csv")
+
+        def dump(tmp: str) -> None:
+            with open(tmp, "w") as f:
+                json.dump(rows, f, indent=1, default=float)
+
+        atomic_write(os.path.join(args.out, "compare.json"), dump, ".json")
         print(f"wrote {os.path.join(args.out, 'compare.csv')}")
     return 0
 
