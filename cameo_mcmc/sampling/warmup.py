@@ -33,7 +33,7 @@ import numpy as np
 from blackjax.base import SamplingAlgorithm
 
 from ..envs.base import Array
-from ..kernels.base import core
+from ..kernels.base import check_algorithm, core
 from ..kernels.hyperparameters import count, number, positive
 from ..keys import as_key, stream
 from .budget import sample_budget
@@ -134,7 +134,9 @@ def adapt_scale(make_algorithm: Callable[[Any], SamplingAlgorithm], rng_key: Arr
     sigma0 = positive("sigma", sigma)
     positions = jnp.asarray(initial_positions, jnp.float32)
     d = positions.shape[-1]
-    init = make_algorithm(sigma0).init
+    first = make_algorithm(sigma0)
+    check_algorithm(first, population=False)  # the warmup vmaps one chain's step
+    init = first.init
     states = jax.vmap(init)(positions, jax.random.split(stream(rng_key, "init"), num_chains))
     a = ScaleAdaptation(jnp.zeros(num_chains, jnp.float32), jnp.eye(d, dtype=jnp.float32), jnp.int32(0),
                         (jnp.float32(0.0), jnp.zeros(d, jnp.float32), jnp.zeros((d, d), jnp.float32)))

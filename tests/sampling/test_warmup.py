@@ -92,3 +92,19 @@ def test_arguments_are_checked():
                               warmup_steps=5, num_steps=5)
     with pytest.raises(ValueError, match="not both"):
         warmup.sample_adapted(models.get("gridworld"), jax.random.key(0), num_chains=4, warmup_steps=5)
+
+
+def test_warmup_refuses_a_population_kernel_in_one_line():
+    """The warmup steps one chain at a time (vmapped): a population kernel's step would be
+    handed a single chain and fail deep inside; it is refused before anything runs."""
+    import jax
+    import jax.numpy as jnp
+    import pytest
+
+    from cameo_mcmc import models
+    from cameo_mcmc.sampling.warmup import adapt_scale
+
+    model = models.get("gridworld")
+    with pytest.raises(ValueError, match="population kernel"):
+        adapt_scale(lambda s: model.algorithm("de", num_episodes=2), jax.random.key(0), num_chains=4, num_steps=2,
+                    initial_positions=jnp.zeros((4, model.policy.num_params)), sigma=0.5)
