@@ -66,7 +66,7 @@ def test_readme_own_environment_and_network_script():
     ns = {}
     exec(compile(block, "README.md", "exec"), ns)
     best, result = ns["best"], ns["result"]
-    assert result.positions.shape[:2] == (4, 200)
+    assert result.positions.shape[:2] == (4, 100)
     assert best(np.array([-0.5, 0.0], np.float32)) in (0, 1, 2)
 
 

@@ -157,6 +157,7 @@ def print_noise(idata, model, seed: int) -> None:
               f"lucky over-estimate. `cameo-mcmc tune {model.name}` measures the sd against N; when it "
               f"does not fall with N (returns spread over many units of T) raise T or use --correlation")
     elif np.all(sd == 0):
-        print("note: the final policies are deterministic (every episode the same): the sd at them says "
-              "nothing about the points the chains passed through; `cameo-mcmc tune "
+        print("note: every episode of the final policies returned the same (deterministic policies, or a "
+              "sparse reward's plateau): the sd at them says nothing about the points the chains passed "
+              "through; `cameo-mcmc tune "
               f"{model.name} --run OUT` measures it along the run")

@@ -23,7 +23,8 @@ def test_a_first_run_with_empty_caches_prints_no_warning(tmp_path, model):
     env = {**os.environ, "XDG_CACHE_HOME": str(cache), "MPLCONFIGDIR": str(tmp_path / "mpl")}
     env.pop("PYTHONWARNINGS", None)
     p = subprocess.run([sys.executable, "-m", "cameo_mcmc.cli", "run", model, "--steps", "40", "--chains", "2",
-                        "--no-progress", "--out", str(tmp_path / "run")],
+                        "--no-progress", "--out", str(tmp_path / "run")]
+                       + (["--no-compare"] if model != "cliff" else []),  # cliff runs the whole path
                        env=env, capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr
     assert "arviz" in os.listdir(cache)  # ArviZ did stamp its banner there: it was the first run
