@@ -234,7 +234,7 @@ def update(
     next_obs = traj.next_obs().reshape(-1, traj.obs.shape[-1])
     actions = traj.actions.reshape(-1)
     # Uniform draws among the valid transitions by inverse CDF on the mask's running count
-    # (O(batch log n); jax.random.categorical over all N*T slots costs 1000x more here).
+    # (O(batch log n), where jax.random.categorical over all N*T slots is O(batch N T)).
     counts = jnp.cumsum(traj.mask.reshape(-1).astype(jnp.int32))
     normed = _update_normaliser(state, traj.obs, traj.mask)
     base = jax.tree.map(lambda new, old: jnp.where(enabled, new, old), normed, state)
