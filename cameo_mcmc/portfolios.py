@@ -217,9 +217,8 @@ def load_policy(path_or_portfolio, i: int = 0, *, greedy: bool = False, seed: in
 
 
 def _rebuild(ds):
-    name = ds.attrs["model"]
-    if ds.attrs.get("policy", "mlp") != "mlp" or (name not in models.NAMES
-                                                  and not str(name).startswith(models.GYMNAX_PREFIX)):
-        raise ValueError(f"the portfolio's model {name!r} ({ds.attrs.get('policy_description', 'custom')}) "
+    model = models.rebuild(ds.attrs)
+    if model is None:
+        raise ValueError(f"the portfolio's model {ds.attrs['model']!r} ({ds.attrs.get('policy_description', 'custom')}) "
                          f"is one of your own: pass model= (the model it was sampled with)")
-    return models.get(name, **json.loads(ds.attrs.get("model_options", "{}")))
+    return model

@@ -28,16 +28,8 @@ from .summary import acceptance, moving_target_note, round_trips, summary_table,
 
 
 def model_from_idata(idata):
-    """Rebuild the model a run sampled from its attrs (name and env options)."""
-
-    attrs = idata.posterior.attrs
-    name = attrs.get("model")
-    if name not in models.NAMES and not str(name).startswith(models.GYMNAX_PREFIX):
-        return None
-    if attrs.get("policy", "mlp") != "mlp":  # a user's network: only its code can rebuild it
-        return None
-    options = json.loads(attrs.get("model_options", "{}"))
-    return models.get(name, **options)
+    """Rebuild the model a run sampled from its attrs (``models.rebuild``; None for one's own)."""
+    return models.rebuild(idata.posterior.attrs)
 
 
 def default_burn_in(idata) -> float:

@@ -74,7 +74,7 @@ def problem(name: str, size: int, steps: int | None, **over):
     # DeepSea: every episode ends after `size` steps; the horizon is one more, so none is truncated
     env = cm.envs.make("gymnax:DeepSea-bsuite", size=size, max_steps_in_episode=size + 1)
     d = {**dict(temperature=0.1, utility="exp-mean", num_episodes=10, num_steps=steps or 8000), **over}
-    model = models.custom(env, name=f"gymnax:DeepSea-bsuite:{size}", solved_threshold=0.5, **d)
+    model = models.custom(env, name=f"DeepSea-bsuite-{size}", solved_threshold=0.5, **d)
     return model, 0.0, dict(curiosity_options=dict(bits=12), curiosity_weight=weight)
 
 
@@ -146,11 +146,12 @@ def main(argv=None) -> dict:
     ap.add_argument("--temperature", type=float, default=None, help="T (default 2 MountainCar, 0.1 DeepSea)")
     ap.add_argument("--utility", choices=("mean-exp", "exp-mean"), default=None, help="default: exp-mean")
     ap.add_argument("--prior", default=None, help="default: normal:3 MountainCar, normal:1 DeepSea")
+    ap.add_argument("--num-episodes", type=int, default=None, help="N (default 20 MountainCar, 10 DeepSea)")
     ap.add_argument("--weight", type=float, default=None, help="CAMEO's curiosity weight w (default 1)")
     args = ap.parse_args(argv)
     model, plateau, cameo_options = problem(args.problem, args.size, args.steps, temperature=args.temperature,
                                             utility=args.utility, curiosity_weight=args.weight,
-                                            prior=args.prior)
+                                            prior=args.prior, num_episodes=args.num_episodes)
     print(f"{model.name}: {args.chains} chains, CAMEO K = {model.defaults['num_steps']} (exploration "
           f"{args.explore:.0%}, {cameo_options}), N = {model.defaults['num_episodes']}, "
           f"T = {model.defaults['temperature']:g}, utility {model.defaults.get('utility', 'mean-exp')}, "

@@ -152,6 +152,22 @@ def gymnax_model(name: str, *, solved_threshold: float | None = None, prior: Any
     return custom(env, name=GYMNAX_PREFIX + name, solved_threshold=threshold, prior=prior, options=options)
 
 
+def rebuild(attrs) -> Model | None:
+    """The model a run or a portfolio was made with, from its attrs (``model``, ``model_options``,
+    ``policy``), or None where it cannot be rebuilt: a model of one's own, a user's network."""
+    import json
+
+    name = attrs.get("model")
+    if attrs.get("policy", "mlp") != "mlp":  # a user's network: only its code can rebuild it
+        return None
+    if name not in NAMES and not str(name).startswith(GYMNAX_PREFIX):
+        return None
+    try:
+        return get(name, **json.loads(attrs.get("model_options", "{}")))
+    except ValueError:  # a custom model named like a gymnax one
+        return None
+
+
 def get(name: str, *, preset: str = "default", prior: Any = None,
         hidden: tuple[int, ...] = (8,), **env_kwargs: Any) -> Model:
     """One of ``NAMES``, or ``"gymnax:NAME"`` (``gymnax_model``; ``env_kwargs`` are its
@@ -196,4 +212,4 @@ def get(name: str, *, preset: str = "default", prior: Any = None,
 
 
 __all__ = ["GYMNAX_THRESHOLDS", "Model", "NAMES", "PRESETS", "custom", "generic_sigma", "get",
-           "grid_optimal_return", "gymnax_model"]
+           "grid_optimal_return", "gymnax_model", "rebuild"]

@@ -57,7 +57,8 @@ def test_paper_figures(tmp_path):
 def test_readme_own_environment_and_network_script():
     """The README's "your own environment and network" script, as written there: a flax module on
     gymnax's MountainCar, CAMEO with counts over the observation box, reloaded for gymnasium.
-    Fails if the README's script drifted from the API."""
+    Fails if the README's script drifted from the API, or if the chains could not move (the
+    fixed sigma of 0.5 accepted nothing on this 99-parameter network)."""
     pytest.importorskip("gymnax")
     import re
 
@@ -67,6 +68,7 @@ def test_readme_own_environment_and_network_script():
     exec(compile(block, "README.md", "exec"), ns)
     best, result = ns["best"], ns["result"]
     assert result.positions.shape[:2] == (4, 100)
+    assert np.asarray(result.infos.is_accepted).mean() > 0.02
     assert best(np.array([-0.5, 0.0], np.float32)) in (0, 1, 2)
 
 

@@ -106,11 +106,13 @@ def gymnax_env(name: str, **params: Any) -> GymnaxEnv:
         raise ValueError("gymnax environments need the optional extra: pip install 'cameo-mcmc[gymnax]'") from None
     if name not in gymnax.registered_envs:
         raise ValueError(f"unknown gymnax environment {name!r}; gymnax has {', '.join(gymnax.registered_envs)}")
-    fields = {f.name for f in dataclasses.fields(gymnax.make(name)[1])}
+    env, default = gymnax.make(name)
+    fields = {f.name for f in dataclasses.fields(default)}
     env_kwargs = {k: v for k, v in params.items() if k not in fields}
     params = {k: v for k, v in params.items() if k in fields}
     try:
-        env, default = gymnax.make(name, **env_kwargs)
+        if env_kwargs:  # the constructor's own keywords (DeepSea's size)
+            env, default = gymnax.make(name, **env_kwargs)
         chosen = default.replace(**params) if params else default
     except (TypeError, ValueError) as e:
         raise ValueError(f"bad parameter for gymnax {name} (its parameters: {', '.join(sorted(fields))}; "
