@@ -11,8 +11,9 @@ from cameo_mcmc import models
 from cameo_mcmc.diagnostics import load, moving_target_note, summary_table, to_inference_data
 from cameo_mcmc.diagnostics.report import chain_finals, goal_paths_table
 from cameo_mcmc.diagnostics.summary import round_trips, tempering_table
-from cameo_mcmc.kernels.novelty_cameo import uses_novelty
+from cameo_mcmc.kernels.novelty_cameo import end_exploration, uses_novelty
 from cameo_mcmc.kernels.parallel_tempering import tempered
+from cameo_mcmc.sampling.result import join_draws
 from cameo_mcmc.sampling.ladder_adaptation import check_level_acceptance, sample_tempered
 
 TEMPERING_FLAGS = ("num_levels", "reference", "rounds", "level_acceptance")
@@ -252,29 +253,35 @@ def sample_at_budget(algorithm, model, chains, seed, budget, progress):
     import jax
 
     key = jax.random.key(seed)
+    segment = 25  # MH steps a compiled segment (the budget is checked between segments)
     h = getattr(algorithm, "hyperparameters", {})
     if getattr(algorithm, "kernel_name", "") == "cameo" and h.get("explore_steps") and uses_novelty(model, {}):
         fraction = h["explore_steps"] / model.defaults["num_steps"]
+        explore_budget = max(1, int(budget * fraction))
+        # One compiled step for both phases: the schedule's exploration lasts longer than the
+        # exploration budget can (every MH step simulates >= chains x N env steps; sample_budget
+        # overshoots by < one segment), and the clock is moved to its end once that budget is spent.
+        bound = -(-explore_budget // (chains * h["num_episodes"])) + 2 * segment
         # the run's own hyperparameters but the schedule (the prior is the model's; the estimator is
         # rebuilt from its name and options)
         keep = {k: v for k, v in h.items() if k not in ("explore_steps", "anneal_steps", "prior")}
-        explore = model.algorithm("cameo", **keep, explore_steps=None)
-        exact = model.algorithm("cameo", **keep, explore_steps=0)
-        first = cm.sample_budget(explore, jax.random.fold_in(key, 1), num_chains=chains,
-                                 budget=max(1, int(budget * fraction)), progress=progress)
+        algorithm = model.algorithm("cameo", **keep, explore_steps=bound)
+        first = cm.sample_budget(algorithm, jax.random.fold_in(key, 1), num_chains=chains,
+                                 budget=explore_budget, segment=segment, progress=progress)
         spent = first.metadata["env_steps"]
-        rest = cm.sample_budget(exact, jax.random.fold_in(key, 2), num_chains=chains,
-                                budget=max(1, budget - spent), progress=progress, initial_state=first.final_state)
-        cat = lambda *xs: jax.numpy.concatenate(xs, axis=1)  # noqa: E731
+        exact = end_exploration(first.final_state, bound)
+        rest = cm.sample_budget(algorithm, jax.random.fold_in(key, 2), num_chains=chains, segment=segment,
+                                budget=max(1, budget - spent), progress=progress, initial_state=exact)
         result = rest._replace(
-            positions=cat(first.positions, rest.positions), infos=jax.tree.map(cat, first.infos, rest.infos),
+            positions=join_draws(first.positions, rest.positions), infos=join_draws(first.infos, rest.infos),
             initial_positions=first.initial_positions,
             metadata={**rest.metadata, "hyperparameters": {**h, "explore_steps": int(first.positions.shape[1])},
                       "num_steps": int(first.positions.shape[1] + rest.positions.shape[1]),
                       "env_steps": spent + rest.metadata["env_steps"],
                       "wall_time_s": first.metadata["wall_time_s"] + rest.metadata["wall_time_s"]})
     else:
-        result = cm.sample_budget(algorithm, key, num_chains=chains, budget=budget, progress=progress)
+        result = cm.sample_budget(algorithm, key, num_chains=chains, budget=budget, segment=segment,
+                                  progress=progress)
     return to_inference_data(result, model, seed=seed)
 
 

@@ -120,9 +120,9 @@ def init(config: NoveltyCAMEOConfig, position: Array, rng_key: Array, logprior_f
                              estimator_state, jax.random.key_data(stream(base, "updates")), jnp.int32(0))
 
 
-def _propose(config: NoveltyCAMEOConfig, logprior_fn, key: Array, state: NoveltyCAMEOState, novelty):
-    """theta', its prior, log U_N and summary of N fresh episodes, and the current point's
-    (refreshed, or stored); ``novelty`` is the estimator's state the summaries are taken with."""
+def _propose(config: NoveltyCAMEOConfig, logprior_fn, key: Array, state: NoveltyCAMEOState):
+    """theta', its prior, log U_N and episodes of N fresh episodes, and the current point's
+    (refreshed episodes, or None: the stored ones)."""
     key = as_key(key)
     key_proposal, key_accept = jax.random.split(key)
     key_estimate, key_refresh = jax.random.split(stream(key, "estimate"), 2)
@@ -134,16 +134,33 @@ def _propose(config: NoveltyCAMEOConfig, logprior_fn, key: Array, state: Novelty
         fresh, refreshed = (jax.tree.map(lambda x, i=i: x[i], both) for i in (0, 1))
         steps = jnp.sum(both.lengths)
         log_u_cur = log_utility(refreshed.returns(config.gamma), config.temperature, config.utility)
-        current = config.estimator.summary(novelty, refreshed)
         cur_means = _means(refreshed)
     else:
         fresh = rollout(env, policy, new_theta, key_estimate, N)
-        current, steps, log_u_cur, cur_means = state.summary, jnp.sum(fresh.lengths), state.log_estimate, None
+        refreshed, steps, log_u_cur, cur_means = None, jnp.sum(fresh.lengths), state.log_estimate, None
     log_u_new = log_utility(fresh.returns(config.gamma), config.temperature, config.utility)
     new_log_prior = jnp.asarray(logprior_fn(new_theta), jnp.float32)
-    proposal = config.estimator.summary(novelty, fresh)
-    return (key_accept, new_theta, new_log_prior, proposal, log_u_new, _means(fresh), current, log_u_cur,
+    return (key_accept, new_theta, new_log_prior, fresh, log_u_new, _means(fresh), refreshed, log_u_cur,
             cur_means, steps)
+
+
+def _summaries(config: NoveltyCAMEOConfig, w: Array, novelty, states: NoveltyCAMEOState, fresh, refreshed):
+    """The estimator's summaries of the proposals' (and refreshed current points') episodes while
+    w > 0; zeros once w = 0, when no later step scores or updates with them (the schedule never
+    rises again), so the exact phase does not pay for them."""
+    per_chain = None if config.shared else 0
+    summarise = jax.vmap(config.estimator.summary, in_axes=(per_chain, 0))
+
+    def compute():
+        current = states.summary if refreshed is None else summarise(novelty, refreshed)
+        return summarise(novelty, fresh), current
+
+    def skip():
+        shape = jax.eval_shape(compute)[0]
+        zeros = jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), shape)
+        return zeros, states.summary if refreshed is None else zeros
+
+    return jax.lax.cond(w > 0, compute, skip)
 
 
 def build_kernel(config: NoveltyCAMEOConfig):
@@ -171,9 +188,9 @@ def build_kernel(config: NoveltyCAMEOConfig):
         step = states.step[0]  # every chain is at the same step
         w = schedule(step)
         novelty = first(states.novelty) if config.shared else states.novelty
-        (key_accept, new_theta, new_log_prior, proposal, log_u_new, new_means, current, log_u_cur, cur_means,
-         steps) = jax.vmap(lambda k, s, n: _propose(config, logprior_fn, k, s, n), in_axes=(0, 0, per_chain))(
-            keys, states, novelty)
+        (key_accept, new_theta, new_log_prior, fresh, log_u_new, new_means, refreshed, log_u_cur, cur_means,
+         steps) = jax.vmap(lambda k, s: _propose(config, logprior_fn, k, s))(keys, states)
+        proposal, current = _summaries(config, w, novelty, states, fresh, refreshed)
         cur_means = states.means if cur_means is None else cur_means
         zeros = jnp.zeros(keys.shape[0])
         score = jax.vmap(est.bonus, in_axes=(per_chain, 0))
@@ -199,6 +216,14 @@ def build_kernel(config: NoveltyCAMEOConfig):
         return new_states, info
 
     return kernel
+
+
+def end_exploration(states: NoveltyCAMEOState, explore_steps: int) -> NoveltyCAMEOState:
+    """The chains' states with the schedule's clock moved to ``explore_steps`` (where it is
+    behind): from the next step on w = 0, so the same compiled step continues as the exact
+    chain. How an exploration phase measured in env steps (``cli.common.sample_at_budget``)
+    ends without a second program; ``explore_steps`` is the schedule's."""
+    return states._replace(step=jnp.maximum(states.step, jnp.int32(explore_steps)))
 
 
 # Hyperparameters only the paper's per-chain Phi kernel (``kernels.cameo``) has.
@@ -284,4 +309,4 @@ def as_top_level_api(config: NoveltyCAMEOConfig, logprior_fn: Callable[[Array], 
 
 
 __all__ = ["NoveltyCAMEOConfig", "NoveltyCAMEOInfo", "NoveltyCAMEOState", "as_top_level_api", "build_kernel",
-           "configure", "init", "novelty_cameo", "uses_novelty"]
+           "configure", "end_exploration", "init", "novelty_cameo", "uses_novelty"]

@@ -5,7 +5,6 @@ from __future__ import annotations
 import sys
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 from blackjax.base import SamplingAlgorithm
 
@@ -14,7 +13,7 @@ from ..kernels.base import core
 from ..kernels.hyperparameters import count
 from ..keys import as_key
 from .driver import initial_states, sample
-from .result import SampleResult
+from .result import SampleResult, join_draws
 
 
 def sample_budget(
@@ -57,10 +56,9 @@ def sample_budget(
         if progress:
             print(f"  {getattr(algorithm, 'kernel_name', 'sampling')}: {spent:,}/{budget:,} env steps",
                   file=sys.stderr)
-    cat = lambda *xs: jnp.concatenate(xs, axis=1)  # noqa: E731
     return results[0]._replace(
-        positions=cat(*[r.positions for r in results]),
-        infos=jax.tree.map(cat, *[r.infos for r in results]),
+        positions=join_draws(*[r.positions for r in results]),
+        infos=join_draws(*[r.infos for r in results]),
         final_state=state,
         metadata={**results[0].metadata, "num_steps": segment * len(results),
                   "env_step_budget": int(budget), "env_steps": spent,

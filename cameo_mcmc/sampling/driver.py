@@ -21,7 +21,7 @@ from ..keys import as_key, stream
 from . import checkpoint as ckpt
 from . import progress as bar_callback
 from .progress import Progress
-from .result import Evaluation, SampleResult
+from .result import Evaluation, SampleResult, join_draws
 from .sharding import CHAINS, chain_devices, chain_keys, gather, to_global
 
 _COMPILED: dict = {}
@@ -76,7 +76,8 @@ def _initial_positions(model, initial_positions, initial_state, key, num_chains:
             f"initial_positions must have leading dimension num_chains={num_chains}, "
             f"got shape {initial_positions.shape}"
         )
-    if is_concrete(initial_positions) and not bool(jnp.all(jnp.isfinite(initial_positions))):
+    if is_concrete(initial_positions) and not np.all(np.isfinite(np.asarray(initial_positions))):  # on the host:
+        # an eager jnp check costs a dispatch and a sync in every segment of a budget run
         bad = np.unique(np.nonzero(~np.isfinite(np.asarray(initial_positions)))[0]).tolist()
         raise ValueError(f"initial_positions has NaN or infinite values (chains {bad})")
     if model is not None:
@@ -181,10 +182,9 @@ def _concatenate(parts):
     """One segment's draws, or the segments' joined along the draw axis."""
     if len(parts) == 1:
         return parts[0]
-    cat = lambda *xs: jnp.concatenate(xs, axis=1)  # noqa: E731
-    positions = cat(*[p[0] for p in parts])
-    infos = jax.tree.map(cat, *[p[1] for p in parts])
-    evals = None if parts[0][2] is None else jax.tree.map(cat, *[p[2] for p in parts])
+    positions = join_draws(*[p[0] for p in parts])
+    infos = join_draws(*[p[1] for p in parts])
+    evals = None if parts[0][2] is None else join_draws(*[p[2] for p in parts])
     return positions, infos, evals
 
 

@@ -4,6 +4,10 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
+import jax
+import jax.numpy as jnp
+import numpy as np
+
 from ..envs.base import Array
 
 
@@ -22,3 +26,10 @@ class SampleResult(NamedTuple):
     initial_positions: Array  # [chain, *position_shape]
     evaluations: Evaluation | None = None  # with evaluation_episodes > 0
     metadata: dict | None = None  # kernel, hyperparameters, sizes, wall time
+
+
+def join_draws(*parts: Any) -> Any:
+    """Pytrees of ``[chain, draw, ...]`` leaves joined along the draw axis, on the host: a
+    ``jnp.concatenate`` of P parts is a compiled program of its own for every P and shape
+    (tens of them, seconds in all, for a run in segments)."""
+    return jax.tree.map(lambda *xs: jnp.asarray(np.concatenate([np.asarray(x) for x in xs], axis=1)), *parts)

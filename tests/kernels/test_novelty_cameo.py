@@ -152,6 +152,44 @@ def test_after_the_exploration_phase_the_estimator_is_frozen_and_scores_nothing(
     np.testing.assert_array_equal(np.asarray(r.final_state.log_estimate), kept[:, -1])
 
 
+def test_ending_the_exploration_by_the_clock_gives_the_two_phase_draws():
+    """``end_exploration`` lets one compiled step run both phases (a budget run's exploration is
+    measured in env steps, so its length is not known when the step is built): the draws equal
+    an always-on chain followed by an ``explore_steps=0`` chain from its state. Fails if the
+    clock is not moved (the weight stays on) or the skipped summaries leak into the bonus."""
+    from cameo_mcmc.kernels.novelty_cameo import end_exploration
+
+    m = models.get("cliff")
+    kw = dict(curiosity="counts", curiosity_weight=5.0, num_episodes=3)
+    one = cm.cameo(m, **kw, explore_steps=1000)
+    a = cm.sample(one, jax.random.key(1), num_chains=2, num_steps=6, progress=False)
+    b = cm.sample(one, jax.random.key(2), num_chains=2, num_steps=6, progress=False,
+                  initial_state=end_exploration(a.final_state, 1000))
+    on, off = cm.cameo(m, **kw, explore_steps=None), cm.cameo(m, **kw, explore_steps=0)
+    ra = cm.sample(on, jax.random.key(1), num_chains=2, num_steps=6, progress=False)
+    rb = cm.sample(off, jax.random.key(2), num_chains=2, num_steps=6, progress=False, initial_state=ra.final_state)
+    np.testing.assert_array_equal(np.asarray(a.positions), np.asarray(ra.positions))
+    np.testing.assert_array_equal(np.asarray(b.positions), np.asarray(rb.positions))
+    assert (np.asarray(b.infos.curiosity_weight) == 0).all()
+    np.testing.assert_array_equal(np.asarray(b.final_state.novelty.counts), np.asarray(a.final_state.novelty.counts))
+
+
+def test_a_budget_run_compiles_one_step_program_for_both_phases():
+    """``cameo-mcmc compare``/``run``'s budget path (``sample_at_budget``) continues the exploration
+    phase's chains with the same compiled step (a second program was a second compilation:
+    seconds on the CPU); the retained draws have w = 0."""
+    from cameo_mcmc.cli.common import sample_at_budget
+    from cameo_mcmc.sampling import driver
+
+    m = models.get("gridworld")
+    alg = m.algorithm("cameo", num_episodes=3)
+    before = set(driver._COMPILED)
+    idata = sample_at_budget(alg, m, 2, 0, 20_000, False)
+    assert len(set(driver._COMPILED) - before) == 1
+    assert idata.warmup_posterior.sizes["draw"] > 0
+    assert float(idata.sample_stats["curiosity_weight"].max()) == 0
+
+
 def test_exploration_is_warmup_in_the_inference_data(tmp_path):
     """The exploration phase lands in ArviZ's warmup groups (numbered 0..E-1), the retained
     draws in the posterior (E..K-1); its env steps are the adaptation's; a NetCDF round trip
