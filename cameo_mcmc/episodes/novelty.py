@@ -29,8 +29,11 @@ final observation (on the grids: the goal or the pit cell an episode ends in).
   s the smallest stride that leaves at most ``bonus_rows`` (a fixed subsample: the predictor's
   pass is most of the step's cost); B = the mean of e over S divided by a running mean of e
   over the training batches (RND's normalised intrinsic reward; B = 1 before the first
-  update); the predictor trains on the P points' S. Observations are standardised with
-  running statistics.
+  update); the predictor takes ``train_steps`` Adam steps an update on a systematic sample of
+  at most ``batch_size`` of the P points' S rows. Observations are standardised with running
+  statistics. The defaults (64 rows a point, one Adam step of 256 rows: 4 chains' rows all
+  trained on once) keep a step under 2x its bare rollouts (docs/benchmarks.md); 256 rows and
+  5 steps cost 3.3-3.8x.
 - ``Forward``: the paper's next-state Phi (``curiosity.py``); S = the episodes; B = the mean
   over the episodes of Phi's prediction error L.
 """
@@ -185,12 +188,12 @@ class RND:
     hidden: int = 150
     features: int = 16
     learning_rate: float = 1e-3
-    train_steps: int = 5
+    train_steps: int = 1
     batch_size: int = 256
     min_var: float = 1e-2
     scale_rate: float = 0.05
     clip: float = 5.0
-    bonus_rows: int = 256
+    bonus_rows: int = 64
     name: str = field(default="rnd", init=False)
 
     def __post_init__(self):
@@ -243,16 +246,22 @@ class RND:
     def update(self, state: RNDState, rng_key: Array, summary: tuple[Array, Array]) -> RNDState:
         obs, valid = (x.reshape(-1, *x.shape[2:]) for x in summary)
         state = _update_normaliser(state, obs, valid)
-        idx = _minibatches(rng_key, valid, self.train_steps, self.batch_size)  # [steps, batch]
+        rows = _systematic_rows(rng_key, obs.shape[0], self.train_steps, self.batch_size)  # [steps, batch]
         opt = self.optimizer()
 
-        def one(carry, rows):
+        def loss_fn(params, r):
+            inside = r < obs.shape[0]  # the last stride may run past the rows
+            r = jnp.minimum(r, obs.shape[0] - 1)
+            w = (valid[r] & inside).astype(jnp.float32)
+            return jnp.sum(w * self._errors(params, state, obs[r])) / jnp.maximum(jnp.sum(w), 1.0)
+
+        def one(carry, r):
             params, opt_state = carry
-            loss, grads = jax.value_and_grad(lambda p: jnp.mean(self._errors(p, state, obs[rows])))(params)
+            loss, grads = jax.value_and_grad(loss_fn)(params, r)
             updates, opt_state = opt.update(grads, opt_state, params)
             return (optax.apply_updates(params, updates), opt_state), loss
 
-        (params, opt_state), losses = jax.lax.scan(one, (state.params, state.opt_state), idx)
+        (params, opt_state), losses = jax.lax.scan(one, (state.params, state.opt_state), rows)
         first_loss = losses[0]  # e on a fresh batch, before this update's training: B's unit
         rate = jnp.where(state.num_updates == 0, 1.0, self.scale_rate)
         scale = state.error_scale + rate * (first_loss - state.error_scale)
@@ -264,12 +273,16 @@ class RND:
                               num_updates=state.num_updates + ok.astype(jnp.int32))
 
 
-def _minibatches(rng_key: Array, valid: Array, steps: int, batch: int) -> Array:
-    """``[steps, batch]`` row indices drawn uniformly among the ``valid`` rows (inverse CDF on
-    their running count)."""
-    counts = jnp.cumsum(valid.astype(jnp.int32))
-    u = jax.random.randint(rng_key, (steps, batch), 0, jnp.maximum(counts[-1], 1))
-    return jnp.searchsorted(counts, u, side="right")
+def _systematic_rows(rng_key: Array, num_rows: int, steps: int, batch: int) -> Array:
+    """``[steps, batch]`` row indices, each step a systematic sample of the ``num_rows`` rows: every
+    s-th row from a uniform random start, s the smallest stride leaving at most ``batch`` rows
+    (every row is equally likely to be drawn; indices past the rows and invalid rows weigh 0 in
+    the loss). One draw
+    per step instead of ``batch`` (``randint`` and a search per row were most of an update)."""
+    stride = -(-num_rows // batch)
+    n = -(-num_rows // stride)
+    start = jax.random.randint(rng_key, (steps, 1), 0, stride)
+    return start + stride * jnp.arange(n)[None, :]
 
 
 def _update_normaliser(state, obs: Array, valid: Array):

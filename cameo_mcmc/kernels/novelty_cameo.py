@@ -163,13 +163,23 @@ def _summaries(config: NoveltyCAMEOConfig, w: Array, novelty, states: NoveltyCAM
     return jax.lax.cond(w > 0, compute, skip)
 
 
+def _scores(config: NoveltyCAMEOConfig, novelty, proposal, current) -> tuple[Array, Array]:
+    """B of every chain's proposal and current point, in one pass over the 2C summaries."""
+    both = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), proposal, current)
+    if config.shared:
+        b = jax.vmap(config.estimator.bonus, in_axes=(None, 0))(novelty, both)
+    else:
+        twice = jax.tree.map(lambda x: jnp.concatenate([x, x]), novelty)
+        b = jax.vmap(config.estimator.bonus)(twice, both)
+    c = b.shape[0] // 2
+    return b[:c], b[c:]
+
+
 def build_kernel(config: NoveltyCAMEOConfig):
     """``kernel(keys, states, logprior_fn, axis_name=None) -> (states, infos)`` over all chains
     (leading axis [chain]); under ``shard_map`` ``axis_name`` is the chain axis."""
     est, schedule = config.estimator, config.schedule
     first = lambda tree: jax.tree.map(lambda x: x[0], tree)  # noqa: E731
-    per_chain = None if config.shared else 0  # the estimator's axis
-
     def update(states: NoveltyCAMEOState, summaries, axis_name):
         if not config.shared:  # each chain's estimator from its own episodes
             keys = jax.vmap(jax.random.split)(jax.random.wrap_key_data(states.novelty_key))
@@ -193,9 +203,7 @@ def build_kernel(config: NoveltyCAMEOConfig):
         proposal, current = _summaries(config, w, novelty, states, fresh, refreshed)
         cur_means = states.means if cur_means is None else cur_means
         zeros = jnp.zeros(keys.shape[0])
-        score = jax.vmap(est.bonus, in_axes=(per_chain, 0))
-        b_new, b_cur = jax.lax.cond(w > 0, lambda: (score(novelty, proposal), score(novelty, current)),
-                                    lambda: (zeros, zeros))
+        b_new, b_cur = jax.lax.cond(w > 0, lambda: _scores(config, novelty, proposal, current), lambda: (zeros, zeros))
         l_new, l_cur = log_u_new + w * b_new, log_u_cur + w * b_cur
         (theta, log_u, log_prior, summary, means), accepted, p_accept, nonfinite = jax.vmap(
             metropolis_hastings)(key_accept, l_new, new_log_prior, l_cur, states.log_prior,

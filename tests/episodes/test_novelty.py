@@ -90,11 +90,13 @@ def test_simhash_keys_are_the_sign_patterns_of_the_projections():
     np.testing.assert_array_equal(np.asarray(new.counts), expected)
 
 
-def test_rnd_error_falls_with_visits_like_a_count():
+@pytest.mark.parametrize("options", [dict(train_steps=10), {}], ids=["10-steps", "defaults"])
+def test_rnd_error_falls_with_visits_like_a_count(options):
     """Trained on a stream of states from one region, RND's error there falls well below its
     error on a region it never saw, and so does the bonus of a point visiting it (guards a
-    predictor that is not trained, or a target that is trained along with it)."""
-    est = nv.make("rnd", cm.envs.make("cartpole"), train_steps=10)
+    predictor that is not trained, or a target that is trained along with it); also with the
+    defaults' single Adam step an update."""
+    est = nv.make("rnd", cm.envs.make("cartpole"), **options)
     state = est.init(jax.random.key(0))
     key = jax.random.key(1)
 
@@ -119,6 +121,19 @@ def test_rnd_error_falls_with_visits_like_a_count():
     b_seen, b_unseen = float(score(est, state, probe_seen)), float(score(est, state, probe_unseen))
     assert b_seen < 0.3 * b_unseen, (b_seen, b_unseen)
     assert float(score(est, state, probe_seen)) < float(score(est, first, probe_seen))
+
+
+def test_rnd_training_rows_are_a_systematic_sample_with_every_row_equally_likely():
+    """Over every random start, each of R rows is drawn exactly once per stride s: no row twice
+    (a clamp of the indices past the end to the last row would count it s times more often),
+    and the indices past the rows are the ones the loss weighs 0."""
+    R, batch, steps = 10, 4, 3000  # stride 3, 4 indices, the last past the rows for starts 1 and 2
+    rows = np.asarray(nv._systematic_rows(jax.random.key(0), R, steps, batch))
+    assert rows.shape == (steps, 4) and ((rows - rows[:, :1]) == 3 * np.arange(4)).all()
+    inside = [r[r < R] for r in rows]
+    assert all(len(np.unique(r)) == len(r) for r in inside)
+    freq = np.bincount(np.concatenate(inside), minlength=R) / steps  # each row: probability 1/3
+    assert np.all(np.abs(freq - 1 / 3) < 4 * np.sqrt(2 / 9 / steps)), freq
 
 
 def test_forward_bonus_is_the_papers_prediction_error():
