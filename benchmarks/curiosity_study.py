@@ -4,7 +4,8 @@
 
 Each config is ``pm``, ``mcwm`` or ``KIND:W:E[:A][:per-chain]`` (CAMEO with the novelty estimator
 KIND = counts, rnd or forward, weight W, exploration phase of E steps, linear anneal over its last
-A; ``per-chain``: one estimator per chain instead of one shared),
+A; ``per-chain``: one estimator per chain instead of one shared; ``NAME=VALUE``: an option of the
+estimator, e.g. ``rnd:1:250:train_steps=5:bonus_rows=256``),
 ``paper`` (the paper preset's CAMEO: per-chain Phi inside R, always on). One run per seed and
 config: ``--chains`` chains x the model's K steps from ``jax.random.key(seed)``. Per run: chains
 whose final policy solves the task in mean on 100 fresh episodes, chains whose final greedy path
@@ -38,9 +39,11 @@ def algorithm(model, config: str, steps: int):
         return paper.algorithm("cameo"), steps
     kind, w, e, *rest = config.split(":")
     per_chain = "per-chain" in rest
-    a = [x for x in rest if x != "per-chain"]
+    options = {k: float(v) if "." in v or "e-" in v else int(v) for k, v in (x.split("=") for x in rest if "=" in x)}
+    a = [x for x in rest if x != "per-chain" and "=" not in x]
     return model.algorithm("cameo", curiosity=kind, curiosity_weight=float(w), explore_steps=int(e),
-                           anneal_steps=int(a[0]) if a else 0, shared=not per_chain), steps
+                           anneal_steps=int(a[0]) if a else 0, shared=not per_chain,
+                           curiosity_options=options), steps
 
 
 def run(model, config: str, seed: int, chains: int, steps: int) -> dict:

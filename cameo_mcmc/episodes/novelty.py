@@ -141,9 +141,12 @@ class Counts:
 
     def visited(self, state: CountsState, traj: Trajectories) -> Array:
         """``[num_keys]`` 1.0 where some episode of ``traj`` (leading axes ``[N]``) visited the key."""
-        obs, valid = _rows(traj)
-        keys = self.keys(state, obs)
-        return jnp.zeros(self.num_keys, jnp.float32).at[keys].max(valid.astype(jnp.float32))
+        # the steps' keys (past an episode's end: an index past the keys, dropped) and the final
+        # observations' keys, scattered apart: no copy of the padded observations
+        steps = jnp.where(traj.mask, self.keys(state, traj.obs), self.num_keys).reshape(-1)
+        final = self.keys(state, traj.final_obs).reshape(-1)
+        out = jnp.zeros(self.num_keys, jnp.float32).at[steps].set(1.0, mode="drop")
+        return out.at[final].set(1.0)
 
     summary = visited
 

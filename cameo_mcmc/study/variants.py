@@ -88,6 +88,8 @@ def variants(grids: tuple[str, ...] = ("cliff", "gridworld"),
             Variant(MCWM_DEFAULT, "MCwM, default preset", g, "mcwm", group="default"),
             Variant("pm-default", "exact PM, default preset (lambda = 0)", g, "pm", group="default"),
             Variant(CAMEO_DEFAULT, DEFAULT_CAMEO, g, "cameo", group="default"),
+            Variant("rnd-default", "CAMEO, default preset with shared RND instead of counts (annealed off)", g,
+                    "cameo", hyper=dict(curiosity="rnd"), group="default"),
             Variant("phi-default", "CAMEO, the paper's Phi on the default preset (lambda = 1, standardised L)", g, "cameo",
                     hyper=_LAMBDA_STD, group="default"),
             # prior and pit, for the main job's kernel
