@@ -53,6 +53,7 @@ from . import curiosity as forward_net
 from .rollout import Trajectories
 
 KINDS = ("counts", "rnd", "forward")
+VISIT_CHUNK = 25  # time steps a chunk of ``Counts.visited`` hashes at once
 
 
 def visited_states(traj: Trajectories) -> tuple[Array, Array]:
@@ -141,12 +142,26 @@ class Counts:
 
     def visited(self, state: CountsState, traj: Trajectories) -> Array:
         """``[num_keys]`` 1.0 where some episode of ``traj`` (leading axes ``[N]``) visited the key."""
-        # the steps' keys (past an episode's end: an index past the keys, dropped) and the final
-        # observations' keys, scattered apart: no copy of the padded observations
-        steps = jnp.where(traj.mask, self.keys(state, traj.obs), self.num_keys).reshape(-1)
-        final = self.keys(state, traj.final_obs).reshape(-1)
-        out = jnp.zeros(self.num_keys, jnp.float32).at[steps].set(1.0, mode="drop")
-        return out.at[final].set(1.0)
+        H, d = traj.mask.shape[-1], traj.obs.shape[-1]
+        c = min(H, VISIT_CHUNK)
+        n = -(-H // c)
+        obs = jnp.pad(traj.obs.reshape(-1, H, d), ((0, 0), (0, n * c - H), (0, 0)))
+        mask = jnp.pad(traj.mask.reshape(-1, H), ((0, 0), (0, n * c - H)))
+        out = jnp.zeros(self.num_keys, jnp.float32).at[self.keys(state, traj.final_obs).reshape(-1)].set(1.0)
+        # Episodes are a prefix of the horizon: only the chunks up to the longest one hold steps
+        # (vmapped over chains, the loop runs to the longest of all chains'), so the padded steps
+        # of short episodes are not hashed. Past an episode's end a key is an index past the
+        # keys, dropped by the scatter.
+        needed = (jnp.max(mask.sum(-1)) + c - 1) // c
+
+        def chunk(carry):
+            i, out = carry
+            o = jax.lax.dynamic_slice_in_dim(obs, i * c, c, axis=1)
+            m = jax.lax.dynamic_slice_in_dim(mask, i * c, c, axis=1)
+            keys = jnp.where(m, self.keys(state, o), self.num_keys).reshape(-1)
+            return i + 1, out.at[keys].set(1.0, mode="drop")
+
+        return jax.lax.while_loop(lambda carry: carry[0] < needed, chunk, (jnp.int32(0), out))[1]
 
     summary = visited
 

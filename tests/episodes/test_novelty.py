@@ -58,6 +58,25 @@ def test_counts_equal_a_numpy_count_of_the_same_episodes():
     assert expected.sum() > 6  # the random policies left the start cell
 
 
+def test_counts_hash_the_steps_of_episodes_of_any_length_and_no_padding():
+    """Cartpole episodes of random policies end after a few to a few hundred of the 500 steps:
+    the visited keys (SimHash) equal a numpy set of the keys of exactly the valid steps and the
+    final observations, vmapped over points as the kernel calls it. Guards the chunked loop
+    (hashing only up to the longest episode): stopping a chunk early, or hashing the padding
+    (the repeated final observation is harmless, a stale observation would not be)."""
+    env, traj = _episodes("cartpole", points=4, n=6)
+    lengths = np.asarray(traj.mask.sum(-1))
+    assert lengths.min() < 25 < lengths.max() < 500  # short and multi-chunk episodes alike
+    est = nv.make("counts", env)
+    state = est.init(jax.random.key(3))
+    got = np.asarray(jax.vmap(est.summary, in_axes=(None, 0))(state, traj))
+    for p in range(4):
+        obs, mask, final = (np.asarray(x[p]) for x in (traj.obs, traj.mask, traj.final_obs))
+        keys = np.asarray(est.keys(state, jnp.asarray(obs[mask])))
+        want = set(keys.tolist()) | set(np.asarray(est.keys(state, jnp.asarray(final))).tolist())
+        assert set(np.nonzero(got[p])[0].tolist()) == want
+
+
 def test_counts_on_onehot_cells_match_the_coords_cells():
     """The key is the cell, whatever the observation encodes: the same episodes observed as
     one-hot cells count as they do in coordinates (guards a key read off the wrong axis)."""
