@@ -180,6 +180,7 @@ def build_kernel(config: NoveltyCAMEOConfig):
     (leading axis [chain]); under ``shard_map`` ``axis_name`` is the chain axis."""
     est, schedule = config.estimator, config.schedule
     first = lambda tree: jax.tree.map(lambda x: x[0], tree)  # noqa: E731
+
     def update(states: NoveltyCAMEOState, summaries, axis_name):
         if not config.shared:  # each chain's estimator from its own episodes
             keys = jax.vmap(jax.random.split)(jax.random.wrap_key_data(states.novelty_key))
