@@ -6,7 +6,7 @@ For each kernel, the command line's own budget run (``cli.common.sample_at_budge
 budget of ``compare``, the compiled programs from the command line's compilation cache): wall
 time of the sampling (what ``compare`` prints as ``wall_s``), MH steps, env steps, env steps a
 millisecond of sampling, and the mean and batch-longest episode length of fresh episodes at
-every 40th retained point of the second half (what a step's lock-step rollout pays for).
+about 40 retained points of the second half (what a step's lock-step rollout pays for).
 Run it twice: the first run after a change of a kernel compiles its program afresh.
 """
 

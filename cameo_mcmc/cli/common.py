@@ -13,8 +13,8 @@ from cameo_mcmc.diagnostics.report import chain_finals, goal_paths_table
 from cameo_mcmc.diagnostics.summary import round_trips, tempering_table
 from cameo_mcmc.kernels.novelty_cameo import end_exploration, uses_novelty
 from cameo_mcmc.kernels.parallel_tempering import tempered
-from cameo_mcmc.sampling.result import join_draws
 from cameo_mcmc.sampling.ladder_adaptation import check_level_acceptance, sample_tempered
+from cameo_mcmc.sampling.result import join_draws
 
 TEMPERING_FLAGS = ("num_levels", "reference", "rounds", "level_acceptance")
 
