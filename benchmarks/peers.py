@@ -1,5 +1,8 @@
-"""What a user would pick instead: evosax's CMA-ES, OpenES and SimpleGA on our env, our policy
-vector and our ``rollout``, at one chain's env-step budget, scored like our chains.
+"""What a user would pick instead: evosax's CMA-ES, OpenES, SimpleGA and ARS on our env, our
+policy vector and our ``rollout``, at one chain's env-step budget, scored like our chains. On a
+continuous task every candidate plays its mean action (``GaussianPolicy.mean_action``: what an
+ES optimises), and the final policy is scored both ways (its mean action and the stochastic
+policy the sampler samples).
 
     pip install -c constraints.txt -e '.[peers]'
     python benchmarks/peers.py cartpole --seeds 11 12 13 14 15 16 17 18 [--budget 1400000]
@@ -11,7 +14,8 @@ budget). Every ``--check-every`` generations the ES's mean policy is scored on 1
 episodes, not counted in the budget: the env steps to the first solve. The final mean policy
 is scored on 100 fresh episodes (the model's ``solved``). One untuned setting per ES: its
 defaults (CMA-ES: initial std ``--init-std``), except OpenES (Adam 0.05, std 0.1: its default
-SGD step barely moves in 1000 generations) and SimpleGA (mutation std 0.1); the initial mean 0. Prints a row per ES and seed, then per ES
+SGD step barely moves in 1000 generations), ARS (Adam 0.05, std 0.1, its top half of the
+directions) and SimpleGA (mutation std 0.1); the initial mean 0. Prints a row per ES and seed, then per ES
 the solved fraction (90 % Wilson interval) and the median env steps to the first solve.
 evosax's fitness shaping is its own (rank-based for OpenES): exact ties on the grids' plateaus
 are its behaviour, not fixed here.
@@ -26,33 +30,34 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
-from evosax.algorithms import CMA_ES, Open_ES, SimpleGA
+from evosax.algorithms import ARS, CMA_ES, Open_ES, SimpleGA
 
 from cameo_mcmc import models
 from cameo_mcmc.episodes.rollout import batched_rollout
 from cameo_mcmc.study.statistics import wilson
 
-PEERS = {"CMA-ES": CMA_ES, "OpenES": Open_ES, "SimpleGA": SimpleGA}
+PEERS = {"CMA-ES": CMA_ES, "OpenES": Open_ES, "SimpleGA": SimpleGA, "ARS": ARS}
 
 
 def run(model, name: str, seed: int, budget: int, episodes: int, check_every: int, init_std: float):
     D = model.policy.num_params
     popsize = 4 + int(3 * np.log(D))
-    if name == "OpenES":
-        popsize += popsize % 2  # its antithetic pairs need an even population
+    if name in ("OpenES", "ARS"):
+        popsize += popsize % 2  # their antithetic pairs need an even population
     if name == "CMA-ES":
         es = CMA_ES(population_size=popsize, solution=jnp.zeros(D))
-    elif name == "OpenES":  # evosax's default SGD step barely moves: Adam 0.05, std 0.1
-        es = Open_ES(population_size=popsize, solution=jnp.zeros(D), optimizer=optax.adam(0.05),
-                     std_schedule=optax.constant_schedule(0.1))
+    elif name in ("OpenES", "ARS"):  # evosax's default steps barely move: Adam 0.05, std 0.1
+        es = PEERS[name](population_size=popsize, solution=jnp.zeros(D), optimizer=optax.adam(0.05),
+                         std_schedule=optax.constant_schedule(0.1))
     else:
         es = SimpleGA(population_size=popsize, solution=jnp.zeros(D), std_schedule=optax.constant_schedule(0.1))
     params = es.default_params
     if hasattr(params, "std_init"):
         params = params.replace(std_init=init_std)
     key = jax.random.key(seed)
-    score = batched_rollout(model.env, model.policy, episodes, block=popsize)  # a generation per call
-    check = batched_rollout(model.env, model.policy, 100)
+    play = model.policy.mean_action() if model.env.continuous else model.policy  # what the ES optimises
+    score = batched_rollout(model.env, play, episodes, block=popsize)  # a generation per call
+    check = batched_rollout(model.env, play, 100)
     spent = 0
     if name == "SimpleGA":  # a population-based ES starts from an evaluated population
         pop0 = init_std * jax.random.normal(jax.random.fold_in(key, 1), (popsize, D))
@@ -87,13 +92,18 @@ def run(model, name: str, seed: int, budget: int, episodes: int, check_every: in
         if first is None and gen % check_every == 0 and solved(state, jax.random.fold_in(key, 10**6 + gen))[0]:
             first = spent
     ok, final = solved(state, jax.random.fold_in(key, 10**7))
-    return dict(gens=gen, env=spent, solved=ok, ret=final, first=first, wall=time.perf_counter() - t0,
-                theta=np.asarray(mean_policy(state)))
+    out = dict(gens=gen, env=spent, solved=ok, ret=final, first=first, wall=time.perf_counter() - t0,
+               theta=np.asarray(mean_policy(state)))
+    if model.env.continuous:  # the same final theta as the stochastic policy the sampler samples
+        stochastic = batched_rollout(model.env, model.policy, 100)
+        out["ret_stochastic"] = float(stochastic(mean_policy(state)[None], jax.random.fold_in(key, 10**7)[None])
+                                      .returns(1.0).mean())
+    return out
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("model", choices=models.NAMES)
+    ap.add_argument("model", choices=models.ALL_NAMES)
     ap.add_argument("--seeds", type=int, nargs="+", default=list(range(11, 19)))
     ap.add_argument("--budget", type=int, default=1_400_000)
     ap.add_argument("--episodes", type=int, default=5)

@@ -10,6 +10,7 @@ import importlib
 from . import envs, tempering
 from .episodes.curiosity import Curiosity
 from .episodes.estimators import EpisodeSummary, UtilityEstimator, log_mean_exp_utility
+from .episodes.gaussian_policy import GaussianPolicy
 from .episodes.network_policy import NetworkPolicy
 from .episodes.policy import MLPPolicy, Policy
 from .episodes.rollout import Trajectories, rollout
@@ -44,7 +45,7 @@ def __getattr__(name: str):
 
 
 __all__ = [
-    "Curiosity", "EpisodeSummary", "KernelInfo", "MLPPolicy", "ModelAlgorithm",
+    "Curiosity", "EpisodeSummary", "GaussianPolicy", "KernelInfo", "MLPPolicy", "ModelAlgorithm",
     "PopulationAlgorithm", "NetworkPolicy", "Policy", "SampleResult", "Trajectories",
     "UtilityEstimator", "box_log_prior", "cameo", "differential_evolution", "diagnostics", "envs", "langevin",
     "load_policy", "load_portfolio", "log_mean_exp_utility", "mcwm", "models", "portfolio", "pseudo_marginal",

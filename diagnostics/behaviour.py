@@ -17,7 +17,7 @@ import numpy as np
 from scipy.spatial.distance import jensenshannon
 
 from cameo_mcmc.envs.grids import MOVES, GridWorld, shortest_paths
-from cameo_mcmc.episodes.rollout import batched_rollout
+from cameo_mcmc.episodes.rollout import batched_rollout, rollout
 
 
 def retained_index(accepted: np.ndarray, burn_in: float = 0.5,
@@ -197,7 +197,10 @@ def path_risk(env: GridWorld, path: tuple[int, ...]) -> str:
 
 
 def goal_reached(env, traj) -> np.ndarray:
-    """``[..., E]`` bool: the episode ended on the goal cell (grids; all False elsewhere)."""
+    """``[..., E]`` bool: the episode ended on the goal cell (grids), at the flag (tasks whose only
+    termination is the goal: ``env.goal_on_termination``); all False elsewhere."""
+    if getattr(env, "goal_on_termination", False):
+        return np.asarray(traj.terminated)
     if not isinstance(env, GridWorld):
         return np.zeros(np.asarray(traj.mask).shape[:-1], bool)
     lengths = np.asarray(traj.lengths)
@@ -212,7 +215,9 @@ def final_policies(model, thetas: np.ndarray, rng_key, num_episodes: int = 100):
     episodes: mean return, best episode, whether it solves in mean (``model.solved``) and in
     its best episode (the target E[exp(G/T)] is risk-seeking: a policy can win on its best
     episode and fail in mean), the goal rate, and on the grids its greedy path and its kind
-    (edge/safe). A ``pandas.DataFrame``."""
+    (edge/safe). On a continuous task also the mean-action policy's mean return on the same
+    episodes' keys (``mean_action_return``, ``mean_action_solved``: what a user replays) and,
+    where the task has a goal, the goal rate. A ``pandas.DataFrame``."""
     import pandas as pd
 
     thetas = np.asarray(thetas)
@@ -225,6 +230,14 @@ def final_policies(model, thetas: np.ndarray, rng_key, num_episodes: int = 100):
         "mean_return": ret.mean(1), "best_return": ret.max(1),
         "solved_in_mean": np.asarray(model.solved(ret)), "solved_best_episode": ret.max(1) >= best_threshold,
     })
+    if model.env.continuous:
+        mean_traj = batched_rollout(model.env, model.policy.mean_action(), num_episodes)(jnp.asarray(thetas), keys)
+        mean_ret = np.asarray(mean_traj.returns(1.0))
+        df["mean_action_return"] = mean_ret.mean(1)
+        df["mean_action_solved"] = np.asarray(model.solved(mean_ret))
+        if getattr(model.env, "goal_on_termination", False):
+            df["goal_rate"] = goal_reached(model.env, traj).mean(1)
+            df["mean_action_goal_rate"] = goal_reached(model.env, mean_traj).mean(1)
     if grid:
         df["goal_rate"] = goal_reached(model.env, traj).mean(1)
         paths = greedy_paths(model.env, model.policy, thetas)
@@ -257,3 +270,49 @@ def select(order: np.ndarray, distinct: str, *, thetas, visits, paths, min_dista
         if all(np.nan_to_num(jensenshannon(visits[i], visits[j], base=2)) >= min_distance for j in kept):
             kept.append(int(i))
     return kept
+
+
+# The start each continuous task's behaviour is read from (``reset_from_uniforms``): the
+# mountain car at rest at x = -0.5, the pendulum hanging down at rest.
+_BEHAVIOUR_START = {"mountaincar-continuous": (0.5,), "pendulum": (1.0, 0.5)}
+
+
+def continuous_behaviour(model, thetas: np.ndarray) -> list[str]:
+    """One label per policy, of its mean action's episode from the task's standard start: the
+    direction of its first move (``L``/``R`` for the car, ``+``/``-`` for the pendulum's angular
+    velocity) and the number of reversals before the goal (the flag; the pendulum within 0.3 rad
+    of upright), e.g. ``L1``: back up once, then drive to the flag; ``stuck`` when the goal is
+    never reached. Empty for other tasks."""
+    env = model.env
+    start = _BEHAVIOUR_START.get(env.name)
+    if start is None or len(thetas) == 0:
+        return []
+    policy = model.policy.mean_action()
+    H = env.max_steps
+    run = jax.jit(jax.vmap(lambda th: rollout(env, policy, th, jax.random.key(0), 1,
+                                              action_uniforms=jnp.full((1, H, *policy.noise_shape), 0.5),
+                                              reset_uniforms=jnp.asarray([start], jnp.float32))))
+    traj = run(jnp.asarray(thetas))
+    obs, mask = np.asarray(traj.obs[:, 0]), np.asarray(traj.mask[:, 0])
+    nxt = np.asarray(traj.next_obs()[:, 0])
+    labels = []
+    for o, m, n in zip(obs, mask, nxt):
+        o, n = o[m], n[m]
+        if env.name == "mountaincar-continuous":
+            velocity, goal = n[:, 1], np.nonzero(n[:, 0] >= 0.45)[0]
+            signs = ("L", "R")
+        else:
+            velocity = n[:, 2]
+            goal = np.nonzero(np.abs(np.arctan2(n[:, 1], n[:, 0])) < 0.3)[0]
+            signs = ("-", "+")
+        if not len(goal):
+            labels.append("stuck")
+            continue
+        v = velocity[: goal[0] + 1]
+        s = np.sign(v[np.abs(v) > 1e-6])
+        if not len(s):
+            labels.append("stuck")
+            continue
+        reversals = int(np.sum(s[1:] != s[:-1]))
+        labels.append(f"{signs[int(s[0] > 0)]}{reversals}")
+    return labels

@@ -37,11 +37,14 @@ from __future__ import annotations
 from typing import Any
 
 from cameo_mcmc import envs
-from cameo_mcmc.episodes.policy import MLPPolicy, Policy
+from cameo_mcmc.episodes.gaussian_policy import default_policy
+from cameo_mcmc.episodes.policy import MLPPolicy, Policy, check_fits
 
 from .model import Model, grid_optimal_return
 
-NAMES = ("cartpole", "acrobot", "cliff", "gridworld")
+NAMES = ("cartpole", "acrobot", "cliff", "gridworld")  # the paper's four
+CONTINUOUS = ("pendulum", "mountaincar-continuous")  # continuous control (Pendulum-v1, MountainCarContinuous-v0)
+ALL_NAMES = NAMES + CONTINUOUS
 PRESETS = ("default", "paper")
 
 # Hyperparameters shared by the four problems unless overridden below.
@@ -98,7 +101,9 @@ _THRESHOLDS = {"cartpole": 475.0, "acrobot": -100.0}
 
 GYMNAX_PREFIX = envs.GYMNAX_PREFIX
 # gymnasium's thresholds for the gymnax ports that have one (Gymnasium's env specs)
-GYMNAX_THRESHOLDS = {"CartPole-v1": 475.0, "Acrobot-v1": -100.0, "MountainCar-v0": -110.0}
+# (Pendulum-v1 has none in gymnasium: -200 is ours, the continuous models' own)
+GYMNAX_THRESHOLDS = {"CartPole-v1": 475.0, "Acrobot-v1": -100.0, "MountainCar-v0": -110.0,
+                     "MountainCarContinuous-v0": 90.0, "Pendulum-v1": -200.0}
 # a model of one's own: the exact pseudo-marginal chain, N = 10, a proper prior; sigma (the
 # random walk's scale) defaults to generic_sigma(num_params)
 _GYMNAX_DEFAULTS = dict(kernel="pm", temperature=10.0, num_episodes=10, gamma=1.0, num_steps=500, mu=0.5)
@@ -124,13 +129,11 @@ def custom(env, *, name: str, solved_threshold: float, policy: Policy | None = N
     d = {**_GYMNAX_DEFAULTS, **defaults}
     threshold = float(solved_threshold)
     if "sigma" not in d:
-        d["sigma"] = generic_sigma((policy or MLPPolicy.for_env(env)).num_params)
-    policy = policy or MLPPolicy.for_env(env, init_scale=d["sigma"])
+        d["sigma"] = generic_sigma((policy or default_policy(env)).num_params)
+    policy = policy or default_policy(env, init_scale=d["sigma"])
     if not isinstance(policy, Policy):
-        raise ValueError(f"policy must be an MLPPolicy or a NetworkPolicy, got {type(policy).__name__}")
-    if (policy.obs_size, policy.num_actions) != (env.obs_size, env.num_actions):
-        raise ValueError(f"policy (obs_size={policy.obs_size}, num_actions={policy.num_actions}) does not fit "
-                         f"{name} (obs_size={env.obs_size}, num_actions={env.num_actions})")
+        raise ValueError(f"policy must be an MLPPolicy, a NetworkPolicy or a GaussianPolicy, got {type(policy).__name__}")
+    check_fits(policy, env, name)
     model = Model(name=name, env=env, policy=policy, prior=prior, defaults=d, solved_threshold=threshold,
                   options=dict(options or {}))
     model.log_prior  # validate the prior now, not inside a trace
@@ -152,15 +155,79 @@ def gymnax_model(name: str, *, solved_threshold: float | None = None, prior: Any
     return custom(env, name=GYMNAX_PREFIX + name, solved_threshold=threshold, prior=prior, options=options)
 
 
+# Continuous control (docs/continuous.md: how each default was measured). The policy: the paper's
+# 1 x 8 MLP as the mean of a clipped Gaussian over the action box, observations scaled to [-1, 1],
+# std 0.2 of the box's half-width, fixed (episodes.gaussian_policy).
+_CONTINUOUS = {
+    "pendulum": dict(threshold=-200.0, prior="normal:1",
+                     defaults=dict(kernel="pm", utility="exp-mean", num_episodes=5, temperature=2.0,
+                                   correlation=0.9, sigma=0.3, num_steps=3000, gamma=1.0, mu=0.5)),
+    "mountaincar-continuous": dict(threshold=90.0, prior="normal:1",
+                                   defaults=dict(kernel="cameo", num_episodes=5, temperature=1.0, sigma=0.3,
+                                                 num_steps=3000, gamma=1.0, mu=1.0, refresh_current=False,
+                                                 novelty=dict(curiosity="counts", curiosity_weight=10.0,
+                                                              explore_steps=1000, anneal_steps=0,
+                                                              curiosity_options=dict(bins=16)))),
+}
+POLICY_OPTIONS = ("std", "learn_std", "scale_obs")
+
+
+def continuous_model(name: str, *, preset: str = "default", prior: Any = None, hidden: tuple[int, ...] = (8,),
+                     **kwargs: Any) -> Model:
+    """One of ``CONTINUOUS``: our JAX port of the gymnasium task (``envs.make(name)``), the clipped
+    Gaussian MLP policy (``kwargs`` may hold its ``POLICY_OPTIONS``; the rest go to the env) and
+    the measured defaults. There is no paper preset: the paper has no continuous task."""
+    if preset not in PRESETS:
+        raise ValueError(f"preset must be one of {PRESETS}, got {preset!r}")
+    if preset == "paper":
+        raise ValueError(f"{name} is not one of the paper's tasks: it has the default preset only")
+    spec = _CONTINUOUS[name]
+    policy_options = {k: kwargs.pop(k) for k in POLICY_OPTIONS if k in kwargs}
+    env = envs.make(name, **kwargs)
+    prior = spec["prior"] if prior is None else prior
+    defaults = dict(spec["defaults"])
+    policy = default_policy(env, tuple(hidden), defaults["sigma"], **policy_options)
+    options = dict(kwargs, **policy_options, preset=preset)
+    if tuple(hidden) != (8,):
+        options["hidden"] = [int(h) for h in hidden]
+    if isinstance(prior, str):
+        options["prior"] = prior
+    model = Model(name=name, env=env, policy=policy, prior=prior, defaults=defaults,
+                  solved_threshold=float(spec["threshold"]), options=options)
+    model.log_prior  # validate the prior now, not inside a trace
+    return model
+
+
+BRAX_PREFIX = envs.BRAX_PREFIX
+# Brax tasks with a threshold of ours (Brax has none): the inverted pendulum's 1 a step up to 1000
+BRAX_THRESHOLDS = {"inverted_pendulum": 950.0}
+
+
+def brax_model(name: str, *, solved_threshold: float | None = None, prior: Any = "normal:1",
+               **params: Any) -> Model:
+    """``"brax:NAME"`` as a model: ``envs.make`` of it (``params``: ``max_steps``, ``backend``, ...), the
+    clipped Gaussian MLP over Brax's [-1, 1] actions, the generic defaults of ``custom``, and
+    ``BRAX_THRESHOLDS`` unless ``solved_threshold``."""
+    threshold = BRAX_THRESHOLDS.get(name) if solved_threshold is None else solved_threshold
+    if threshold is None:
+        raise ValueError(f"brax {name} has no known solved threshold: give solved_threshold "
+                         f"(--solved-threshold); known: {', '.join(BRAX_THRESHOLDS)}")
+    env = envs.make(BRAX_PREFIX + name, **params)
+    options = dict(params, solved_threshold=float(threshold))
+    if isinstance(prior, str):
+        options["prior"] = prior
+    return custom(env, name=BRAX_PREFIX + name, solved_threshold=threshold, prior=prior, options=options)
+
+
 def rebuild(attrs) -> Model | None:
     """The model a run or a portfolio was made with, from its attrs (``model``, ``model_options``,
     ``policy``), or None where it cannot be rebuilt: a model of one's own, a user's network."""
     import json
 
     name = attrs.get("model")
-    if attrs.get("policy", "mlp") != "mlp":  # a user's network: only its code can rebuild it
+    if attrs.get("policy", "mlp") not in ("mlp", "gaussian-mlp"):  # a user's network: only its code rebuilds it
         return None
-    if name not in NAMES and not str(name).startswith(GYMNAX_PREFIX):
+    if name not in ALL_NAMES and not str(name).startswith((GYMNAX_PREFIX, BRAX_PREFIX)):
         return None
     try:
         return get(name, **json.loads(attrs.get("model_options", "{}")))
@@ -178,8 +245,12 @@ def get(name: str, *, preset: str = "default", prior: Any = None,
     ``envs.make`` (e.g. ``obs="coords"``, ``pit="restart"``) over the preset's."""
     if isinstance(name, str) and name.startswith(GYMNAX_PREFIX):
         return gymnax_model(name[len(GYMNAX_PREFIX):], prior=prior or "normal:1", **env_kwargs)
+    if isinstance(name, str) and name.startswith(BRAX_PREFIX):
+        return brax_model(name[len(BRAX_PREFIX):], prior=prior or "normal:1", **env_kwargs)
+    if name in CONTINUOUS:
+        return continuous_model(name, preset=preset, prior=prior, hidden=hidden, **env_kwargs)
     if name not in NAMES:
-        raise ValueError(f"name must be one of {NAMES} or 'gymnax:<name>', got {name!r}")
+        raise ValueError(f"name must be one of {ALL_NAMES} or 'gymnax:<name>', got {name!r}")
     if preset not in PRESETS:
         raise ValueError(f"preset must be one of {PRESETS}, got {preset!r}")
     spec: dict = {}
@@ -211,5 +282,5 @@ def get(name: str, *, preset: str = "default", prior: Any = None,
     return model
 
 
-__all__ = ["GYMNAX_THRESHOLDS", "Model", "NAMES", "PRESETS", "custom", "generic_sigma", "get",
+__all__ = ["ALL_NAMES", "BRAX_PREFIX", "BRAX_THRESHOLDS", "CONTINUOUS", "brax_model", "GYMNAX_THRESHOLDS", "Model", "NAMES", "continuous_model", "PRESETS", "custom", "generic_sigma", "get",
            "grid_optimal_return", "gymnax_model", "rebuild"]

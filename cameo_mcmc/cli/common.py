@@ -56,20 +56,22 @@ def env_params(pairs: list[str] | None) -> dict:
 
 def get_model(name: str, preset: str = "default", prior: str | None = None, pit: str | None = None,
               solved_threshold: float | None = None, params: list[str] | None = None):
-    if name.startswith(models.GYMNAX_PREFIX):
+    for prefix, build in ((models.GYMNAX_PREFIX, models.gymnax_model), (models.BRAX_PREFIX, models.brax_model)):
+        if not name.startswith(prefix):
+            continue
         if pit is not None or preset != "default":
-            raise CLIError("--pit and --preset are the paper's tasks' options, not a gymnax environment's")
+            raise CLIError(f"--pit and --preset are the paper's tasks' options, not a {prefix[:-1]} environment's")
         try:
-            return models.gymnax_model(name[len(models.GYMNAX_PREFIX):], solved_threshold=solved_threshold,
-                                       prior=prior or "normal:1", **env_params(params))
+            return build(name[len(prefix):], solved_threshold=solved_threshold, prior=prior or "normal:1",
+                         **env_params(params))
         except ValueError as e:
             raise CLIError(str(e)) from None
     if solved_threshold is not None:
-        raise CLIError("--solved-threshold is for a gymnax:NAME model (the paper's tasks have their own)")
+        raise CLIError("--solved-threshold is for a gymnax:NAME or brax:NAME model (ours have their own)")
     if params:
-        raise CLIError("--env-param is for a gymnax:NAME model (the paper's tasks take --pit, --preset)")
-    if name not in models.NAMES:
-        raise CLIError(f"unknown model {name!r}; choose from {', '.join(models.NAMES)} or gymnax:NAME")
+        raise CLIError("--env-param is for a gymnax:NAME or brax:NAME model (the paper's tasks take --pit, --preset)")
+    if name not in models.ALL_NAMES:
+        raise CLIError(f"unknown model {name!r}; choose from {', '.join(models.ALL_NAMES)}, gymnax:NAME or brax:NAME")
     kw = {}
     if pit is not None:
         if name not in ("cliff", "gridworld"):

@@ -1,8 +1,10 @@
-"""Functional JAX environments: ``make(name)`` for the paper's four tasks.
+"""Functional JAX environments: ``make(name)`` for the paper's four tasks and two of continuous
+control (``"pendulum"``, Pendulum-v1; ``"mountaincar-continuous"``, MountainCarContinuous-v0).
 
 ``make("gymnax:NAME")`` is a gymnax environment inside the compiled program (the optional
 extra ``cameo-mcmc[gymnax]``; ``gymnax_adapter``, and ``GymnaxEnv.wrap`` for a user's own env
-with gymnax's API); ``make("gymnasium:ID")`` wraps any gymnasium id with a discrete action
+with gymnax's API); ``make("brax:NAME")`` a Brax one (the extra ``cameo-mcmc[brax]``;
+``brax_adapter``, ``BraxEnv.wrap``); ``make("gymnasium:ID")`` wraps any gymnasium id with a discrete action
 space that has no JAX port; its episodes run on the host (see ``gymnasium_adapter``).
 """
 
@@ -12,16 +14,21 @@ from typing import Any
 
 from .acrobot import Acrobot, AcrobotState
 from .base import Environment
+from .brax_adapter import BRAX_PREFIX, BraxEnv, brax_env
 from .cartpole import CartPole, CartPoleState
 from .grids import GridState, GridWorld, cliff, gridworld
 from .gymnasium_adapter import GymnasiumEnv
 from .gymnax_adapter import GYMNAX_PREFIX, GymnaxEnv, gymnax_env
+from .mountain_car import ContinuousMountainCar, MountainCarState
+from .pendulum import Pendulum, PendulumState
 
 _REGISTRY = {
     "cartpole": CartPole,
     "acrobot": Acrobot,
     "cliff": cliff,
     "gridworld": gridworld,
+    "pendulum": Pendulum,
+    "mountaincar-continuous": ContinuousMountainCar,
 }
 NAMES = tuple(_REGISTRY)
 GYMNASIUM_PREFIX = "gymnasium:"
@@ -40,6 +47,8 @@ def make(name: str, **kwargs: Any) -> Environment:
         raise ValueError(f"max_steps must be an integer >= 1, got {kwargs['max_steps']!r}")
     if name.startswith(GYMNAX_PREFIX):
         return gymnax_env(name[len(GYMNAX_PREFIX):], **kwargs)
+    if name.startswith(BRAX_PREFIX):
+        return brax_env(name[len(BRAX_PREFIX):], **kwargs)
     if name.startswith(GYMNASIUM_PREFIX):
         max_steps = int(kwargs.pop("max_steps", 0))
         return GymnasiumEnv(
@@ -58,6 +67,7 @@ def make(name: str, **kwargs: Any) -> Environment:
 
 
 __all__ = [
-    "Acrobot", "AcrobotState", "CartPole", "CartPoleState", "Environment", "GridState",
-    "GridWorld", "GymnasiumEnv", "GymnaxEnv", "NAMES", "cliff", "gridworld", "gymnax_env", "make",
+    "Acrobot", "AcrobotState", "BRAX_PREFIX", "BraxEnv", "CartPole", "CartPoleState", "ContinuousMountainCar", "Environment", "GridState",
+    "GridWorld", "GymnasiumEnv", "GymnaxEnv", "MountainCarState", "NAMES", "Pendulum", "PendulumState", "cliff",
+    "brax_env", "gridworld", "gymnax_env", "make",
 ]

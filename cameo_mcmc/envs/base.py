@@ -28,6 +28,10 @@ class Environment:
     Attributes every environment has: ``name``, ``obs_size``, ``num_actions``,
     ``max_steps`` (truncation horizon) and ``stochastic`` (whether ``step`` uses its key;
     rollouts skip per-step key splitting for deterministic environments).
+
+    Action spaces: discrete ``{0, ..., num_actions - 1}`` (``action_low`` empty), or a box
+    ``[action_low, action_high]`` of ``action_size`` reals (``continuous``; ``num_actions`` is
+    then 0 and an action is a float32 vector ``[action_size]``).
     """
 
     name: ClassVar[str] = "environment"
@@ -39,6 +43,25 @@ class Environment:
     # How many U(0, 1) numbers a reset consumes (0: the reset is deterministic), and the reset
     # as a function of them: what common random numbers need (``rollout(reset_uniforms=)``).
     reset_uniforms: ClassVar[int] = 0
+
+    # A box action space's finite bounds, one per action component; () for a discrete space.
+    action_low: tuple = ()
+    action_high: tuple = ()
+
+    @property
+    def continuous(self) -> bool:
+        """Whether actions are real vectors in ``[action_low, action_high]``."""
+        return len(self.action_low) > 0
+
+    @property
+    def action_size(self) -> int:
+        """The number of components of a continuous action (0 for a discrete space)."""
+        return len(self.action_low)
+
+    @property
+    def action_width(self) -> int:
+        """The width of an action as a network's input: one-hot ``num_actions``, or ``action_size``."""
+        return self.action_size if self.continuous else self.num_actions
 
     def reset(self, key: Array) -> tuple[Array, Any]:  # pragma: no cover - interface
         raise NotImplementedError
@@ -61,11 +84,17 @@ class Environment:
         """Raise ``ValueError`` for a concrete action outside ``{0, ..., num_actions-1}``.
 
         Traced actions cannot be checked without a device round trip; the JAX path
-        clips them instead (policies only ever produce valid actions).
+        clips them instead (policies only ever produce valid actions). A continuous action
+        must be ``action_size`` finite reals (the task clips them to its box, as gymnasium does).
         """
         if not is_concrete(action):
             return
         a = np.asarray(action)
+        if self.continuous:
+            if a.dtype.kind not in "fiu" or a.shape != (self.action_size,) or not np.all(np.isfinite(a)):
+                raise ValueError(f"action must be {self.action_size} finite real(s) for {self.name}, "
+                                 f"got {a.tolist()!r} (dtype {a.dtype})")
+            return
         if a.dtype.kind not in "iub":
             raise ValueError(
                 f"action must be an integer in [0, {self.num_actions - 1}], got dtype {a.dtype}"

@@ -6,8 +6,10 @@ public ``step`` resets automatically when an episode ends; the adapter calls ``s
 ``reset_env`` instead, so an episode ends where ours do and ``rollout`` masks what follows
 (docs/design.md §2). ``done`` from ``step_env`` is split into ``terminated`` (the task ended
 it) and ``truncated`` (the new state's ``time`` reached ``params.max_steps_in_episode``, the
-horizon, ``max_steps``). Observations are flattened to float32 vectors; the action space must
-be discrete. ``obs_low`` / ``obs_high`` are the observation space's bounds (flattened; empty
+horizon, ``max_steps``). Observations are flattened to float32 vectors. The action space is
+discrete (``num_actions``) or a box with finite bounds (``action_low`` / ``action_high``,
+flattened: a continuous action is a float32 vector ``[action_size]``, reshaped to the space's
+shape for ``step_env``). ``obs_low`` / ``obs_high`` are the observation space's bounds (flattened; empty
 where it has none), which a count-based novelty can grid (``novelty.make("counts", bins=)``).
 
 ``gymnax_env("MountainCar-v0")`` builds one with ``gymnax.make`` (the optional extra
@@ -43,6 +45,9 @@ class GymnaxEnv(Environment):
     obs_shape: tuple = field(default=())
     obs_low: tuple = field(default=())
     obs_high: tuple = field(default=())
+    action_low: tuple = field(default=())
+    action_high: tuple = field(default=())
+    action_shape: tuple = field(default=())
     stochastic: ClassVar[bool] = True  # gymnax steps may use their key: rollouts give each its own
 
     @classmethod
@@ -54,9 +59,7 @@ class GymnaxEnv(Environment):
                              f"{', '.join(missing)}")
         params = env.default_params if params is None else params
         space = env.action_space(params)
-        n = getattr(space, "n", None)
-        if not isinstance(n, (int, np.integer)) or n < 2:
-            raise ValueError(f"the action space must be discrete with >= 2 actions, got {space!r}")
+        n, a_low, a_high, a_shape = _action_space(space)
         obs_space = env.observation_space(params)
         shape = tuple(int(d) for d in obs_space.shape)
         horizon = getattr(params, "max_steps_in_episode", None)
@@ -64,7 +67,7 @@ class GymnaxEnv(Environment):
             raise ValueError("params.max_steps_in_episode (the horizon) must be an integer >= 1")
         low, high = _bounds(obs_space, shape)
         return cls(env, params, name or getattr(env, "name", type(env).__name__), int(np.prod(shape) or 1),
-                   int(n), int(horizon), shape, low, high)
+                   int(n), int(horizon), shape, low, high, a_low, a_high, a_shape)
 
     def _obs(self, obs: Array) -> Array:
         return jnp.asarray(obs, jnp.float32).reshape(self.obs_size)
@@ -75,13 +78,41 @@ class GymnaxEnv(Environment):
 
     def step(self, key: Array, state: Any, action: Array):
         self.check_action(action)
-        obs, new_state, reward, done, _ = self.env.step_env(key, state, jnp.asarray(action, jnp.int32), self.params)
+        if self.continuous:
+            action = jnp.asarray(action, jnp.float32).reshape(self.action_shape)
+        else:
+            action = jnp.asarray(action, jnp.int32)
+        obs, new_state, reward, done, _ = self.env.step_env(key, state, action, self.params)
         truncated = jnp.asarray(new_state.time) >= self.max_steps
         done = jnp.asarray(done, bool)
         return self._obs(obs), new_state, jnp.asarray(reward, jnp.float32), done & ~truncated, truncated
 
     def observe(self, state: Any) -> Array:
         return self._obs(self.env.get_obs(state, self.params))
+
+
+def _describe(space: Any) -> str:
+    attrs = {k: getattr(space, k) for k in ("n", "low", "high", "shape") if hasattr(space, k)}
+    return f"{type(space).__name__}({', '.join(f'{k}={np.asarray(v).tolist()!r}' for k, v in attrs.items())})"
+
+
+def _action_space(space: Any) -> tuple[int, tuple, tuple, tuple]:
+    """(num_actions, low, high, shape) of a discrete space (n >= 2) or a box with finite bounds."""
+    n = getattr(space, "n", None)
+    if n is not None:
+        if not isinstance(n, (int, np.integer)) or n < 2:
+            raise ValueError(f"a discrete action space needs >= 2 actions, got {_describe(space)}")
+        return int(n), (), (), ()
+    shape = tuple(int(d) for d in getattr(space, "shape", ()) or ())
+    try:
+        low = np.broadcast_to(np.asarray(space.low, np.float64), shape or (1,)).ravel()
+        high = np.broadcast_to(np.asarray(space.high, np.float64), shape or (1,)).ravel()
+    except (AttributeError, ValueError, TypeError):
+        raise ValueError(f"the action space must be discrete (n) or a box (low, high), got {_describe(space)}") from None
+    if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(high > low)):
+        raise ValueError(f"a box action space needs finite bounds with high > low (the policy's actions are "
+                         f"clipped to them), got {_describe(space)}")
+    return 0, tuple(map(float, low)), tuple(map(float, high)), shape
 
 
 def _bounds(space: Any, shape: tuple) -> tuple[tuple, tuple]:

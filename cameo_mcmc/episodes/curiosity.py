@@ -139,8 +139,9 @@ def _normalise(config: Curiosity, state: CuriosityState, obs: Array) -> Array:
 def _predict(config: Curiosity, params: dict, state: CuriosityState, obs: Array, actions: Array,
              num_actions: int) -> Array:
     x = _normalise(config, state, obs)
-    if config.inputs == "state_action":
-        x = jnp.concatenate([x, jax.nn.one_hot(actions, num_actions)], axis=-1)
+    if config.inputs == "state_action":  # discrete actions one-hot, continuous ones as they are
+        a = actions if jnp.issubdtype(actions.dtype, jnp.floating) else jax.nn.one_hot(actions, num_actions)
+        x = jnp.concatenate([x, a], axis=-1)
     h = jax.nn.relu(x @ params["W1"] + params["b1"])
     return h @ params["W2"] + params["b2"]
 
@@ -232,7 +233,7 @@ def update(
     enabled = jnp.asarray(enabled) & (traj.mask.sum() > 0)
     obs = traj.obs.reshape(-1, traj.obs.shape[-1])
     next_obs = traj.next_obs().reshape(-1, traj.obs.shape[-1])
-    actions = traj.actions.reshape(-1)
+    actions = traj.actions.reshape(-1, *traj.actions.shape[traj.mask.ndim:])
     # Uniform draws among the valid transitions by inverse CDF on the mask's running count
     # (O(batch log n), where jax.random.categorical over all N*T slots is O(batch N T)).
     counts = jnp.cumsum(traj.mask.reshape(-1).astype(jnp.int32))

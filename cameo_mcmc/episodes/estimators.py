@@ -15,6 +15,7 @@ Its log-estimate follows the mean return rather than the best episode (docs/desi
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import jax
@@ -66,13 +67,11 @@ def likelihood_ratio_gradient(policy: MLPPolicy, theta: Array, trajectories: Tra
         coef = jax.nn.softmax(values / temperature) - 1.0 / n
     coef = jax.lax.stop_gradient(coef)
 
-    # sum_i c_i sum_t log pi(a_t | s_t) over the steps that happened, as one weighted one-hot
-    # contraction (a gather's transpose is a scatter: the one-hot form is cheaper to differentiate)
-    weights = (coef[:, None] * trajectories.mask)[..., None] * jax.nn.one_hot(
-        trajectories.actions, policy.num_actions, dtype=jnp.float32)
+    # sum_i c_i sum_t log pi(a_t | s_t) over the steps that happened (the policy's own form)
+    weights = coef[:, None] * trajectories.mask
 
     def weighted_log_likelihood(th):
-        return jnp.sum(weights * policy.log_probs(th, trajectories.obs))
+        return policy.log_likelihood(th, trajectories.obs, trajectories.actions, weights)
 
     return jax.grad(weighted_log_likelihood)(theta)
 
@@ -145,17 +144,24 @@ class UtilityEstimator(NamedTuple):
 
     @property
     def noise_shape(self) -> tuple[int, int]:
-        """The correlated kernel's auxiliary noise: one N(0, 1) per episode and time step, and
-        with ``common_resets`` one per reset uniform (``env.reset_uniforms``) after them."""
+        """The correlated kernel's auxiliary noise: one N(0, 1) per episode, time step and
+        component of the policy's ``noise_shape`` (time-major), and with ``common_resets`` one
+        per reset uniform (``env.reset_uniforms``) after them."""
         extra = self.env.reset_uniforms if self.common_resets else 0
-        return (self.num_episodes, self.env.max_steps + extra)
+        return (self.num_episodes, self.env.max_steps * self._per_step + extra)
+
+    @property
+    def _per_step(self) -> int:
+        return math.prod(self.policy.noise_shape)
 
     def uniforms(self, noise: Array) -> tuple[Array, Array | None]:
         """The (action, reset) uniforms Phi(noise) of the correlated kernel's noise (reset: None
-        without ``common_resets``)."""
-        h = self.env.max_steps
+        without ``common_resets``). A Gaussian policy's actions take z = Phi^{-1}(Phi(noise)):
+        the noise itself is their standard normals."""
+        h = self.env.max_steps * self._per_step
         u = ndtr(noise)
-        return u[:, :h], (u[:, h:] if self.common_resets else None)
+        actions = u[:, :h].reshape(u.shape[0], self.env.max_steps, *self.policy.noise_shape)
+        return actions, (u[:, h:] if self.common_resets else None)
 
     def correlated(self, rng_key: Array, theta: Array, noise: Array) -> tuple[Array, EpisodeSummary]:
         """``log_estimate_fn`` for the correlated kernel (``pseudo_marginal(..., correlation=)``):

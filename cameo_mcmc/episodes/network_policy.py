@@ -48,8 +48,8 @@ class NetworkPolicy(SoftmaxPolicy):
     _jit_logits: Callable = field(init=False, repr=False)
 
     def __post_init__(self):
-        if self.obs_size < 1 or self.num_actions < 2:
-            raise ValueError(f"obs_size must be >= 1 and num_actions >= 2, got {self.obs_size}, {self.num_actions}")
+        if self.obs_size < 1 or self.num_actions < 1:
+            raise ValueError(f"obs_size and num_actions (outputs) must be >= 1, got {self.obs_size}, {self.num_actions}")
         if not self.init_scale > 0:
             raise ValueError(f"init_scale must be > 0, got {self.init_scale}")
         leaves = jax.tree_util.tree_leaves(self.params)
@@ -71,12 +71,13 @@ class NetworkPolicy(SoftmaxPolicy):
     @classmethod
     def from_flax(cls, module: Any, env: Environment, key: Array | None = None, *,
                   name: str | None = None) -> "NetworkPolicy":
-        """A ``flax.linen`` module mapping ``obs [obs_size]`` to ``[num_actions]`` logits; theta_0
+        """A ``flax.linen`` module mapping ``obs [obs_size]`` to ``[num_actions]`` logits (on a
+        continuous task ``[action_size]`` outputs, the mean network of a ``GaussianPolicy``); theta_0
         from ``module.init`` (its own initialisers)."""
         obs = jnp.zeros((env.obs_size,), jnp.float32)
         init_fn = lambda k: module.init(k, obs)  # noqa: E731
         params = init_fn(jax.random.key(0) if key is None else key)
-        return cls(module.apply, params, env.obs_size, env.num_actions, init_fn=init_fn,
+        return cls(module.apply, params, env.obs_size, env.num_actions or env.action_size, init_fn=init_fn,
                    name=name or type(module).__name__)
 
     @property

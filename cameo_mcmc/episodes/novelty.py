@@ -380,6 +380,6 @@ def make(kind: Any, env: Environment, **options: Any) -> Novelty:
             return Counts(env.obs_size, 2 ** bits if isinstance(bits, int) and 0 < bits <= 20 else 1, None, bits)
         if kind == "rnd":
             return RND(env.obs_size, **options)
-        return Forward(env.obs_size, env.num_actions, forward_net.Curiosity(**options))
+        return Forward(env.obs_size, env.action_width, forward_net.Curiosity(**options))
     except TypeError as e:
         raise ValueError(f"bad {kind} curiosity option: {e}") from None

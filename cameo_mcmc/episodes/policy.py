@@ -1,11 +1,15 @@
 """Softmax policies over a flat parameter vector theta (the MCMC state).
 
 A policy is what ``rollout``, every kernel, the portfolio and ``load_policy`` use: ``obs_size``,
-``num_actions``, ``num_params``, ``param_names()``, ``init(key)``, ``check_theta(theta)`` and
-``logits(theta, obs)`` / ``numpy_logits``; the softmax over the logits (``SoftmaxPolicy``) gives
-``log_probs``, ``log_prob``, ``sample`` and ``greedy``. Stochastic policies are required: the
+``num_actions``, ``num_params``, ``param_names()``, ``init(key)``, ``check_theta(theta)``,
+``act(theta, obs, u)`` (the action that the uniforms ``u`` of one step pick, ``noise_shape``
+of them per step, and its log-density: what ``rollout`` calls), ``log_prob``, ``sample``,
+``greedy`` (the mode: what a user replays) and ``log_likelihood`` (a weighted sum of
+log pi(a_t | s_t), what the likelihood-ratio gradient differentiates). The softmax over
+``logits(theta, obs)`` (``SoftmaxPolicy``) is the policy over discrete actions; over a box of
+actions it is ``gaussian_policy.GaussianPolicy``. Stochastic policies are required: the
 trajectory bootstrap's importance weights pi_theta'(a|s) / pi_theta(a|s) need every action to
-have positive probability.
+have positive probability (density).
 
 ``MLPPolicy`` is the paper's agent (Sec. V-A): one hidden layer of 8 ReLU units; theta is laid
 out layer by layer as (W_1 row-major [in, out], b_1, W_2, b_2, ...). Any other JAX network
@@ -42,21 +46,42 @@ class Policy(Protocol):
 
     def describe(self) -> str: ...
 
-    def logits(self, theta: Array, obs: Array) -> Array: ...
-
-    def numpy_logits(self, theta: np.ndarray, obs: np.ndarray) -> np.ndarray: ...
-
-    def log_probs(self, theta: Array, obs: Array) -> Array: ...
-
     def log_prob(self, theta: Array, obs: Array, action: Array) -> Array: ...
 
     def sample(self, key: Array, theta: Array, obs: Array) -> Array: ...
 
     def greedy(self, theta: Array, obs: Array) -> Array: ...
 
+    noise_shape: tuple
+
+    def act(self, theta: Array, obs: Array, u: Array) -> tuple[Array, Array]: ...
+
+    def log_likelihood(self, theta: Array, obs: Array, actions: Array, weights: Array) -> Array: ...
+
+
+def check_fits(policy: Policy, env: Environment, what: str | None = None) -> None:
+    """Raise ``ValueError`` unless ``policy`` acts in ``env``'s observation and action spaces."""
+    what = what or f"env {env.name}"
+    if getattr(env, "continuous", False) != bool(getattr(policy, "action_size", 0)):
+        kind = "continuous" if env.continuous else "discrete"
+        raise ValueError(f"policy ({policy.describe()}) does not fit {what}: its actions are {kind} "
+                         f"({'GaussianPolicy' if env.continuous else 'MLPPolicy / NetworkPolicy'} fits it)")
+    if env.continuous:
+        got = (policy.obs_size, policy.action_size, tuple(policy.action_low), tuple(policy.action_high))
+        want = (env.obs_size, env.action_size, tuple(env.action_low), tuple(env.action_high))
+        if got != want:
+            raise ValueError(f"policy (obs_size, action_size, action_low, action_high) = {got} does not fit "
+                             f"{what}: {want}")
+    elif policy.obs_size != env.obs_size or policy.num_actions != env.num_actions:
+        raise ValueError(f"policy (obs_size={policy.obs_size}, num_actions={policy.num_actions}) does not "
+                         f"fit {what} (obs_size={env.obs_size}, num_actions={env.num_actions})")
+
 
 class SoftmaxPolicy:
     """pi_theta(. | obs) = softmax(logits(theta, obs)): the part every policy shares."""
+
+    noise_shape = ()  # one uniform per step picks the action (inverse CDF)
+    action_size = 0  # discrete actions
 
     def check_theta(self, theta: Any) -> None:
         shape = np.shape(theta)
@@ -83,6 +108,20 @@ class SoftmaxPolicy:
         """The most probable action (used to read off a policy's path)."""
         return jnp.argmax(self.logits(theta, obs), axis=-1)
 
+    def act(self, theta: Array, obs: Array, u: Array) -> tuple[Array, Array]:
+        """The action that ``u`` (in [0, 1), shape ``obs.shape[:-1]``) picks by inverse CDF of
+        pi_theta(. | obs), int32, and its log-probability."""
+        logp_all = jax.nn.log_softmax(self.logits(theta, obs), axis=-1)
+        cdf = jnp.cumsum(jnp.exp(logp_all), axis=-1)
+        action = jnp.sum(u[..., None] > cdf[..., :-1], axis=-1).astype(jnp.int32)
+        return action, jnp.take_along_axis(logp_all, action[..., None], axis=-1)[..., 0]
+
+    def log_likelihood(self, theta: Array, obs: Array, actions: Array, weights: Array) -> Array:
+        """sum weights * log pi_theta(actions | obs), as one weighted one-hot contraction (a
+        gather's transpose is a scatter: the one-hot form is cheaper to differentiate)."""
+        w = weights[..., None] * jax.nn.one_hot(actions, self.num_actions, dtype=jnp.float32)
+        return jnp.sum(w * self.log_probs(theta, obs))
+
 
 @dataclass(frozen=True)
 class MLPPolicy(SoftmaxPolicy):
@@ -96,9 +135,9 @@ class MLPPolicy(SoftmaxPolicy):
 
     def __post_init__(self):
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
-        if self.obs_size < 1 or self.num_actions < 2:
+        if self.obs_size < 1 or self.num_actions < 1:
             raise ValueError(
-                f"obs_size must be >= 1 and num_actions >= 2, got {self.obs_size}, {self.num_actions}"
+                f"obs_size and num_actions (outputs) must be >= 1, got {self.obs_size}, {self.num_actions}"
             )
         if any(h < 1 for h in self.hidden):
             raise ValueError(f"hidden sizes must be >= 1, got {self.hidden}")

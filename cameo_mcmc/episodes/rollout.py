@@ -4,9 +4,11 @@
 ``lax.scan`` over chunks of ``chunk_size`` steps, each chunk a ``lax.cond`` that skips the
 simulation once every episode has ended (episodes of near-random policies end after ~10 of 500
 steps: a fixed-length scan would be mostly padding); episodes are a batch dimension.
-Actions are drawn by inverse CDF from the entries of one ``jax.random.uniform`` array per
-rollout (one per step and episode, so results do not depend on ``chunk_size``), which is
-cheaper than splitting a key and calling ``categorical`` every step. Each chunk computes its
+Actions are drawn by the policy's ``act`` from the entries of one ``jax.random.uniform`` array
+per rollout (one per step and episode, ``policy.noise_shape`` of them per step: the inverse CDF
+of a softmax, the inverse normal CDF of each component of a Gaussian's action; results do not
+depend on ``chunk_size``), which is cheaper than splitting a key and calling ``categorical``
+every step. Each chunk computes its
 own rows of that array (``uniform_rows``, threefry keys), so chunks skipped by the early exit
 draw nothing (the same draws bit for bit; docs/benchmarks.md compares it with drawing every
 step up front).
@@ -28,7 +30,7 @@ from jax.extend.random import threefry2x32_p
 
 from ..envs.base import Array, Environment
 from ..keys import as_key
-from .policy import MLPPolicy
+from .policy import MLPPolicy, check_fits
 
 
 class Trajectories(NamedTuple):
@@ -41,7 +43,7 @@ class Trajectories(NamedTuple):
     """
 
     obs: Array  # [E, H, obs_size] float32
-    actions: Array  # [E, H] int32, 0 where masked
+    actions: Array  # [E, H] int32, 0 where masked; continuous: [E, H, action_size] float32
     rewards: Array  # [E, H] float32, 0 where masked
     log_probs: Array  # [E, H] float32, log pi_theta(a_t | s_t), 0 where masked
     mask: Array  # [E, H] bool
@@ -74,11 +76,7 @@ def _check_inputs(env: Any, policy: MLPPolicy, theta: Any, num_episodes: Any) ->
         raise ValueError(f"env must be a cameo_mcmc environment (envs.make), got {type(env)}")
     if not isinstance(num_episodes, (int, np.integer)) or isinstance(num_episodes, bool) or num_episodes < 1:
         raise ValueError(f"num_episodes must be an integer >= 1, got {num_episodes!r}")
-    if policy.obs_size != env.obs_size or policy.num_actions != env.num_actions:
-        raise ValueError(
-            f"policy (obs_size={policy.obs_size}, num_actions={policy.num_actions}) does not "
-            f"match env {env.name} (obs_size={env.obs_size}, num_actions={env.num_actions})"
-        )
+    check_fits(policy, env)
     policy.check_theta(theta)
     if np.ndim(theta) != 1:
         raise ValueError(
@@ -112,8 +110,8 @@ def rollout(
     ``max(10, max_steps // 10)``, trades the early exit on short episodes against the checks'
     cost on long ones (docs/benchmarks.md, ``benchmarks/rollouts.py``).
 
-    ``action_uniforms`` (``[num_episodes, max_steps]`` in [0, 1)) are the uniforms that pick
-    the actions (inverse CDF of pi_theta(. | s_t)); by default they are drawn from ``key``,
+    ``action_uniforms`` (``[num_episodes, max_steps, *policy.noise_shape]`` in [0, 1)) are the
+    uniforms that pick the actions (``policy.act``: the inverse CDF of pi_theta(. | s_t)); by default they are drawn from ``key``,
     and passing those same draws gives the same episodes. Given explicitly, they are the
     common random numbers of the correlated pseudo-marginal kernel; resets and env steps
     still draw from ``key``, unless ``reset_uniforms`` (``[num_episodes, env.reset_uniforms]``
@@ -133,9 +131,10 @@ def rollout(
         return _host_rollout(env, policy, theta, key, int(num_episodes))
     active = jnp.asarray(active, bool).reshape(())
     if action_uniforms is not None:
-        if np.shape(action_uniforms) != (num_episodes, env.max_steps):
-            raise ValueError(f"action_uniforms must have shape [num_episodes, max_steps] = "
-                             f"{(num_episodes, env.max_steps)}, got {np.shape(action_uniforms)}")
+        want = (num_episodes, env.max_steps, *policy.noise_shape)
+        if np.shape(action_uniforms) != want:
+            raise ValueError(f"action_uniforms must have shape [num_episodes, max_steps, *policy.noise_shape] = "
+                             f"{want}, got {np.shape(action_uniforms)}")
         action_uniforms = jnp.asarray(action_uniforms, jnp.float32)
     if reset_uniforms is not None:
         if action_uniforms is None:
@@ -176,17 +175,20 @@ def batched_rollout(env: Environment, policy: MLPPolicy, num_episodes: int,
 
 
 def action_uniforms(env: Environment, key: Array, num_episodes: int,
-                    chunk_size: int | None = None) -> Array:
+                    chunk_size: int | None = None, noise_shape: tuple = ()) -> Array:
     """The uniforms ``rollout(env, policy, theta, key, num_episodes)`` draws for its actions,
-    ``[num_episodes, max_steps]``."""
+    ``[num_episodes, max_steps, *noise_shape]`` (``noise_shape``: the policy's)."""
     chunk_size = min(chunk_size or default_chunk_size(env), env.max_steps)
     k_act = jax.random.split(as_key(key, "key"), 3)[1]
-    return _uniforms(k_act, num_episodes, env.max_steps, chunk_size)[:, : env.max_steps]
+    return _uniforms(k_act, num_episodes, env.max_steps, chunk_size, noise_shape)[:, : env.max_steps]
 
 
-def _uniforms(k_act, num_episodes, max_steps, chunk_size):
+def _uniforms(k_act, num_episodes, max_steps, chunk_size, noise_shape=()):
+    """``[E, H_pad, *noise_shape]``: one uniform array ``[H_pad, E * prod(noise_shape)]``, a row a step."""
     n_chunks = -(-max_steps // chunk_size)
-    return jax.random.uniform(k_act, (n_chunks * chunk_size, num_episodes)).T
+    k = int(np.prod(noise_shape, dtype=int))
+    u = jax.random.uniform(k_act, (n_chunks * chunk_size, num_episodes * k))
+    return jnp.moveaxis(u.reshape(n_chunks * chunk_size, num_episodes, *noise_shape), 0, 1)
 
 
 def _rows_computable(keys: Array) -> bool:
@@ -265,15 +267,14 @@ def _rollout_chains(env, policy, thetas, keys, active, num_episodes, chunk_size,
     else:
         obs0, state0 = jax.vmap(jax.vmap(env.reset_from_uniforms))(given_resets)
     step = jax.vmap(jax.vmap(env.step))
-    logits_fn = jax.vmap(policy.logits)  # [B, D], [B, E, O] -> [B, E, A]
+    act = jax.vmap(policy.act)  # [B, D], [B, E, O], [B, E, *noise] -> actions [B, E, ...], log-probs [B, E]
+    noise = tuple(policy.noise_shape)
+    K = int(np.prod(noise, dtype=int))
 
     def one_step(carry, xs):
         state, obs, done = carry
-        u, t = xs  # u [B, E]
-        logp_all = jax.nn.log_softmax(logits_fn(thetas, obs), axis=-1)
-        cdf = jnp.cumsum(jnp.exp(logp_all), axis=-1)
-        action = jnp.sum(u[..., None] > cdf[..., :-1], axis=-1).astype(jnp.int32)
-        logp = jnp.take_along_axis(logp_all, action[..., None], axis=-1)[..., 0]
+        u, t = xs  # u [B, E, *noise]
+        action, logp = act(thetas, obs, u)
         if env.stochastic:
             step_keys = jax.vmap(lambda k: jax.random.split(jax.random.fold_in(k, t), E))(k_env)
         else:
@@ -283,7 +284,7 @@ def _rollout_chains(env, policy, thetas, keys, active, num_episodes, chunk_size,
         keep = lambda new, old: jnp.where(  # noqa: E731
             valid.reshape(valid.shape + (1,) * (new.ndim - 2)), new, old
         )
-        out = (obs, jnp.where(valid, action, 0), jnp.where(valid, reward, 0.0),
+        out = (obs, keep(action, jnp.zeros_like(action)), jnp.where(valid, reward, 0.0),
                jnp.where(valid, logp, 0.0), valid, valid & term, valid & trunc & ~term)
         state = jax.tree.map(keep, nstate, state)
         obs = keep(nobs, obs)
@@ -294,16 +295,18 @@ def _rollout_chains(env, policy, thetas, keys, active, num_episodes, chunk_size,
     # chunk computes its own rows (a chunk skipped by the early exit draws nothing); other
     # key implementations draw the whole array up front.
     lazy = given_uniforms is None and _rows_computable(k_act)
-    if given_uniforms is not None:  # [B, E, H]; the padding steps never run (episodes end at max_steps)
-        uniforms = jnp.pad(given_uniforms, ((0, 0), (0, 0), (0, n_chunks * C - H)), constant_values=0.5)
+    if given_uniforms is not None:  # [B, E, H, *noise]; the padding steps never run (episodes end at max_steps)
+        pad = ((0, 0), (0, 0), (0, n_chunks * C - H)) + ((0, 0),) * len(noise)
+        uniforms = jnp.pad(given_uniforms, pad, constant_values=0.5)
     elif not lazy:
-        uniforms = jax.vmap(lambda k: _uniforms(k, E, H, C))(k_act)  # [B, E, H_pad]
+        uniforms = jax.vmap(lambda k: _uniforms(k, E, H, C, noise))(k_act)  # [B, E, H_pad, *noise]
     if not lazy:
-        uniforms = jnp.moveaxis(uniforms, 2, 0)  # [H_pad, B, E]
+        uniforms = jnp.moveaxis(uniforms, 2, 0)  # [H_pad, B, E, *noise]
 
-    def chunk_uniforms(i):  # [C, B, E]
+    def chunk_uniforms(i):  # [C, B, E, *noise]
         if lazy:
-            return jnp.swapaxes(jax.vmap(lambda k: uniform_rows(k, i * C, C, E))(k_act), 0, 1)
+            rows = jax.vmap(lambda k: uniform_rows(k, i * C, C, E * K))(k_act)  # [B, C, E * K]
+            return jnp.swapaxes(rows.reshape(B, C, E, *noise), 0, 1)
         return jax.lax.dynamic_slice_in_dim(uniforms, i * C, C, axis=0)
 
     def run_chunk(inner, i):

@@ -133,7 +133,7 @@ def init(config: CAMEOConfig, position: Array, rng_key: Array, logprior_fn) -> C
         traj = rollout(config.env, config.policy, position, k_roll, config.num_episodes)
     phi = None
     if config.curiosity is not None:
-        phi = curiosity_net.init(config.curiosity, k_phi, config.env.obs_size, config.env.num_actions)
+        phi = curiosity_net.init(config.curiosity, k_phi, config.env.obs_size, config.env.action_width)
     return CAMEOState(position, jnp.asarray(logprior_fn(position), jnp.float32), traj, phi, jnp.int32(0))
 
 

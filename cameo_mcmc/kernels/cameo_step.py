@@ -32,7 +32,7 @@ def score(config: Any, phi: curiosity_net.CuriosityState | None, traj: Trajector
         L = jnp.zeros(G.shape)
     else:
         flat = jax.tree.map(lambda x: x.reshape(-1, *x.shape[G.ndim:]), traj)
-        L = curiosity_net.errors(config.curiosity, phi, flat, config.env.num_actions).reshape(G.shape)
+        L = curiosity_net.errors(config.curiosity, phi, flat, config.env.action_width).reshape(G.shape)
     return G, L, config.mu * G + config.curiosity_weight * L
 
 
@@ -162,7 +162,7 @@ def train_curiosity(config: Any, rng_key: Array, phi, step: Array, ev: StepEvalu
     error scale and weights trained on the proposal's episodes (the paper) or the accepted
     point's, unless frozen (``freeze_after``). The training is skipped, not masked, once no
     chain trains (``batching.when_any``)."""
-    cfg, A = config.curiosity, config.env.num_actions
+    cfg, A = config.curiosity, config.env.action_width
 
     def reset(phi, key):
         return curiosity_net.init(cfg, key, config.env.obs_size, A)

@@ -14,7 +14,10 @@ def test_pure_jit_vmap_float32(name):
     keys = jax.random.split(jax.random.key(0), 8)
     obs, state = jax.jit(jax.vmap(env.reset))(keys)
     assert obs.shape == (8, env.obs_size) and obs.dtype == jnp.float32
-    actions = jnp.arange(8) % env.num_actions
+    if env.continuous:
+        actions = jnp.linspace(-3.0, 3.0, 8)[:, None] * jnp.ones(env.action_size)
+    else:
+        actions = jnp.arange(8) % env.num_actions
     step = jax.jit(jax.vmap(env.step))
     out1 = step(keys, state, actions)
     out2 = step(keys, state, actions)
@@ -30,7 +33,7 @@ def test_unknown_name_lists_the_known_ones():
         envs.make("nope")
 
 
-@pytest.mark.parametrize("name", envs.NAMES)
+@pytest.mark.parametrize("name", [n for n in envs.NAMES if not envs.make(n).continuous])
 def test_action_out_of_range(name):
     env = envs.make(name)
     _, state = env.reset(jax.random.key(0))

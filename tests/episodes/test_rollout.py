@@ -8,12 +8,13 @@ from scipy import stats
 
 import cameo_mcmc as cm
 from cameo_mcmc import envs
+from cameo_mcmc.episodes.gaussian_policy import default_policy
 from cameo_mcmc.episodes.rollout import action_uniforms
 
 
 def setup(name, seed=0, **kw):
     env = envs.make(name, **kw)
-    policy = cm.MLPPolicy.for_env(env)
+    policy = default_policy(env)
     return env, policy, policy.init(jax.random.key(seed))
 
 
@@ -22,7 +23,7 @@ def test_shapes_mask_and_flags(name):
     env, policy, theta = setup(name)
     tr = cm.rollout(env, policy, theta, jax.random.key(1), 16)
     E, T = 16, env.max_steps
-    assert tr.obs.shape == (E, T, env.obs_size) and tr.actions.shape == (E, T)
+    assert tr.obs.shape == (E, T, env.obs_size) and tr.actions.shape == (E, T, *policy.noise_shape)
     assert tr.rewards.dtype == jnp.float32 and tr.mask.dtype == jnp.bool_
     mask = np.asarray(tr.mask)
     lengths = np.asarray(tr.lengths)
@@ -34,7 +35,8 @@ def test_shapes_mask_and_flags(name):
     assert (term ^ trunc).all()
     assert (lengths[trunc] == T).all()
     assert (np.asarray(tr.rewards)[~mask] == 0).all() and (np.asarray(tr.log_probs)[~mask] == 0).all()
-    assert (np.asarray(tr.log_probs)[mask] <= 0).all()
+    if not env.continuous:  # probabilities (a continuous action's density may exceed 1)
+        assert (np.asarray(tr.log_probs)[mask] <= 0).all()
 
 
 @pytest.mark.parametrize("name", envs.NAMES)
@@ -52,7 +54,8 @@ def test_replay_through_env_and_policy(name):
         lp = policy.log_prob(theta, tr.obs[:, t], tr.actions[:, t])
         np.testing.assert_allclose(np.asarray(lp)[live], np.asarray(tr.log_probs[:, t])[live], atol=1e-5)
         _, states, r, _, _ = step(keys, states, tr.actions[:, t])
-        np.testing.assert_array_equal(np.asarray(r)[live], np.asarray(tr.rewards[:, t])[live])
+        # (to an ulp: the pendulum's cost is fused differently in the two programs)
+        np.testing.assert_allclose(np.asarray(r)[live], np.asarray(tr.rewards[:, t])[live], rtol=1e-6, atol=1e-6)
     final = np.asarray(jax.vmap(env.observe)(states))
     short = np.asarray(tr.lengths) == int(tr.lengths.max())
     np.testing.assert_allclose(final[short], np.asarray(tr.final_obs)[short], atol=1e-6)
@@ -70,7 +73,7 @@ def test_returns_discounted_over_valid_steps():
     np.testing.assert_array_equal(nxt[:, :-1], np.asarray(tr.obs)[:, 1:])
 
 
-@pytest.mark.parametrize("name", ["cartpole", "gridworld"])
+@pytest.mark.parametrize("name", ["cartpole", "gridworld", "mountaincar-continuous"])
 def test_early_exit_does_not_change_results(name):
     env, policy, theta = setup(name, seed=1)
     ref = cm.rollout(env, policy, theta, jax.random.key(7), 12, chunk_size=env.max_steps)
@@ -108,7 +111,7 @@ def test_bad_input():
         cm.rollout(env, policy, theta, jax.random.key(0), 0)
     with pytest.raises(ValueError, match="num_params=58"):
         cm.rollout(env, policy, theta[:-1], jax.random.key(0), 2)
-    with pytest.raises(ValueError, match="does not match env"):
+    with pytest.raises(ValueError, match="does not fit env"):
         cm.rollout(envs.make("acrobot"), policy, theta, jax.random.key(0), 2)
     with pytest.raises(ValueError, match="chunk_size"):
         cm.rollout(env, policy, theta, jax.random.key(0), 2, chunk_size=0)
