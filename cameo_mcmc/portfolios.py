@@ -119,6 +119,7 @@ def portfolio(idata, model=None, *, solved: bool = False, distinct: str | None =
         "temperature": float(hyper.get("temperature", float("nan"))),
         "run_seed": int(attrs_in.get("seed", -1)),
         "obs_size": int(model.policy.obs_size), "num_actions": int(model.policy.num_actions),
+        "action_size": int(getattr(model.policy, "action_size", 0)),
         "hidden": json.dumps(list(getattr(model.policy, "hidden", ()))),
         "policy": str(getattr(model.policy, "kind", "custom")), "policy_description": model.policy.describe(),
         "distinct": distinct, "min_distance": float(min_distance), "solved_only": int(bool(solved)),
@@ -157,8 +158,11 @@ class GymnasiumPolicy:
 
     ``obs`` is what gymnasium's env returns (a Box vector, or a Discrete cell index on the
     grids, converted to the observation the policy was sampled with). ``greedy=True`` plays
-    the most probable action; otherwise an action is drawn by inverse CDF of u ~ U(0, 1), one
-    ``numpy.random.default_rng(seed)`` draw per call, the rule our rollouts use.
+    the most probable action (on a continuous task the mean action, clipped to the box);
+    otherwise an action is drawn from u ~ U(0, 1) (one per action component), by the rule our
+    rollouts use (``policy.act``: the inverse CDF of the softmax, or clip(m + s Phi^-1(u))),
+    from ``numpy.random.default_rng(seed)``. A continuous action is a float32 array
+    ``[action_size]``, as gymnasium's Box spaces take it.
     """
 
     theta: np.ndarray
@@ -183,12 +187,18 @@ class GymnasiumPolicy:
         return np.asarray(obs, np.float32).reshape(-1)
 
     def probs(self, obs) -> np.ndarray:
-        """pi_theta(. | obs) in float32, as our JAX forward pass computes it."""
+        """pi_theta(. | obs) in float32, as our JAX forward pass computes it (discrete actions)."""
+        if self.model.env.continuous:
+            raise ValueError(f"{self.model.name} has continuous actions: a density, not probabilities")
         logits = np.asarray(self.model.policy.numpy_logits(self.theta, self.observation(obs)), np.float32)
         z = np.exp(logits - logits.max())
         return z / z.sum()
 
-    def __call__(self, obs) -> int:
+    def __call__(self, obs) -> int | np.ndarray:
+        if self.model.env.continuous:
+            policy = self.model.policy
+            u = None if self.greedy else self.rng.random(policy.action_size)
+            return policy.numpy_act(self.theta, self.observation(obs), u)
         p = self.probs(obs)
         if self.greedy:
             return int(np.argmax(p))

@@ -62,19 +62,62 @@ class PolicyBehaviour(NamedTuple):
     visits: np.ndarray  # [M, S] state-visitation distribution (cells, or obs histogram bins)
 
 
-def _visit_bins(env, obs: np.ndarray, mask: np.ndarray, bins: int = 8) -> np.ndarray:
-    """Visitation histogram of one policy's episodes: cells on grids, else a 2-D histogram of
-    the first and third observation components (cart position/pole angle; cos theta1, cos theta2)."""
+def state_plane(env, obs: np.ndarray | None = None):
+    """The two state coordinates that a visitation histogram and a trajectory figure use:
+    ``(project, ranges, names)``, ``project(obs [..., d]) -> (a, b)``. Cartpole: cart position x
+    pole angle; acrobot: cos theta1, cos theta2; pendulum: angle (0 upright) x angular
+    velocity; the mountain car: position x velocity; elsewhere the first two observation
+    components over the observation box (or over ``obs``'s range where it has none)."""
+    if env.name == "cartpole":
+        return (lambda o: (o[..., 0], o[..., 2])), ((-2.4, 2.4), (-0.21, 0.21)), ("cart position x", "pole angle (rad)")
+    if env.name == "acrobot":
+        return (lambda o: (o[..., 0], o[..., 2])), ((-1.0, 1.0), (-1.0, 1.0)), ("cos theta1", "cos theta2")
+    if env.name == "pendulum":
+        return ((lambda o: (np.arctan2(o[..., 1], o[..., 0]), o[..., 2])), ((-np.pi, np.pi), (-8.0, 8.0)),
+                ("angle (rad, 0 upright)", "angular velocity"))
+    if env.name == "mountaincar-continuous":
+        return (lambda o: (o[..., 0], o[..., 1])), ((-1.2, 0.6), (-0.07, 0.07)), ("position", "velocity")
+    j = 1 if env.obs_size > 1 else 0
+    low, high = tuple(getattr(env, "obs_low", ())), tuple(getattr(env, "obs_high", ()))
+    if low:
+        ranges = ((low[0], high[0]), (low[j], high[j]))
+    elif obs is not None and np.size(obs):
+        lo, hi = np.min(obs, axis=tuple(range(obs.ndim - 1))), np.max(obs, axis=tuple(range(obs.ndim - 1)))
+        ranges = tuple((float(lo[k]), float(hi[k]) + 1e-6) for k in (0, j))
+    else:
+        ranges = ((-1.0, 1.0), (-1.0, 1.0))
+    return (lambda o: (o[..., 0], o[..., j])), ranges, ("observation 0", f"observation {j}")
+
+
+def _visit_bins(env, obs: np.ndarray, mask: np.ndarray, bins: int = 8, plane=None) -> np.ndarray:
+    """Visitation histogram of one policy's episodes: cells on grids, else a 2-D histogram over
+    ``state_plane``."""
     if isinstance(env, GridWorld):
         cells = np.asarray(env.index_from_obs(jnp.asarray(obs)))[mask]
         h = np.bincount(cells, minlength=env.num_cells).astype(np.float64)
     else:
-        a, b = obs[..., 0][mask], obs[..., 2 % obs.shape[-1]][mask]
-        lim_a = 2.4 if env.name == "cartpole" else 1.0
-        lim_b = 0.21 if env.name == "cartpole" else 1.0
-        h, _, _ = np.histogram2d(a, b, bins=bins, range=[[-lim_a, lim_a], [-lim_b, lim_b]])
+        project, ranges, _ = plane or state_plane(env, obs)
+        a, b = project(obs[mask])
+        h, _, _ = np.histogram2d(a, b, bins=bins, range=[list(ranges[0]), list(ranges[1])])
         h = h.ravel()
     return h / max(h.sum(), 1.0)
+
+
+def failed_episodes(env, traj) -> np.ndarray:
+    """``[..., E]`` bool: the episode failed: fell into the cliff or the pit (grids), never reached
+    the goal (acrobot; tasks whose termination is the goal), ended away from upright (the
+    pendulum: more than 0.3 rad off at the end), else ended by the task (cartpole's pole fell,
+    a Brax hopper fell)."""
+    term = np.asarray(traj.terminated)
+    if isinstance(env, GridWorld):
+        final_cells = np.asarray(env.index_from_obs(traj.final_obs))
+        return term & np.isin(final_cells, env.hazards)
+    if env.name == "acrobot" or getattr(env, "goal_on_termination", False):
+        return ~term
+    if env.name == "pendulum":
+        final = np.asarray(traj.final_obs)
+        return np.abs(np.arctan2(final[..., 1], final[..., 0])) > 0.3
+    return term
 
 
 def evaluate_policies(model, thetas: np.ndarray, rng_key, num_episodes: int = 50) -> PolicyBehaviour:
@@ -87,16 +130,10 @@ def evaluate_policies(model, thetas: np.ndarray, rng_key, num_episodes: int = 50
     traj = batched_rollout(env, policy, num_episodes)(jnp.asarray(thetas), jax.random.split(rng_key, M))
     returns = np.asarray(traj.returns(1.0))
     lengths = np.asarray(traj.lengths)
-    term = np.asarray(traj.terminated)
-    if isinstance(env, GridWorld):
-        final_cells = np.asarray(env.index_from_obs(traj.final_obs))
-        failed = term & np.isin(final_cells, env.hazards)
-    elif env.name == "cartpole":
-        failed = term  # the pole fell or the cart left the track
-    else:
-        failed = ~term  # acrobot: never swung up
+    failed = failed_episodes(env, traj)
     obs, mask = np.asarray(traj.obs), np.asarray(traj.mask)
-    visits = np.stack([_visit_bins(env, obs[i], mask[i]) for i in range(M)])
+    plane = None if isinstance(env, GridWorld) else state_plane(env, obs[mask])  # one range for all policies
+    visits = np.stack([_visit_bins(env, obs[i], mask[i], plane=plane) for i in range(M)])
     return PolicyBehaviour(returns, lengths, failed, visits)
 
 
@@ -281,8 +318,9 @@ def continuous_behaviour(model, thetas: np.ndarray) -> list[str]:
     """One label per policy, of its mean action's episode from the task's standard start: the
     direction of its first move (``L``/``R`` for the car, ``+``/``-`` for the pendulum's angular
     velocity) and the number of reversals before the goal (the flag; the pendulum within 0.3 rad
-    of upright), e.g. ``L1``: back up once, then drive to the flag; ``stuck`` when the goal is
-    never reached. Empty for other tasks."""
+    of upright), counting only moves faster than a small threshold (a car whose velocity
+    chatters around 0 is standing), e.g. ``L1``: back up once, then drive to the flag; ``stuck``
+    when the goal is never reached. Empty for other tasks."""
     env = model.env
     start = _BEHAVIOUR_START.get(env.name)
     if start is None or len(thetas) == 0:
@@ -298,18 +336,18 @@ def continuous_behaviour(model, thetas: np.ndarray) -> list[str]:
     labels = []
     for o, m, n in zip(obs, mask, nxt):
         o, n = o[m], n[m]
-        if env.name == "mountaincar-continuous":
-            velocity, goal = n[:, 1], np.nonzero(n[:, 0] >= 0.45)[0]
+        if env.name == "mountaincar-continuous":  # a move: |velocity| over 1/14 of the top speed
+            velocity, goal, still = n[:, 1], np.nonzero(n[:, 0] >= 0.45)[0], 0.005
             signs = ("L", "R")
         else:
-            velocity = n[:, 2]
+            velocity, still = n[:, 2], 0.5
             goal = np.nonzero(np.abs(np.arctan2(n[:, 1], n[:, 0])) < 0.3)[0]
             signs = ("-", "+")
         if not len(goal):
             labels.append("stuck")
             continue
         v = velocity[: goal[0] + 1]
-        s = np.sign(v[np.abs(v) > 1e-6])
+        s = np.sign(v[np.abs(v) > still])
         if not len(s):
             labels.append("stuck")
             continue

@@ -24,7 +24,7 @@ from scipy.spatial.distance import jensenshannon  # noqa: E402
 from cameo_mcmc.envs.grids import GridWorld  # noqa: E402
 from cameo_mcmc.episodes.rollout import batched_rollout  # noqa: E402
 
-from .behaviour import select  # noqa: E402
+from .behaviour import select, state_plane  # noqa: E402
 
 COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 
@@ -68,41 +68,61 @@ def acrobot_points(obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def trajectories_figure(model, eps: list[np.ndarray], labels: list[str]):
-    """State-space paths of several policies overlaid: cartpole's cart position x pole angle,
-    acrobot's tip position (the goal line at height 1)."""
+    """State-space paths of several policies overlaid: acrobot's tip position (the goal line at
+    height 1), elsewhere the task's ``behaviour.state_plane`` (cartpole's cart position x pole
+    angle, the pendulum's angle x angular velocity, the mountain car's position x velocity)."""
     fig, ax = plt.subplots(figsize=(7, 4))
+    env = model.env
+    acrobot = env.name == "acrobot"
+    project, ranges, names = state_plane(env, np.concatenate(eps) if eps else None)
     for k, (o, lab) in enumerate(zip(eps, labels)):
         c = COLORS[k % len(COLORS)]
-        if model.name == "cartpole":
-            ax.plot(o[:, 0], np.degrees(o[:, 2]), color=c, lw=1, label=lab)
-            ax.plot(o[-1, 0], np.degrees(o[-1, 2]), "x", color=c)
-        else:
-            _, tip = acrobot_points(o)
-            ax.plot(tip[:, 0], tip[:, 1], color=c, lw=0.8, alpha=0.8, label=lab)
-            ax.plot(tip[-1, 0], tip[-1, 1], "x", color=c)
-    if model.name == "cartpole":
-        ax.set(xlabel="cart position x", ylabel="pole angle (degrees)", xlim=(-2.4, 2.4), ylim=(-12, 12))
-    else:
+        a, b = acrobot_points(o)[1].T if acrobot else project(o)
+        ax.plot(a, b, color=c, lw=0.8 if acrobot else 1, alpha=0.8 if acrobot else 1, label=lab)
+        ax.plot(a[-1], b[-1], "x", color=c)
+    if acrobot:
         ax.axhline(1.0, color="k", ls="--", lw=0.8)
         ax.set(xlabel="tip x", ylabel="tip height", xlim=(-2.1, 2.1), ylim=(-2.1, 2.1), aspect="equal")
+    else:
+        ax.set(xlabel=names[0], ylabel=names[1], xlim=ranges[0], ylim=ranges[1])
+        if env.name == "mountaincar-continuous":
+            ax.axvline(0.45, color="k", ls="--", lw=0.8)  # the flag
     ax.legend(fontsize=7, loc="best")
     ax.set_title("one episode of each distinct policy (x: where it ended)", fontsize=9)
     fig.tight_layout()
     return fig
 
 
+ANIMATED = ("cartpole", "acrobot", "pendulum", "mountaincar-continuous")  # the tasks animation_gif draws
+
+
 def animation_gif(model, ep_a: np.ndarray, ep_b: np.ndarray, labels: tuple[str, str],
-                  max_frames: int = 60, dpi: int = 72) -> bytes:
-    """Two policies side by side, one episode each, as an animated GIF (bytes)."""
+                  max_frames: int = 60, dpi: int = 72) -> bytes | None:
+    """Two policies side by side, one episode each, as an animated GIF (bytes); None for a task
+    it cannot draw (not in ``ANIMATED``)."""
     from PIL import Image
 
+    if model.env.name not in ANIMATED:
+        return None
+    kind = model.env.name
     n = max(len(ep_a), len(ep_b))
     steps = np.unique(np.linspace(0, n - 1, min(max_frames, n)).astype(int))
     fig, axes = plt.subplots(1, 2, figsize=(6, 2.8), dpi=dpi)
     artists = []
     for ax, lab in zip(axes, labels):
         ax.set_xticks([]), ax.set_yticks([])
-        if model.name == "cartpole":
+        if kind == "mountaincar-continuous":
+            xs = np.linspace(-1.2, 0.6, 100)
+            ax.plot(xs, 0.45 * np.sin(3 * xs) + 0.55, color="k", lw=1)
+            ax.plot([0.45, 0.45], [0.45 * np.sin(1.35) + 0.55, 0.45 * np.sin(1.35) + 0.75], color="tab:red")
+            ax.set(xlim=(-1.25, 0.65), ylim=(0, 1.1))
+            car, = ax.plot([], [], "s", color="tab:blue", ms=8)
+            artists.append((car,))
+        elif kind == "pendulum":
+            ax.set(xlim=(-1.2, 1.2), ylim=(-1.2, 1.2), aspect="equal")
+            rod, = ax.plot([], [], "o-", color="tab:orange", lw=3)
+            artists.append((rod,))
+        elif kind == "cartpole":
             ax.set(xlim=(-2.4, 2.4), ylim=(-0.4, 1.4), aspect="equal")
             ax.axhline(-0.1, color="k", lw=0.8)
             cart = plt.Rectangle((0, -0.1), 0.4, 0.2, color="0.3")
@@ -120,7 +140,12 @@ def animation_gif(model, ep_a: np.ndarray, ep_b: np.ndarray, labels: tuple[str, 
     for t in steps:
         for ep, art in zip((ep_a, ep_b), artists):
             o = ep[min(t, len(ep) - 1)]
-            if model.name == "cartpole":
+            if kind == "mountaincar-continuous":
+                x = float(o[0])
+                art[0].set_data([x], [0.45 * np.sin(3 * x) + 0.55])
+            elif kind == "pendulum":  # (cos th, sin th): th from upright, counterclockwise
+                art[0].set_data([0, -float(o[1])], [0, float(o[0])])
+            elif kind == "cartpole":
                 cart, pole = art
                 x, th = float(o[0]), float(o[2])
                 cart.set_x(x - 0.2)

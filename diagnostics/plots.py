@@ -168,6 +168,24 @@ def visitation_heatmap(env, visits: np.ndarray, n_policies: int, paths=None):
     return fig
 
 
+def plane_visitation_heatmap(env, visits: np.ndarray, n_policies: int):
+    """The same over a continuous state: the visitation of ``behaviour.state_plane``'s two
+    coordinates (8 x 8 bins), aggregated over the retained policies."""
+    from .behaviour import state_plane
+
+    _, ranges, names = state_plane(env)
+    bins = int(round(np.sqrt(visits.shape[1])))
+    freq = visits.mean(0).reshape(bins, bins).T  # rows: the second coordinate
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    im = ax.imshow(freq, cmap="Blues", origin="lower", aspect="auto",
+                   extent=(*ranges[0], *ranges[1]))
+    fig.colorbar(im, ax=ax, fraction=0.04)
+    ax.set(xlabel=names[0], ylabel=names[1])
+    ax.set_title(f"state-visitation frequency over {n_policies} retained policies", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
 def risk_scatter(profile: dict):
     """Each retained policy's mean return against its CVaR at 10 % and its path length."""
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.4))

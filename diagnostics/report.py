@@ -122,12 +122,20 @@ def behaviour_section(model, s: dict, seed: int = 0) -> str:
                  f"<code>cameo-mcmc export</code> selects them); one fresh episode of each.</p>")
     parts.append(_img(bv.trajectories_figure(model, eps, labels),
                       "State-space trajectories of the distinct policies"))
+    kinds = bh.continuous_behaviour(model, s["thetas"])
+    if kinds:
+        counts = pd.Series(kinds).value_counts()
+        parts.append("<p>Behaviours of the analysed policies' mean actions from the task's standard start (first "
+                     "move and reversals before the goal, <code>behaviour.continuous_behaviour</code>): "
+                     + ", ".join(f"<code>{html.escape(k)}</code> × {n}" for k, n in counts.items()) + ".</p>")
     if len(idx) < 2:
         parts.append("<p>Only one distinct behaviour: no pair to animate.</p>")
         return "".join(parts)
     a, b, d = bv.most_different_pair(visits, idx)
     gif = bv.animation_gif(model, eps[idx.index(a)], eps[idx.index(b)],
                            (labels[idx.index(a)], labels[idx.index(b)]))
+    if gif is None:
+        return "".join(parts)
     alt = f"The most different pair (JS distance of visitation {d:.2f}), one episode each"
     parts.append(f'<figure><img alt="{html.escape(alt)}" class="animation" '
                  f'src="data:image/gif;base64,{base64.b64encode(gif).decode("ascii")}">'
@@ -324,6 +332,9 @@ def _retained(idata, model, s: dict, num_episodes: int, seed: int) -> list[str]:
                      + _table(goal_paths_table(model.env, s["paths"])))
         parts.append(_figure(lambda: plots.visitation_heatmap(model.env, s["behaviour"].visits, s["retained"]),
                              "State-visitation frequency over retained policies (paper Fig. 5)"))
+    elif model.env.continuous:
+        parts.append(_figure(lambda: plots.plane_visitation_heatmap(model.env, s["behaviour"].visits, s["retained"]),
+                             "State-visitation frequency over retained policies, in the task's state plane"))
     prof = s["profile"]
     q = pd.DataFrame({k: prof[k] for k in ("mean", "q05", "median", "q95", "cvar10", "failure_prob", "path_length")})
     parts.append("<p>Risk profiles of the retained policies (quantiles over policies):</p>")
@@ -331,8 +342,7 @@ def _retained(idata, model, s: dict, num_episodes: int, seed: int) -> list[str]:
     parts.append(_figure(lambda: plots.risk_scatter(prof), "Risk profile of each retained policy"))
     parts.append(_figure(lambda: plots.cosine_heatmap(s["similarity"]),
                          "Cosine similarity between retained θ (paper Figs. 2 and 4)"))
-    if model.name in ("cartpole", "acrobot") or "paths" in s:
-        parts.append(behaviour_section(model, s, seed))
+    parts.append(behaviour_section(model, s, seed))
     return parts
 
 

@@ -84,6 +84,10 @@ class GaussianPolicy:
             raise ValueError(f"obs_low and obs_high must be {self.obs_size} finite bounds with high > low, got "
                              f"{self.obs_low} and {self.obs_high}")
         object.__setattr__(self, "_jit_mean", jax.jit(self.greedy))
+        centre = jnp.asarray([(lo + hi) / 2 for lo, hi in zip(self.obs_low, self.obs_high)] or [0.0] * self.obs_size)
+        probe = self._jit_mean(self.init(jax.random.key(0)), centre)
+        if not bool(jnp.all(jnp.isfinite(probe))):
+            raise ValueError(f"the mean network gives non-finite actions (NaN or inf) at its initial theta: {probe}")
         object.__setattr__(self, "_jit_act", jax.jit(lambda th, o, u: self.act(th, o, u)[0]))
 
     @classmethod
