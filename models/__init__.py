@@ -282,5 +282,6 @@ def get(name: str, *, preset: str = "default", prior: Any = None,
     return model
 
 
-__all__ = ["ALL_NAMES", "BRAX_PREFIX", "BRAX_THRESHOLDS", "CONTINUOUS", "brax_model", "GYMNAX_THRESHOLDS", "Model", "NAMES", "continuous_model", "PRESETS", "custom", "generic_sigma", "get",
-           "grid_optimal_return", "gymnax_model", "rebuild"]
+__all__ = ["ALL_NAMES", "BRAX_PREFIX", "BRAX_THRESHOLDS", "CONTINUOUS", "GYMNAX_THRESHOLDS", "Model", "NAMES",
+           "PRESETS", "brax_model", "continuous_model", "custom", "generic_sigma", "get", "grid_optimal_return",
+           "gymnax_model", "rebuild"]

@@ -11,6 +11,7 @@ import jax
 
 import cameo_mcmc as cm
 from cameo_mcmc import models
+from cameo_mcmc.episodes.gaussian_policy import default_policy
 from cameo_mcmc.study.reproduce import GROUPS, reproduce
 
 from .common import CLIError
@@ -22,12 +23,12 @@ def demo_command(args: argparse.Namespace) -> int:
 
     print(f"Random policies (theta ~ N(0, I)), {args.chains} x {args.episodes} episodes per env, "
           f"jax {jax.__version__} on {jax.devices()[0].platform}")
-    header = f"{'env':10} {'episodes':>8} {'mean return':>12} {'mean length':>12} {'env-steps/s':>12}"
+    header = f"{'env':22} {'episodes':>8} {'mean return':>12} {'mean length':>12} {'env-steps/s':>12}"
     print(header)
     print("-" * len(header))
     for name in cm.envs.NAMES:
         env = cm.envs.make(name)
-        policy = cm.MLPPolicy.for_env(env)
+        policy = default_policy(env)
         thetas = jax.vmap(policy.init)(jax.random.split(jax.random.key(args.seed), args.chains))
         run = jax.jit(jax.vmap(lambda th, k: cm.rollout(env, policy, th, k, args.episodes)))
         keys = jax.random.split(jax.random.key(args.seed + 1), args.chains)
@@ -36,7 +37,7 @@ def demo_command(args: argparse.Namespace) -> int:
         tr = jax.block_until_ready(run(thetas, keys))
         dt = time.perf_counter() - t0
         steps = int(tr.mask.sum())
-        print(f"{name:10} {args.chains * args.episodes:8d} {float(np.mean(tr.returns())):12.2f} "
+        print(f"{name:22} {args.chains * args.episodes:8d} {float(np.mean(tr.returns())):12.2f} "
               f"{steps / (args.chains * args.episodes):12.1f} {steps / dt:12.3g}")
     return 0
 

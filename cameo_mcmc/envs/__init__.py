@@ -67,7 +67,7 @@ def make(name: str, **kwargs: Any) -> Environment:
 
 
 __all__ = [
-    "Acrobot", "AcrobotState", "BRAX_PREFIX", "BraxEnv", "CartPole", "CartPoleState", "ContinuousMountainCar", "Environment", "GridState",
-    "GridWorld", "GymnasiumEnv", "GymnaxEnv", "MountainCarState", "NAMES", "Pendulum", "PendulumState", "cliff",
-    "brax_env", "gridworld", "gymnax_env", "make",
+    "Acrobot", "AcrobotState", "BRAX_PREFIX", "BraxEnv", "CartPole", "CartPoleState", "ContinuousMountainCar",
+    "Environment", "GridState", "GridWorld", "GymnasiumEnv", "GymnaxEnv", "MountainCarState", "NAMES", "Pendulum",
+    "PendulumState", "brax_env", "cliff", "gridworld", "gymnax_env", "make",
 ]

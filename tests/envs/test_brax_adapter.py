@@ -2,7 +2,6 @@
 replayed on the episodes ``rollout`` runs, and a model sampled inside the compiled program."""
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
