@@ -316,11 +316,12 @@ _BEHAVIOUR_START = {"mountaincar-continuous": (0.5,), "pendulum": (1.0, 0.5)}
 
 def continuous_behaviour(model, thetas: np.ndarray) -> list[str]:
     """One label per policy, of its mean action's episode from the task's standard start: the
-    direction of its first move (``L``/``R`` for the car, ``+``/``-`` for the pendulum's angular
-    velocity) and the number of reversals before the goal (the flag; the pendulum within 0.3 rad
-    of upright), counting only moves faster than a small threshold (a car whose velocity
-    chatters around 0 is standing), e.g. ``L1``: back up once, then drive to the flag; ``stuck``
-    when the goal is never reached. Empty for other tasks."""
+    direction of its first move (``L``/``R`` for the car's position, ``+``/``-`` for the
+    pendulum's angle) and the number of swings' reversals before the goal (the flag; the
+    pendulum within 0.3 rad of upright), with hysteresis (a reversal counts once the position
+    has come back 0.02, the angle 0.2 rad: a car that chatters in place is not swinging), e.g.
+    ``L1``: back up once, then drive to the flag; ``stuck`` when the goal is never reached.
+    Empty for other tasks."""
     env = model.env
     start = _BEHAVIOUR_START.get(env.name)
     if start is None or len(thetas) == 0:
@@ -331,26 +332,36 @@ def continuous_behaviour(model, thetas: np.ndarray) -> list[str]:
                                               action_uniforms=jnp.full((1, H, *policy.noise_shape), 0.5),
                                               reset_uniforms=jnp.asarray([start], jnp.float32))))
     traj = run(jnp.asarray(thetas))
-    obs, mask = np.asarray(traj.obs[:, 0]), np.asarray(traj.mask[:, 0])
+    mask = np.asarray(traj.mask[:, 0])
     nxt = np.asarray(traj.next_obs()[:, 0])
     labels = []
-    for o, m, n in zip(obs, mask, nxt):
-        o, n = o[m], n[m]
-        if env.name == "mountaincar-continuous":  # a move: |velocity| over 1/14 of the top speed
-            velocity, goal, still = n[:, 1], np.nonzero(n[:, 0] >= 0.45)[0], 0.005
-            signs = ("L", "R")
-        else:
-            velocity, still = n[:, 2], 0.5
-            goal = np.nonzero(np.abs(np.arctan2(n[:, 1], n[:, 0])) < 0.3)[0]
-            signs = ("-", "+")
+    for m, n in zip(mask, nxt):
+        n = n[m]
+        if env.name == "mountaincar-continuous":  # reversals of the position by more than 0.02
+            coord, goal, band, signs = n[:, 0], np.nonzero(n[:, 0] >= 0.45)[0], 0.02, ("L", "R")
+        else:  # of the (unwrapped) angle by more than 0.2 rad
+            angle = np.arctan2(n[:, 1], n[:, 0])
+            coord, band, signs = np.unwrap(angle), 0.2, ("-", "+")
+            goal = np.nonzero(np.abs(angle) < 0.3)[0]
         if not len(goal):
             labels.append("stuck")
             continue
-        v = velocity[: goal[0] + 1]
-        s = np.sign(v[np.abs(v) > still])
-        if not len(s):
-            labels.append("stuck")
-            continue
-        reversals = int(np.sum(s[1:] != s[:-1]))
-        labels.append(f"{signs[int(s[0] > 0)]}{reversals}")
+        first, reversals = _reversals(coord[: goal[0] + 1], band)
+        labels.append("stuck" if first == 0 else f"{signs[int(first > 0)]}{reversals}")
     return labels
+
+
+def _reversals(x: np.ndarray, band: float) -> tuple[int, int]:
+    """(direction of the first move, number of reversals) of ``x``, with hysteresis: a move
+    counts once ``x`` is ``band`` past its start or its last turning point."""
+    direction, extreme, reversals, first = 0, x[0], 0, 0
+    for v in x[1:]:
+        if direction == 0:
+            if abs(v - x[0]) > band:
+                direction = first = int(np.sign(v - x[0]))
+                extreme = v
+        elif (v - extreme) * direction > 0:
+            extreme = v  # still moving the same way
+        elif (extreme - v) * direction > band:
+            reversals, direction, extreme = reversals + 1, -direction, v
+    return first, reversals

@@ -96,3 +96,36 @@ def test_final_policies_solved_goal_rate_and_path_kind():
     assert df["goal_rate"].tolist() == [1.0, 0.0]
     assert df["greedy_moves"].tolist() == [6, -1] and df["greedy_path"].tolist() == ["safe", "no goal"]
     assert df.attrs["paths"][0] == (0, 1, 2, 3, 7, 11, 15)
+
+
+def test_swing_reversals_count_swings_not_chatter():
+    """A swing counts once it has come back ``band`` from its turning point: fails if chatter
+    around a point (a car standing still) or a slow drift counted as reversals."""
+    t = np.linspace(0, 3 * np.pi, 300)
+    swing = -0.3 * np.sin(t) - 0.5  # left, right, left, right: three reversals
+    assert bh._reversals(swing, 0.02) == (-1, 3)
+    chatter = -0.5 + 0.005 * np.sign(np.sin(40 * t))
+    assert bh._reversals(chatter, 0.02) == (0, 0)
+    assert bh._reversals(np.linspace(-0.5, 0.5, 50), 0.02) == (1, 0)
+
+
+def test_mountain_car_behaviours_of_hand_built_policies():
+    """Bang-bang on the velocity's sign swings up and reaches the flag (a label L/R k); the
+    opposite rule damps every swing and never does ("stuck")."""
+    import jax.numpy as jnp
+
+    import cameo_mcmc as cm
+    from cameo_mcmc import models
+
+    model = models.get("mountaincar-continuous")
+
+    def make(gain):
+        net = cm.NetworkPolicy(lambda p, o: p["g"] * jnp.tanh(100.0 * o[1:2]), {"g": jnp.ones(1)}, 2, 1)
+        return cm.GaussianPolicy.for_env(model.env, network=net), np.array([gain], np.float32)
+
+    pump, theta = make(3.0)
+    damp, theta_damp = make(-3.0)
+    (label,) = bh.continuous_behaviour(type(model)(**{**model.__dict__, "policy": pump}), theta[None])
+    assert label[0] in "LR" and label != "stuck"
+    (label,) = bh.continuous_behaviour(type(model)(**{**model.__dict__, "policy": damp}), theta_damp[None])
+    assert label == "stuck"
