@@ -12,7 +12,8 @@ what the ES optimise): mean return, solved (the model's threshold: 90 MountainCa
 -200 Pendulum), and the distinct behaviours of the final mean-action policies
 (``diagnostics.behaviour.continuous_behaviour``). The default kernel runs K steps; exact PM and
 MCwM run until they have spent its env steps; each ES (``benchmarks/peers.py``: candidates play
-their mean action) runs at one chain's share. ``--set name=value`` replaces a default of the
+their mean action) runs at one chain's share; an ES run reached the goal when an episode of one
+of its candidates did. ``--set name=value`` replaces a default of the
 model (how the defaults were chosen, on other seeds: docs/continuous.md).
 """
 
@@ -79,8 +80,9 @@ def peers(model, seed: int, budget: int, names) -> dict:
     for name in names:
         r = run(model, name, seed, budget, model.defaults["num_episodes"], 5, model.policy.mean_network.init_scale)
         s = score(model, r["theta"][None], seed)
-        out[name] = dict(reached=np.array([np.nan]), first=np.array([r["first"] or np.nan], float), env=r["env"],
-                         wall=r["wall"], **s)
+        goal = getattr(model.env, "goal_on_termination", False)
+        out[name] = dict(reached=np.array([float(r["first_goal"] is not None) if goal else np.nan]),
+                         first=np.array([r["first_goal"] or np.nan], float), env=r["env"], wall=r["wall"], **s)
     return out
 
 
@@ -129,9 +131,9 @@ def main(argv=None) -> dict:
             print(f"{method:>8} {seed:>5} {r['env']:>11,} {reached:>8} {first:>11} "
                   f"{int(r['solved'].sum())}/{len(r['solved']):<4} {np.mean(r['final']):>10.1f} "
                   f"{np.mean(r['mean_final']):>12.1f} {' '.join(r['behaviours']):>24} {r['wall']:>5.0f}", flush=True)
-    print("\nover all seeds: runs in which some chain reached the goal; chains (ES: runs) whose final mean-action "
-          "policy solves it (90 % Wilson); median over seeds of the env steps to a run's first goal (ES: the first "
-          "solve of their mean, checked every 5 generations); final returns (stochastic, mean action): the mean "
+    print("\nover all seeds: runs in which some chain (ES: some candidate) reached the goal; chains (ES: runs) whose "
+          "final mean-action policy solves it (90 % Wilson); median over the runs that reached it of the env steps to "
+          "a run's first goal (a chain's own env steps; an ES run's); final returns (stochastic, mean action): the mean "
           "over seeds of each seed's mean (90 % Student t over seeds); distinct behaviours of the final policies")
     for method, rs in allrows.items():
         solved = np.concatenate([r["solved"] for r in rs])

@@ -67,6 +67,8 @@ def run(model, name: str, seed: int, budget: int, episodes: int, check_every: in
     else:
         state = es.init(key, jnp.zeros(D), params)
 
+    goal = getattr(model.env, "goal_on_termination", False)  # a candidate's episode ended at the goal
+
     @jax.jit
     def generation(state, k):
         k_ask, k_eval, k_tell = jax.random.split(k, 3)
@@ -74,7 +76,7 @@ def run(model, name: str, seed: int, budget: int, episodes: int, check_every: in
         traj = score(pop, jax.random.split(k_eval, popsize))
         ret = traj.returns(1.0).mean(-1)
         state, _ = es.tell(k_tell, pop, -ret, state, params)
-        return state, jnp.sum(traj.lengths)
+        return state, jnp.sum(traj.lengths), jnp.any(traj.terminated) & goal
 
     def mean_policy(state):
         return es.get_mean(state) if name != "SimpleGA" else state.population[jnp.argmin(state.fitness)]
@@ -83,16 +85,18 @@ def run(model, name: str, seed: int, budget: int, episodes: int, check_every: in
         ret = check(mean_policy(state)[None], k[None]).returns(1.0)[0]
         return bool(model.solved(ret)), float(ret.mean())
 
-    gen, first = 0, None
+    gen, first, first_goal = 0, None, None
     t0 = time.perf_counter()
     while spent < budget:
-        state, steps = generation(state, jax.random.fold_in(key, 2 + gen))
+        state, steps, reached = generation(state, jax.random.fold_in(key, 2 + gen))
         spent += int(steps)
         gen += 1
+        if first_goal is None and bool(reached):
+            first_goal = spent
         if first is None and gen % check_every == 0 and solved(state, jax.random.fold_in(key, 10**6 + gen))[0]:
             first = spent
     ok, final = solved(state, jax.random.fold_in(key, 10**7))
-    out = dict(gens=gen, env=spent, solved=ok, ret=final, first=first, wall=time.perf_counter() - t0,
+    out = dict(gens=gen, env=spent, solved=ok, ret=final, first=first, first_goal=first_goal, wall=time.perf_counter() - t0,
                theta=np.asarray(mean_policy(state)))
     if model.env.continuous:  # the same final theta as the stochastic policy the sampler samples
         stochastic = batched_rollout(model.env, model.policy, 100)

@@ -157,11 +157,12 @@ def gymnax_model(name: str, *, solved_threshold: float | None = None, prior: Any
 
 # Continuous control (docs/continuous.md: how each default was measured). The policy: the paper's
 # 1 x 8 MLP as the mean of a clipped Gaussian over the action box, observations scaled to [-1, 1],
-# std 0.2 of the box's half-width, fixed (episodes.gaussian_policy).
+# std 0.2 of the box's half-width, fixed (episodes.gaussian_policy); theta_0 ~ N(0, init_scale^2 I)
+# (default: sigma, the random walk's scale).
 _CONTINUOUS = {
-    "pendulum": dict(threshold=-200.0, prior="normal:1",
-                     defaults=dict(kernel="pm", utility="exp-mean", num_episodes=5, temperature=2.0,
-                                   correlation=0.9, sigma=0.3, num_steps=3000, gamma=1.0, mu=0.5)),
+    "pendulum": dict(threshold=-200.0, prior="normal:1", init_scale=0.3,
+                     defaults=dict(kernel="pm", utility="exp-mean", num_episodes=5, temperature=50.0,
+                                   correlation=0.9, sigma=0.1, num_steps=12000, gamma=1.0, mu=0.5)),
     "mountaincar-continuous": dict(threshold=90.0, prior="normal:1",
                                    defaults=dict(kernel="cameo", num_episodes=5, temperature=1.0, sigma=0.3,
                                                  num_steps=3000, gamma=1.0, mu=1.0, refresh_current=False,
@@ -186,7 +187,7 @@ def continuous_model(name: str, *, preset: str = "default", prior: Any = None, h
     env = envs.make(name, **kwargs)
     prior = spec["prior"] if prior is None else prior
     defaults = dict(spec["defaults"])
-    policy = default_policy(env, tuple(hidden), defaults["sigma"], **policy_options)
+    policy = default_policy(env, tuple(hidden), spec.get("init_scale", defaults["sigma"]), **policy_options)
     options = dict(kwargs, **policy_options, preset=preset)
     if tuple(hidden) != (8,):
         options["hidden"] = [int(h) for h in hidden]
