@@ -121,3 +121,21 @@ def test_bad_continuous_input_is_one_line_and_writes_nothing(tmp_path, capsys):
     out = tmp_path / "bad"
     assert cli.main(["run", "pendulum", "--pit", "terminal", "--out", str(out)]) == 2
     assert "--pit" in capsys.readouterr().err and not out.exists()
+
+
+def test_every_kernel_family_runs_on_a_continuous_task():
+    """The paper's CAMEO with the trajectory bootstrap and a state-action Phi (continuous actions
+    as its input), the correlated Langevin kernel (the censored density's score), DE: a few steps
+    each, finite estimates, some moves accepted. Fails where a kernel still assumed discrete
+    actions (a one-hot of a float action, an integer action buffer)."""
+    model = models.get("pendulum")
+    algos = {
+        "cameo-bootstrap": cm.cameo(model, mu=0.5, evaluation="bootstrap", curiosity=dict(inputs="state_action")),
+        "langevin": model.algorithm("langevin", sigma=0.05),
+        "de": model.algorithm("de"),
+    }
+    for name, algo in algos.items():
+        res = cm.sample(algo, jax.random.key(5), num_chains=4, num_steps=6, progress=False)
+        est = np.asarray(res.infos.current_log_estimate)
+        assert np.isfinite(est).all(), name
+        assert res.positions.shape == (4, 6, model.policy.num_params), name

@@ -41,10 +41,15 @@ def test_paths_figure_and_gif_draw():
     assert len([ax for ax in fig.axes if ax.get_visible()]) >= 2
     plt.close(fig)
 
-    class Model:  # the GIF reads only the model's name
-        name = "cartpole"
+    class Model:  # the GIF reads only the env's name
+        def __init__(self, name):
+            self.env = type("Env", (), {"name": name})()
 
     ep = np.stack([np.linspace(-1, 1, 12), np.zeros(12), np.linspace(-0.1, 0.1, 12), np.zeros(12)], -1)
-    gif = bv.animation_gif(Model(), ep, ep[::-1], ("a", "b"), max_frames=6)
-    im = Image.open(io.BytesIO(gif))
-    assert im.format == "GIF" and getattr(im, "n_frames", 1) > 1
+    car = np.stack([np.linspace(-0.5, 0.5, 12), np.zeros(12)], -1)
+    swing = np.stack([np.cos(np.linspace(3, 0, 12)), np.sin(np.linspace(3, 0, 12)), np.zeros(12)], -1)
+    for name, e in (("cartpole", ep), ("mountaincar-continuous", car), ("pendulum", swing)):
+        gif = bv.animation_gif(Model(name), e, e[::-1], ("a", "b"), max_frames=6)
+        im = Image.open(io.BytesIO(gif))
+        assert im.format == "GIF" and getattr(im, "n_frames", 1) > 1
+    assert bv.animation_gif(Model("brax:ant"), ep, ep, ("a", "b")) is None  # nothing it can draw

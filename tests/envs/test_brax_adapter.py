@@ -59,3 +59,16 @@ def test_bad_brax_names_are_one_line_errors():
         cm.envs.make("brax:nope")
     with pytest.raises(ValueError, match="no known solved threshold"):
         models.get("brax:reacher")
+
+
+@pytest.mark.slow  # about 1-2 min on this CPU: each of the report's evaluations compiles Brax's step again
+def test_a_brax_task_runs_from_the_command_line_with_a_report(tmp_path, capsys):
+    from cameo_mcmc import cli
+
+    out = tmp_path / "run"
+    rc = cli.main(["run", f"brax:{NAME}", "--env-param", f"backend={BACKEND}", "--env-param", "max_steps=60",
+                   "--chains", "2", "--steps", "4", "--num-episodes", "2", "--no-compare", "--out", str(out)])
+    printed = capsys.readouterr()
+    assert rc == 0, printed.err
+    assert (out / "samples.nc").exists() and (out / "report.html").exists()
+    assert "mean_action_return" in printed.out
