@@ -47,7 +47,7 @@ _HALF_LOG_2PI = 0.5 * math.log(2 * math.pi)
 _U_EPS = 2.0**-24  # u is kept in [eps, 1 - eps]: z finite
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True)
 class GaussianPolicy:
     """pi_theta(a | s): the clipped Gaussian of the module docstring. ``mean_network`` maps
     ``obs [obs_size]`` to ``[action_size]`` outputs (``logits``)."""
@@ -61,8 +61,10 @@ class GaussianPolicy:
     obs_high: tuple = ()
     deterministic: bool = False  # play the mean action (scoring, the ES peers); not for the sampler
     num_actions = 0  # no discrete actions
-    _jit_mean: Any = field(init=False, repr=False)
-    _jit_act: Any = field(init=False, repr=False)
+    # equal policies hash alike (compiled rollouts are cached on the policy): these are not compared
+    _jit_mean: Any = field(init=False, repr=False, compare=False)
+    _jit_act: Any = field(init=False, repr=False, compare=False)
+    _mean_action: Any = field(init=False, repr=False, compare=False, default=None)
 
     def __post_init__(self):
         low, high = (tuple(float(x) for x in b) for b in (self.action_low, self.action_high))
@@ -193,8 +195,13 @@ class GaussianPolicy:
         return action, self.log_prob(theta, obs, action)
 
     def mean_action(self) -> "GaussianPolicy":
-        """This policy playing its mean action (same theta; module docstring)."""
-        return dataclasses.replace(self, deterministic=True)
+        """This policy playing its mean action (same theta; module docstring), one object per
+        policy (what keeps its compiled rollouts cached)."""
+        if self.deterministic:
+            return self
+        if self._mean_action is None:
+            object.__setattr__(self, "_mean_action", dataclasses.replace(self, deterministic=True))
+        return self._mean_action
 
     def sample(self, key: Array, theta: Array, obs: Array) -> Array:
         u = jax.random.uniform(key, (*jnp.shape(obs)[:-1], self.action_size))
