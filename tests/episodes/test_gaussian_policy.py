@@ -152,3 +152,51 @@ def test_bad_policies_are_one_line_errors():
     pend = cm.GaussianPolicy.for_env(cm.envs.make("pendulum"))
     with pytest.raises(ValueError, match="does not fit"):
         cm.rollout(env, pend, pend.init(jax.random.key(0)), jax.random.key(1), 2)
+
+
+class _PointMass(cm.envs.Environment):
+    """A 2-D point pushed by a 2-component action in [-1, 1]^2, 30 steps: a task with more than
+    one action component (the rollout's uniforms are then [step, episode, component])."""
+
+    name = "point-mass"
+    obs_size, num_actions, max_steps = 2, 0, 30
+    action_low, action_high = (-1.0, -1.0), (1.0, 1.0)
+    obs_low, obs_high = (-5.0, -5.0), (5.0, 5.0)
+
+    def __hash__(self):
+        return 7
+
+    def __eq__(self, other):
+        return isinstance(other, _PointMass)
+
+    def reset(self, key):
+        x = jax.random.uniform(key, (2,), minval=-1.0, maxval=1.0)
+        return x, (x, jnp.zeros((), jnp.int32))
+
+    def observe(self, state):
+        return state[0]
+
+    def step(self, key, state, action):
+        x = jnp.clip(state[0] + 0.1 * jnp.clip(action, -1, 1), -5, 5)
+        t = state[1] + 1
+        return x, (x, t), -jnp.sum(x**2), jnp.sum(x**2) < 0.01, self._truncated(t)
+
+
+def test_two_action_components_draw_their_own_uniforms_whatever_the_chunking():
+    """Fails if the uniforms of a multi-component action were laid out differently by the lazy
+    per-chunk rows and by ``action_uniforms`` (the correlated kernel's path), or shared between
+    components."""
+    env = _PointMass()
+    policy = cm.GaussianPolicy.for_env(env, std=0.5)
+    theta = policy.init(jax.random.key(0))
+    key = jax.random.key(1)
+    ref = cm.rollout(env, policy, theta, key, 3)
+    assert ref.actions.shape == (3, 30, 2)
+    for chunk in (1, 7, 30):
+        got = cm.rollout(env, policy, theta, key, 3, chunk_size=chunk)
+        np.testing.assert_array_equal(np.asarray(got.actions), np.asarray(ref.actions))
+    u = action_uniforms(env, key, 3, noise_shape=policy.noise_shape)
+    given = cm.rollout(env, policy, theta, key, 3, action_uniforms=u)
+    np.testing.assert_array_equal(np.asarray(given.actions), np.asarray(ref.actions))
+    a = np.asarray(ref.actions)[np.asarray(ref.mask)]
+    assert np.abs(np.corrcoef(a[:, 0] - a[:, 0].mean(), a[:, 1] - a[:, 1].mean())[0, 1]) < 0.5
