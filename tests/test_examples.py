@@ -3,8 +3,12 @@
 import importlib.util
 from pathlib import Path
 
+import jax
 import numpy as np
 import pytest
+
+import cameo_mcmc as cm
+from cameo_mcmc import models
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -87,3 +91,20 @@ def test_sparse_gymnax_counts_goals_and_budgets(capsys):
         assert np.all(np.isnan(r["first"]) == ~r["reached"])
     out = capsys.readouterr().out
     assert "over all seeds" in out and "cameo: reached" in out
+
+
+def test_readme_continuous_control_script():
+    """The README's continuous-control script, as written there: the mountain car's default model
+    sampled, and a Gaussian policy over gymnax's Pendulum. Fails if the README drifted from the
+    API or the default kernel stopped moving."""
+    pytest.importorskip("gymnax")
+    import re
+
+    readme = (EXAMPLES.parent / "README.md").read_text()
+    block = re.search(r"Continuous control:.*?```python\n(.*?)```", readme, re.S).group(1)
+    ns = {"jax": jax, "cm": cm, "models": models}
+    exec(compile(block, "README.md", "exec"), ns)
+    result, policy = ns["result"], ns["policy"]
+    assert result.positions.shape[:2] == (4, 3000)
+    assert np.asarray(result.infos.is_accepted).mean() > 0.02
+    assert isinstance(policy, cm.GaussianPolicy) and policy.mean_network.hidden == (16,)
