@@ -104,15 +104,11 @@ def _action_space(space: Any) -> tuple[int, tuple, tuple, tuple]:
             raise ValueError(f"a discrete action space needs >= 2 actions, got {_describe(space)}")
         return int(n), (), (), ()
     shape = tuple(int(d) for d in getattr(space, "shape", ()) or ())
-    try:
-        low = np.broadcast_to(np.asarray(space.low, np.float64), shape or (1,)).ravel()
-        high = np.broadcast_to(np.asarray(space.high, np.float64), shape or (1,)).ravel()
-    except (AttributeError, ValueError, TypeError):
-        raise ValueError(f"the action space must be discrete (n) or a box (low, high), got {_describe(space)}") from None
-    if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(high > low)):
-        raise ValueError(f"a box action space needs finite bounds with high > low (the policy's actions are "
-                         f"clipped to them), got {_describe(space)}")
-    return 0, tuple(map(float, low)), tuple(map(float, high)), shape
+    low, high = _bounds(space, shape or (1,))
+    if not low:
+        raise ValueError(f"the action space must be discrete (n) or a box with finite bounds, high > low (the "
+                         f"policy's actions are clipped to them), got {_describe(space)}")
+    return 0, low, high, shape
 
 
 def _bounds(space: Any, shape: tuple) -> tuple[tuple, tuple]:
