@@ -24,6 +24,7 @@ from jax.scipy.special import ndtr
 
 from ..envs.base import Array, Environment
 from .policy import MLPPolicy
+from .pool import pool_rollout
 from .rollout import Trajectories, rollout
 
 
@@ -105,6 +106,7 @@ class UtilityEstimator(NamedTuple):
     gamma: float
     utility: str = "mean-exp"
     common_resets: bool = False  # the correlated kernel's noise drives the resets too
+    num_slots: int | None = None  # the estimate's episodes from a slot pool of this size (episodes.pool)
 
     def estimate(self, rng_key: Array, theta: Array, action_uniforms: Array | None = None,
                  reset_uniforms: Array | None = None) -> tuple[Array, Trajectories]:
@@ -123,10 +125,22 @@ class UtilityEstimator(NamedTuple):
         traj = rollout(self.env, self.policy, theta, rng_key, self.num_episodes)
         return traj.returns(self.gamma) / self.temperature, summarize(traj, self.gamma)
 
+    def summary_estimate(self, rng_key: Array, theta: Array, action_uniforms: Array | None = None,
+                         reset_uniforms: Array | None = None) -> tuple[Array, EpisodeSummary]:
+        """The log-estimate and its episodes' summary, from ``rollout`` or, with ``num_slots``,
+        from the slot pool (``episodes.pool``: the same episodes, every chain's in one pool
+        under vmap; no trajectories are kept)."""
+        if self.num_slots is None:
+            log_u, traj = self.estimate(rng_key, theta, action_uniforms, reset_uniforms)
+        else:
+            traj = pool_rollout(self.env, self.policy, theta, rng_key, self.num_episodes, num_slots=self.num_slots,
+                                action_uniforms=action_uniforms, reset_uniforms=reset_uniforms)
+            log_u = log_utility(traj.returns(self.gamma), self.temperature, self.utility)
+        return log_u, summarize(traj, self.gamma)
+
     def __call__(self, rng_key: Array, theta: Array) -> tuple[Array, EpisodeSummary]:
         """``log_estimate_fn`` for ``pseudo_marginal(..., has_aux=True)``."""
-        log_u, traj = self.estimate(rng_key, theta)
-        return log_u, summarize(traj, self.gamma)
+        return self.summary_estimate(rng_key, theta)
 
     def with_gradient(self, rng_key: Array, theta: Array, action_uniforms: Array | None = None,
                       reset_uniforms: Array | None = None) -> tuple[Array, Array, EpisodeSummary]:
@@ -169,5 +183,4 @@ class UtilityEstimator(NamedTuple):
         resets too with ``common_resets``, else they draw from ``rng_key`` as the env steps do,
         fresh each step (cartpole's and acrobot's steps, and the grids' resets and steps, are
         deterministic: with ``common_resets`` the noise is all the estimator's randomness)."""
-        log_u, traj = self.estimate(rng_key, theta, *self.uniforms(noise))
-        return log_u, summarize(traj, self.gamma)
+        return self.summary_estimate(rng_key, theta, *self.uniforms(noise))

@@ -130,6 +130,14 @@ def rollout(
             raise ValueError("active is not supported for host-side (gymnasium) environments")
         return _host_rollout(env, policy, theta, key, int(num_episodes))
     active = jnp.asarray(active, bool).reshape(())
+    action_uniforms, reset_uniforms = check_uniforms(env, policy, num_episodes, action_uniforms, reset_uniforms)
+    return _jax_rollout(env, policy, theta, key, active, action_uniforms, reset_uniforms, int(num_episodes),
+                        min(chunk_size, env.max_steps))
+
+
+def check_uniforms(env: Environment, policy: MLPPolicy, num_episodes: int, action_uniforms: Array | None,
+                   reset_uniforms: Array | None) -> tuple[Array | None, Array | None]:
+    """Given action / reset uniforms checked for shape, as float32 (None stays None)."""
     if action_uniforms is not None:
         want = (num_episodes, env.max_steps, *policy.noise_shape)
         if np.shape(action_uniforms) != want:
@@ -143,8 +151,7 @@ def rollout(
             raise ValueError(f"reset_uniforms must have shape [num_episodes, env.reset_uniforms] = "
                              f"{(num_episodes, env.reset_uniforms)}, got {np.shape(reset_uniforms)}")
         reset_uniforms = jnp.asarray(reset_uniforms, jnp.float32)
-    return _jax_rollout(env, policy, theta, key, active, action_uniforms, reset_uniforms, int(num_episodes),
-                        min(chunk_size, env.max_steps))
+    return action_uniforms, reset_uniforms
 
 
 EVALUATION_BLOCK = 4  # policies per call of ``batched_rollout``'s compiled program

@@ -12,13 +12,14 @@ from __future__ import annotations
 from typing import Any
 
 from ..episodes.estimators import UTILITIES, UtilityEstimator
+from ..episodes.pool import check_num_slots
 from .base import ModelAlgorithm, prior_name, with_model
 from .hyperparameters import choice, common_resets, resolve
 from .priors import as_log_prior
 from .pseudo_marginal import as_top_level_api as pseudo_marginal
 
 MCWM_HYPERPARAMETERS = ("sigma", "temperature", "num_episodes", "gamma", "refresh_current", "prior",
-                        "correlation", "utility", "common_resets")
+                        "correlation", "utility", "common_resets", "num_slots")
 
 
 def mcwm(model, **hyper: Any) -> ModelAlgorithm:
@@ -34,7 +35,10 @@ def mcwm(model, **hyper: Any) -> ModelAlgorithm:
     ``common_resets`` (with ``correlation``): the episodes' resets are driven by the noise too,
     so on cartpole and acrobot the estimate is a function of theta and the noise alone.
     ``utility``: ``"mean-exp"`` (the paper's U_N, default) or ``"exp-mean"`` (exp of the mean
-    return over T: another target, ``episodes.estimators``).
+    return over T: another target, ``episodes.estimators``). ``num_slots`` (an integer) runs
+    the episodes in a slot pool of that many slots shared by all chains (``episodes.pool``):
+    the same episodes, the same target and estimator, only the engine changes (default None:
+    the lock-step ``rollout``).
     """
     hyper.setdefault("refresh_current", True)
     h = resolve(model, hyper, MCWM_HYPERPARAMETERS, "mcwm")
@@ -47,8 +51,10 @@ def mcwm(model, **hyper: Any) -> ModelAlgorithm:
             h.pop("common_resets", None)
     rho = h.get("correlation")
     h["common_resets"] = common_resets(h.get("common_resets", False), rho)
+    if h.get("num_slots") is not None:
+        h["num_slots"] = check_num_slots(h["num_slots"])
     estimator = UtilityEstimator(model.env, model.policy, h["num_episodes"], h["temperature"], h["gamma"],
-                                 h["utility"], h["common_resets"])
+                                 h["utility"], h["common_resets"], h.get("num_slots"))
     if rho is not None and h["refresh_current"]:
         raise ValueError("correlation is for the exact kernel (pm, refresh_current=False), not MCwM")
     algorithm = pseudo_marginal(
