@@ -24,7 +24,7 @@ keep using ``rollout``.
 
 ``pool_rollout`` is vmappable over (theta, key) like ``rollout``: under ``vmap`` over chains a
 ``custom_vmap`` rule sends every chain's episodes into one pool, so an estimator that calls it
-per chain pools the episodes of all chains of a step (docs/design.md §13).
+per chain pools the episodes of all chains of a step (docs/design.md, "The episode engine").
 """
 
 from __future__ import annotations
