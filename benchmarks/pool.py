@@ -10,8 +10,11 @@ count, on the same keys: the episodes are checked equal, and printed are the uti
 (valid env steps / slot-steps computed: the lock-step batch computes every episode's slot up to
 the chunk where the longest ends) and the median wall time of 5 evaluations (other keys, after
 a compiling one), both engines side by side in one run. ``--mh``: the exact pseudo-marginal chain
-(``mcwm(refresh_current=False)``) for ``--steps`` steps on each engine (``num_slots``), the
-second of two runs timed, and the share of chain-steps whose draws are equal.
+(``mcwm(refresh_current=False)``) for ``--steps`` steps on three engines: lock-step, the pool
+inside each step (``num_slots``) and the asynchronous chains (``sample_async``), the second of
+two runs timed, and the share of chain-steps whose draws agree with the lock-step run's (the
+same MH decision, the position within 1e-5 relative: the proposal's rounding can differ in
+its last bit).
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ import cameo_mcmc as cm
 from cameo_mcmc import models
 from cameo_mcmc.episodes.pool import pool_rollout_batch
 from cameo_mcmc.episodes.rollout import default_chunk_size, rollout
+from cameo_mcmc.sampling.asynchronous import sample_async
 
 
 def policies(model, chains: int, seed: int) -> jnp.ndarray:
@@ -50,16 +54,24 @@ def timed(fn, *args, repeats=5):
 def mh(name: str, chains: int, slots: int, steps: int) -> None:
     model = models.get(name)
     out = {}
-    for s in (None, slots):
-        algo = cm.mcwm(model, refresh_current=False, num_slots=s)
+    for engine in ("lock-step", "pool", "async"):
+        algo = cm.mcwm(model, refresh_current=False, num_slots=slots if engine == "pool" else None)
         for _ in range(2):  # the first run compiles
             t0 = time.perf_counter()
-            r = cm.sample(algo, jax.random.key(3), num_chains=chains, num_steps=steps, progress=False)
+            if engine == "async":
+                r = sample_async(algo, jax.random.key(3), num_chains=chains, num_steps=steps, num_slots=slots)
+            else:
+                r = cm.sample(algo, jax.random.key(3), num_chains=chains, num_steps=steps, progress=False)
             jax.block_until_ready(r.positions)
-        out[s] = (np.asarray(r.positions), time.perf_counter() - t0)
-    equal = np.mean(np.all(out[None][0] == out[slots][0], axis=-1))
-    print(f"{name:>10} {chains:>6} MH steps/s: lock-step {steps / out[None][1]:8.1f}, pool {slots}: "
-          f"{steps / out[slots][1]:8.1f} ({out[None][1] / out[slots][1]:.2f}x); chain-steps equal {equal:.4f}", flush=True)
+        out[engine] = (np.asarray(r.positions), np.asarray(r.infos.is_accepted), time.perf_counter() - t0, r.metadata)
+    base = out["lock-step"]
+    line = f"{name:>10} {chains:>6} MH steps/s: lock-step {steps / base[2]:8.1f}"
+    for engine in ("pool", "async"):
+        pos, acc, wall, meta = out[engine]
+        agree = np.mean((acc == base[1]) & np.all(np.abs(pos - base[0]) <= 1e-5 * (1 + np.abs(base[0])), axis=-1))
+        line += f", {engine} {slots}: {steps / wall:8.1f} ({base[2] / wall:.2f}x, agree {agree:.4f})"
+    meta = out["async"][3]
+    print(line + f"; async utilization {meta['valid_steps'] / meta['slot_steps']:.2f}", flush=True)
 
 
 def main(argv=None):

@@ -22,6 +22,7 @@ from .kernels.langevin import langevin
 from .kernels.mcwm import mcwm
 from .kernels.priors import box_log_prior
 from .kernels.pseudo_marginal import as_top_level_api as pseudo_marginal
+from .sampling.asynchronous import sample_async
 from .sampling.budget import sample_budget
 from .sampling.driver import sample
 from .sampling.result import SampleResult
@@ -49,6 +50,6 @@ __all__ = [
     "PopulationAlgorithm", "NetworkPolicy", "Policy", "SampleResult", "Trajectories",
     "UtilityEstimator", "box_log_prior", "cameo", "differential_evolution", "diagnostics", "envs", "langevin",
     "load_policy", "load_portfolio", "log_mean_exp_utility", "mcwm", "models", "portfolio", "pseudo_marginal",
-    "pseudo_marginal_langevin", "rollout", "sample",
+    "pseudo_marginal_langevin", "rollout", "sample", "sample_async",
     "sample_budget", "save_portfolio", "study", "tempering", "__version__",
 ]

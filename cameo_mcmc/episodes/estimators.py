@@ -24,7 +24,7 @@ from jax.scipy.special import ndtr
 
 from ..envs.base import Array, Environment
 from .policy import MLPPolicy
-from .pool import pool_rollout
+from .pool import EpisodeResults, pool_rollout
 from .rollout import Trajectories, rollout
 
 
@@ -131,12 +131,17 @@ class UtilityEstimator(NamedTuple):
         from the slot pool (``episodes.pool``: the same episodes, every chain's in one pool
         under vmap; no trajectories are kept)."""
         if self.num_slots is None:
-            log_u, traj = self.estimate(rng_key, theta, action_uniforms, reset_uniforms)
+            traj = rollout(self.env, self.policy, theta, rng_key, self.num_episodes,
+                           action_uniforms=action_uniforms, reset_uniforms=reset_uniforms)
         else:
             traj = pool_rollout(self.env, self.policy, theta, rng_key, self.num_episodes, num_slots=self.num_slots,
                                 action_uniforms=action_uniforms, reset_uniforms=reset_uniforms)
-            log_u = log_utility(traj.returns(self.gamma), self.temperature, self.utility)
-        return log_u, summarize(traj, self.gamma)
+        return self.from_episodes(traj)
+
+    def from_episodes(self, episodes: Trajectories | EpisodeResults) -> tuple[Array, EpisodeSummary]:
+        """log U_N and the summary of N finished episodes (``Trajectories`` or the pool's
+        ``EpisodeResults``): what ``summary_estimate`` returns for them."""
+        return log_utility(episodes.returns(self.gamma), self.temperature, self.utility), summarize(episodes, self.gamma)
 
     def __call__(self, rng_key: Array, theta: Array) -> tuple[Array, EpisodeSummary]:
         """``log_estimate_fn`` for ``pseudo_marginal(..., has_aux=True)``."""

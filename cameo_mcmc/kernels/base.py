@@ -100,6 +100,7 @@ class ModelAlgorithm:
     kernel_name: str = "custom"
     hyperparameters: Mapping[str, Any] = field(default_factory=dict)
     replica: Any = None
+    split_step: Any = None  # per-chain kernels of episodes: the step as propose / episodes / conclude
 
     def __post_init__(self):
         if not isinstance(self.algorithm, (SamplingAlgorithm, PopulationAlgorithm)):

@@ -9,7 +9,10 @@ estimate: the exact pseudo-marginal chain on f(theta) ∝ p(theta) E[exp(G / T)]
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
 
 from ..episodes.estimators import UTILITIES, UtilityEstimator
 from ..episodes.pool import check_num_slots
@@ -17,6 +20,7 @@ from .base import ModelAlgorithm, prior_name, with_model
 from .hyperparameters import choice, common_resets, resolve
 from .priors import as_log_prior
 from .pseudo_marginal import as_top_level_api as pseudo_marginal
+from .pseudo_marginal import check_sigma, conclude, propose
 
 MCWM_HYPERPARAMETERS = ("sigma", "temperature", "num_episodes", "gamma", "refresh_current", "prior",
                         "correlation", "utility", "common_resets", "num_slots")
@@ -63,7 +67,48 @@ def mcwm(model, **hyper: Any) -> ModelAlgorithm:
         correlation=rho, noise_shape=None if rho is None else estimator.noise_shape,
     )
     name = "mcwm" if h["refresh_current"] else "pm"
-    return with_model(algorithm, model, name, {**h, "prior": prior_name(prior)})
+    split = split_step(estimator, check_sigma(h["sigma"]), rho, bool(h["refresh_current"]), log_prior)
+    return with_model(algorithm, model, name, {**h, "prior": prior_name(prior)}).replace(split_step=split)
 
 
-__all__ = ["MCWM_HYPERPARAMETERS", "mcwm"]
+class SplitStep(NamedTuple):
+    """A per-chain step of episodes as three parts, for an engine that runs the episodes of many
+    chains' steps itself (``sampling.asynchronous``): ``propose(rng_key, state) -> Move``,
+    ``evaluations(state, move) -> (thetas [P, D], keys [P], action_uniforms, reset_uniforms)``
+    (the P estimates' policies and rollout keys, and the correlated kernel's uniforms of the
+    proposal or None), ``conclude(state, move, episodes) -> (state, info)`` from the P
+    evaluations' finished ``EpisodeResults [P, N, ...]``. Composed with ``rollout`` they are the
+    kernel's step."""
+
+    propose: Callable
+    evaluations: Callable
+    conclude: Callable
+    estimator: UtilityEstimator
+    num_evaluations: int
+
+
+def split_step(estimator: UtilityEstimator, sigma, correlation: float | None, refresh_current: bool,
+               log_prior: Callable | None) -> SplitStep:
+    """``SplitStep`` of the (exact, correlated or MCwM) pseudo-marginal step on ``estimator``."""
+    P = 2 if refresh_current else 1
+
+    def propose_fn(rng_key, state):
+        return propose(rng_key, state, sigma, correlation)
+
+    def evaluations(state, move):
+        if refresh_current:
+            return (jnp.stack([move.position, state.position]), jnp.stack([move.key_estimate, move.key_refresh]),
+                    None, None)
+        uniforms = (None, None) if correlation is None else estimator.uniforms(move.noise)
+        return move.position[None], move.key_estimate[None], *uniforms
+
+    def conclude_fn(state, move, episodes):
+        estimates = ()
+        for i in range(P):
+            estimates += estimator.from_episodes(jax.tree.map(lambda x, i=i: x[i], episodes))
+        return conclude(state, move, estimates, log_prior)
+
+    return SplitStep(propose_fn, evaluations, conclude_fn, estimator, P)
+
+
+__all__ = ["MCWM_HYPERPARAMETERS", "SplitStep", "mcwm", "split_step"]

@@ -151,6 +151,47 @@ def accept(key_accept: Array, current: PseudoMarginalState, proposed: PseudoMarg
     return new_state, info
 
 
+class Move(NamedTuple):
+    """A step's proposal before its estimate: the proposed point and noise, and the keys the
+    step's estimates and MH test use (``propose``; ``conclude`` ends the step)."""
+
+    position: ArrayTree
+    noise: Any  # the proposal's correlated noise (None-like ``()`` without correlation)
+    key_estimate: Array  # the proposal's estimate
+    key_refresh: Array  # MCwM: the current point's fresh estimate
+    key_accept: Array
+
+
+def propose(rng_key: Array, state: PseudoMarginalState, sigma: Array, correlation: float | None = None) -> Move:
+    """The first half of a step: x' = x + sigma z, the Crank-Nicolson move of the noise, and the
+    step's keys, all from ``rng_key`` as the kernel splits it. An engine that runs the estimates
+    elsewhere (``sampling.asynchronous``) calls ``propose``, estimates, then ``conclude``."""
+    rng_key = as_key(rng_key)
+    key_proposal, key_accept = jax.random.split(rng_key, 2)
+    key_estimate, key_refresh = jax.random.split(stream(rng_key, "estimate"), 2)
+    move = normal_step(sigma)(key_proposal, state.position)
+    new_position = jax.tree.map(jnp.add, state.position, move)
+    if correlation is None:
+        new_noise = ()
+    else:  # Crank-Nicolson: reversible w.r.t. N(0, I), so the ratio has no noise term
+        eps = jax.random.normal(stream(rng_key, "noise"), jnp.shape(state.noise))
+        new_noise = correlation * state.noise + jnp.sqrt(1.0 - correlation**2) * eps
+    return Move(new_position, new_noise, key_estimate, key_refresh, key_accept)
+
+
+def conclude(state: PseudoMarginalState, move: Move, estimates: tuple,
+             logprior_fn: Callable | None) -> tuple[PseudoMarginalState, PseudoMarginalInfo]:
+    """The second half of a step: the MH test of ``move`` given its estimates, ``(log_est,
+    aux)`` for the proposal, or ``(log_est, aux, current_log_est, current_aux)`` (MCwM: the
+    current point re-estimated)."""
+    new_log_est, new_aux = estimates[0], estimates[1]
+    refreshed = len(estimates) == 4
+    current = state._replace(log_estimate=estimates[2], aux=estimates[3]) if refreshed else state
+    new_log_prior = jnp.asarray(logprior_fn(move.position) if logprior_fn else 0.0, jnp.float32)
+    proposed = PseudoMarginalState(move.position, new_log_est, new_log_prior, new_aux, move.noise)
+    return accept(move.key_accept, current, proposed, refreshed=refreshed)
+
+
 def build_kernel(refresh_current: bool = False, has_aux: bool = False,
                  correlation: float | None = None) -> Callable:
     """Return ``kernel(rng_key, state, log_estimate_fn, logprior_fn, sigma)``; with
@@ -166,37 +207,18 @@ def build_kernel(refresh_current: bool = False, has_aux: bool = False,
         logprior_fn: Callable | None,
         sigma: Array,
     ) -> tuple[PseudoMarginalState, PseudoMarginalInfo]:
-        rng_key = as_key(rng_key)
-        key_proposal, key_accept = jax.random.split(rng_key, 2)
-        key_estimate, key_refresh = jax.random.split(stream(rng_key, "estimate"), 2)
-
-        move = normal_step(sigma)(key_proposal, state.position)
-        new_position = jax.tree.map(jnp.add, state.position, move)
-        if correlation is None:
-            new_noise = None
-        else:  # Crank-Nicolson: reversible w.r.t. N(0, I), so the ratio has no noise term
-            eps = jax.random.normal(stream(rng_key, "noise"), jnp.shape(state.noise))
-            new_noise = correlation * state.noise + jnp.sqrt(1.0 - correlation**2) * eps
+        move = propose(rng_key, state, sigma, correlation)
         if refresh_current:
             # MCwM: a fresh estimate for the current point too, in the same vmapped call as the
             # proposal's (one batched pass: for our rollouts one early-exit loop over 2N episodes)
-            both = jax.tree.map(lambda a, b: jnp.stack([a, b]), new_position, state.position)
+            both = jax.tree.map(lambda a, b: jnp.stack([a, b]), move.position, state.position)
             est, aux = jax.vmap(lambda k, x: call_estimator(log_estimate_fn, has_aux, k, x))(
-                jnp.stack([key_estimate, key_refresh]), both)
-            (new_log_est, cur_log_est), (new_aux, cur_aux) = (est[0], est[1]), (
-                jax.tree.map(lambda x: x[0], aux), jax.tree.map(lambda x: x[1], aux))
-            current = state._replace(log_estimate=cur_log_est, aux=cur_aux)
+                jnp.stack([move.key_estimate, move.key_refresh]), both)
+            estimates = (est[0], jax.tree.map(lambda x: x[0], aux), est[1], jax.tree.map(lambda x: x[1], aux))
         else:
-            new_log_est, new_aux = call_estimator(log_estimate_fn, has_aux, key_estimate, new_position, new_noise)
-            current = state
-        new_log_prior = jnp.asarray(
-            logprior_fn(new_position) if logprior_fn else 0.0, jnp.float32
-        )
-
-        proposed = PseudoMarginalState(new_position, new_log_est, new_log_prior, new_aux,
-                                       () if new_noise is None else new_noise)
-        new_state, info = accept(key_accept, current, proposed, refreshed=refresh_current)
-        return new_state, info
+            estimates = call_estimator(log_estimate_fn, has_aux, move.key_estimate, move.position,
+                                       None if correlation is None else move.noise)
+        return conclude(state, move, estimates, logprior_fn)
 
     return kernel
 
@@ -264,6 +286,6 @@ def as_top_level_api(
     return SamplingAlgorithm(init_fn, step_fn)
 
 
-__all__ = ["PseudoMarginalInfo", "PseudoMarginalState", "accept", "as_top_level_api", "build_kernel",
-           "call_estimator", "check_correlation", "check_initial_estimate", "check_sigma", "estimate_env_steps",
-           "init"]
+__all__ = ["Move", "PseudoMarginalInfo", "PseudoMarginalState", "accept", "as_top_level_api", "build_kernel",
+           "call_estimator", "check_correlation", "check_initial_estimate", "check_sigma", "conclude",
+           "estimate_env_steps", "init", "propose"]
