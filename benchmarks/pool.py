@@ -2,6 +2,7 @@
 
     python benchmarks/pool.py --models cliff acrobot --chains 4 64 --slots 8 16 32 64 128
     python benchmarks/pool.py --mh --models cliff acrobot cartpole --chains 4 64 --slots 32 --steps 40
+    python benchmarks/pool.py --mh --models acrobot cartpole cliff --chains 64 --slots 256 512 [--chunk 32]
 
 For each model and chain count: C policies (a short default run's final points plus N(0, 0.5^2)
 proposals, as a step evaluates them), each with the model's N episodes, run by
@@ -51,7 +52,7 @@ def timed(fn, *args, repeats=5):
     return out, float(np.median(walls[1:]))
 
 
-def mh(name: str, chains: int, slots: int, steps: int) -> None:
+def mh(name: str, chains: int, slots: int, steps: int, chunk: int = 8) -> None:
     model = models.get(name)
     out = {}
     for engine in ("lock-step", "pool", "async"):
@@ -59,7 +60,8 @@ def mh(name: str, chains: int, slots: int, steps: int) -> None:
         for _ in range(2):  # the first run compiles
             t0 = time.perf_counter()
             if engine == "async":
-                r = sample_async(algo, jax.random.key(3), num_chains=chains, num_steps=steps, num_slots=slots)
+                r = sample_async(algo, jax.random.key(3), num_chains=chains, num_steps=steps, num_slots=slots,
+                                 chunk=chunk)
             else:
                 r = cm.sample(algo, jax.random.key(3), num_chains=chains, num_steps=steps, progress=False)
             jax.block_until_ready(r.positions)
@@ -82,12 +84,13 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--mh", action="store_true", help="time exact PM chains on both engines instead")
     ap.add_argument("--steps", type=int, default=40)
+    ap.add_argument("--chunk", type=int, default=8, help="sample_async: env steps between the chains' decisions")
     args = ap.parse_args(argv)
     if args.mh:
         for name in args.models:
             for chains in args.chains:
                 for slots in args.slots:
-                    mh(name, chains, slots, args.steps)
+                    mh(name, chains, slots, args.steps, args.chunk)
         return
     print(f"{'model':>10} {'chains':>6} {'engine':>12} {'utilization':>11} {'ms':>8} {'speed-up':>8} equal")
     for name in args.models:

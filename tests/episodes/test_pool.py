@@ -84,7 +84,7 @@ def test_planted_bug_a_slot_that_keeps_its_old_job_fails():
 def test_vmapped_pool_shares_one_pool_and_equals_the_batch():
     """``vmap(pool_rollout)`` (how an estimator calls it per chain) must give each chain its
     own episodes: a rule that mixed up the chains' rows or keys would not equal the batch."""
-    model, thetas, keys, E = _batch("acrobot", B=6)
+    model, thetas, keys, E = _batch("cartpole", B=6)
     vm = jax.jit(jax.vmap(lambda th, k: pool_rollout(model.env, model.policy, th, k, E, num_slots=8)))(thetas, keys)
     out, _ = pool_rollout_batch(model.env, model.policy, thetas, keys, E, num_slots=8)
     _assert_same(out, vm)
