@@ -9,3 +9,29 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(tempfile.gettempdir(), "cameo-mcmc-test-jax-cache"))
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
+
+
+import pytest  # noqa: E402
+
+# Every compiled XLA program maps ~3 memory regions and a worker keeps them while its jit caches
+# hold the program: a worker that compiled ~20k programs reaches the kernel's vm.max_map_count
+# (65530) and the next mmap fails inside XLA as a segfault. Between test modules, a worker whose
+# maps pass MAX_MAPS drops its compiled programs (the persistent cache makes them cheap again).
+MAX_MAPS = 30_000
+
+
+def _num_maps() -> int:
+    try:
+        with open(f"/proc/{os.getpid()}/maps") as f:
+            return sum(1 for _ in f)
+    except OSError:  # not Linux: no such limit to watch
+        return 0
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _release_compiled_programs():
+    yield
+    if _num_maps() > MAX_MAPS:
+        import jax
+
+        jax.clear_caches()

@@ -51,6 +51,8 @@ def sample_async(algorithm: Any, rng_key: Array, *, num_chains: int, num_steps: 
     model = algorithm.model
     positions0 = _initial_positions(model, initial_positions, None, k_pos, num_chains)
     if algorithm.init not in _INITS:
+        if len(_INITS) > 16:
+            _INITS.clear()
         _INITS[algorithm.init] = jax.jit(jax.vmap(algorithm.init))
     states = _INITS[algorithm.init](positions0, jax.random.split(k_init, num_chains))
     _check_start(_initial_log_target(states))
