@@ -35,7 +35,8 @@ from .result import SampleResult
 def sample_async(algorithm: Any, rng_key: Array, *, num_chains: int, num_steps: int, num_slots: int = 32,
                  chunk: int = 8, initial_positions: Array | None = None) -> SampleResult:
     """``sample(algorithm, rng_key, num_chains=, num_steps=)``'s draws, with the chains' episodes
-    on one pool of ``num_slots`` slots and no chain waiting for another (module docstring).
+    on one pool of ``num_slots`` slots (at most the chains' episodes of a step) and no chain
+    waiting for another (module docstring).
     The slots take ``chunk`` env steps between the chains' decisions and refills (a slot whose
     episode ends idles till then): fewer, larger loop iterations against idle slot-steps.
     ``metadata`` adds the pool's ``slot_steps`` and ``valid_steps`` (their ratio: utilization)."""
@@ -44,7 +45,7 @@ def sample_async(algorithm: Any, rng_key: Array, *, num_chains: int, num_steps: 
         raise ValueError(f"{getattr(algorithm, 'kernel_name', 'this kernel')} has no split step: the asynchronous "
                          f"engine runs the per-chain episode kernels (pm, mcwm, correlated pm); use sample")
     num_chains, num_steps = count("num_chains", num_chains), count("num_steps", num_steps)
-    num_slots = check_num_slots(num_slots)
+    num_slots = min(check_num_slots(num_slots), num_chains * split.num_evaluations * split.estimator.num_episodes)
     t0 = time.perf_counter()
     rng_key = as_key(rng_key)
     k_pos, k_init, k_steps = jax.random.split(rng_key, 3)
