@@ -169,27 +169,32 @@ def _run(split, C, K, S, chunk, states, k_steps_data):
                     slot_j=jnp.where(takes, jj, c["slot_j"]), t=jnp.where(takes, 0, c["t"]),
                     obs=keep(obs0, c["obs"]), env_state=jax.tree.map(keep, st0, c["env_state"]))
 
+    M = min(C, max(1, C // 8))  # chains concluded per round: a chain beyond them waits one chunk
+
     def conclude_ready(c):
-        """Every chain whose step's episodes are all done: its MH decision, draw k written, and
-        the proposal of step k + 1 with its episodes pending (one batch over the chains, masked)."""
+        """Up to M chains whose step's episodes are all done: their MH decisions, draws k
+        written, and the proposals of step k + 1 with their episodes pending (gathered, batched
+        over the M, scattered back; index C is the spare row of the buffers and dropped elsewhere)."""
         ready = _ready(c["done"][:C], JN, c["k"], K)
-        episodes = EpisodeResults(c["rewards"][:C].reshape(C, P, N, H), c["lengths"][:C].reshape(C, P, N),
-                                  c["term"][:C].reshape(C, P, N), c["trunc"][:C].reshape(C, P, N))
-        states, info = jax.vmap(split.conclude)(c["states"], c["moves"], episodes)
-        states = _where(ready, states, c["states"])
-        col = jnp.where(ready, c["k"], K)  # column K is a spare: the chains not ready write nothing
-        rows = jnp.arange(C)
+        idx = jnp.nonzero(ready, size=M, fill_value=C)[0]
+        ok, rows = idx < C, jnp.minimum(idx, C - 1)
+        episodes = EpisodeResults(c["rewards"][rows].reshape(M, P, N, H), c["lengths"][rows].reshape(M, P, N),
+                                  c["term"][rows].reshape(M, P, N), c["trunc"][rows].reshape(M, P, N))
+        states, info = jax.vmap(split.conclude)(_take(c["states"], rows), _take(c["moves"], rows), episodes)
+        k = c["k"][rows]
+        col = jnp.where(ok, k, K)  # column K is a spare
         out_pos = c["out_pos"].at[rows, col].set(states.position)
         out_info = jax.tree.map(lambda buf, v: buf.at[rows, col].set(v), c["out_info"], info)
-        k = c["k"] + ready
-        fresh = jax.vmap(start_step)(rows, jnp.minimum(k, K - 1), states)  # the last step's proposal never runs
-        move, th, ks, au_, ru_ = (_where(ready, new, old) if new is not None else None for new, old in
-                                  zip(fresh, (c["moves"], c["thetas"], c["keys"], c["au"], c["ru"])))
-        clear = jnp.concatenate([ready, jnp.zeros(1, bool)])
-        zero = lambda x: jnp.where(clear.reshape((C + 1,) + (1,) * (x.ndim - 1)), jnp.zeros_like(x), x)  # noqa: E731
-        return dict(c, states=states, out_pos=out_pos, out_info=out_info, k=k, moves=move, thetas=th, keys=ks,
-                    au=au_, ru=ru_, rewards=zero(c["rewards"]), lengths=zero(c["lengths"]), term=zero(c["term"]),
-                    trunc=zero(c["trunc"]), done=zero(c["done"]), started=jnp.where(ready[:, None], False, c["started"]))
+        fresh = jax.vmap(start_step)(rows, jnp.minimum(k + 1, K - 1), states)  # the last step's proposal never runs
+        put = lambda buf, v: jax.tree.map(lambda x, y: x.at[idx].set(y, mode="drop"), buf, v)  # noqa: E731
+        olds = (c["moves"], c["thetas"], c["keys"], c["au"], c["ru"])
+        move, th, ks, au_, ru_ = (put(old, new) if new is not None else None for new, old in zip(fresh, olds))
+        zero = lambda x: x.at[idx].set(jnp.zeros((M, *x.shape[1:]), x.dtype))  # noqa: E731  row C: the spare
+        return dict(c, states=put(c["states"], states), out_pos=out_pos, out_info=out_info,
+                    k=c["k"].at[idx].add(1, mode="drop"), moves=move, thetas=th, keys=ks, au=au_, ru=ru_,
+                    rewards=zero(c["rewards"]), lengths=zero(c["lengths"]), term=zero(c["term"]),
+                    trunc=zero(c["trunc"]), done=zero(c["done"]),
+                    started=c["started"].at[idx].set(False, mode="drop"))
 
     def env_step(c, _):
         live = c["slot_c"] < C
