@@ -10,7 +10,7 @@ take (the tail of the batch).
 Every episode is a function of (theta_b, the batch key b, e) alone, drawn from the same
 streams as ``rollout``'s: the resets from ``split(split(key, 3)[0], E)[e]``, the action
 uniforms as the entries ``[t, e]`` of ``rollout``'s one uniform array per policy (computed one
-slot and step at a time from their threefry counters, ``rollout.step_uniforms``), the env's step keys from
+slot and step at a time from their threefry counters, ``uniform_at``), the env's step keys from
 ``split(fold_in(split(key, 3)[2], t), E)[e]``. So the pool gives the episodes of
 ``rollout(env, policy, theta_b, key_b, E)`` whatever slot ran them and in whatever order
 (``tests/episodes/test_pool.py``: rewards, lengths and end flags bit for bit, on every task).
@@ -35,12 +35,12 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.extend.random import threefry2x32_p
 
 from ..envs.base import Array, Environment
 from ..keys import as_key
 from .policy import MLPPolicy
-from .rollout import (_check_inputs, _rows_computable, _uniforms, check_uniforms, default_chunk_size,
-                      discounted_returns, step_uniforms)
+from .rollout import _check_inputs, _rows_computable, _uniforms, check_uniforms, default_chunk_size
 
 
 class EpisodeResults(NamedTuple):
@@ -58,7 +58,9 @@ class EpisodeResults(NamedTuple):
 
     def returns(self, gamma: float = 1.0) -> Array:
         """sum_t gamma^t r_t, ``[E]``: the same reduction as ``Trajectories.returns``."""
-        return discounted_returns(self.rewards, self.mask, gamma)
+        H = self.rewards.shape[-1]
+        discount = jnp.asarray(gamma, jnp.float32) ** jnp.arange(H, dtype=jnp.float32)
+        return jnp.sum(jnp.where(self.mask, self.rewards, 0.0) * discount, axis=-1)
 
 
 class PoolStats(NamedTuple):
@@ -72,6 +74,16 @@ class PoolStats(NamedTuple):
     @property
     def utilization(self) -> Array:
         return self.valid_steps / jnp.maximum(self.slot_steps, 1)
+
+
+def uniform_at(key: Array, index: Array) -> Array:
+    """Entry ``index`` (flat, uint32) of ``jax.random.uniform(key, shape)`` for any shape that
+    holds it, under partitionable threefry (``rollout.uniform_rows``, one entry at a time)."""
+    k1, k2 = jax.random.key_data(key)
+    lo = jnp.asarray(index, jnp.uint32)
+    b1, b2 = threefry2x32_p.bind(k1, k2, jnp.zeros_like(lo), lo)
+    mantissa = jax.lax.shift_right_logical(b1 ^ b2, jnp.uint32(32 - 23)) | jnp.uint32(0x3F800000)
+    return jnp.maximum(0.0, jax.lax.bitcast_convert_type(mantissa, jnp.float32) - 1.0)
 
 
 def check_num_slots(num_slots) -> int:
@@ -178,8 +190,13 @@ def _pool(env, policy, thetas, keys, num_episodes, num_slots, given_uniforms=Non
 
     def uniforms(job, t):  # [S, *noise]: entry [t, e * K + k] of policy b's uniform array
         if lazy:
-            return jax.vmap(lambda k, tt, e: step_uniforms(k, tt, e, E, noise))(k_act[job // E], t, job % E)
-        return table[job, t].reshape(job.shape[0], *noise)
+            b, e = job // E, job % E
+            idx = (t.astype(jnp.uint32)[:, None] * jnp.uint32(E * K) + (e * K).astype(jnp.uint32)[:, None]
+                   + jnp.arange(K, dtype=jnp.uint32)[None, :])
+            u = jax.vmap(uniform_at)(k_act[b], idx)
+        else:
+            u = table[job, t]
+        return u.reshape(job.shape[0], *noise)
 
     def step_keys(job, t):
         b, e = job // E, job % E
@@ -223,4 +240,4 @@ def _pool(env, policy, thetas, keys, num_episodes, num_slots, given_uniforms=Non
     return out, stats
 
 
-__all__ = ["EpisodeResults", "PoolStats", "check_num_slots", "pool_rollout", "pool_rollout_batch"]
+__all__ = ["EpisodeResults", "PoolStats", "check_num_slots", "pool_rollout", "pool_rollout_batch", "uniform_at"]

@@ -58,7 +58,9 @@ class Trajectories(NamedTuple):
 
     def returns(self, gamma: float = 1.0) -> Array:
         """Discounted return G = sum_t gamma^t r_t over the valid steps, ``[E]``."""
-        return discounted_returns(self.rewards, self.mask, gamma)
+        H = self.rewards.shape[-1]
+        discount = jnp.asarray(gamma, jnp.float32) ** jnp.arange(H, dtype=jnp.float32)
+        return jnp.sum(jnp.where(self.mask, self.rewards, 0.0) * discount, axis=-1)
 
     def next_obs(self) -> Array:
         """s_{t+1} for every step, ``[E, H, obs_size]`` (valid where ``mask``)."""
@@ -202,40 +204,19 @@ def _rows_computable(keys: Array) -> bool:
             and str(jax.random.key_impl(keys)) == "threefry2x32")
 
 
-def uniform_at(key: Array, index: Array) -> Array:
-    """Entries ``index`` (flat, uint32) of ``jax.random.uniform(key, shape)`` for any shape that
-    holds them, for one threefry key. Partitionable threefry makes an entry a function of the key
-    and of its flat index alone: the counter pair (0, index) hashed, the two words xor-ed, the top
-    23 bits the float's mantissa in [1, 2), minus 1 (jax.random's own construction;
-    ``tests/episodes/test_rollout.py`` checks it equals jax.random.uniform bit for bit)."""
+def uniform_rows(key: Array, start: Array | int, rows: int, columns: int) -> Array:
+    """Rows ``[start, start + rows)`` of ``jax.random.uniform(key, (R, columns))`` (any R past
+    them), computed on their own, for one threefry key. Partitionable threefry makes entry
+    [t, e] a function of the key and of its flat index t * columns + e alone: the counter pair
+    (0, index) hashed, the two words xor-ed, the top 23 bits the float's mantissa in [1, 2),
+    minus 1 (jax.random's own construction; ``tests/episodes/test_rollout.py`` checks it equals
+    jax.random.uniform bit for bit)."""
     k1, k2 = jax.random.key_data(key)
-    lo = jnp.asarray(index, jnp.uint32)
+    t = jnp.asarray(start, jnp.uint32) + jnp.arange(rows, dtype=jnp.uint32)
+    lo = t[:, None] * jnp.uint32(columns) + jnp.arange(columns, dtype=jnp.uint32)[None, :]
     b1, b2 = threefry2x32_p.bind(k1, k2, jnp.zeros_like(lo), lo)
     mantissa = jax.lax.shift_right_logical(b1 ^ b2, jnp.uint32(32 - 23)) | jnp.uint32(0x3F800000)
     return jnp.maximum(0.0, jax.lax.bitcast_convert_type(mantissa, jnp.float32) - 1.0)
-
-
-def uniform_rows(key: Array, start: Array | int, rows: int, columns: int) -> Array:
-    """Rows ``[start, start + rows)`` of ``jax.random.uniform(key, (R, columns))`` (any R past
-    them), computed on their own (``uniform_at``): entry [t, e] has flat index t * columns + e."""
-    t = jnp.asarray(start, jnp.uint32) + jnp.arange(rows, dtype=jnp.uint32)
-    return uniform_at(key, t[:, None] * jnp.uint32(columns) + jnp.arange(columns, dtype=jnp.uint32)[None, :])
-
-
-def step_uniforms(k_act: Array, t: Array, e: Array, num_episodes: int, noise_shape: tuple) -> Array:
-    """Episode ``e``'s action uniforms at step ``t`` (``noise_shape`` of them), as ``rollout``
-    draws them from its action key: entries [t, e * K : (e + 1) * K] of its one uniform array."""
-    K = int(np.prod(noise_shape, dtype=int))
-    idx = (jnp.asarray(t, jnp.uint32) * jnp.uint32(num_episodes * K) + jnp.asarray(e, jnp.uint32) * jnp.uint32(K)
-           + jnp.arange(K, dtype=jnp.uint32))
-    return uniform_at(k_act, idx).reshape(noise_shape)
-
-
-def discounted_returns(rewards: Array, mask: Array, gamma: float) -> Array:
-    """sum_t gamma^t r_t over the valid steps of ``[..., H]`` rewards (one reduction for every engine)."""
-    H = rewards.shape[-1]
-    discount = jnp.asarray(gamma, jnp.float32) ** jnp.arange(H, dtype=jnp.float32)
-    return jnp.sum(jnp.where(mask, rewards, 0.0) * discount, axis=-1)
 
 
 @partial(jax.jit, static_argnums=(0, 1, 7, 8))

@@ -21,13 +21,14 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ..envs.base import Array
-from ..episodes.pool import EpisodeResults, check_num_slots
-from ..episodes.rollout import _rows_computable, step_uniforms
+from ..episodes.pool import EpisodeResults, check_num_slots, uniform_at
+from ..episodes.rollout import _rows_computable
 from ..kernels.hyperparameters import count
 from ..keys import as_key
-from .driver import initial_states
+from .driver import _check_start, _initial_log_target, _initial_positions
 from .result import SampleResult
 
 
@@ -47,10 +48,15 @@ def sample_async(algorithm: Any, rng_key: Array, *, num_chains: int, num_steps: 
     num_slots = min(check_num_slots(num_slots), num_chains * split.num_evaluations * split.estimator.num_episodes)
     t0 = time.perf_counter()
     rng_key = as_key(rng_key)
-    k_steps = jax.random.split(rng_key, 3)[2]  # sample's (positions, init, steps) keys
+    k_pos, k_init, k_steps = jax.random.split(rng_key, 3)
     model = algorithm.model
-    states = initial_states(algorithm, rng_key, num_chains=num_chains, initial_positions=initial_positions)
-    positions0 = states.position
+    positions0 = _initial_positions(model, initial_positions, None, k_pos, num_chains)
+    if algorithm.init not in _INITS:
+        if len(_INITS) > 16:
+            _INITS.clear()
+        _INITS[algorithm.init] = jax.jit(jax.vmap(algorithm.init))
+    states = _INITS[algorithm.init](positions0, jax.random.split(k_init, num_chains))
+    _check_start(_initial_log_target(states))
     run = _program(split, num_chains, num_steps, num_slots, count("chunk", chunk))
     positions, infos, final, stats = run(states, jax.random.key_data(k_steps))
     jax.block_until_ready(positions)
@@ -64,6 +70,7 @@ def sample_async(algorithm: Any, rng_key: Array, *, num_chains: int, num_steps: 
 
 
 _PROGRAMS: dict = {}
+_INITS: dict = {}
 
 
 def _program(split, C: int, K: int, S: int, chunk: int):
@@ -95,6 +102,7 @@ def _run(split, C, K, S, chunk, states, k_steps_data):
     H, JN = env.max_steps, split.num_evaluations * est.num_episodes  # jobs of one chain-step: (evaluation, episode)
     S = min(S, C * JN)
     noise = tuple(policy.noise_shape)
+    NK = int(np.prod(noise, dtype=int))
     k_steps = jax.random.wrap_key_data(k_steps_data)
 
     def step_key(c, k):  # chain c's key at step k, as sample's chain_keys(fold_in(k_steps, k), C)
@@ -121,7 +129,8 @@ def _run(split, C, K, S, chunk, states, k_steps_data):
         if au_ is not None:  # the proposal's given uniforms
             u = au_[c, e, t].reshape(noise)
         else:
-            u = step_uniforms(k_act, t, e, N, noise)
+            idx = t.astype(jnp.uint32) * jnp.uint32(N * NK) + (e * NK).astype(jnp.uint32) + jnp.arange(NK, dtype=jnp.uint32)
+            u = uniform_at(k_act, idx).reshape(noise)
         k_step = jax.random.split(jax.random.fold_in(k_env, t), N)[e] if env.stochastic else k_env
         return u, k_step
 

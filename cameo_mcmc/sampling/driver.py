@@ -114,7 +114,7 @@ def initial_states(algorithm: SamplingAlgorithm, rng_key: Array, *, num_chains: 
     model = getattr(algorithm, "model", None)
     k_pos, k_init, _ = jax.random.split(as_key(rng_key), 3)
     positions = _initial_positions(model, initial_positions, None, k_pos, num_chains)
-    states = _compiled(jax.vmap(algorithm.init), ("init", algorithm.init))(positions, chain_keys(k_init, num_chains, False))
+    states = jax.jit(jax.vmap(algorithm.init))(positions, chain_keys(k_init, num_chains, False))
     _check_start(_initial_log_target(states))
     return states
 
