@@ -79,8 +79,29 @@ def _tempering_stats(tempering, hyper: dict, stats: dict, dims: dict, coords: di
     coords["pair"] = [f"{i}-{i + 1}" for i in range(len(betas) - 1)]
 
 
-def to_inference_data(result, model=None, *, seed: int | None = None) -> az.InferenceData:
-    """Convert a ``cameo_mcmc.sample`` result to InferenceData (see the module docstring)."""
+def to_inference_data(result, model=None, *, seed: int | None = None, first_draw: int = 0,
+                      segment: bool = False) -> az.InferenceData:
+    """Convert a ``cameo_mcmc.sample`` result to InferenceData (see the module docstring).
+
+    Parameters
+    ----------
+    result : SampleResult
+        What ``sample`` returned, or one segment of a run (``draws_on_disk``).
+    model : Model, optional
+        Names the parameters and gives the attrs (``solved_threshold``, policy).
+    seed : int, optional
+        Recorded in ``attrs["seed"]``.
+    first_draw : int
+        The index of the result's first draw in its run (a segment's draws keep their run's
+        draw coordinates).
+    segment : bool
+        The result is one segment of a longer run: a segment whose draws are all exploration
+        goes to the warmup groups whole (the run's curiosity weight reaches 0 later).
+
+    Returns
+    -------
+    arviz.InferenceData
+    """
     meta = dict(result.metadata or {})
     info = result.infos
     tempering = info if hasattr(info, "swap_rate") else None  # NRPT: the beta = 1 level's info
@@ -127,6 +148,7 @@ def to_inference_data(result, model=None, *, seed: int | None = None) -> az.Infe
     coords["param"] = (model.policy.param_names() if model is not None
                        else [f"theta_{j}" for j in range(theta.shape[-1])])
     explore = exploration_steps(info, K)
+    all_warmup = segment and explore == K
     if 0 < explore < K:  # the exploration phase is warmup: kept in ArviZ's warmup groups
         posterior, warmup_posterior = _split(posterior, explore)
         stats, warmup_stats = _split(stats, explore)
@@ -136,9 +158,14 @@ def to_inference_data(result, model=None, *, seed: int | None = None) -> az.Infe
     with warnings.catch_warnings():  # [chain, draw] by construction: ArviZ's shape guess is moot
         warnings.filterwarnings("ignore", message="More chains", category=UserWarning)
         idata = az.from_dict(posterior=posterior, sample_stats=stats, coords=coords, dims=dims, **groups)
-    if groups:  # ArviZ numbers each group's draws from 0: the warmup's stay 0..E-1, the retained E..K-1
-        idata.posterior = idata.posterior.assign_coords(draw=np.arange(explore, K))
-        idata.sample_stats = idata.sample_stats.assign_coords(draw=np.arange(explore, K))
+    # ArviZ numbers each group's draws from 0: the warmup's are first_draw + 0..E-1, the retained
+    # first_draw + E..K-1
+    for group in idata.groups():
+        offset = first_draw + (explore if groups and not group.startswith("warmup") else 0)
+        setattr(idata, group, idata[group].assign_coords(draw=offset + np.arange(idata[group].sizes["draw"])))
+    if all_warmup:  # a segment of the exploration phase: warmup whole
+        idata = az.InferenceData(warmup_posterior=idata.posterior, warmup_sample_stats=idata.sample_stats)
+        groups = {"all": True}
     if getattr(info, "curiosity_weight", None) is None:  # the paper's Phi: the target moves while it trains
         moving = kernel in ("cameo", "pt-cameo") and hyper.get("curiosity") is not None
     else:  # a novelty weight that never reached 0 in the run
@@ -170,7 +197,7 @@ def to_inference_data(result, model=None, *, seed: int | None = None) -> az.Infe
     if "tempering_adaptation" in meta:
         attrs["tempering_adaptation"] = json.dumps(jsonable(meta["tempering_adaptation"]), sort_keys=True)
         attrs["adaptation_env_steps"] = int(meta.get("adaptation_env_steps", 0))
-    for group in ("posterior", "sample_stats"):
+    for group in ("warmup_posterior", "warmup_sample_stats") if all_warmup else ("posterior", "sample_stats"):
         idata[group].attrs.update(attrs)
     return idata
 

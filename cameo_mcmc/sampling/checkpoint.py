@@ -110,11 +110,12 @@ def run_identity(algorithm, rng_key, num_chains: int, num_steps: int, evaluation
 
 def write_run(folder, identity: dict, done: int, states, parts, initial_positions) -> None:
     """The state after ``done`` steps and the draws so far (``parts``: per segment
-    ``(positions, infos, evaluations)``)."""
+    ``(positions, infos, evaluations)``; none when they went to a sink)."""
     cat = lambda *xs: np.concatenate([np.asarray(x) for x in xs], axis=1)  # noqa: E731
-    draws = {"positions": cat(*[p[0] for p in parts]),
-             "infos": jax.tree.map(cat, *[p[1] for p in parts])}
-    if parts[0][2] is not None:
+    draws = {}
+    if parts:
+        draws = {"positions": cat(*[p[0] for p in parts]), "infos": jax.tree.map(cat, *[p[1] for p in parts])}
+    if parts and parts[0][2] is not None:
         draws["evaluations"] = jax.tree.map(cat, *[p[2] for p in parts])
     save(folder, {**identity, "step": done}, {"state": states, "initial_positions": initial_positions, **draws})
 
@@ -136,6 +137,11 @@ def resume_run(folder, algorithm, identity: dict, rng_key, num_chains: int, init
     state = restore(init_shape if initial_state is None else initial_state, saved["state"], "state")
     positions0 = restore(initial_positions, saved["initial_positions"], "initial positions")
     done = int(meta["step"])
+    if "positions" not in saved:  # the draws went to a sink
+        if not identity.get("draws_to_sink"):
+            raise ValueError(f"{path_of(folder)} is a checkpoint of a run whose draws went to a sink (draws_to=); "
+                             f"resume it with the same draws_to, or use another folder")
+        return state, done, [], positions0
     # The draws so far, shaped like one segment's output (the info's structure from the kernel).
     info_shape = jax.eval_shape(lambda k, s: step_all(algorithm, jax.random.split(k, num_chains), s)[1],
                                 rng_key, init_shape)

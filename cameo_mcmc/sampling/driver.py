@@ -36,7 +36,7 @@ def _compiled(run, key):
 
 
 def _check_arguments(algorithm, num_chains, num_steps, evaluation_episodes, checkpoint,
-                     checkpoint_every) -> tuple[int, int, int, int | None]:
+                     checkpoint_every, draws_to=None) -> tuple[int, int, int, int | None]:
     num_chains = count("num_chains", num_chains)
     num_steps = count("num_steps", num_steps)
     check_algorithm(algorithm)
@@ -56,6 +56,12 @@ def _check_arguments(algorithm, num_chains, num_steps, evaluation_episodes, chec
         checkpoint_every = count("checkpoint_every", checkpoint_every)
         if os.path.exists(checkpoint) and not os.path.isdir(checkpoint):
             raise ValueError(f"checkpoint must be a folder, {checkpoint} is a file")
+    if draws_to is not None:
+        missing = [m for m in ("resume", "write", "segment_steps") if not hasattr(draws_to, m)]
+        if missing:
+            raise ValueError(f"draws_to must be a draw sink (e.g. cameo_mcmc.diagnostics.DrawFolder(path)) with "
+                             f"resume, write and segment_steps; {type(draws_to).__name__} has no {', '.join(missing)}")
+        count("draws_to.segment_steps", draws_to.segment_steps)
     return num_chains, num_steps, int(evaluation_episodes), checkpoint_every
 
 
@@ -179,7 +185,10 @@ def _program(algorithm, *, num_chains: int, num_steps: int, evaluation_episodes:
 
 
 def _concatenate(parts):
-    """One segment's draws, or the segments' joined along the draw axis."""
+    """One segment's draws, or the segments' joined along the draw axis (none when they went
+    to a sink)."""
+    if not parts:
+        return None, None, None
     if len(parts) == 1:
         return parts[0]
     positions = join_draws(*[p[0] for p in parts])
@@ -189,18 +198,24 @@ def _concatenate(parts):
 
 
 def _run_segments(algorithm, program: dict, keys, initial_positions, initial_state, bar: Progress,
-                  identity: dict, *, num_steps: int, checkpoint, checkpoint_every):
+                  identity: dict, *, num_steps: int, checkpoint, checkpoint_every, draws_to=None,
+                  metadata=None):
     """One segment, or segments of ``checkpoint_every`` steps with a checkpoint after each
-    (resumed from ``checkpoint`` when it holds this run's): (final states, the segments'
-    draws, the initial positions)."""
+    (resumed from ``checkpoint`` when it holds this run's), or of ``draws_to.segment_steps``
+    steps each written to the sink: (final states, the segments' draws kept in memory, the
+    initial positions)."""
     k_init, k_steps, k_eval = keys
     num_chains, mesh = program["num_chains"], program["mesh"]
     sharded = mesh is not None
     seg_len = num_steps if checkpoint is None else checkpoint_every
+    if checkpoint is None and draws_to is not None:
+        seg_len = int(draws_to.segment_steps)
     done, parts, states = 0, [], initial_state
     if checkpoint is not None:
         states, done, parts, initial_positions = ckpt.resume_run(
             checkpoint, algorithm, identity, k_steps, num_chains, initial_positions, k_init, states)
+    if draws_to is not None:  # the sink drops what it holds beyond the checkpoint (written before it)
+        draws_to.resume(done, identity)
     bar_callback.ACTIVE[0] = bar
     try:
         bar.skip_to(done)
@@ -217,7 +232,11 @@ def _run_segments(algorithm, program: dict, keys, initial_positions, initial_sta
             jax.block_until_ready(positions)
             if fresh:
                 _check_start(start)
-            parts.append((positions, infos, evals))
+            if draws_to is None:
+                parts.append((positions, infos, evals))
+            else:  # on disk before the checkpoint that counts it; not kept here
+                _warn_resets(infos)
+                draws_to.write(done, positions, infos, evals, metadata)
             states, done = final, done + length
             if checkpoint is not None:
                 ckpt.write_run(checkpoint, identity, done, states, parts, initial_positions)
@@ -240,6 +259,7 @@ def sample(
     checkpoint: str | None = None,
     checkpoint_every: int | None = None,
     devices: Any = None,
+    draws_to: Any = None,
 ) -> SampleResult:
     """Run ``num_chains`` chains of ``num_steps`` steps each, one compiled program.
 
@@ -270,10 +290,18 @@ def sample(
     divides ``num_chains``. Under ``jax.distributed.initialize`` (one process per host) every
     process calls ``sample`` with the same arguments; the devices are all processes' and
     every process gets the whole result.
+
+    ``draws_to`` (a draw sink, e.g. ``cameo_mcmc.diagnostics.DrawFolder(path, model)``): the
+    chains run in segments (``checkpoint_every`` steps, else the sink's ``segment_steps``) and
+    each segment's draws go to the sink as it ends, before the segment's checkpoint; the host
+    keeps none of them, so memory stays flat however long the run (the result's
+    ``positions``, ``infos`` and ``evaluations`` are None and ``metadata["draws_to"]`` names the
+    sink; ``diagnostics.load_draws`` reads them back). Resumed from a checkpoint, the sink
+    drops what it holds beyond the checkpoint's step.
     """
     t_start = time.perf_counter()
     num_chains, num_steps, evaluation_episodes, checkpoint_every = _check_arguments(
-        algorithm, num_chains, num_steps, evaluation_episodes, checkpoint, checkpoint_every)
+        algorithm, num_chains, num_steps, evaluation_episodes, checkpoint, checkpoint_every, draws_to)
     model = getattr(algorithm, "model", None)
     rng_key = as_key(rng_key)
     k_pos, k_init, k_steps = jax.random.split(rng_key, 3)
@@ -292,11 +320,8 @@ def sample(
 
     keys = (k_init, k_steps, k_eval)
     identity = ckpt.run_identity(algorithm, rng_key, num_chains, num_steps, evaluation_episodes)
-    states, parts, initial_positions = _run_segments(
-        algorithm, program, keys, initial_positions, initial_state, bar, identity,
-        num_steps=num_steps, checkpoint=checkpoint, checkpoint_every=checkpoint_every)
-    positions, infos, evals = _concatenate(parts)
-    _warn_resets(infos)
+    if draws_to is not None:  # a checkpoint without draws is not resumed by a run that keeps them
+        identity["draws_to_sink"] = True
     metadata = {
         "kernel": getattr(algorithm, "kernel_name", "custom"),
         "hyperparameters": dict(getattr(algorithm, "hyperparameters", {})),
@@ -304,6 +329,15 @@ def sample(
         "num_chains": num_chains,
         "num_steps": num_steps,
         "evaluation_episodes": evaluation_episodes,
-        "wall_time_s": time.perf_counter() - t_start,
     }
+    states, parts, initial_positions = _run_segments(
+        algorithm, program, keys, initial_positions, initial_state, bar, identity,
+        num_steps=num_steps, checkpoint=checkpoint, checkpoint_every=checkpoint_every, draws_to=draws_to,
+        metadata=metadata)
+    positions, infos, evals = _concatenate(parts)
+    if infos is not None:
+        _warn_resets(infos)
+    metadata["wall_time_s"] = time.perf_counter() - t_start
+    if draws_to is not None:
+        metadata["draws_to"] = str(getattr(draws_to, "path", type(draws_to).__name__))
     return SampleResult(positions, infos, states, initial_positions, evals, metadata)
