@@ -1,6 +1,6 @@
 """The slot pool against the lock-step rollout: utilization and wall time of one evaluation.
 
-    python benchmarks/pool.py --models cliff acrobot --chains 4 64 --slots 8 16 32 64 128
+    python benchmarks/pool.py --models cliff acrobot --chains 4 64 --slots 8 16 32 64 128 [--summary FILE]
     python benchmarks/pool.py --mh --models cliff acrobot cartpole --chains 4 64 --slots 32 --steps 40
     python benchmarks/pool.py --mh --models acrobot cartpole cliff --chains 64 --slots 256 512 [--chunk 32]
 
@@ -32,6 +32,7 @@ from cameo_mcmc import models
 from cameo_mcmc.episodes.pool import pool_rollout_batch
 from cameo_mcmc.episodes.rollout import default_chunk_size, rollout
 from cameo_mcmc.sampling.asynchronous import sample_async
+from summary import record
 
 
 def policies(model, chains: int, seed: int) -> jnp.ndarray:
@@ -85,7 +86,11 @@ def main(argv=None):
     ap.add_argument("--mh", action="store_true", help="time exact PM chains on both engines instead")
     ap.add_argument("--steps", type=int, default=40)
     ap.add_argument("--chunk", type=int, default=8, help="sample_async: env steps between the chains' decisions")
+    ap.add_argument("--quick", action="store_true", help="slot counts 16 and 32 only")
+    ap.add_argument("--summary", help="append the headline figures to this file (cameo-mcmc bench)")
     args = ap.parse_args(argv)
+    if args.quick:
+        args.slots = [16, 32]
     if args.mh:
         for name in args.models:
             for chains in args.chains:
@@ -105,6 +110,7 @@ def main(argv=None):
             computed = -(-lengths.max() // C_chunk) * C_chunk * lengths.size  # chunks up to the longest episode
             print(f"{name:>10} {chains:>6} {'lock-step':>12} {lengths.sum() / computed:>11.2f} {wall * 1e3:>8.1f} "
                   f"{1.0:>8.2f}", flush=True)
+            best = None
             for slots in args.slots:
                 if slots > chains * E:
                     continue
@@ -113,6 +119,13 @@ def main(argv=None):
                 equal = bool(jnp.array_equal(out.rewards, traj.rewards) and jnp.array_equal(out.lengths, traj.lengths))
                 print(f"{name:>10} {chains:>6} {f'pool {slots}':>12} {float(stats.utilization):>11.2f} "
                       f"{pwall * 1e3:>8.1f} {wall / pwall:>8.2f} {equal}", flush=True)
+                if best is None or pwall < best[1]:
+                    best = (slots, pwall, float(stats.utilization))
+            if best is not None:
+                what = f"episodes {name} {chains}x{E}"
+                record(args.summary, f"{what}: utilization, lock-step", lengths.sum() / computed, "ratio")
+                record(args.summary, f"{what}: utilization, pool {best[0]}", best[2], "ratio", ">= 0.8")
+                record(args.summary, f"{what}: pool {best[0]} / lock-step speed", wall / best[1])
 
 
 if __name__ == "__main__":

@@ -26,7 +26,8 @@ def table(path: str) -> str:
     out = [f"{'figure':{width}} {'measured':>12}  goal", "-" * (width + 26)]
     for r in rows:
         v = r["value"]
-        text = (f"{v:.3g} st/s" if r["unit"] == "st/s" else f"{v:.2f}x" if v < 10 else f"{v:.0f}x")
+        text = (f"{v:.3g} st/s" if r["unit"] == "st/s" else f"{v:.2f}" if r["unit"] == "ratio"
+                else f"{v:.2f}x" if v < 10 else f"{v:.0f}x")
         out.append(f"{r['figure']:{width}} {text:>12}  {r['goal']}")
     return "\n".join(out)
 

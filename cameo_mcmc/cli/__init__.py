@@ -196,7 +196,8 @@ def _tools_parsers(sub) -> None:
     cmp_.set_defaults(func=compare_command)
 
     bench = sub.add_parser("bench", help="run the benchmarks (rollouts, MH steps, the moves' costs, CAMEO's "
-                           "novelty, correlated PM, 1 vs all devices) from a source checkout")
+                           "novelty, the slot pool against lock-step episodes, correlated PM, 1 vs all devices) "
+                           "from a source checkout")
     rp = sub.add_parser("reproduce", help="the reproduction study: the paper's claims and the "
                         "ablations over seeds, at one env-step budget per problem")
     rp.add_argument("--quick", action="store_true", help="small sizes (minutes): a smoke run, not evidence")

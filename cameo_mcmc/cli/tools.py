@@ -48,7 +48,7 @@ def bench_command(args: argparse.Namespace) -> int:
 
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # the checkout
     names = ("rollouts.py", "mh_step.py", "move_cost.py", "novelty_cost.py", "devices.py", "throughput.py",
-             "correlated_pm.py")
+             "pool.py", "correlated_pm.py")
     scripts = [os.path.join(root, "benchmarks", f) for f in names]
     if not all(os.path.exists(p) for p in scripts):
         raise CLIError("the benchmarks/ folder is not next to the package (run from a source checkout)")
