@@ -15,7 +15,7 @@ from .episodes.network_policy import NetworkPolicy
 from .episodes.policy import MLPPolicy, Policy
 from .episodes.rollout import Trajectories, rollout
 from .kernels.base import KernelInfo, ModelAlgorithm, PopulationAlgorithm
-from .kernels.cameo import cameo
+from .kernels.specs import cameo
 from .kernels.differential_evolution import differential_evolution
 from .kernels.langevin import as_top_level_api as pseudo_marginal_langevin
 from .kernels.langevin import langevin

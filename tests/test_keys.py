@@ -35,8 +35,8 @@ ENTRY_POINTS = {
         k, m.algorithm("pm", num_episodes=3).init(jnp.zeros(m.policy.num_params), k)),
     "mcwm init+step": lambda m: lambda k: m.algorithm("mcwm", num_episodes=3).step(
         k, m.algorithm("mcwm", num_episodes=3).init(jnp.zeros(m.policy.num_params), k)),
-    "cameo init+step": lambda m: lambda k: m.algorithm("cameo", num_episodes=3, mu=1.0).step(
-        k, m.algorithm("cameo", num_episodes=3, mu=1.0).init(jnp.zeros(m.policy.num_params), k)),
+    "cameo init+step": lambda m: lambda k: m.algorithm("cameo-paper", num_episodes=3, mu=1.0).step(
+        k, m.algorithm("cameo-paper", num_episodes=3, mu=1.0).init(jnp.zeros(m.policy.num_params), k)),
     # CAMEO with a shared novelty: a population step over a batch of chains (here one)
     "cameo novelty init+step": lambda m: lambda k: m.algorithm("cameo", num_episodes=3, curiosity="counts").step(
         jax.random.split(k, 1), jax.vmap(m.algorithm("cameo", num_episodes=3, curiosity="counts").init)(

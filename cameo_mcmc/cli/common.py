@@ -87,16 +87,19 @@ def flag_of(name: str) -> str:
     return "--" + {"num_levels": "levels", "rounds": "adapt-rounds"}.get(name, name).replace("_", "-")
 
 
+CAMEO_KERNELS = ("cameo", "cameo-paper", "cameo-novelty")
+
+
 def kernel_hyper(model, kernel: str, hyper: dict) -> dict:
     """The flags given (not None), checked against the kernel (pt-X takes X's flags)."""
     hyper = {k: v for k, v in hyper.items() if v is not None}
     base = kernel[3:] if kernel.startswith("pt-") else kernel
-    if base == "cameo" and "aggregation" in hyper:
+    if base in CAMEO_KERNELS and "aggregation" in hyper:
         if "curiosity" in hyper:  # --aggregation is the paper's Phi's: it selects that kernel
             raise CLIError("--aggregation is the paper's per-chain Phi's, not the novelty estimators' (--curiosity)")
         hyper["curiosity"] = {**(model.defaults.get("curiosity") or {}),
                               "aggregation": hyper.pop("aggregation")}
-    for k in CAMEO_FLAGS if base != "cameo" else ():
+    for k in CAMEO_FLAGS if base not in CAMEO_KERNELS else ():
         if k in hyper:
             raise CLIError(f"{flag_of(k)} is a CAMEO option, not one of {kernel}")
     count = {COUNT_FLAGS[k]: hyper.pop(k) for k in list(hyper) if k in COUNT_FLAGS}
@@ -125,7 +128,7 @@ def fit_exploration(model, kernel: str, hyper: dict, steps: int | None) -> dict:
     exploration phase (and anneal) scaled to the same fraction of the run."""
     d = model.defaults.get("novelty", {})
     given = {k: v for k, v in hyper.items() if v is not None}
-    if kernel != "cameo" or steps is None or "explore_steps" in given or d.get("explore_steps") is None \
+    if kernel not in ("cameo", "cameo-novelty") or steps is None or "explore_steps" in given or d.get("explore_steps") is None \
             or not uses_novelty(model, given):
         return hyper
     fraction = steps / model.defaults["num_steps"]

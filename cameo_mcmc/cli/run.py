@@ -124,7 +124,7 @@ def compare(idata, model, kernel: str, hyper: dict, args: argparse.Namespace, su
     baselines = ["mcwm"]
     if kernel.startswith("pt-") and kernel != "pt-mcwm":  # the same kernel at one temperature
         baselines.insert(0, kernel[3:])
-    if kernel == "cameo" and int(idata.posterior.attrs.get("exploration_steps", 0)):
+    if kernel in ("cameo", "cameo-novelty") and int(idata.posterior.attrs.get("exploration_steps", 0)):
         baselines.insert(0, "pm")  # the same exact chain without the exploration phase
     for base in baselines:
         label = {"mcwm": "MCwM", "pm": "exact PM", "cameo": "CAMEO"}[base]

@@ -22,11 +22,12 @@ from blackjax.base import SamplingAlgorithm
 
 from ..envs.base import Array
 
-# The model kernels by name (``Model.algorithm``, ``cameo-mcmc run --kernel``): the three
-# single-temperature kernels, parallel tempering over each of them, differential evolution and
-# pseudo-marginal Langevin.
+# The model kernels by name (``Model.algorithm``, ``cameo-mcmc run --kernel``; each has a spec in
+# ``kernels.specs``): the model's CAMEO and the two by their own names, MCwM and exact PM,
+# parallel tempering over three of them, differential evolution and pseudo-marginal Langevin.
 TEMPERABLE = ("pm", "mcwm", "cameo")
-KERNELS = ("cameo", "mcwm", "pm") + tuple(f"pt-{k}" for k in TEMPERABLE) + ("de", "langevin")
+KERNELS = ("cameo", "cameo-paper", "cameo-novelty", "mcwm", "pm") + tuple(f"pt-{k}" for k in TEMPERABLE) + (
+    "de", "langevin")
 MIN_POPULATION = 4  # differential evolution: two halves of at least two chains
 
 

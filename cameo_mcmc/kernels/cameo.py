@@ -60,7 +60,6 @@ from .acceptance import metropolis_hastings
 from .base import EpisodeMeans, ModelAlgorithm, prior_name, with_model
 from .cameo_step import EVALUATION_STRATEGIES, StepEvaluation, accepted_trajectories, train_curiosity
 from .hyperparameters import resolve
-from .novelty_cameo import novelty_cameo, uses_novelty
 from .priors import as_log_prior
 from .pseudo_marginal import check_sigma
 
@@ -224,7 +223,7 @@ def configure(model, **hyper: Any) -> tuple[CAMEOConfig, Any, dict]:
     curiosity_given = hyper["curiosity"]
     hyper["curiosity"] = _curiosity_config(curiosity_given)
     h = resolve(model, {k: v for k, v in hyper.items() if k != "curiosity"},
-                tuple(k for k in CAMEO_HYPERPARAMETERS if k != "curiosity"), "cameo")
+                tuple(k for k in CAMEO_HYPERPARAMETERS if k != "curiosity"), "cameo-paper")
     h["curiosity"] = hyper["curiosity"]
     h["mu"] = hp.unit_interval("mu", h["mu"])
     h.setdefault("curiosity_weight", None)
@@ -262,29 +261,32 @@ def configure(model, **hyper: Any) -> tuple[CAMEOConfig, Any, dict]:
     return config, prior, record
 
 
-def cameo(model, **hyper: Any) -> ModelAlgorithm:
-    """CAMEO as a ``SamplingAlgorithm`` over flat theta.
+def paper_cameo(model, **hyper: Any) -> ModelAlgorithm:
+    """The paper's CAMEO (Algorithm 2, ``cameo-paper``) as a ``SamplingAlgorithm`` over flat
+    theta, one Phi per chain inside R (``cm.cameo`` builds it, or the shared-novelty CAMEO,
+    by the model: ``kernels.specs``).
 
-    With ``curiosity`` one of ``"counts"``, ``"rnd"``, ``"forward"`` (or an estimator of
-    ``episodes.novelty``; the grids' default preset) it is CAMEO with a novelty term shared by
-    the chains and annealed off before the retained draws: ``novelty_cameo.novelty_cameo``, a
-    population kernel. Otherwise it is the paper's Algorithm 2 below, one Phi per chain inside R:
+    Parameters
+    ----------
+    model : Model
+        Its ``defaults`` fill what is not given.
+    **hyper
+        ``sigma`` (sigma_p), ``mu`` in [0, 1], ``temperature`` T > 0, ``num_episodes`` N,
+        ``gamma``; ``curiosity`` (a ``Curiosity``, a dict of its options, or None for no
+        curiosity network); ``curiosity_weight`` lambda in R = mu G + lambda L (None: 1 - mu,
+        the paper's Eq. 5); ``evaluation`` in ``("rollout", "bootstrap", "td")``;
+        ``refresh_current`` (default: the model's, else True, the paper; bootstrap/td always
+        refresh; only ``"rollout"`` can keep stored episodes); ``freeze_after`` (None: Phi
+        always learns); ``ess_threshold`` (fraction of N below which bootstrap/td fall back to
+        fresh episodes, default 0.5); ``self_normalised`` IS weights (default True);
+        ``prior`` (default: the model's). ``models.get(name, preset="paper")`` gives the
+        paper's mu = 0.5 mixing on the box prior.
 
-    Hyperparameters (defaults from ``model.defaults``): ``sigma`` (sigma_p), ``mu`` in
-    [0, 1], ``temperature`` T > 0, ``num_episodes`` N, ``gamma``; ``curiosity``
-    (a ``Curiosity``, a dict of its options, or None for no curiosity network);
-    ``curiosity_weight`` lambda in R = mu G + lambda L (None: 1 - mu, the paper's Eq. 5);
-    ``evaluation`` in ``("rollout", "bootstrap", "td")``; ``refresh_current`` (default:
-    the model's, else True, the paper; bootstrap/td always refresh; only ``"rollout"`` can
-    keep stored episodes); ``freeze_after`` (None:
-    Phi always learns); ``ess_threshold`` (fraction of N below which bootstrap/td fall back
-    to fresh episodes, default 0.5); ``self_normalised`` IS weights (default True);
-    ``prior`` (default: the model's). The default preset's grids run mu = 1,
-    ``curiosity_weight=1`` on the standardised L, exact; ``models.get(name, preset="paper")``
-    gives the paper's mu = 0.5 mixing on the box prior.
+    Returns
+    -------
+    ModelAlgorithm
+        A per-chain kernel; its target moves while Phi learns.
     """
-    if uses_novelty(model, hyper):
-        return novelty_cameo(model, **hyper)
     config, prior, record = configure(model, **hyper)
     return with_model(as_top_level_api(config, as_log_prior(prior)), model, "cameo", record)
 
@@ -304,5 +306,5 @@ def as_top_level_api(config: CAMEOConfig, logprior_fn: Callable[[Array], Array])
     return SamplingAlgorithm(init_fn, step_fn)
 
 
-__all__ = ["CAMEOConfig", "CAMEOInfo", "CAMEOState", "EVALUATIONS", "as_top_level_api", "build_kernel", "cameo",
-           "configure", "init"]
+__all__ = ["CAMEOConfig", "CAMEOInfo", "CAMEOState", "EVALUATIONS", "as_top_level_api", "build_kernel",
+           "configure", "init", "paper_cameo"]

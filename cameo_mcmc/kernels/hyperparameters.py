@@ -88,10 +88,25 @@ def scale(name: str, value: Any):
     return float(s) if s.ndim == 0 else s
 
 
+# hyperparameter -> the kernels that take it, filled in by the kernel specs' table (``kernels.specs``,
+# which imports every kernel module, this one included): what an error names as the fix
+OWNERS: dict[str, tuple[str, ...]] = {}
+
+
+def check_known(given, allowed: tuple[str, ...], kernel: str) -> None:
+    """A name ``kernel`` does not take is one line: whose it is (``OWNERS``) and what
+    ``kernel`` takes."""
+    unknown = sorted(set(given) - set(allowed))
+    if not unknown:
+        return
+    owners = lambda k: [o for o in OWNERS.get(k, ()) if o != kernel]  # noqa: E731
+    whose = "; ".join(f"{k} is {', '.join(o)}'s" for k in unknown if (o := owners(k)))
+    raise ValueError(f"unknown hyperparameter(s) {unknown} for {kernel}" + (f" ({whose})" if whose else "")
+                     + f"; {kernel} takes: {sorted(allowed)}")
+
+
 def merge(defaults: dict, overrides: dict, allowed: tuple[str, ...], kernel: str) -> dict:
-    unknown = sorted(set(overrides) - set(allowed))
-    if unknown:
-        raise ValueError(f"unknown hyperparameter(s) {unknown} for {kernel}; allowed: {sorted(allowed)}")
+    check_known(overrides, allowed, kernel)
     out = {k: defaults.get(k) for k in allowed if k in defaults}
     out.update({k: v for k, v in overrides.items() if v is not None})
     return out
@@ -108,5 +123,6 @@ def resolve(model, hyper: dict, allowed: tuple[str, ...], kernel: str) -> dict:
     return h
 
 
-__all__ = ["choice", "common_resets", "count", "discount", "flag", "merge", "number", "positive", "resolve", "scale",
+__all__ = ["OWNERS", "check_known", "choice", "common_resets",
+           "count", "discount", "flag", "merge", "number", "positive", "resolve", "scale",
            "unit_interval"]

@@ -43,7 +43,7 @@ from ..episodes.rollout import Trajectories, rollout
 from ..keys import as_key, stream
 from .acceptance import metropolis_hastings
 from .base import EpisodeMeans, ModelAlgorithm, PopulationAlgorithm, prior_name, shared_state_algorithm, with_model
-from .hyperparameters import choice, flag, resolve
+from .hyperparameters import check_known, choice, flag, resolve
 from .priors import as_log_prior
 from .pseudo_marginal import check_initial_estimate, check_sigma
 from .schedule import CuriositySchedule
@@ -255,10 +255,7 @@ def uses_novelty(model, hyper: dict) -> bool:
 def configure(model, **hyper: Any) -> tuple[NoveltyCAMEOConfig, Any, dict]:
     """(config, prior, record) on ``model``: ``hyper`` over the model's defaults (the novelty's own
     in ``defaults["novelty"]``; sigma, T, N, gamma, utility and the prior shared with every kernel)."""
-    unknown = sorted(set(hyper) - set(NOVELTY_HYPERPARAMETERS))
-    if unknown:
-        raise ValueError(f"unknown hyperparameter(s) {unknown} for cameo with novelty; "
-                         f"allowed: {sorted(NOVELTY_HYPERPARAMETERS)}")
+    check_known(hyper, NOVELTY_HYPERPARAMETERS, "cameo-novelty")
     own = model.defaults.get("novelty", {})  # the novelty kernel's defaults (the grids' default preset)
     h = resolve(model, {k: hyper.get(k) for k in ("sigma", "temperature", "num_episodes", "gamma", "prior")},
                 ("sigma", "temperature", "num_episodes", "gamma", "prior"), "cameo")

@@ -201,6 +201,10 @@ def as_top_level_api(
 
 
 
+# the ladder's own hyperparameters (``tempered``'s keywords), beside the tempered kernel's
+LADDER_HYPERPARAMETERS = ("num_levels", "betas", "min_beta", "reference", "reference_power")
+
+
 def _is_improper(prior: Any) -> bool:
     return isinstance(prior, str) and prior == "flat"
 
@@ -290,6 +294,7 @@ def rescale(state: TemperingState, scales: Any) -> TemperingState:
     return state._replace(scales=jnp.broadcast_to(jnp.asarray(s, jnp.float32), state.scales.shape))
 
 
-__all__ = ["Replica", "TemperingInfo", "TemperingState", "as_top_level_api", "build_kernel", "cameo_replica",
+__all__ = ["LADDER_HYPERPARAMETERS", "Replica",
+           "TemperingInfo", "TemperingState", "as_top_level_api", "build_kernel", "cameo_replica",
            "check_betas", "communication_barrier", "equalise", "init", "ladder", "pseudo_marginal_replica",
            "rescale", "retemper", "tempered"]

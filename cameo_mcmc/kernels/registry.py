@@ -1,34 +1,21 @@
-"""The model kernels by name: one registry that ``Model.algorithm`` and the CLI's choices
-read (``KERNELS``, ``EVALUATIONS``)."""
+"""The model kernels by name: what ``Model.algorithm`` and the CLI's choices read
+(``KERNELS``, ``EVALUATIONS``), each built from its spec (``kernels.specs``)."""
 
 from __future__ import annotations
 
 from typing import Any
 
 from .base import KERNELS, TEMPERABLE, ModelAlgorithm
-from .cameo import EVALUATIONS, cameo
-from .differential_evolution import differential_evolution
-from .langevin import langevin
-from .mcwm import mcwm
-from .parallel_tempering import tempered
+from .cameo import EVALUATIONS
+from .specs import SPECS, get
 
-__all__ = ["EVALUATIONS", "KERNELS", "TEMPERABLE", "build"]
+__all__ = ["EVALUATIONS", "KERNELS", "SPECS", "TEMPERABLE", "build"]
 
 
 def build(model, kernel: str, **hyper: Any) -> ModelAlgorithm:
-    """The ``SamplingAlgorithm`` of ``kernel`` on ``model``: ``"cameo"`` (Algorithm 2),
-    ``"mcwm"`` (Algorithm 1), ``"pm"`` (exact pseudo-marginal), or parallel tempering over
-    one of them, ``"pt-pm"``, ``"pt-mcwm"``, ``"pt-cameo"`` (``tempering.tempered``), ``"de"``
-    (exact pseudo-marginal chains with differential-evolution population moves) or
-    ``"langevin"`` (exact pseudo-marginal chains proposing along the episodes' gradient)."""
-    if kernel == "cameo":
-        return cameo(model, **hyper)
-    if kernel in ("mcwm", "pm"):
-        return mcwm(model, refresh_current=kernel == "mcwm", **hyper)
-    if kernel == "de":
-        return differential_evolution(model, **hyper)
-    if kernel == "langevin":
-        return langevin(model, **hyper)
-    if kernel in KERNELS:
-        return tempered(model, kernel[3:], **hyper)
-    raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
+    """The ``SamplingAlgorithm`` of ``kernel`` on ``model`` (``specs.SPECS[kernel].build``):
+    ``"cameo"`` (the model's CAMEO), ``"cameo-paper"`` (Algorithm 2), ``"cameo-novelty"`` (the
+    shared novelty, annealed), ``"mcwm"`` (Algorithm 1), ``"pm"`` (exact pseudo-marginal),
+    parallel tempering ``"pt-pm"``, ``"pt-mcwm"``, ``"pt-cameo"``, ``"de"`` (differential
+    evolution moves) or ``"langevin"``. An unknown name is one line naming the choices."""
+    return get(kernel).build(model, **hyper)

@@ -56,7 +56,7 @@ API = [
     ("gamma above 1", lambda: CLIFF.algorithm("mcwm", gamma=1.5), "gamma"),
     ("num_episodes 0", lambda: CLIFF.algorithm("pm", num_episodes=0), "num_episodes"),
     ("mu above 1", lambda: CLIFF.algorithm("cameo", mu=1.5), "mu"),
-    ("unknown evaluation", lambda: CLIFF.algorithm("cameo", evaluation="mc"), "evaluation must be one of"),
+    ("unknown evaluation", lambda: CLIFF.algorithm("cameo-paper", evaluation="mc"), "evaluation must be one of"),
     ("unknown hyperparameter", lambda: CLIFF.algorithm("pm", temprature=1.0), "unknown hyperparameter"),
     ("unknown kernel", lambda: CLIFF.algorithm("hmc"), "kernel must be one of"),
     ("curiosity learning rate", lambda: CLIFF.algorithm("cameo", curiosity={"learning_rate": -1.0}), "learning_rate"),

@@ -11,6 +11,7 @@ from cameo_mcmc import models
 from blackjax.base import SamplingAlgorithm
 
 from cameo_mcmc.kernels.base import CORE_FIELDS, KERNELS, ModelAlgorithm, PopulationAlgorithm, core
+from cameo_mcmc.kernels import specs
 from cameo_mcmc.kernels.cameo import CAMEOInfo
 from cameo_mcmc.kernels.numpyro_kernel import NumpyroKernel
 from cameo_mcmc.kernels.pseudo_marginal import PseudoMarginalInfo
@@ -41,13 +42,40 @@ def test_env_steps_are_the_episodes_simulated(kernel, episodes_per_level):
 
 
 def test_registry_builds_every_name_and_refuses_others():
+    """Every registered name builds its own spec's kernel (the two CAMEOs keep the family's
+    result name, ``cameo``); an unknown name is one line with the nearest."""
     model = models.get("gridworld")
     for name in KERNELS:
         algo = build(model, name, num_episodes=2)
-        assert isinstance(algo, ModelAlgorithm) and algo.kernel_name == name and algo.model is model
+        family = "cameo" if name.startswith("cameo") else name
+        assert isinstance(algo, ModelAlgorithm) and algo.kernel_name == family and algo.model is model
+        assert specs.spec_of(algo).name == ("cameo-novelty" if name == "cameo" else name)
+        assert specs.spec_of(algo).population == isinstance(algo.algorithm, PopulationAlgorithm)
         assert type(algo.algorithm) in (SamplingAlgorithm, PopulationAlgorithm)  # a plain pair, no attributes
     with pytest.raises(ValueError, match="kernel must be one of"):
         build(model, "hmc")
+    with pytest.raises(ValueError, match="did you mean 'cameo-paper'"):
+        build(model, "cameo_paper")
+
+
+def test_a_kernel_registered_without_a_spec_is_refused():
+    """A kernel name added to the registry without a ``KernelSpec`` (what the CLI, ``sample``'s
+    phases and the docs read) fails the registry's check."""
+    specs.check_registry(KERNELS)
+    with pytest.raises(RuntimeError, match="without a KernelSpec"):
+        specs.check_registry(KERNELS + ("hmc",))
+
+
+def test_a_hyperparameter_of_another_kernel_names_its_owner():
+    """``mcwm(model, explore_steps=...)`` and ``cameo(cliff, mu=...)``: one line naming the
+    kernel that takes it, not a bare "unknown" (nor, for mu, a quiet switch of CAMEOs)."""
+    cliff = models.get("cliff")
+    with pytest.raises(ValueError, match="explore_steps is cameo-novelty's"):
+        build(cliff, "mcwm", explore_steps=10)
+    with pytest.raises(ValueError, match="model.algorithm\\('cameo-paper'"):
+        build(cliff, "cameo", mu=0.5)
+    with pytest.raises(ValueError, match="de_scale is de's"):
+        build(cliff, "pm", de_scale=0.1)
 
 
 @pytest.mark.parametrize("name", KERNELS)

@@ -77,13 +77,13 @@ def test_phi_learns_and_moves_the_target_when_not_frozen():
     update never reached the scoring (a "learning" Phi that changes nothing)."""
     m = models.get("cliff")
     hyper = dict(num_episodes=5, curiosity=dict(aggregation="standardised"), refresh_current=False)
-    res = run(cm.cameo(m, **hyper), chains=2, steps=20)
+    res = run(m.algorithm("cameo-paper", **hyper), chains=2, steps=20)
     assert np.asarray(res.infos.curiosity_trained).all()
     loss = np.asarray(res.infos.curiosity_loss)
     assert np.isfinite(loss).all() and loss[:, -5:].mean() < loss[:, :2].mean()
     assert int(res.final_state.curiosity.num_updates[0]) == 20 * 5
     for hyper_extra, moves in ((dict(), True), (dict(freeze_after=0), False)):
-        r = run(cm.cameo(m, **hyper, **hyper_extra), chains=2, steps=20)
+        r = run(m.algorithm("cameo-paper", **hyper, **hyper_extra), chains=2, steps=20)
         kept = ~np.asarray(r.infos.is_accepted)[:, :-1]  # step k rejected: step k+1 scores the same point
         est = np.asarray(r.infos.current_log_estimate)
         changed = est[:, 1:] != est[:, :-1]
@@ -159,7 +159,7 @@ def test_no_dead_state_or_work():
 @pytest.mark.parametrize("evaluation", ["bootstrap", "td"])
 def test_bootstrap_runs_n_episodes_and_reports_ess(evaluation):
     m = models.get("cliff")
-    res = run(cm.cameo(m, evaluation=evaluation, num_episodes=8), chains=3, steps=30)
+    res = run(m.algorithm("cameo-paper", evaluation=evaluation, num_episodes=8), chains=3, steps=30)
     info = res.infos
     ess = np.asarray(info.bootstrap_ess)
     assert ((ess >= 1 - 1e-4) & (ess <= 8 + 1e-4)).all()
@@ -179,8 +179,8 @@ def test_bootstrap_ess_follows_the_proposal_distance(evaluation):
     at ~1). The check "fallback == ess < 0.5 N" only restated the rule; an ESS of
     unnormalised weights, or of the wrong ratio, fails here."""
     m = models.get("cliff")
-    near = run(cm.cameo(m, evaluation=evaluation, num_episodes=8, sigma=1e-4), chains=2, steps=8).infos
-    far = run(cm.cameo(m, evaluation=evaluation, num_episodes=8, sigma=5.0), chains=2, steps=8).infos
+    near = run(m.algorithm("cameo-paper", evaluation=evaluation, num_episodes=8, sigma=1e-4), chains=2, steps=8).infos
+    far = run(m.algorithm("cameo-paper", evaluation=evaluation, num_episodes=8, sigma=5.0), chains=2, steps=8).infos
     assert np.asarray(near.bootstrap_ess).min() > 7.9 and not np.asarray(near.used_fallback).any()
     assert (np.asarray(far.bootstrap_ess)[:, 0] < 4).all() and np.asarray(far.used_fallback)[:, 0].all()
 
@@ -191,7 +191,7 @@ def test_td_reports_the_curiosity_its_target_used():
     report was not the one in the MH ratio. Without fallback they are now the same number
     (the current point's mean L); the old IS-weighted figure differs."""
     m = models.get("gridworld")
-    res = run(cm.cameo(m, evaluation="td", num_episodes=8, mu=0.5), chains=3, steps=30)
+    res = run(m.algorithm("cameo-paper", evaluation="td", num_episodes=8, mu=0.5), chains=3, steps=30)
     info = res.infos
     nofb = ~np.asarray(info.used_fallback)
     assert nofb.mean() > 0.15
@@ -205,7 +205,7 @@ def test_nonfinite_phi_does_not_poison_the_chain():
     parameters stayed finite. Now Adam's steps are bounded, a blown-up L is scored without
     curiosity and resets Phi (counted, warned once), and the chain keeps accepting."""
     m = models.get("gridworld")
-    alg = cm.cameo(m, num_episodes=4, mu=0.2, curiosity=dict(learning_rate=1e30, train_steps=3))
+    alg = m.algorithm("cameo-paper", num_episodes=4, mu=0.2, curiosity=dict(learning_rate=1e30, train_steps=3))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         res = run(alg, chains=2, steps=40)
@@ -223,7 +223,7 @@ def test_forced_blow_up_resets_phi_and_acceptances_continue():
     RuntimeWarning is raised by ``sample``, and the chain accepts as it would without
     curiosity (fails if a blown-up L still rejected every proposal)."""
     m = models.get("gridworld")
-    alg = cm.cameo(m, num_episodes=4, mu=1.0, curiosity_weight=1.0, curiosity=dict(max_error=1e-9))
+    alg = m.algorithm("cameo-paper", num_episodes=4, mu=1.0, curiosity_weight=1.0, curiosity=dict(max_error=1e-9))
     with pytest.warns(RuntimeWarning, match="reset 60 times") as record:
         res = cm.sample(alg, jax.random.key(0), num_chains=2, num_steps=30, progress=False)
     assert len([w for w in record if "curiosity network" in str(w.message)]) == 1
@@ -274,4 +274,4 @@ def test_state_action_inputs_and_accepted_training():
 )
 def test_bad_input(kw, match):
     with pytest.raises(ValueError, match=match):
-        cm.cameo(models.get("cliff"), **kw)
+        models.get("cliff").algorithm("cameo-paper", **kw)

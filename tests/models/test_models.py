@@ -62,7 +62,9 @@ def test_presets():
     algo = cm.cameo(d)  # the default preset's CAMEO: the shared novelty, annealed off
     assert algo.hyperparameters["curiosity"] == "counts" and algo.hyperparameters["explore_steps"] > 0
     assert not algo.hyperparameters["refresh_current"] and d.algorithm().kernel_name == "cameo"
-    phi = cm.cameo(d, mu=1.0)  # an option of the paper's Phi selects that kernel
+    with pytest.raises(ValueError, match="cameo-paper"):  # an option of the paper's Phi: an error naming it,
+        cm.cameo(d, mu=1.0)  # not a quiet switch of kernels
+    phi = d.algorithm("cameo-paper", mu=1.0)
     assert phi.hyperparameters["curiosity"]["aggregation"] == "standardised"
     again = models.get("cliff", **paper.options)
     assert again.env == paper.env and again.prior == paper.prior and again.defaults == paper.defaults

@@ -1,0 +1,195 @@
+"""What turns a model into a kernel, in one table (docs/design.md, "Kernel specs").
+
+Each model kernel has a ``KernelSpec``: its name, what it is, the hyperparameters it takes, the
+model defaults it reads, whether it is a population kernel (its step moves all chains at once),
+its phases and how an env-step budget ends them, and the function that builds it. ``registry``,
+``Model.algorithm``, ``cm.cameo``, the CLI's ``--kernel`` choices and ``sample``'s phase
+protocol read this table; a kernel name without a spec is refused (``check_registry``).
+
+The two CAMEOs have names of their own: ``cameo-paper`` (the paper's Algorithm 2, one Phi
+per chain inside R, a moving target while Phi learns) and ``cameo-novelty`` (a novelty shared
+by the chains, annealed off before the retained draws, then exact). ``cameo`` is the model's
+CAMEO: ``cameo-novelty`` where the model has novelty defaults (the grids' default preset) or
+``curiosity`` names a novelty estimator, ``cameo-paper`` otherwise; a hyperparameter of the
+other CAMEO is an error naming it, never a quiet switch.
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass
+from typing import Any, Callable
+
+from . import cameo as paper
+from . import novelty_cameo as novelty
+from . import hyperparameters
+from .base import KERNELS, ModelAlgorithm
+from .differential_evolution import DE_HYPERPARAMETERS, differential_evolution
+from .langevin import LANGEVIN_HYPERPARAMETERS, langevin
+from .mcwm import MCWM_HYPERPARAMETERS, mcwm
+from .parallel_tempering import LADDER_HYPERPARAMETERS, tempered
+
+__all__ = ["SPECS", "KernelSpec", "cameo", "cameo_variant", "check_registry", "get", "owners", "spec_of"]
+
+# what every model kernel reads from ``model.defaults`` (``hyperparameters.resolve``)
+SHARED_DEFAULTS = ("sigma", "temperature", "num_episodes", "gamma", "prior")
+
+
+@dataclass(frozen=True)
+class KernelSpec:
+    """One model kernel.
+
+    Attributes
+    ----------
+    name : str
+        The registry's and the CLI's name (``--kernel NAME``).
+    summary : str
+        One line: the kernel and its target.
+    build : callable
+        ``build(model, **hyper) -> ModelAlgorithm``.
+    hyperparameters : tuple of str
+        The names ``build`` takes (any other is a one-line error naming its owner).
+    model_defaults : tuple of str
+        The ``model.defaults`` keys it reads when a hyperparameter is not given.
+    population : bool
+        Its step moves all chains together (``step(keys[chain], states[chain])``).
+    phases : tuple of str
+        ``("exact",)``; ``("exploration", "exact")`` (the draws before ``explore_steps`` are
+        warmup); ``("moving",)`` (a target that moves while a network learns).
+    budget : str
+        How ``sample_budget`` / ``cameo-mcmc run --budget`` ends the phases.
+    """
+
+    name: str
+    summary: str
+    build: Callable[..., ModelAlgorithm]
+    hyperparameters: tuple[str, ...]
+    model_defaults: tuple[str, ...] = SHARED_DEFAULTS
+    population: bool = False
+    phases: tuple[str, ...] = ("exact",)
+    budget: str = "one phase: the chains run until the budget is spent"
+
+
+def _pm(model, **hyper):
+    return mcwm(model, **{**hyper, "refresh_current": False})
+
+
+def _mcwm(model, **hyper):
+    return mcwm(model, **{**hyper, "refresh_current": True})
+
+
+def _pt(base: str):
+    return lambda model, **hyper: tempered(model, base, **hyper)
+
+
+_PM = tuple(k for k in MCWM_HYPERPARAMETERS if k != "refresh_current")
+_TEMPERED_PM = tuple(k for k in _PM if k not in ("correlation", "utility", "common_resets", "num_slots"))
+_PAPER = paper.CAMEO_HYPERPARAMETERS
+_NOVELTY = novelty.NOVELTY_HYPERPARAMETERS
+
+
+def cameo_variant(model, hyper: dict) -> str:
+    """``"cameo-novelty"`` or ``"cameo-paper"``: the CAMEO that ``cameo(model, **hyper)`` builds
+    (module docstring)."""
+    return "cameo-novelty" if novelty.uses_novelty(model, hyper) else "cameo-paper"
+
+
+def cameo(model, **hyper: Any) -> ModelAlgorithm:
+    """The model's CAMEO (``cameo-novelty`` or ``cameo-paper``, module docstring) as a
+    ``SamplingAlgorithm`` over flat theta.
+
+    Parameters
+    ----------
+    model : Model
+        A model of ``cameo_mcmc.models`` or one's own; its ``defaults`` fill what is not given.
+    **hyper
+        The chosen CAMEO's hyperparameters (``SPECS["cameo-paper"]`` or
+        ``SPECS["cameo-novelty"]``; ``curiosity`` set to a novelty estimator's name chooses
+        ``cameo-novelty``, to a ``Curiosity`` or None the paper's).
+
+    Returns
+    -------
+    ModelAlgorithm
+        ``cameo-novelty`` is a population kernel (``kernels.novelty_cameo``), ``cameo-paper``
+        a per-chain one (``kernels.cameo``).
+    """
+    if "curiosity" not in hyper and "novelty" in model.defaults:
+        stray = sorted(k for k in hyper if k in _PAPER and k not in _NOVELTY)
+        if stray:
+            raise ValueError(
+                f"{', '.join(stray)}: hyperparameter(s) of the paper's CAMEO ('cameo-paper'), and "
+                f"{getattr(model, 'name', 'this model')}'s CAMEO is the shared-novelty one ('cameo-novelty'): "
+                f"build the paper's with model.algorithm('cameo-paper', ...) or pass curiosity=cm.Curiosity()")
+    return SPECS[cameo_variant(model, hyper)].build(model, **hyper)
+
+
+SPECS: dict[str, KernelSpec] = {s.name: s for s in (
+    KernelSpec("cameo", "the model's CAMEO: cameo-novelty on the grids' default preset, else cameo-paper",
+               cameo, tuple(dict.fromkeys(_PAPER + _NOVELTY)),
+               SHARED_DEFAULTS + ("novelty", "curiosity", "refresh_current", "utility"),
+               phases=("exploration", "exact"),
+               budget="as the CAMEO it resolves to"),
+    KernelSpec("cameo-paper", "the paper's Algorithm 2: R = mu G + lambda L with one curiosity network Phi "
+               "per chain; the target moves while Phi learns (freeze_after fixes it)",
+               paper.paper_cameo, _PAPER, SHARED_DEFAULTS + ("curiosity", "refresh_current"),
+               phases=("moving",)),
+    KernelSpec("cameo-novelty", "CAMEO with a novelty bonus shared by the chains, annealed to 0 by explore_steps; "
+               "from then on the exact pseudo-marginal chain of p(theta) E[exp(G / T)]",
+               novelty.novelty_cameo, _NOVELTY, SHARED_DEFAULTS + ("novelty", "utility"), population=True,
+               phases=("exploration", "exact"),
+               budget="the exploration takes the model's share of the budget "
+                      "(defaults explore_steps / num_steps), then the exact chain the rest"),
+    KernelSpec("mcwm", "Monte-Carlo-within-Metropolis, the paper's Algorithm 1 (2N episodes a step; "
+               "not exact for p(theta) E[exp(G / T)])", _mcwm, _PM, SHARED_DEFAULTS + ("utility",)),
+    KernelSpec("pm", "exact pseudo-marginal MH on p(theta) E[exp(G / T)] (N episodes a step); "
+               "correlation= gives the correlated kernel", _pm, _PM,
+               SHARED_DEFAULTS + ("utility", "correlation", "common_resets")),
+    KernelSpec("pt-pm", "non-reversible parallel tempering over exact pseudo-marginal levels",
+               _pt("pm"), _TEMPERED_PM + LADDER_HYPERPARAMETERS),
+    KernelSpec("pt-mcwm", "non-reversible parallel tempering over MCwM levels",
+               _pt("mcwm"), _TEMPERED_PM + LADDER_HYPERPARAMETERS),
+    KernelSpec("pt-cameo", "non-reversible parallel tempering over the paper's CAMEO levels",
+               _pt("cameo"), _PAPER + LADDER_HYPERPARAMETERS, SHARED_DEFAULTS + ("curiosity", "refresh_current"),
+               phases=("moving",)),
+    KernelSpec("de", "exact pseudo-marginal chains with differential-evolution population moves",
+               differential_evolution, DE_HYPERPARAMETERS, SHARED_DEFAULTS + ("utility",), population=True),
+    KernelSpec("langevin", "exact pseudo-marginal chains proposing along the episodes' likelihood-ratio gradient",
+               langevin, LANGEVIN_HYPERPARAMETERS, SHARED_DEFAULTS + ("utility", "correlation", "common_resets")),
+)}
+
+
+def check_registry(names=KERNELS) -> None:
+    """Every registered kernel name has a spec (a kernel added to ``KERNELS`` without one
+    would build nothing the CLI, ``sample`` and the docs could describe)."""
+    missing = [n for n in names if n not in SPECS]
+    if missing:
+        raise RuntimeError(f"kernel(s) {missing} are registered without a KernelSpec in kernels.specs.SPECS")
+
+
+def get(name: str) -> KernelSpec:
+    """The spec of ``name``; an unknown name is one line with the names there are (and the
+    nearest)."""
+    if isinstance(name, str) and name in SPECS:
+        return SPECS[name]
+    near = difflib.get_close_matches(str(name), list(SPECS), n=1)
+    hint = f" (did you mean {near[0]!r}?)" if near else ""
+    raise ValueError(f"kernel must be one of {tuple(SPECS)}, got {name!r}{hint}")
+
+
+def owners(hyperparameter: str, but: str | None = None) -> list[str]:
+    """The kernels that take ``hyperparameter`` (other than ``but``), for an error's fix."""
+    return [s.name for s in SPECS.values() if hyperparameter in s.hyperparameters and s.name not in (but, "cameo")]
+
+
+def spec_of(algorithm: Any) -> KernelSpec | None:
+    """The spec of a built ``ModelAlgorithm`` (None for a kernel built without a model)."""
+    name = getattr(algorithm, "kernel_name", None)
+    if name == "cameo":
+        from .base import is_population
+        return SPECS["cameo-novelty" if is_population(algorithm) else "cameo-paper"]
+    return SPECS.get(name) if isinstance(name, str) else None
+
+
+check_registry()
+for _name in {k for s in SPECS.values() for k in s.hyperparameters}:
+    hyperparameters.OWNERS[_name] = tuple(owners(_name))
