@@ -68,14 +68,15 @@ def state_plane(env, obs: np.ndarray | None = None):
     pole angle; acrobot: cos theta1, cos theta2; pendulum: angle (0 upright) x angular
     velocity; the mountain car: position x velocity; elsewhere the first two observation
     components over the observation box (or over ``obs``'s range where it has none)."""
-    if env.name == "cartpole":
+    kind = getattr(env, "kind", "generic")  # declared by the environment (``Environment.kind``)
+    if kind == "cart-pole":
         return (lambda o: (o[..., 0], o[..., 2])), ((-2.4, 2.4), (-0.21, 0.21)), ("cart position x", "pole angle (rad)")
-    if env.name == "acrobot":
+    if kind == "acrobot":
         return (lambda o: (o[..., 0], o[..., 2])), ((-1.0, 1.0), (-1.0, 1.0)), ("cos theta1", "cos theta2")
-    if env.name == "pendulum":
+    if kind == "pendulum":
         return ((lambda o: (np.arctan2(o[..., 1], o[..., 0]), o[..., 2])), ((-np.pi, np.pi), (-8.0, 8.0)),
                 ("angle (rad, 0 upright)", "angular velocity"))
-    if env.name == "mountaincar-continuous":
+    if kind == "mountain-car":
         return (lambda o: (o[..., 0], o[..., 1])), ((-1.2, 0.6), (-0.07, 0.07)), ("position", "velocity")
     j = 1 if env.obs_size > 1 else 0
     low, high = tuple(getattr(env, "obs_low", ())), tuple(getattr(env, "obs_high", ()))

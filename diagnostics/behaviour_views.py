@@ -73,7 +73,7 @@ def trajectories_figure(model, eps: list[np.ndarray], labels: list[str]):
     angle, the pendulum's angle x angular velocity, the mountain car's position x velocity)."""
     fig, ax = plt.subplots(figsize=(7, 4))
     env = model.env
-    acrobot = env.name == "acrobot"
+    acrobot = env.kind == "acrobot"
     project, ranges, names = state_plane(env, np.concatenate(eps) if eps else None)
     for k, (o, lab) in enumerate(zip(eps, labels)):
         c = COLORS[k % len(COLORS)]
@@ -85,33 +85,33 @@ def trajectories_figure(model, eps: list[np.ndarray], labels: list[str]):
         ax.set(xlabel="tip x", ylabel="tip height", xlim=(-2.1, 2.1), ylim=(-2.1, 2.1), aspect="equal")
     else:
         ax.set(xlabel=names[0], ylabel=names[1], xlim=ranges[0], ylim=ranges[1])
-        if env.name == "mountaincar-continuous":
-            ax.axvline(0.45, color="k", ls="--", lw=0.8)  # the flag
+        if env.kind == "mountain-car":
+            ax.axvline(0.45 if env.continuous else 0.5, color="k", ls="--", lw=0.8)  # the flag
     ax.legend(fontsize=7, loc="best")
     ax.set_title("one episode of each distinct policy (x: where it ended)", fontsize=9)
     fig.tight_layout()
     return fig
 
 
-ANIMATED = ("cartpole", "acrobot", "pendulum", "mountaincar-continuous")  # the tasks animation_gif draws
+ANIMATED = ("cart-pole", "acrobot", "pendulum", "mountain-car")  # the env kinds animation_gif draws
 
 
 def animation_gif(model, ep_a: np.ndarray, ep_b: np.ndarray, labels: tuple[str, str],
                   max_frames: int = 60, dpi: int = 72) -> bytes | None:
     """Two policies side by side, one episode each, as an animated GIF (bytes); None for a task
-    it cannot draw (not in ``ANIMATED``)."""
+    it cannot draw (its env's ``kind`` not in ``ANIMATED``)."""
     from PIL import Image
 
-    if model.env.name not in ANIMATED:
+    kind = model.env.kind
+    if kind not in ANIMATED:
         return None
-    kind = model.env.name
     n = max(len(ep_a), len(ep_b))
     steps = np.unique(np.linspace(0, n - 1, min(max_frames, n)).astype(int))
     fig, axes = plt.subplots(1, 2, figsize=(6, 2.8), dpi=dpi)
     artists = []
     for ax, lab in zip(axes, labels):
         ax.set_xticks([]), ax.set_yticks([])
-        if kind == "mountaincar-continuous":
+        if kind == "mountain-car":
             xs = np.linspace(-1.2, 0.6, 100)
             ax.plot(xs, 0.45 * np.sin(3 * xs) + 0.55, color="k", lw=1)
             ax.plot([0.45, 0.45], [0.45 * np.sin(1.35) + 0.55, 0.45 * np.sin(1.35) + 0.75], color="tab:red")
@@ -122,7 +122,7 @@ def animation_gif(model, ep_a: np.ndarray, ep_b: np.ndarray, labels: tuple[str, 
             ax.set(xlim=(-1.2, 1.2), ylim=(-1.2, 1.2), aspect="equal")
             rod, = ax.plot([], [], "o-", color="tab:orange", lw=3)
             artists.append((rod,))
-        elif kind == "cartpole":
+        elif kind == "cart-pole":
             ax.set(xlim=(-2.4, 2.4), ylim=(-0.4, 1.4), aspect="equal")
             ax.axhline(-0.1, color="k", lw=0.8)
             cart = plt.Rectangle((0, -0.1), 0.4, 0.2, color="0.3")
@@ -140,12 +140,12 @@ def animation_gif(model, ep_a: np.ndarray, ep_b: np.ndarray, labels: tuple[str, 
     for t in steps:
         for ep, art in zip((ep_a, ep_b), artists):
             o = ep[min(t, len(ep) - 1)]
-            if kind == "mountaincar-continuous":
+            if kind == "mountain-car":
                 x = float(o[0])
                 art[0].set_data([x], [0.45 * np.sin(3 * x) + 0.55])
             elif kind == "pendulum":  # (cos th, sin th): th from upright, counterclockwise
                 art[0].set_data([0, -float(o[1])], [0, float(o[0])])
-            elif kind == "cartpole":
+            elif kind == "cart-pole":
                 cart, pole = art
                 x, th = float(o[0]), float(o[2])
                 cart.set_x(x - 0.2)

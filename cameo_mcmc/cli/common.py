@@ -11,10 +11,10 @@ from cameo_mcmc import models
 from cameo_mcmc.diagnostics import load, moving_target_note, summary_table, to_inference_data
 from cameo_mcmc.diagnostics.report import chain_finals, goal_paths_table
 from cameo_mcmc.diagnostics.summary import round_trips, tempering_table
-from cameo_mcmc.kernels.novelty_cameo import end_exploration, uses_novelty
 from cameo_mcmc.kernels.parallel_tempering import tempered
 from cameo_mcmc.sampling.ladder_adaptation import check_level_acceptance, sample_tempered
-from cameo_mcmc.sampling.result import join_draws
+from cameo_mcmc.kernels import specs
+from cameo_mcmc.sampling import phases
 
 TEMPERING_FLAGS = ("num_levels", "reference", "rounds", "level_acceptance")
 
@@ -24,8 +24,6 @@ HYPER_FLAGS = ("sigma", "temperature", "num_episodes", "gamma", "mu", "evaluatio
                "explore_steps", "anneal_steps", "shared", "curiosity_bins", "curiosity_bits")
 
 
-CAMEO_FLAGS = ("mu", "evaluation", "freeze_after", "curiosity_weight", "aggregation", "curiosity",
-               "explore_steps", "anneal_steps", "shared", "curiosity_bins", "curiosity_bits")
 COUNT_FLAGS = {"curiosity_bins": "bins", "curiosity_bits": "bits"}  # -> curiosity_options of counts
 
 
@@ -87,55 +85,41 @@ def flag_of(name: str) -> str:
     return "--" + {"num_levels": "levels", "rounds": "adapt-rounds"}.get(name, name).replace("_", "-")
 
 
-CAMEO_KERNELS = ("cameo", "cameo-paper", "cameo-novelty")
+# flags that set another hyperparameter than their name: the counts' grid and SimHash bits are
+# curiosity_options of "counts", --aggregation is the paper's Phi's (a Curiosity's option)
+FLAG_HYPER = {"curiosity_bins": "curiosity_options", "curiosity_bits": "curiosity_options", "aggregation": "curiosity"}
+LADDER_ROUNDS = ("rounds", "level_acceptance")  # the CLI's ladder adaptation, for the kernels with a ladder
 
 
 def kernel_hyper(model, kernel: str, hyper: dict) -> dict:
-    """The flags given (not None), checked against the kernel (pt-X takes X's flags)."""
+    """The flags given (not None), checked against the kernel's spec (``kernels.specs``): a flag
+    the kernel does not take is one line naming the kernels that take it."""
     hyper = {k: v for k, v in hyper.items() if v is not None}
-    base = kernel[3:] if kernel.startswith("pt-") else kernel
-    if base in CAMEO_KERNELS and "aggregation" in hyper:
-        if "curiosity" in hyper:  # --aggregation is the paper's Phi's: it selects that kernel
-            raise CLIError("--aggregation is the paper's per-chain Phi's, not the novelty estimators' (--curiosity)")
-        hyper["curiosity"] = {**(model.defaults.get("curiosity") or {}),
-                              "aggregation": hyper.pop("aggregation")}
-    for k in CAMEO_FLAGS if base not in CAMEO_KERNELS else ():
-        if k in hyper:
-            raise CLIError(f"{flag_of(k)} is a CAMEO option, not one of {kernel}")
+    try:
+        spec = specs.get(kernel)
+    except ValueError as e:
+        raise CLIError(str(e)) from None
+    ladder = "num_levels" in spec.hyperparameters
+    takes = spec.hyperparameters + (LADDER_ROUNDS if ladder else ())
+    for k in hyper:
+        name = FLAG_HYPER.get(k, k)
+        if name not in takes:
+            whose = [s.name for s in specs.SPECS.values() if "num_levels" in s.hyperparameters] \
+                if name in LADDER_ROUNDS else specs.owners(name, kernel)
+            raise CLIError(f"{flag_of(k)} is not an option of --kernel {kernel}"
+                           + (f" (it is an option of --kernel {', '.join(whose)})" if whose else ""))
+    if "aggregation" in hyper:  # an option of the paper's Phi: a Curiosity's, not a novelty estimator's
+        if "curiosity" in hyper:
+            raise CLIError("--aggregation is the paper's per-chain Phi's (--kernel cameo-paper), "
+                           "not the novelty estimators' (--curiosity)")
+        hyper["curiosity"] = {**(model.defaults.get("curiosity") or {}), "aggregation": hyper.pop("aggregation")}
     count = {COUNT_FLAGS[k]: hyper.pop(k) for k in list(hyper) if k in COUNT_FLAGS}
     if count:
         if hyper.get("curiosity", "counts") != "counts":
             raise CLIError("--curiosity-bins and --curiosity-bits are options of --curiosity counts")
         hyper["curiosity"] = "counts"
         hyper["curiosity_options"] = count
-    if "utility" in hyper and kernel not in ("pm", "mcwm", "de", "langevin"):
-        raise CLIError(f"--utility is for --kernel pm, mcwm, de or langevin, not {kernel}")
-    if "correlation" in hyper and kernel not in ("pm", "langevin"):
-        raise CLIError(f"--correlation is the exact pseudo-marginal kernels' (--kernel pm or langevin), "
-                       f"not {kernel}'s")
-    if "common_resets" in hyper and kernel not in ("pm", "langevin"):
-        raise CLIError(f"--common-resets is the correlated kernels' (--kernel pm or langevin), not {kernel}'s")
-    if "max_drift" in hyper and kernel != "langevin":
-        raise CLIError(f"--max-drift is the Langevin kernel's (--kernel langevin), not {kernel}'s")
-    for k in TEMPERING_FLAGS if base == kernel else ():
-        if k in hyper:
-            raise CLIError(f"{flag_of(k)} is a parallel-tempering option (--kernel pt-pm|pt-mcwm|pt-cameo)")
     return hyper
-
-
-def fit_exploration(model, kernel: str, hyper: dict, steps: int | None) -> dict:
-    """``--steps`` without ``--explore-steps`` under CAMEO with a novelty estimator: the model's
-    exploration phase (and anneal) scaled to the same fraction of the run."""
-    d = model.defaults.get("novelty", {})
-    given = {k: v for k, v in hyper.items() if v is not None}
-    if kernel not in ("cameo", "cameo-novelty") or steps is None or "explore_steps" in given or d.get("explore_steps") is None \
-            or not uses_novelty(model, given):
-        return hyper
-    fraction = steps / model.defaults["num_steps"]
-    out = {**hyper, "explore_steps": int(round(d["explore_steps"] * fraction))}
-    if "anneal_steps" not in given:
-        out["anneal_steps"] = min(int(round(d.get("anneal_steps", 0) * fraction)), out["explore_steps"])
-    return out
 
 
 def build_algorithm(model, kernel: str, hyper: dict):
@@ -214,6 +198,10 @@ def sample_model(model, kernel: str, hyper: dict, chains: int, steps: int | None
         raise CLIError(str(e)) from None
     if budget is None:
         steps = steps or model.defaults["num_steps"]
+        try:  # the phases fitted to the run (or refused) before anything runs, as sample will
+            phases.fit_exploration(algorithm, steps)
+        except ValueError as e:
+            raise CLIError(str(e)) from None
         try:
             result = cm.sample(algorithm, jax.random.key(seed), num_chains=chains, num_steps=steps,
                                progress=progress, checkpoint=checkpoint, checkpoint_every=checkpoint_every)
@@ -252,41 +240,12 @@ def sample_tempered_model(model, kernel, hyper, chains, steps, seed, progress, c
 
 
 def sample_at_budget(algorithm, model, chains, seed, budget, progress):
-    """``budget`` env steps of ``algorithm``; CAMEO with a novelty estimator explores for the
-    model's fraction of the budget (``explore_steps / num_steps`` of its defaults, in env steps),
-    then continues from there with the weight at 0 for the rest."""
+    """``budget`` env steps of ``algorithm`` (``cm.sample_budget``: a kernel with an exploration
+    phase explores for its share of the budget, ``sampling.phases``)."""
     import jax
 
-    key = jax.random.key(seed)
-    segment = 25  # MH steps a compiled segment (the budget is checked between segments)
-    h = getattr(algorithm, "hyperparameters", {})
-    if getattr(algorithm, "kernel_name", "") == "cameo" and h.get("explore_steps") and uses_novelty(model, {}):
-        fraction = h["explore_steps"] / model.defaults["num_steps"]
-        explore_budget = max(1, int(budget * fraction))
-        # One compiled step for both phases: the schedule's exploration lasts longer than the
-        # exploration budget can (every MH step simulates >= chains x N env steps; sample_budget
-        # overshoots by < one segment), and the clock is moved to its end once that budget is spent.
-        bound = -(-explore_budget // (chains * h["num_episodes"])) + 2 * segment
-        # the run's own hyperparameters but the schedule (the prior is the model's; the estimator is
-        # rebuilt from its name and options)
-        keep = {k: v for k, v in h.items() if k not in ("explore_steps", "anneal_steps", "prior")}
-        algorithm = model.algorithm("cameo", **keep, explore_steps=bound)
-        first = cm.sample_budget(algorithm, jax.random.fold_in(key, 1), num_chains=chains,
-                                 budget=explore_budget, segment=segment, progress=progress)
-        spent = first.metadata["env_steps"]
-        exact = end_exploration(first.final_state, bound)
-        rest = cm.sample_budget(algorithm, jax.random.fold_in(key, 2), num_chains=chains, segment=segment,
-                                budget=max(1, budget - spent), progress=progress, initial_state=exact)
-        result = rest._replace(
-            positions=join_draws(first.positions, rest.positions), infos=join_draws(first.infos, rest.infos),
-            initial_positions=first.initial_positions,
-            metadata={**rest.metadata, "hyperparameters": {**h, "explore_steps": int(first.positions.shape[1])},
-                      "num_steps": int(first.positions.shape[1] + rest.positions.shape[1]),
-                      "env_steps": spent + rest.metadata["env_steps"],
-                      "wall_time_s": first.metadata["wall_time_s"] + rest.metadata["wall_time_s"]})
-    else:
-        result = cm.sample_budget(algorithm, key, num_chains=chains, budget=budget, segment=segment,
-                                  progress=progress)
+    result = cm.sample_budget(algorithm, jax.random.key(seed), num_chains=chains, budget=budget, segment=25,
+                              progress=progress)
     return to_inference_data(result, model, seed=seed)
 
 

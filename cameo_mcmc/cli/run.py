@@ -16,14 +16,14 @@ from cameo_mcmc.diagnostics import report, save
 from cameo_mcmc.diagnostics.report import behaviour_summary, comparison_row, comparison_table
 from cameo_mcmc.episodes.tuning import EFFICIENT_SD, log_estimate_sd_model
 from cameo_mcmc.files import atomic_write
+from cameo_mcmc.kernels import specs
 
 from .common import (
-    CAMEO_FLAGS,
+    FLAG_HYPER,
     HYPER_FLAGS,
     TEMPERING_FLAGS,
     CLIError,
     check_output_folder,
-    fit_exploration,
     get_model,
     print_summary,
     sample_model,
@@ -59,6 +59,16 @@ def resume_args(args: argparse.Namespace) -> argparse.Namespace:
 EXIT_AFTER_SAMPLES = 3
 
 
+def run_setup(args: argparse.Namespace):
+    """(model, kernel name, the kernel's flags) of a ``run``'s arguments, checked: what
+    ``sample_model`` samples."""
+    model = get_model(args.model, args.preset, args.prior, args.pit, args.solved_threshold, args.env_params)
+    hyper = {k: getattr(args, k) for k in HYPER_FLAGS + ("aggregation",) + TEMPERING_FLAGS}
+    kernel = args.kernel or model.defaults.get("kernel", "cameo")
+    validate(model, kernel, hyper)
+    return model, kernel, hyper
+
+
 def run_command(args: argparse.Namespace) -> int:
     """Sample, write samples.nc and run.json at once, then the summary, the comparison and the
     report; what fails after the samples are on disk is a warning line and exit status 3."""
@@ -68,11 +78,7 @@ def run_command(args: argparse.Namespace) -> int:
         args = resume_args(args)
     elif args.model is None:
         raise CLIError("give a MODEL (cartpole, acrobot, cliff, gridworld, gymnax:NAME) or --resume DIR")
-    model = get_model(args.model, args.preset, args.prior, args.pit, args.solved_threshold, args.env_params)
-    hyper = {k: getattr(args, k) for k in HYPER_FLAGS + ("aggregation",) + TEMPERING_FLAGS}
-    kernel = args.kernel or model.defaults.get("kernel", "cameo")
-    hyper = fit_exploration(model, kernel, hyper, args.steps)
-    validate(model, kernel, hyper)
+    model, kernel, hyper = run_setup(args)
     out = args.out or os.path.join("runs", f"{model.name}-{kernel}")
     check_output_folder(out, args.force)
     run_file = os.path.join(out, RUN_FILE)
@@ -124,14 +130,15 @@ def compare(idata, model, kernel: str, hyper: dict, args: argparse.Namespace, su
     baselines = ["mcwm"]
     if kernel.startswith("pt-") and kernel != "pt-mcwm":  # the same kernel at one temperature
         baselines.insert(0, kernel[3:])
-    if kernel in ("cameo", "cameo-novelty") and int(idata.posterior.attrs.get("exploration_steps", 0)):
+    if "exploration" in specs.get(kernel).phases and int(idata.posterior.attrs.get("exploration_steps", 0)):
         baselines.insert(0, "pm")  # the same exact chain without the exploration phase
     for base in baselines:
         label = {"mcwm": "MCwM", "pm": "exact PM", "cameo": "CAMEO"}[base]
         print(f"{label} with the same budget ({budget:,} env steps, adaptation and exploration included) "
               f"for the report's comparison table")
-        own = TEMPERING_FLAGS + (CAMEO_FLAGS if base != "cameo" else ())  # not the baseline's options
-        given = shared if base == "mcwm" else {**{k: v for k, v in hyper.items() if k not in own}, **shared}
+        takes = specs.get(base).hyperparameters  # the baseline's options of the run's
+        given = shared if base == "mcwm" else {
+            **{k: v for k, v in hyper.items() if FLAG_HYPER.get(k, k) in takes and k not in TEMPERING_FLAGS}, **shared}
         baseline = sample_model(model, base, given, args.chains, None, args.seed, False, budget=budget)
         comparison.append(comparison_row(baseline, model, seed=args.seed))
     with pd.option_context("display.width", 160, "display.precision", 3):

@@ -37,6 +37,7 @@ def wrap(x: Array, m: float, M: float) -> Array:
 @dataclass(frozen=True)
 class Acrobot(Environment):
     name = "acrobot"
+    kind = "acrobot"
     dt: float = 0.2
     link_length_1: float = 1.0
     link_mass_1: float = 1.0

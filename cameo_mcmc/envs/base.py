@@ -25,7 +25,7 @@ def is_concrete(x: Any) -> bool:
 class Environment:
     """Base class: subclasses are frozen dataclasses and define the methods below.
 
-    Attributes every environment has: ``name``, ``obs_size``, ``num_actions``,
+    Attributes every environment has: ``name``, ``kind``, ``obs_size``, ``num_actions``,
     ``max_steps`` (truncation horizon) and ``stochastic`` (whether ``step`` uses its key;
     rollouts skip per-step key splitting for deterministic environments).
 
@@ -35,6 +35,10 @@ class Environment:
     """
 
     name: ClassVar[str] = "environment"
+    # What the behaviour figures draw (``diagnostics.behaviour_views``): "grid", "cart-pole",
+    # "acrobot", "pendulum", "mountain-car" (the observation layouts of gymnasium's tasks) or
+    # "generic" (returns and the first two observation components).
+    kind: ClassVar[str] = "generic"
     stochastic: ClassVar[bool] = False
     obs_size: int
     num_actions: int

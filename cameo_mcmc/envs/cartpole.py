@@ -26,6 +26,7 @@ class CartPoleState(NamedTuple):
 @dataclass(frozen=True)
 class CartPole(Environment):
     name = "cartpole"
+    kind = "cart-pole"
     gravity: float = 9.8
     masscart: float = 1.0
     masspole: float = 0.1

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 import jax.numpy as jnp
 
@@ -44,6 +44,7 @@ class GridState(NamedTuple):
 @dataclass(frozen=True)
 class GridWorld(Environment):
     name: str = "grid"
+    kind: ClassVar[str] = "grid"
     nrows: int = 4
     ncols: int = 4
     start: int = 0

@@ -32,6 +32,11 @@ GYMNAX_PREFIX = "gymnax:"
 API = ("reset_env", "step_env", "observation_space", "action_space")
 
 
+# gymnax's tasks whose observations are laid out as gymnasium's (what ``kind`` draws)
+GYMNAX_KINDS = {"CartPole-v1": "cart-pole", "Acrobot-v1": "acrobot", "Pendulum-v1": "pendulum",
+                "MountainCar-v0": "mountain-car", "MountainCarContinuous-v0": "mountain-car"}
+
+
 @dataclass(frozen=True, eq=False)
 class GymnaxEnv(Environment):
     """A gymnax environment and its parameters (``GymnaxEnv.wrap``)."""
@@ -68,6 +73,12 @@ class GymnaxEnv(Environment):
         low, high = _bounds(obs_space, shape)
         return cls(env, params, name or getattr(env, "name", type(env).__name__), int(np.prod(shape) or 1),
                    int(n), int(horizon), shape, low, high, a_low, a_high, a_shape)
+
+    @property
+    def kind(self) -> str:
+        """The behaviour figures' drawing (``Environment.kind``): gymnax's classic-control tasks
+        keep gymnasium's observation layouts; any other is "generic"."""
+        return GYMNAX_KINDS.get(self.name, "generic")
 
     def _obs(self, obs: Array) -> Array:
         return jnp.asarray(obs, jnp.float32).reshape(self.obs_size)

@@ -31,6 +31,7 @@ class MountainCarState(NamedTuple):
 @dataclass(frozen=True)
 class ContinuousMountainCar(Environment):
     name = "mountaincar-continuous"
+    kind = "mountain-car"
     goal_on_termination: ClassVar[bool] = True  # the only termination is the flag
     min_position: float = -1.2
     max_position: float = 0.6

@@ -31,6 +31,7 @@ def angle_normalize(x: Array) -> Array:
 @dataclass(frozen=True)
 class Pendulum(Environment):
     name = "pendulum"
+    kind = "pendulum"
     max_speed: float = 8.0
     max_torque: float = 2.0
     dt: float = 0.05

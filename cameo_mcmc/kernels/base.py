@@ -88,6 +88,22 @@ def shared_state_algorithm(init: Callable, step: Callable) -> PopulationAlgorith
 Algorithm = SamplingAlgorithm | PopulationAlgorithm
 
 
+def check_population_batch(keys: Any, states: Any, kernel: str) -> None:
+    """A population kernel's ``step`` given one chain's state (or keys for another number of
+    chains) is one line naming the call that works, not an index error from inside the kernel."""
+    position = getattr(states, "position", None)
+    if position is None:
+        return
+    if np.ndim(position) < 2:
+        raise ValueError(f"{kernel} is a population kernel: step(keys[chain], states[chain]) takes every chain's "
+                         f"state stacked (states = jax.vmap(algo.init)(positions [chain, D], keys [chain])); "
+                         f"got one chain's (position shape {tuple(np.shape(position))}): use cm.sample, or stack")
+    n = np.shape(position)[0]
+    k = np.shape(keys)[0] if np.ndim(keys) else None
+    if k != n:
+        raise ValueError(f"{kernel} step: keys must be one per chain, [chain] = [{n}], got shape {tuple(np.shape(keys))}")
+
+
 @dataclass(frozen=True, eq=False)
 class ModelAlgorithm:
     """A kernel built on a model (``cm.mcwm``, ``cm.cameo``, ``model.algorithm(...)``): the plain
@@ -174,5 +190,5 @@ def prior_name(prior: Any) -> str:
 
 
 __all__ = ["CORE_FIELDS", "EpisodeMeans", "KERNELS", "KernelInfo", "MIN_POPULATION", "ModelAlgorithm",
-           "PopulationAlgorithm", "TEMPERABLE", "chain_multiple", "check_algorithm", "core", "is_population", "kept",
-           "min_chains", "plain", "prior_name", "shared_state_algorithm", "step_all", "with_model"]
+           "PopulationAlgorithm", "TEMPERABLE", "chain_multiple", "check_algorithm", "check_population_batch", "core",
+           "is_population", "kept", "min_chains", "plain", "prior_name", "shared_state_algorithm", "step_all", "with_model"]

@@ -63,6 +63,9 @@ from .hyperparameters import resolve
 from .priors import as_log_prior
 from .pseudo_marginal import check_sigma
 
+__all__ = ["CAMEOConfig", "CAMEOInfo", "CAMEOState", "EVALUATIONS", "as_top_level_api", "build_kernel",
+           "configure", "init", "paper_cameo"]
+
 EVALUATIONS = ("rollout", "bootstrap", "td")
 CAMEO_HYPERPARAMETERS = (
     "sigma", "temperature", "num_episodes", "gamma", "mu", "refresh_current", "prior",
@@ -304,7 +307,3 @@ def as_top_level_api(config: CAMEOConfig, logprior_fn: Callable[[Array], Array])
         return kernel(rng_key, state, logprior_fn)
 
     return SamplingAlgorithm(init_fn, step_fn)
-
-
-__all__ = ["CAMEOConfig", "CAMEOInfo", "CAMEOState", "EVALUATIONS", "as_top_level_api", "build_kernel",
-           "configure", "init", "paper_cameo"]

@@ -37,11 +37,14 @@ import numpy as np
 from ..envs.base import Array
 from ..episodes.estimators import UTILITIES, UtilityEstimator
 from ..keys import stream
-from .base import ModelAlgorithm, PopulationAlgorithm, prior_name, with_model
-from .hyperparameters import choice, number, resolve, unit_interval
+from .base import ModelAlgorithm, PopulationAlgorithm, check_population_batch, prior_name, with_model
+from .hyperparameters import check_known, choice, number, resolve, unit_interval
 from .priors import as_log_prior
 from .pseudo_marginal import PseudoMarginalState, accept, call_estimator
 from .pseudo_marginal import init as pm_init
+
+__all__ = ["DE_HYPERPARAMETERS", "as_top_level_api", "build_kernel", "default_scale", "differential_evolution",
+           "differential_proposal", "init", "settings"]
 
 DE_HYPERPARAMETERS = ("temperature", "num_episodes", "gamma", "prior", "utility", "de_scale", "jitter",
                       "jump_probability")
@@ -145,6 +148,7 @@ def as_top_level_api(log_estimate_fn: Callable, num_params: int, *, logprior_fn:
         return init(position, rng_key, log_estimate_fn, logprior_fn, has_aux)
 
     def step_fn(keys, states, axis_name=None):
+        check_population_batch(keys, states, "de")
         return kernel(keys, states, log_estimate_fn, logprior_fn, jnp.float32(scale), jnp.float32(jitter),
                       jnp.float32(jump), axis_name)
 
@@ -157,10 +161,21 @@ def differential_evolution(model, **hyper: Any) -> ModelAlgorithm:
     ``prior``: the model's unless given), proposing from the other chains' differences
     (``de_scale``: default 2.38 / sqrt(2 D); ``jitter``; ``jump_probability``); ``utility`` as
     for ``mcwm``. Needs an even
-    number of chains, at least 4."""
-    unknown = sorted(set(hyper) - set(DE_HYPERPARAMETERS))
-    if unknown:
-        raise ValueError(f"unknown hyperparameter(s) {unknown} for de; allowed: {sorted(DE_HYPERPARAMETERS)}")
+    number of chains, at least 4.
+
+    Parameters
+    ----------
+    model : Model
+        Its ``defaults`` fill what is not given.
+    **hyper
+        ``DE_HYPERPARAMETERS`` (``kernels.specs.SPECS["de"]``), as above.
+
+    Returns
+    -------
+    ModelAlgorithm
+        A population kernel: ``step(keys[chain], states[chain], axis_name=None)``.
+    """
+    check_known(hyper, DE_HYPERPARAMETERS, "de")
     own = {k: hyper.pop(k) for k in ("de_scale", "jitter", "jump_probability") if k in hyper}
     defaults = {k: model.defaults[k] for k in ("de_scale", "jitter", "jump_probability") if k in model.defaults}
     own = {**defaults, **{k: v for k, v in own.items() if v is not None}}
@@ -181,7 +196,3 @@ def differential_evolution(model, **hyper: Any) -> ModelAlgorithm:
 
     record = {**h, **settings(model.policy.num_params, **own), "prior": prior_name(prior)}
     return with_model(PopulationAlgorithm(init_fn, step), model, "de", record)
-
-
-__all__ = ["DE_HYPERPARAMETERS", "as_top_level_api", "build_kernel", "default_scale", "differential_evolution",
-           "differential_proposal", "init", "settings"]

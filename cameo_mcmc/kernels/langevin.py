@@ -44,6 +44,9 @@ from .hyperparameters import choice, common_resets, number, resolve
 from .priors import as_log_prior
 from .pseudo_marginal import PseudoMarginalInfo, accept, check_correlation, check_initial_estimate, check_sigma
 
+__all__ = ["LANGEVIN_HYPERPARAMETERS", "LangevinState", "as_top_level_api", "build_kernel", "check_max_drift",
+           "init", "langevin", "whitened_drift"]
+
 LANGEVIN_HYPERPARAMETERS = ("sigma", "temperature", "num_episodes", "gamma", "prior", "correlation", "utility",
                             "max_drift", "common_resets")
 
@@ -175,7 +178,20 @@ def langevin(model, **hyper: Any):
     the current point's own episodes (``UtilityEstimator.with_gradient``). Hyperparameters
     (defaults from ``model.defaults``): ``sigma`` (the scale S), ``temperature``,
     ``num_episodes``, ``gamma``, ``prior``, ``utility``, ``correlation`` and ``common_resets``
-    (common random numbers, as for ``pm``) and ``max_drift`` (default 1: the drift moves at most one proposal sd)."""
+    (common random numbers, as for ``pm``) and ``max_drift`` (default 1: the drift moves at most one proposal sd).
+
+    Parameters
+    ----------
+    model : Model
+        Its ``defaults`` fill what is not given.
+    **hyper
+        ``LANGEVIN_HYPERPARAMETERS`` (``kernels.specs.SPECS["langevin"]``), as above.
+
+    Returns
+    -------
+    ModelAlgorithm
+        A per-chain kernel, exact for p(theta) U(theta) (the Hastings term of the drift included).
+    """
     h = resolve(model, hyper, LANGEVIN_HYPERPARAMETERS, "langevin")
     prior = h.pop("prior", None) or model.prior
     h["utility"] = choice("utility", h.get("utility", "mean-exp"), UTILITIES)
@@ -195,7 +211,3 @@ def langevin(model, **hyper: Any):
         return init(position, rng_key)
 
     return with_model(SamplingAlgorithm(init_fn, step), model, "langevin", {**h, "prior": prior_name(prior)})
-
-
-__all__ = ["LANGEVIN_HYPERPARAMETERS", "LangevinState", "as_top_level_api", "build_kernel", "check_max_drift",
-           "init", "langevin", "whitened_drift"]

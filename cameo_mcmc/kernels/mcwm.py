@@ -22,6 +22,8 @@ from .priors import as_log_prior
 from .pseudo_marginal import as_top_level_api as pseudo_marginal
 from .pseudo_marginal import check_sigma, conclude, propose
 
+__all__ = ["MCWM_HYPERPARAMETERS", "SplitStep", "mcwm", "split_step"]
+
 MCWM_HYPERPARAMETERS = ("sigma", "temperature", "num_episodes", "gamma", "refresh_current", "prior",
                         "correlation", "utility", "common_resets", "num_slots")
 
@@ -43,6 +45,19 @@ def mcwm(model, **hyper: Any) -> ModelAlgorithm:
     the episodes in a slot pool of that many slots shared by all chains (``episodes.pool``):
     the same episodes, the same target and estimator, only the engine changes (default None:
     the lock-step ``rollout``).
+
+    Parameters
+    ----------
+    model : Model
+        Its ``defaults`` fill what is not given.
+    **hyper
+        ``MCWM_HYPERPARAMETERS`` (``kernels.specs.SPECS["mcwm"]`` and ``["pm"]``), as above.
+
+    Returns
+    -------
+    ModelAlgorithm
+        A per-chain kernel (``kernel_name`` "mcwm", or "pm" with ``refresh_current=False``);
+        its ``split_step`` is the step in parts, for ``sample_async``.
     """
     hyper.setdefault("refresh_current", True)
     h = resolve(model, hyper, MCWM_HYPERPARAMETERS, "mcwm")
@@ -109,6 +124,3 @@ def split_step(estimator: UtilityEstimator, sigma, correlation: float | None, re
         return conclude(state, move, estimates, log_prior)
 
     return SplitStep(propose_fn, evaluations, conclude_fn, estimator, P)
-
-
-__all__ = ["MCWM_HYPERPARAMETERS", "SplitStep", "mcwm", "split_step"]

@@ -42,11 +42,15 @@ from ..episodes.policy import Policy
 from ..episodes.rollout import Trajectories, rollout
 from ..keys import as_key, stream
 from .acceptance import metropolis_hastings
-from .base import EpisodeMeans, ModelAlgorithm, PopulationAlgorithm, prior_name, shared_state_algorithm, with_model
+from .base import (EpisodeMeans, ModelAlgorithm, PopulationAlgorithm, check_population_batch, prior_name,
+                   shared_state_algorithm, with_model)
 from .hyperparameters import check_known, choice, flag, resolve
 from .priors import as_log_prior
 from .pseudo_marginal import check_initial_estimate, check_sigma
 from .schedule import CuriositySchedule
+
+__all__ = ["NoveltyCAMEOConfig", "NoveltyCAMEOInfo", "NoveltyCAMEOState", "as_top_level_api", "build_kernel",
+           "configure", "end_exploration", "init", "novelty_cameo", "uses_novelty"]
 
 NOVELTY_HYPERPARAMETERS = ("sigma", "temperature", "num_episodes", "gamma", "prior", "utility", "curiosity",
                            "curiosity_options", "curiosity_weight", "explore_steps", "anneal_steps", "shared",
@@ -256,6 +260,10 @@ def configure(model, **hyper: Any) -> tuple[NoveltyCAMEOConfig, Any, dict]:
     """(config, prior, record) on ``model``: ``hyper`` over the model's defaults (the novelty's own
     in ``defaults["novelty"]``; sigma, T, N, gamma, utility and the prior shared with every kernel)."""
     check_known(hyper, NOVELTY_HYPERPARAMETERS, "cameo-novelty")
+    if hyper.get("curiosity") is not None and not is_estimator(hyper["curiosity"]):
+        raise ValueError(f"cameo-novelty's curiosity is a novelty estimator ({', '.join(nv.KINDS)} or one of "
+                         f"episodes.novelty), got {hyper['curiosity']!r}: a Curiosity or its options are the paper's "
+                         f"per-chain Phi (cameo-paper)")
     own = model.defaults.get("novelty", {})  # the novelty kernel's defaults (the grids' default preset)
     h = resolve(model, {k: hyper.get(k) for k in ("sigma", "temperature", "num_episodes", "gamma", "prior")},
                 ("sigma", "temperature", "num_episodes", "gamma", "prior"), "cameo")
@@ -278,7 +286,8 @@ def configure(model, **hyper: Any) -> tuple[NoveltyCAMEOConfig, Any, dict]:
     config = NoveltyCAMEOConfig(model.env, model.policy, check_sigma(h["sigma"]), h["temperature"],
                                 h["num_episodes"], h["gamma"], h["utility"], estimator, schedule, h["shared"],
                                 h["refresh_current"], seed)
-    record = {**h, "curiosity": estimator.name, "prior": prior_name(prior)}
+    # whether the schedule is the model's (``sampling.phases`` fits the model's to a run's length)
+    record = {**h, "curiosity": estimator.name, "prior": prior_name(prior), "explore_steps_given": "explore_steps" in hyper}
     return config, prior, record
 
 
@@ -292,7 +301,21 @@ def novelty_cameo(model, **hyper: Any) -> ModelAlgorithm:
     ``anneal_steps`` (0: a step down, else a linear ramp ending at ``explore_steps``);
     ``shared`` (one estimator for all chains, default, or one per chain); ``refresh_current``
     (default False: exact once w = 0); ``novelty_seed``; ``sigma``, ``temperature``,
-    ``num_episodes``, ``gamma``, ``utility``, ``prior`` as for ``mcwm``."""
+    ``num_episodes``, ``gamma``, ``utility``, ``prior`` as for ``mcwm``.
+
+    Parameters
+    ----------
+    model : Model
+        Its ``defaults`` (and ``defaults["novelty"]``) fill what is not given.
+    **hyper
+        ``NOVELTY_HYPERPARAMETERS`` (``kernels.specs.SPECS["cameo-novelty"]``), as above.
+
+    Returns
+    -------
+    ModelAlgorithm
+        A population kernel (one estimator shared by the chains): ``step(keys[chain],
+        states[chain], axis_name=None)``; exact from ``explore_steps`` on.
+    """
     config, prior, record = configure(model, **hyper)
     return with_model(as_top_level_api(config, as_log_prior(prior)), model, "cameo", record)
 
@@ -309,10 +332,7 @@ def as_top_level_api(config: NoveltyCAMEOConfig, logprior_fn: Callable[[Array], 
         return init(config, position, rng_key, logprior_fn)
 
     def step_fn(keys, states, axis_name=None):
+        check_population_batch(keys, states, "cameo-novelty")
         return kernel(keys, states, logprior_fn, axis_name)
 
     return shared_state_algorithm(init_fn, step_fn)
-
-
-__all__ = ["NoveltyCAMEOConfig", "NoveltyCAMEOInfo", "NoveltyCAMEOState", "as_top_level_api", "build_kernel",
-           "configure", "end_exploration", "init", "novelty_cameo", "uses_novelty"]

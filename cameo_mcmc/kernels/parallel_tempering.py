@@ -56,6 +56,11 @@ from .mcwm import MCWM_HYPERPARAMETERS
 from .priors import as_log_prior
 from .replicas import Replica, cameo_replica, pseudo_marginal_replica
 
+__all__ = ["LADDER_HYPERPARAMETERS", "Replica",
+           "TemperingInfo", "TemperingState", "as_top_level_api", "build_kernel", "cameo_replica",
+           "check_betas", "communication_barrier", "equalise", "init", "ladder", "pseudo_marginal_replica",
+           "rescale", "retemper", "tempered"]
+
 ArrayTree = Any
 
 
@@ -220,7 +225,25 @@ def tempered(model, kernel: str = "pm", *, num_levels: int = 8, betas: Any = Non
     (e.g. ``"normal:2"``) q, level k targeting p q^((1 - beta_k)^a) E[exp(beta_k G / T)] with
     a = ``reference_power`` (1: the linear path; None: the prior untempered, and a flat prior
     then needs beta_1 > 0). ``hyper`` go to the kernel
-    (defaults: the model's). The hotter levels start from the policy's init draws."""
+    (defaults: the model's). The hotter levels start from the policy's init draws.
+
+    Parameters
+    ----------
+    model : Model
+        Its ``defaults`` fill what is not given.
+    kernel : {"pm", "mcwm", "cameo"}
+        The kernel of every level (``cameo``: the paper's, ``cameo-paper``).
+    num_levels, betas, min_beta, reference, reference_power
+        The ladder, as above (``parallel_tempering.LADDER_HYPERPARAMETERS``).
+    **hyper
+        The levels' kernel's hyperparameters.
+
+    Returns
+    -------
+    ModelAlgorithm
+        A per-chain kernel whose state holds the chain's K replicas (``replica``: one level's
+        kernel, for ``retemper`` and the ladder's adaptation).
+    """
     if kernel not in TEMPERABLE:
         raise ValueError(f"kernel must be one of {TEMPERABLE}, got {kernel!r}")
     if isinstance(reference_power, bool) or not isinstance(reference_power, (int, float)) \
@@ -292,9 +315,3 @@ def rescale(state: TemperingState, scales: Any) -> TemperingState:
     if s.shape[0] != state.scales.shape[-1] or not np.all(np.isfinite(s)) or not np.all(s > 0):
         raise ValueError(f"scales must be {state.scales.shape[-1]} finite numbers > 0, got {scales!r}")
     return state._replace(scales=jnp.broadcast_to(jnp.asarray(s, jnp.float32), state.scales.shape))
-
-
-__all__ = ["LADDER_HYPERPARAMETERS", "Replica",
-           "TemperingInfo", "TemperingState", "as_top_level_api", "build_kernel", "cameo_replica",
-           "check_betas", "communication_barrier", "equalise", "init", "ladder", "pseudo_marginal_replica",
-           "rescale", "retemper", "tempered"]

@@ -49,6 +49,10 @@ from ..keys import as_key, stream
 from .acceptance import metropolis_hastings
 from .hyperparameters import scale
 
+__all__ = ["Move", "PseudoMarginalInfo", "PseudoMarginalState", "accept", "as_top_level_api", "build_kernel",
+           "call_estimator", "check_correlation", "check_initial_estimate", "check_sigma", "conclude",
+           "estimate_env_steps", "init", "propose"]
+
 ArrayTree = Any
 
 
@@ -268,6 +272,30 @@ def as_top_level_api(
     ``step(rng_key, state)`` makes one MH step. With ``has_aux=True``
     ``log_estimate_fn`` returns ``(log_estimate, aux)`` and ``aux`` (a pytree of fixed
     structure, e.g. the mean return of the episodes) is kept in the state and the info.
+
+    Parameters
+    ----------
+    log_estimate_fn : callable
+        ``(rng_key, position) -> log-estimate`` (``(rng_key, position, noise)`` with
+        ``correlation``), a non-negative unbiased estimate's log for the exact kernel.
+    sigma : float, array or matrix
+        The random walk's scale: a number, per-component scales, or a scale matrix S (moves S z).
+    refresh_current : bool
+        False: exact pseudo-marginal (Andrieu & Roberts 2009); True: MCwM, the current point
+        re-estimated every step (not exact).
+    logprior_fn : callable, optional
+        ``position -> log p(position)``; None is flat.
+    has_aux : bool
+        ``log_estimate_fn`` returns ``(log_estimate, aux)``.
+    correlation : float, optional
+        rho in [0, 1): the correlated kernel (Crank-Nicolson moves of the estimator's noise).
+    noise_shape : tuple of int, optional
+        The noise's shape (with ``correlation``).
+
+    Returns
+    -------
+    blackjax.base.SamplingAlgorithm
+        ``init(position, rng_key)`` and ``step(rng_key, state) -> (state, PseudoMarginalInfo)``.
     """
     if not callable(log_estimate_fn):
         raise ValueError("log_estimate_fn must be callable (rng_key, position) -> log-estimate")
@@ -284,8 +312,3 @@ def as_top_level_api(
         return kernel(rng_key, state, log_estimate_fn, logprior_fn, sigma)
 
     return SamplingAlgorithm(init_fn, step_fn)
-
-
-__all__ = ["Move", "PseudoMarginalInfo", "PseudoMarginalState", "accept", "as_top_level_api", "build_kernel",
-           "call_estimator", "check_correlation", "check_initial_estimate", "check_sigma", "conclude",
-           "estimate_env_steps", "init", "propose"]

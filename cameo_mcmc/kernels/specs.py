@@ -58,6 +58,9 @@ class KernelSpec:
         warmup); ``("moving",)`` (a target that moves while a network learns).
     budget : str
         How ``sample_budget`` / ``cameo-mcmc run --budget`` ends the phases.
+    end_exploration : callable, optional
+        ``end_exploration(states, explore_steps)``: the chains' states moved past the
+        exploration (a kernel with that phase), so the same compiled step goes on exact.
     """
 
     name: str
@@ -68,6 +71,7 @@ class KernelSpec:
     population: bool = False
     phases: tuple[str, ...] = ("exact",)
     budget: str = "one phase: the chains run until the budget is spent"
+    end_exploration: Callable[[Any, int], Any] | None = None
 
 
 def _pm(model, **hyper):
@@ -138,7 +142,8 @@ SPECS: dict[str, KernelSpec] = {s.name: s for s in (
                novelty.novelty_cameo, _NOVELTY, SHARED_DEFAULTS + ("novelty", "utility"), population=True,
                phases=("exploration", "exact"),
                budget="the exploration takes the model's share of the budget "
-                      "(defaults explore_steps / num_steps), then the exact chain the rest"),
+                      "(defaults explore_steps / num_steps), then the exact chain the rest",
+               end_exploration=novelty.end_exploration),
     KernelSpec("mcwm", "Monte-Carlo-within-Metropolis, the paper's Algorithm 1 (2N episodes a step; "
                "not exact for p(theta) E[exp(G / T)])", _mcwm, _PM, SHARED_DEFAULTS + ("utility",)),
     KernelSpec("pm", "exact pseudo-marginal MH on p(theta) E[exp(G / T)] (N episodes a step); "

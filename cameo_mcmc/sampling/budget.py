@@ -12,6 +12,7 @@ from ..envs.base import Array
 from ..kernels.base import core
 from ..kernels.hyperparameters import count
 from ..keys import as_key
+from . import phases
 from .driver import initial_states, sample
 from .result import SampleResult, join_draws
 
@@ -37,11 +38,46 @@ def sample_budget(
     ``max_steps`` caps the MH steps (a kernel stuck on one-step episodes would otherwise
     take a hundred thousand steps): then the budget may be left unspent, and
     ``metadata["env_steps"]`` says how much was spent. Segment i uses ``fold_in(rng_key, i)``.
-    ``initial_state`` continues chains (e.g. a warmup's) instead of initialising new ones."""
+    ``initial_state`` continues chains (e.g. a warmup's) instead of initialising new ones.
+    A fresh run of a kernel with an exploration phase gives it the model's share of the
+    budget and the exact chain the rest (``sampling.phases.explore_in_budget``;
+    ``metadata["phases"]``).
+
+    Parameters
+    ----------
+    algorithm : SamplingAlgorithm, PopulationAlgorithm or ModelAlgorithm
+        The kernel.
+    rng_key : jax.Array
+        Segment i uses ``fold_in(rng_key, i)``.
+    num_chains, budget : int
+        Chains, and the env steps they simulate in all.
+    segment : int
+        MH steps per compiled segment (the budget is checked between segments).
+    max_steps : int, optional
+        A cap on the MH steps.
+    progress : bool
+        A line per segment on stderr.
+    initial_state : pytree, optional
+        Chains to continue.
+
+    Returns
+    -------
+    SampleResult
+        As ``sample``'s, with ``metadata["env_steps"]`` and ``["env_step_budget"]``.
+    """
     rng_key = as_key(rng_key)
     count("budget", budget)
     segment = count("segment", segment)
     cap = None if max_steps is None else count("max_steps", max_steps)
+    if initial_state is None and cap is None:  # an exploration phase: the model's share of the budget
+        run = lambda algo, key, budget, initial_state: sample_budget(  # noqa: E731
+            algo, key, num_chains=num_chains, budget=budget, segment=segment, progress=progress,
+            initial_state=initial_state if initial_state is not None else
+            initial_states(algo, jax.random.fold_in(key, 0), num_chains=num_chains))
+        two = phases.explore_in_budget(algorithm, rng_key, num_chains=num_chains, budget=budget, segment=segment,
+                                       progress=progress, run_budget=run)
+        if two is not None:
+            return _joined(*two, budget, algorithm.hyperparameters)
     state = initial_state
     if state is None:  # initialised apart, so that every segment runs one compiled program
         state = initial_states(algorithm, jax.random.fold_in(rng_key, 0), num_chains=num_chains)
@@ -64,3 +100,18 @@ def sample_budget(
                   "env_step_budget": int(budget), "env_steps": spent,
                   "wall_time_s": float(np.sum([r.metadata["wall_time_s"] for r in results]))},
     )
+
+
+def _joined(first: SampleResult, rest: SampleResult, budget: int, hyper: dict) -> SampleResult:
+    """The exploration's and the exact phase's runs as one result (``phases.explore_in_budget``),
+    recorded with the kernel's own hyperparameters and the exploration's length in steps."""
+    explored = int(first.positions.shape[1])
+    h = {**hyper, "explore_steps": explored}
+    total = explored + int(rest.positions.shape[1])
+    return rest._replace(
+        positions=join_draws(first.positions, rest.positions), infos=join_draws(first.infos, rest.infos),
+        initial_positions=first.initial_positions,
+        metadata={**rest.metadata, "hyperparameters": h, "num_steps": total, "env_step_budget": int(budget),
+                  "env_steps": first.metadata["env_steps"] + rest.metadata["env_steps"],
+                  "phases": {"exploration": [0, explored], "exact": [explored, total]},
+                  "wall_time_s": first.metadata["wall_time_s"] + rest.metadata["wall_time_s"]})

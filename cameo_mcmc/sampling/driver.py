@@ -19,6 +19,7 @@ from ..kernels.base import chain_multiple, check_algorithm, is_population, min_c
 from ..kernels.hyperparameters import count
 from ..keys import as_key, stream
 from . import checkpoint as ckpt
+from . import phases
 from . import progress as bar_callback
 from .progress import Progress
 from .result import Evaluation, SampleResult, join_draws
@@ -291,6 +292,12 @@ def sample(
     process calls ``sample`` with the same arguments; the devices are all processes' and
     every process gets the whole result.
 
+    Phases (``sampling.phases``): a kernel with an exploration phase (``cameo-novelty``)
+    explores for the model's fraction of a fresh run (its default schedule scaled to
+    ``num_steps``; ``metadata["exploration_fitted"]`` says so), a schedule given is kept and
+    refused in one line if it leaves no retained draw; ``metadata["phases"]`` gives the draws
+    of each phase (``{"exploration": [0, E], "exact": [E, K]}``).
+
     ``draws_to`` (a draw sink, e.g. ``cameo_mcmc.diagnostics.DrawFolder(path, model)``): the
     chains run in segments (``checkpoint_every`` steps, else the sink's ``segment_steps``) and
     each segment's draws go to the sink as it ends, before the segment's checkpoint; the host
@@ -298,10 +305,43 @@ def sample(
     ``positions``, ``infos`` and ``evaluations`` are None and ``metadata["draws_to"]`` names the
     sink; ``diagnostics.load_draws`` reads them back). Resumed from a checkpoint, the sink
     drops what it holds beyond the checkpoint's step.
+
+    Parameters
+    ----------
+    algorithm : SamplingAlgorithm, PopulationAlgorithm or ModelAlgorithm
+        The kernel (``cm.mcwm(model)``, ``model.algorithm(NAME)``, a BlackJAX pair of one's own).
+    rng_key : jax.Array
+        A typed or raw key; it splits into (positions, init, steps).
+    num_chains, num_steps : int
+        Chains and MH steps (a population kernel: an even number of at least 4 chains for ``de``).
+    initial_positions : array, optional
+        ``[chain, *shape]``; default: the model's policy draws.
+    progress : bool
+        A live progress bar.
+    evaluation_episodes : int
+        Fresh episodes of every draw's policy, kept in ``result.evaluations``.
+    initial_state : pytree, optional
+        Chains to continue (a previous ``final_state``); their phase clock goes on.
+    checkpoint, checkpoint_every : str, int, optional
+        A folder and the steps between its atomic checkpoints; a second call resumes.
+    devices : sequence of jax.Device, optional
+        The chain axis sharded over them (default: all).
+    draws_to : draw sink, optional
+        Each segment's draws written out and not kept (``diagnostics.DrawFolder``).
+
+    Returns
+    -------
+    SampleResult
+        ``positions [chain, draw, ...]``, ``infos`` (``KernelInfo`` fields first),
+        ``final_state``, ``initial_positions``, ``evaluations`` and ``metadata`` (kernel,
+        hyperparameters, sizes, phases, wall time).
     """
     t_start = time.perf_counter()
     num_chains, num_steps, evaluation_episodes, checkpoint_every = _check_arguments(
         algorithm, num_chains, num_steps, evaluation_episodes, checkpoint, checkpoint_every, draws_to)
+    fitted = {}
+    if initial_state is None:  # a fresh run: the kernel's exploration fitted to it (continued chains keep their clock)
+        algorithm, fitted = phases.fit_exploration(algorithm, num_steps)
     model = getattr(algorithm, "model", None)
     rng_key = as_key(rng_key)
     k_pos, k_init, k_steps = jax.random.split(rng_key, 3)
@@ -329,6 +369,8 @@ def sample(
         "num_chains": num_chains,
         "num_steps": num_steps,
         "evaluation_episodes": evaluation_episodes,
+        "phases": phases.phases_of(algorithm, num_steps),
+        **fitted,
     }
     states, parts, initial_positions = _run_segments(
         algorithm, program, keys, initial_positions, initial_state, bar, identity,

@@ -37,7 +37,7 @@ def test_bad_input_is_one_line_and_status_2(capsys):
     assert main(["run", "cliff", "--prior", "box:-1", "--no-progress"]) == 2
     assert "prior" in capsys.readouterr().err
     assert main(["run", "cliff", "--kernel", "pm", "--mu", "0.5", "--no-progress"]) == 2
-    assert "CAMEO option" in capsys.readouterr().err
+    assert "is not an option of --kernel" in capsys.readouterr().err
 
 
 def test_help_on_every_command(capsys):
@@ -110,7 +110,7 @@ def test_run_parallel_tempering_reports_ladder_swaps_and_round_trips(tmp_path, c
     assert idata.sample_stats["swap_rate"].shape == (2, 6, 2)
     assert list(idata.sample_stats["level"].values)[-1] == 1.0
     assert main(["run", "cliff", "--kernel", "pm", "--levels", "3", "--no-progress"]) == 2
-    assert "parallel-tempering option" in capsys.readouterr().err
+    assert "(it is an option of --kernel pt-pm, pt-mcwm, pt-cameo)" in capsys.readouterr().err
     assert main(["run", "cliff", "--kernel", "pt-pm", "--levels", "0", "--no-progress"]) == 2
 
 
@@ -238,7 +238,7 @@ def test_run_cameo_with_a_shared_novelty_knows_its_exploration_phase(tmp_path, c
 @pytest.mark.parametrize("extra,match", [
     (["--explore-steps", "-1"], "explore_steps must be"),
     (["--curiosity", "counts", "--aggregation", "sum"], "--aggregation is the paper's"),
-    (["--kernel", "pm", "--curiosity", "rnd"], "--curiosity is a CAMEO option"),
+    (["--kernel", "pm", "--curiosity", "rnd"], "--curiosity is not an option of --kernel pm"),
     (["--explore-steps", "5", "--anneal-steps", "9"], "anneal_steps must be"),
 ])
 def test_novelty_flags_bad_input_is_one_line(tmp_path, capsys, extra, match):

@@ -111,3 +111,18 @@ def test_the_record_is_read_only_and_replace_keeps_it():
     assert again.model is algo.model and again.kernel_name == "mcwm" and again.hyperparameters == algo.hyperparameters
     init, step = again
     assert init is algo.init and step is again.algorithm.step
+
+
+@pytest.mark.parametrize("name", ["de", "cameo-novelty"])
+def test_a_population_step_given_one_chains_state_says_how_to_call_it(name):
+    """A population kernel's ``step`` with one chain's state (what a BlackJAX user tries first):
+    one line naming the stacked call, not ``IndexError: Too many indices`` from inside it."""
+    model = models.get("cliff")
+    algo = build(model, name, num_episodes=2)
+    theta = model.policy.init(jax.random.key(0))
+    state = algo.init(theta, jax.random.key(1))
+    with pytest.raises(ValueError, match="is a population kernel: step\\(keys\\[chain\\], states\\[chain\\]\\)"):
+        algo.step(jax.random.key(2), state)
+    states = jax.vmap(algo.init)(jax.numpy.stack([theta] * 4), jax.random.split(jax.random.key(1), 4))
+    with pytest.raises(ValueError, match="keys must be one per chain"):
+        algo.step(jax.random.split(jax.random.key(2), 3), states)

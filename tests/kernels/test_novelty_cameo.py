@@ -158,11 +158,15 @@ def test_ending_the_exploration_by_the_clock_gives_the_two_phase_draws():
     an always-on chain followed by an ``explore_steps=0`` chain from its state. Fails if the
     clock is not moved (the weight stays on) or the skipped summaries leak into the bonus."""
     from cameo_mcmc.kernels.novelty_cameo import end_exploration
+    from cameo_mcmc.sampling.driver import initial_states
 
     m = models.get("cliff")
     kw = dict(curiosity="counts", curiosity_weight=5.0, num_episodes=3)
     one = cm.cameo(m, **kw, explore_steps=1000)
-    a = cm.sample(one, jax.random.key(1), num_chains=2, num_steps=6, progress=False)
+    # started from its initial states (a continued run): sample keeps the 1000-step schedule of a
+    # run that explores in all its 6 steps, as a budget run's first phase does
+    start = initial_states(one, jax.random.key(1), num_chains=2)
+    a = cm.sample(one, jax.random.key(1), num_chains=2, num_steps=6, progress=False, initial_state=start)
     b = cm.sample(one, jax.random.key(2), num_chains=2, num_steps=6, progress=False,
                   initial_state=end_exploration(a.final_state, 1000))
     on, off = cm.cameo(m, **kw, explore_steps=None), cm.cameo(m, **kw, explore_steps=0)

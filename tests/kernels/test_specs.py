@@ -1,0 +1,53 @@
+"""The kernel specs' table (``kernels.specs``) and the house style of the modules it builds from."""
+
+import ast
+import inspect
+
+import pytest
+
+from cameo_mcmc.kernels import specs
+from cameo_mcmc.kernels.base import KERNELS
+
+
+def _builder(spec):
+    """The public function behind a spec's builder (the pm/mcwm and pt-* wrappers call one)."""
+    fn = spec.build
+    if fn.__name__ in ("<lambda>", "_pm", "_mcwm"):
+        return {"pm": "mcwm", "mcwm": "mcwm"}.get(spec.name) or "tempered"
+    return fn.__name__
+
+
+@pytest.mark.parametrize("name", KERNELS)
+def test_every_kernel_module_has_all_after_its_imports_and_a_numpydoc_builder(name):
+    """BlackJAX's layout: ``__all__`` right after the imports, and the builder a user calls
+    documented with numpydoc Parameters and Returns. Fails on a kernel module that grew an
+    ``__all__`` at its bottom again or a builder documented in prose only."""
+    spec = specs.get(name)
+    fn_name = _builder(spec)
+    module = inspect.getmodule(spec.build) if fn_name == spec.build.__name__ else None
+    if module is None:
+        module = inspect.getmodule({"mcwm": specs.mcwm, "tempered": specs.tempered}[fn_name])
+    body = ast.parse(inspect.getsource(module)).body
+    imports = [i for i, n in enumerate(body) if isinstance(n, (ast.Import, ast.ImportFrom))]
+    at = [i for i, n in enumerate(body) if isinstance(n, ast.Assign) and any(getattr(t, "id", "") == "__all__"
+                                                                              for t in n.targets)]
+    assert at == [max(imports) + 1], f"{module.__name__}: __all__ must follow the imports"
+    doc = inspect.getdoc(getattr(module, fn_name))
+    assert "Parameters\n----------" in doc and "Returns\n-------" in doc, f"{module.__name__}.{fn_name}"
+
+
+def test_specs_say_what_the_built_kernels_are():
+    """A spec's population flag, phases and hyperparameters are the built kernel's: the table
+    cannot drift from the code it describes (a kernel made population without its spec saying
+    so would be sharded and checked as a per-chain one)."""
+    from cameo_mcmc import models
+    from cameo_mcmc.kernels.base import is_population
+
+    model = models.get("cliff")
+    for name, spec in specs.SPECS.items():
+        extra = dict(num_levels=2) if "num_levels" in spec.hyperparameters else {}
+        algo = spec.build(model, num_episodes=2, **extra)
+        assert specs.spec_of(algo).population == is_population(algo), name
+        given = set(algo.hyperparameters) - {"explore_steps_given", "refresh_current", "betas", "num_levels",
+                                             "reference_power", "reference", "de_scale", "jitter", "jump_probability"}
+        assert given <= set(specs.spec_of(algo).hyperparameters), (name, given - set(spec.hyperparameters))
