@@ -7,7 +7,7 @@ The kernel is a ``blackjax.base.SamplingAlgorithm``: ``init(position, rng_key)``
 cartpole the default is the exact pseudo-marginal chain on the exp-mean utility (N = 5,
 T = 2, K = 1000: about the paper's 1.4M env steps); ``--kernel mcwm --preset paper`` is the
 paper's Algorithm 1 (N = 20, T = 1, K = 200), which mostly ends short of solved at that
-budget (docs/status.md, "Search"). Population kernels (``de``, and the grids' default, CAMEO
+budget (docs/runs/status.md, "Search"). Population kernels (``de``, and the grids' default, CAMEO
 with a novelty estimator shared by the chains) move all chains at once: their
 ``step(keys[chain], states[chain])`` takes a leading chain axis, so this loop runs a batch of
 chains for them and prints the first.

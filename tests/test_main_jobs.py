@@ -28,7 +28,7 @@ def test_readme_main_job_runs_and_reports_final_policies(tmp_path, capsys):
 @pytest.mark.slow
 def test_default_kernel_solves_the_gridworld():
     """8 chains of the default kernel at the default K: at least 6 end on a solved policy
-    (docs/status.md: 32/32 chains over seeds 31-38). Fails if a default regressed to the
+    (docs/runs/status.md: 32/32 chains over seeds 31-38). Fails if a default regressed to the
     paper's box prior (4/32 there)."""
     m = models.get("gridworld")
     algo = m.algorithm()  # the default kernel, CAMEO with the shared counts

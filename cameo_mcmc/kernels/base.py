@@ -47,6 +47,30 @@ class KernelInfo(NamedTuple):
 CORE_FIELDS = KernelInfo._fields
 
 
+def kernel_info(name: str, module: str, doc: str, **fields: Any) -> type:
+    """A kernel's Info type: ``KernelInfo``'s fields first (what the driver, tempering and the
+    InferenceData conversion read, ``core``), then the kernel's own ``fields`` (name -> type,
+    in order). One core composed, not retyped in every kernel.
+
+    Parameters
+    ----------
+    name, module : str
+        The type's name and the module it belongs to.
+    doc : str
+        Its docstring: what the kernel's own fields hold.
+    **fields
+        The kernel's fields and their types.
+
+    Returns
+    -------
+    type
+        A NamedTuple whose ``_fields`` are ``CORE_FIELDS + tuple(fields)``.
+    """
+    cls = NamedTuple(name, [(f, KernelInfo.__annotations__[f]) for f in CORE_FIELDS] + list(fields.items()))
+    cls.__module__, cls.__doc__ = module, doc
+    return cls
+
+
 class EpisodeMeans(NamedTuple):
     """What a point's episodes report (CAMEO's info's ``current_aux`` / ``proposal_aux``)."""
 
@@ -191,4 +215,5 @@ def prior_name(prior: Any) -> str:
 
 __all__ = ["CORE_FIELDS", "EpisodeMeans", "KERNELS", "KernelInfo", "MIN_POPULATION", "ModelAlgorithm",
            "PopulationAlgorithm", "TEMPERABLE", "chain_multiple", "check_algorithm", "check_population_batch", "core",
-           "is_population", "kept", "min_chains", "plain", "prior_name", "shared_state_algorithm", "step_all", "with_model"]
+           "is_population", "kept", "kernel_info", "min_chains", "plain", "prior_name", "shared_state_algorithm",
+           "step_all", "with_model"]

@@ -57,7 +57,7 @@ from ..episodes.rollout import Trajectories, rollout
 from ..keys import as_key, stream
 from . import hyperparameters as hp
 from .acceptance import metropolis_hastings
-from .base import EpisodeMeans, ModelAlgorithm, prior_name, with_model
+from .base import EpisodeMeans, ModelAlgorithm, kernel_info, prior_name, with_model
 from .cameo_step import EVALUATION_STRATEGIES, StepEvaluation, accepted_trajectories, train_curiosity
 from .hyperparameters import resolve
 from .priors import as_log_prior
@@ -83,25 +83,17 @@ class CAMEOState(NamedTuple):
     step: Array  # int32, MH steps taken (for freeze_after)
 
 
-class CAMEOInfo(NamedTuple):
-    """``KernelInfo``'s fields first (``kernels.base``), then CAMEO's own."""
-
-    acceptance_rate: Array
-    is_accepted: Array
-    is_nonfinite: Array  # a non-finite estimate or prior: the step rejected
-    env_steps: Array  # int32, env steps simulated this step
-    current_log_estimate: Array  # log U of the current point (with the current Phi)
-    proposal_log_estimate: Array
-    current_log_prior: Array
-    proposal_log_prior: Array
-    current_aux: EpisodeMeans
-    proposal_aux: EpisodeMeans
-    bootstrap_ess: Array  # ESS of the IS weights (NaN under "rollout")
-    used_fallback: Array  # bootstrap/td fell back to fresh episodes this step
-    curiosity_loss: Array  # Phi's training loss this step (NaN if not trained)
-    curiosity_nonfinite: Array  # a non-finite Phi update was skipped
-    curiosity_trained: Array
-    curiosity_reset: Array  # L was non-finite or beyond max_error: scored without L, Phi reset
+CAMEOInfo = kernel_info(
+    "CAMEOInfo", __name__,
+    """``KernelInfo``'s fields first (``kernels.base``; the log-estimates are log U with the
+    current Phi), then CAMEO's own: ``current_aux`` / ``proposal_aux`` (``EpisodeMeans``),
+    ``bootstrap_ess`` (ESS of the IS weights, NaN under "rollout"), ``used_fallback``
+    (bootstrap/td fell back to fresh episodes), ``curiosity_loss`` (Phi's training loss, NaN if
+    not trained), ``curiosity_nonfinite`` (a non-finite Phi update was skipped),
+    ``curiosity_trained`` and ``curiosity_reset`` (L was non-finite or beyond ``max_error``:
+    scored without L, Phi reset).""",
+    current_aux=EpisodeMeans, proposal_aux=EpisodeMeans, bootstrap_ess=Array, used_fallback=Array,
+    curiosity_loss=Array, curiosity_nonfinite=Array, curiosity_trained=Array, curiosity_reset=Array)
 
 
 @dataclass(frozen=True)

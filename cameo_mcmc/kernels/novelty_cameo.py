@@ -42,8 +42,8 @@ from ..episodes.policy import Policy
 from ..episodes.rollout import Trajectories, rollout
 from ..keys import as_key, stream
 from .acceptance import metropolis_hastings
-from .base import (EpisodeMeans, ModelAlgorithm, PopulationAlgorithm, check_population_batch, prior_name,
-                   shared_state_algorithm, with_model)
+from .base import (EpisodeMeans, ModelAlgorithm, PopulationAlgorithm, check_population_batch, kernel_info,
+                   prior_name, shared_state_algorithm, with_model)
 from .hyperparameters import check_known, choice, flag, resolve
 from .priors import as_log_prior
 from .pseudo_marginal import check_initial_estimate, check_sigma
@@ -70,21 +70,13 @@ class NoveltyCAMEOState(NamedTuple):
     step: Array  # int32, MH steps taken (the schedule's clock)
 
 
-class NoveltyCAMEOInfo(NamedTuple):
+NoveltyCAMEOInfo = kernel_info(
+    "NoveltyCAMEOInfo", __name__,
     """``KernelInfo``'s fields first (``kernels.base``); the log-estimates are the tilted ones
-    the test used, log U_N + w B (log U_N once w = 0)."""
-
-    acceptance_rate: Array
-    is_accepted: Array
-    is_nonfinite: Array
-    env_steps: Array
-    current_log_estimate: Array
-    proposal_log_estimate: Array
-    current_log_prior: Array
-    proposal_log_prior: Array
-    current_aux: EpisodeMeans  # curiosity_error: the point's bonus B (0 once w = 0)
-    proposal_aux: EpisodeMeans
-    curiosity_weight: Array  # w_k this step
+    the test used, log U_N + w B (log U_N once w = 0). Then ``current_aux`` / ``proposal_aux``
+    (``EpisodeMeans``; ``curiosity_error`` is the point's bonus B, 0 once w = 0) and
+    ``curiosity_weight`` (w_k this step).""",
+    current_aux=EpisodeMeans, proposal_aux=EpisodeMeans, curiosity_weight=Array)
 
 
 @dataclass(frozen=True)

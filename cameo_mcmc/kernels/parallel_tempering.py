@@ -48,7 +48,7 @@ from blackjax.base import SamplingAlgorithm
 from ..envs.base import Array
 from ..episodes.estimators import UtilityEstimator
 from ..keys import as_key, stream
-from .base import TEMPERABLE, core, prior_name, with_model
+from .base import TEMPERABLE, core, kernel_info, prior_name, with_model
 from .cameo import configure as _cameo_configure
 from .hyperparameters import resolve
 from .ladder import check_betas, communication_barrier, equalise, ladder
@@ -75,26 +75,16 @@ class TemperingState(NamedTuple):
     scales: Array  # [K] each level's proposal scale as a multiple of sigma (1 unless adapted)
 
 
-class TemperingInfo(NamedTuple):
-    """``KernelInfo``'s fields first (``kernels.base``: the beta = 1 level's, env steps of all
-    levels), then the ladder's."""
-
-    acceptance_rate: Array  # the beta = 1 level's
-    is_accepted: Array
-    is_nonfinite: Array
-    env_steps: Array  # int32, env steps of all levels this step
-    current_log_estimate: Array
-    proposal_log_estimate: Array
-    current_log_prior: Array
-    proposal_log_prior: Array
-    cold: Any  # the wrapped kernel's info at beta = 1 (acceptance, returns, ...)
-    level_acceptance_rate: Array  # [K] local-move acceptance per level
-    swap_rate: Array  # [K-1] min(1, swap ratio) of each adjacent pair, proposed or not
-    swap_proposed: Array  # [K-1] bool, this step's pairs (even or odd)
-    swap_accepted: Array  # [K-1] bool
-    index: Array  # [K] replica id at each level after the swap round
-    level_mean_return: Array  # [K] mean return of each level's current point, after the swaps
-    round_trips: Array  # int32, total over replicas so far
+TemperingInfo = kernel_info(
+    "TemperingInfo", __name__,
+    """``KernelInfo``'s fields first (``kernels.base``: the beta = 1 level's; ``env_steps`` of
+    all levels), then the ladder's: ``cold`` (the wrapped kernel's info at beta = 1),
+    ``level_acceptance_rate`` [K] (local-move acceptance per level), ``swap_rate`` [K-1]
+    (min(1, swap ratio) of each adjacent pair, proposed or not), ``swap_proposed`` /
+    ``swap_accepted`` [K-1] (this step's pairs, even or odd), ``index`` [K] (the replica at each
+    level after the swaps), ``level_mean_return`` [K] and ``round_trips`` (total so far).""",
+    cold=Any, level_acceptance_rate=Array, swap_rate=Array, swap_proposed=Array, swap_accepted=Array,
+    index=Array, level_mean_return=Array, round_trips=Array)
 
 
 def _level_keys(rng_key: Array, num_levels: int) -> tuple[Array, Array]:
@@ -214,6 +204,24 @@ def _is_improper(prior: Any) -> bool:
     return isinstance(prior, str) and prior == "flat"
 
 
+def _level(model, kernel: str, hyper: dict, reference_fn, reference_power: float):
+    """One level's kernel (a ``Replica``), its prior and its hyperparameters' record."""
+    if kernel == "cameo":
+        config, prior, record = _cameo_configure(model, **hyper)
+        return cameo_replica(config, as_log_prior(prior), reference_fn, reference_power), prior, record
+    # not for tempered levels: the correlated kernel, and utilities other than the paper's
+    # (a level's estimate is the log-mean-exp of beta times the stored per-episode terms)
+    allowed = tuple(k for k in MCWM_HYPERPARAMETERS if k not in ("correlation", "utility", "common_resets"))
+    h = resolve(model, {**hyper, "refresh_current": kernel == "mcwm"}, allowed, f"pt-{kernel}")
+    prior = h.pop("prior", None) or model.prior
+    estimator = UtilityEstimator(model.env, model.policy, h["num_episodes"], h["temperature"], h["gamma"])
+    replica = pseudo_marginal_replica(
+        estimator.log_terms, h["sigma"], refresh_current=kernel == "mcwm",
+        logprior_fn=as_log_prior(prior), reference_fn=reference_fn, has_aux=True,
+        reference_power=reference_power)
+    return replica, prior, {**h, "prior": prior_name(prior)}
+
+
 def tempered(model, kernel: str = "pm", *, num_levels: int = 8, betas: Any = None,
              min_beta: float = 1e-3, reference: Any = None, reference_power: float = 1.0,
              **hyper: Any):
@@ -232,11 +240,9 @@ def tempered(model, kernel: str = "pm", *, num_levels: int = 8, betas: Any = Non
     model : Model
         Its ``defaults`` fill what is not given.
     kernel : {"pm", "mcwm", "cameo"}
-        The kernel of every level (``cameo``: the paper's, ``cameo-paper``).
+        Every level's kernel (``cameo``: the paper's); ``hyper`` are its hyperparameters.
     num_levels, betas, min_beta, reference, reference_power
-        The ladder, as above (``parallel_tempering.LADDER_HYPERPARAMETERS``).
-    **hyper
-        The levels' kernel's hyperparameters.
+        The ladder, as above (``LADDER_HYPERPARAMETERS``).
 
     Returns
     -------
@@ -253,21 +259,7 @@ def tempered(model, kernel: str = "pm", *, num_levels: int = 8, betas: Any = Non
     reference_fn = None if reference is None else as_log_prior(reference, "reference")
     if reference is not None and _is_improper(reference):
         raise ValueError("reference must be a proper distribution (e.g. 'normal:2' or 'box'), not 'flat'")
-    if kernel == "cameo":
-        config, prior, record = _cameo_configure(model, **hyper)
-        replica = cameo_replica(config, as_log_prior(prior), reference_fn, reference_power)
-    else:
-        # not for tempered levels: the correlated kernel, and utilities other than the paper's
-        # (a level's estimate is the log-mean-exp of beta times the stored per-episode terms)
-        allowed = tuple(k for k in MCWM_HYPERPARAMETERS if k not in ("correlation", "utility", "common_resets"))
-        h = resolve(model, {**hyper, "refresh_current": kernel == "mcwm"}, allowed, kernel)
-        prior = h.pop("prior", None) or model.prior
-        estimator = UtilityEstimator(model.env, model.policy, h["num_episodes"], h["temperature"], h["gamma"])
-        replica = pseudo_marginal_replica(
-            estimator.log_terms, h["sigma"], refresh_current=kernel == "mcwm",
-            logprior_fn=as_log_prior(prior), reference_fn=reference_fn, has_aux=True,
-            reference_power=reference_power)
-        record = {**h, "prior": prior_name(prior)}
+    replica, prior, record = _level(model, kernel, hyper, reference_fn, reference_power)
     if b[0] == 0.0 and reference is None and _is_improper(prior):
         raise ValueError("beta_1 = 0 with the flat prior is an improper level: give beta_1 > 0 "
                          "(min_beta) or a proper reference (e.g. reference='normal:2')")

@@ -47,6 +47,7 @@ from blackjax.mcmc.random_walk import normal as normal_step
 from ..envs.base import Array, is_concrete
 from ..keys import as_key, stream
 from .acceptance import metropolis_hastings
+from .base import kernel_info
 from .hyperparameters import scale
 
 __all__ = ["Move", "PseudoMarginalInfo", "PseudoMarginalState", "accept", "as_top_level_api", "build_kernel",
@@ -67,21 +68,14 @@ class PseudoMarginalState(NamedTuple):
     noise: Any = ()  # correlated PM: the estimator's auxiliary N(0, I) variable at the point
 
 
-class PseudoMarginalInfo(NamedTuple):
-    """``KernelInfo``'s fields first (``kernels.base``), then this kernel's own."""
-
-    acceptance_rate: Array  # min(1, exp(log MH ratio)); 0 for a non-finite proposal
-    is_accepted: Array
-    is_nonfinite: Array  # the proposal's estimate (or prior) was NaN or +-inf
-    env_steps: Array  # int32: the estimator calls' ``aux.env_steps`` where the aux has one, else 0
-    current_log_estimate: Array  # the estimate the test used for the current point
-    proposal_log_estimate: Array
-    current_log_prior: Array
-    proposal_log_prior: Array
-    current_nonfinite: Array  # the current point's estimate (refreshed or stored) was not finite
-    current_aux: Any  # aux of the current point's estimate used in the test
-    proposal_aux: Any
-    num_estimates: Array  # estimator calls this step: 1 (exact) or 2 (MCwM)
+PseudoMarginalInfo = kernel_info(
+    "PseudoMarginalInfo", __name__,
+    """``KernelInfo``'s fields first (``kernels.base``; ``env_steps``: the estimator calls'
+    ``aux.env_steps`` where the aux has one, else 0), then ``current_nonfinite`` (the current
+    point's estimate, refreshed or stored, was not finite), ``current_aux`` / ``proposal_aux``
+    (the aux of the estimates the test used) and ``num_estimates`` (estimator calls this step:
+    1 exact, 2 MCwM).""",
+    current_nonfinite=Array, current_aux=Any, proposal_aux=Any, num_estimates=Array)
 
 
 def estimate_env_steps(aux: Any) -> Array:

@@ -20,7 +20,7 @@ chains' scales), and the retained draws come from the fixed kernel of that scale
 (``pm``, ``de`` is not adapted here). The acceptance that suits a noisy target is lower than
 the 0.234 of an exact one: Sherlock, Thiery, Roberts & Rosenthal (2015) find 0.07 optimal for
 the random-walk pseudo-marginal kernel at its optimal noise. The default target, 0.25, is not
-tuned (docs/status.md has what other targets did).
+tuned (docs/runs/status.md has what other targets did).
 """
 
 from __future__ import annotations

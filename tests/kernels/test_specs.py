@@ -51,3 +51,25 @@ def test_specs_say_what_the_built_kernels_are():
         given = set(algo.hyperparameters) - {"explore_steps_given", "refresh_current", "betas", "num_levels",
                                              "reference_power", "reference", "de_scale", "jitter", "jump_probability"}
         assert given <= set(specs.spec_of(algo).hyperparameters), (name, given - set(spec.hyperparameters))
+
+
+def test_kernel_functions_are_short_and_the_info_core_is_composed():
+    """No function in ``kernels/`` over 60 lines, and the eight ``KernelInfo`` fields typed in
+    one place (``base.kernel_info`` composes the rest). Fails on a kernel that retypes the core
+    (its order could drift from what ``core`` reads) or a function grown past a screen."""
+    import pathlib
+
+    from cameo_mcmc.kernels import base
+
+    for path in sorted(pathlib.Path(base.__file__).parent.glob("*.py")):
+        src = path.read_text()
+        for node in ast.walk(ast.parse(src)):
+            if isinstance(node, ast.FunctionDef):
+                assert node.end_lineno - node.lineno + 1 <= 60, f"{path.name}:{node.name}"
+        if path.name != "base.py":
+            assert "    acceptance_rate: Array" not in src, f"{path.name} retypes KernelInfo's fields"
+    from cameo_mcmc.kernels import cameo, novelty_cameo, parallel_tempering, pseudo_marginal
+
+    for info in (cameo.CAMEOInfo, novelty_cameo.NoveltyCAMEOInfo, parallel_tempering.TemperingInfo,
+                 pseudo_marginal.PseudoMarginalInfo):
+        assert info._fields[:len(base.CORE_FIELDS)] == base.CORE_FIELDS
