@@ -6,6 +6,9 @@ scores each on fresh episodes, keeps one policy per *behaviour* and returns an
 ``xarray.Dataset``:
 
 - ``theta[policy, param]`` and where it came from (``chain``, ``draw``);
+- ``validated_mean_return`` and ``validated_returns``: each kept policy on ``num_episodes``
+  other fresh episodes (the selection's ``mean_return`` is a maximum over the candidates,
+  biased up; this one is not);
 - its risk profile from ``num_episodes`` fresh episodes: ``mean_return``, quantiles
   ``q05 .. q95``, ``cvar10`` (mean of the worst 10 % of episodes), ``failure_prob`` (cliff or
   pit, the pole fell, the acrobot never swung up), ``path_length``, ``solved`` (the model's
@@ -36,6 +39,7 @@ import xarray as xr
 
 from . import models
 from .diagnostics import behaviour as bh
+from .diagnostics.best_policies import VALIDATION
 from .diagnostics.report import model_from_idata
 from .envs.grids import GridWorld
 from .files import atomic_write
@@ -95,6 +99,10 @@ def portfolio(idata, model=None, *, solved: bool = False, distinct: str | None =
     if max_policies is not None:
         kept = kept[:max_policies]
     k = np.asarray(kept, int)
+    # the kept policies scored again on other fresh episodes: their selection means are maxima
+    # (biased up), these are not (``diagnostics.best_policies``)
+    validated = (bh.evaluate_policies(model, thetas[k], jax.random.fold_in(jax.random.key(seed), VALIDATION),
+                                      num_episodes).returns if len(k) else np.zeros((0, num_episodes)))
 
     data = {
         "theta": (("policy", "param"), thetas[k]),
@@ -102,6 +110,8 @@ def portfolio(idata, model=None, *, solved: bool = False, distinct: str | None =
         "draw": (("policy",), draw[k].astype(np.int32)),
         "solved": (("policy",), is_solved[k].astype(np.int8)),
         "returns": (("policy", "episode"), np.asarray(b.returns, np.float32)[k]),
+        "validated_returns": (("policy", "episode"), np.asarray(validated, np.float32)),
+        "validated_mean_return": (("policy",), np.asarray(validated, np.float64).mean(axis=1)),
         "visits": (("policy", "feature"), np.asarray(b.visits, np.float32)[k]),
     }
     for name in PROFILE:

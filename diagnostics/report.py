@@ -24,6 +24,7 @@ from cameo_mcmc.files import atomic_write
 from . import behaviour as bh
 from . import behaviour_views as bv
 from . import plots
+from .best_policies import validated_best
 from .summary import acceptance, moving_target_note, round_trips, summary_table, tempering_table, theta_spread, undefined_is_nan
 
 
@@ -292,6 +293,14 @@ def _finals(idata, model, seed: int) -> list[str]:
     if "greedy_path" in finals:
         parts.append("<p>Goal paths of the final policies (greedy actions):</p>"
                      + _table(goal_paths_table(model.env, finals.attrs["paths"])))
+    best = validated_best(idata, model, seed=seed)
+    per = "for each greedy path to the goal" if "path" in best else "of all the retained draws"
+    parts.append(f"<h3>The best retained policy, validated</h3><p>The retained draw with the best mean return "
+                 f"{per}, chosen on 100 fresh episodes and scored on 100 others: the selection's mean is the "
+                 f"maximum of many noisy means (biased up), the validated one is not. Beside the posterior's "
+                 f"draws and the final policies, not in their place.</p>"
+                 + (_table(best) if len(best) else "<p>None (no accepted draw after the burn-in"
+                    + (" reaches the goal" if "path" in best.columns else "") + ").</p>"))
     return parts
 
 

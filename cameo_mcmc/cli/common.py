@@ -8,7 +8,7 @@ import tempfile
 
 import cameo_mcmc as cm
 from cameo_mcmc import models
-from cameo_mcmc.diagnostics import load, moving_target_note, summary_table, to_inference_data
+from cameo_mcmc.diagnostics import load, moving_target_note, summary_table, to_inference_data, validated_best
 from cameo_mcmc.diagnostics.report import chain_finals, goal_paths_table
 from cameo_mcmc.diagnostics.summary import round_trips, tempering_table
 from cameo_mcmc.kernels.parallel_tempering import tempered
@@ -179,6 +179,13 @@ def print_summary(idata, model) -> None:
         print("goal paths of the final policies:" + ("" if len(paths) else " none"))
         if len(paths):
             print(paths.to_string(index=False))
+    best = validated_best(idata, model, seed=int(seed) if str(seed).lstrip("-").isdigit() else 0)
+    what = "per goal path" if "path" in best else "of all"
+    print(f"best retained policy {what}: chosen on 100 fresh episodes, scored on 100 others (the "
+          f"selection mean is biased up; the validated one is not)" + ("" if len(best) else ": none"))
+    if len(best):
+        with pd.option_context("display.width", 140, "display.precision", 3):
+            print(best.to_string(index=False))
 
 
 def sample_model(model, kernel: str, hyper: dict, chains: int, steps: int | None, seed: int,

@@ -65,8 +65,9 @@ def export_command(args: argparse.Namespace) -> int:
     a = ds.attrs
     print(f"{a['candidates']} retained policies scored on {a['num_episodes']} fresh episodes each "
           f"({a['candidates_solved']} solve in mean); {ds.sizes['policy']} distinct by "
-          f"{a['distinct']}{' among the solved' if args.solved else ''}:")
-    cols = [c for c in ("chain", "draw", "mean_return", "q05", "cvar10", "failure_prob", "path_length",
+          f"{a['distinct']}{' among the solved' if args.solved else ''} (validated_mean_return: on "
+          f"{a['num_episodes']} other fresh episodes, without the selection's upward bias):")
+    cols = [c for c in ("chain", "draw", "mean_return", "validated_mean_return", "q05", "cvar10", "failure_prob", "path_length",
                         "solved", "path") if c in ds]
     if ds.sizes["policy"]:
         print(ds[cols].to_dataframe().drop(columns=["param"], errors="ignore").to_string(
