@@ -44,6 +44,7 @@ def main(argv=None) -> None:
     ap.add_argument("--chains", type=int, default=4)
     ap.add_argument("--steps", type=int, default=None, help="default: the model's num_steps")
     ap.add_argument("--target", type=float, default=None, help="default: the model's solved_threshold")
+    ap.add_argument("--save", default=None, help="a folder: each seed's run as SEED.nc (re-scored without sampling)")
     args = ap.parse_args(argv)
     model = models.get(args.model)
     steps = args.steps or model.defaults["num_steps"]
@@ -59,6 +60,8 @@ def main(argv=None) -> None:
                       progress=False)
         idata = diagnostics.to_inference_data(r, model, seed=seed)
         wall = time.perf_counter() - t0
+        if args.save:
+            diagnostics.save(idata, f"{args.save}/{seed}.nc")
         f = chain_finals(idata, model, seed=seed)["mean_return"].mean()
         best = diagnostics.validated_best(idata, model, seed=seed)
         row = best.iloc[0]

@@ -22,11 +22,12 @@ from . import behaviour as bh
 
 __all__ = ["validated_best"]
 
-SELECTION, VALIDATION = 7001, 7002  # fold_in tags of the two evaluation streams
+SELECTION, VALIDATION, FINALS = 7001, 7002, 7003  # fold_in tags of the evaluation streams
 
 
 def validated_best(idata, model, *, num_episodes: int = 100, burn_in: float = 0.5, max_candidates: int = 200,
-                   seed: int = 0, per_path: bool | None = None) -> pd.DataFrame:
+                   seed: int = 0, per_path: bool | None = None, finalists: int = 1,
+                   finalist_episodes: int | None = None) -> pd.DataFrame:
     """The run's best retained policies, selected and validated on separate fresh episodes.
 
     Parameters
@@ -46,6 +47,12 @@ def validated_best(idata, model, *, num_episodes: int = 100, burn_in: float = 0.
         validates.
     per_path : bool, optional
         One pick per greedy path that reaches the goal (default on the grids) or one in all.
+    finalists : int
+        Without ``per_path``: the best ``finalists`` of the selection are scored on
+        ``finalist_episodes`` (default ``4 * num_episodes``) more episodes of a third stream,
+        and the pick is the best of them on those (1: the selection's best).
+    finalist_episodes : int, optional
+        See ``finalists``.
 
     Returns
     -------
@@ -74,6 +81,11 @@ def validated_best(idata, model, *, num_episodes: int = 100, burn_in: float = 0.
             if p and p[-1] == model.env.goal and p not in firsts:
                 firsts[p] = i
         picks = np.asarray(list(firsts.values()), int)
+    elif finalists > 1:  # the selection's best few, raced on more episodes of their own stream
+        top = order[:finalists]
+        more = bh.evaluate_policies(model, thetas[top], jax.random.fold_in(key, FINALS),
+                                    finalist_episodes or 4 * num_episodes).returns.mean(1)
+        picks = top[np.argsort(-more, kind="stable")[:1]]
     else:
         picks = order[:1]
     if len(picks) == 0:

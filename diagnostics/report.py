@@ -164,7 +164,8 @@ def _table(df: pd.DataFrame, fmt="{:.4g}") -> str:
 def comparison_row(idata, model, *, seed: int = 0, summary: dict | None = None) -> dict:
     """One row of the CAMEO-vs-MCwM table for a run: solved fraction of retained policies,
     mean return (second half), bulk ESS of the return per 1,000 env steps, max R-hat of the
-    scalars, acceptance, mean cosine similarity, distinct optimal greedy paths, wall time."""
+    scalars, acceptance, mean cosine similarity, distinct optimal greedy paths, wall time, and
+    the validated best retained policy's mean return (``validated_best``)."""
     import arviz as az
 
     s = summary if summary is not None else behaviour_summary(idata, model, seed=seed)
@@ -175,10 +176,13 @@ def comparison_row(idata, model, *, seed: int = 0, summary: dict | None = None) 
     # Env steps of the draws, plus a parallel-tempering run's ladder adaptation.
     steps = int(idata.sample_stats["env_steps"].values.sum()) + int(idata.posterior.attrs.get("adaptation_env_steps", 0))
     half = idata.posterior.sizes["draw"] // 2
+    best = validated_best(idata, model, seed=seed, per_path=False)
     return {
         "model": model.name, "kernel": idata.posterior.attrs.get("kernel"), "env_steps": steps,
         "solved_fraction": s.get("solved_fraction", 0.0),
         "mean_return": float(idata.posterior["mean_return"].values[:, half:].mean()),
+        # the best retained draw, chosen on fresh episodes and scored on others (best_policies)
+        "validated_best_return": float(best["validated_mean"].iloc[0]) if len(best) else float("nan"),
         "ess_per_1k_steps": ess / steps * 1000,
         "max_rhat": float(max(float(rhat[n]) for n in names)),
         "acceptance": float(idata.sample_stats["is_accepted"].values.mean()),
@@ -189,7 +193,7 @@ def comparison_row(idata, model, *, seed: int = 0, summary: dict | None = None) 
 
 
 def comparison_table(rows: list[dict]) -> pd.DataFrame:
-    cols = ["model", "kernel", "env_steps", "solved_fraction", "mean_return", "ess_per_1k_steps",
+    cols = ["model", "kernel", "env_steps", "solved_fraction", "mean_return", "validated_best_return", "ess_per_1k_steps",
             "max_rhat", "acceptance", "mean_cosine", "distinct_optimal_paths", "wall_s"]
     return pd.DataFrame(rows)[[c for c in cols if c in rows[0]]]
 
