@@ -73,8 +73,8 @@ def validated_best(idata, model, *, num_episodes: int = 100, burn_in: float = 0.
     key = jax.random.key(seed)
     chosen = bh.evaluate_policies(model, thetas, jax.random.fold_in(key, SELECTION), num_episodes).returns.mean(1)
     order = np.argsort(-chosen, kind="stable")
+    paths = bh.greedy_paths(model.env, model.policy, thetas) if grid else None
     if per_path:
-        paths = bh.greedy_paths(model.env, model.policy, thetas)
         firsts: dict = {}
         for i in order:
             p = tuple(paths[i])

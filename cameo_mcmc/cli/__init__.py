@@ -17,7 +17,7 @@ from cameo_mcmc.envs.grids import PIT_MODES
 from cameo_mcmc.episodes.curiosity import AGGREGATIONS
 from cameo_mcmc.episodes.estimators import UTILITIES
 from cameo_mcmc.episodes.novelty import KINDS as NOVELTY_KINDS
-from cameo_mcmc.kernels.registry import EVALUATIONS, KERNELS
+from cameo_mcmc.kernels.registry import EVALUATIONS, KERNELS, SPECS
 from cameo_mcmc.models import PRESETS
 from cameo_mcmc.portfolios import DISTINCT
 from cameo_mcmc.study.reproduce import GROUPS
@@ -101,13 +101,8 @@ def _run_parser(sub) -> None:
                      help="gymnax:NAME: a field of its parameters (max_steps_in_episode=200) or a keyword of its "
                           "constructor (DeepSea-bsuite's size=10); repeat for more")
     run.add_argument("--kernel", choices=KERNELS, default=None,
-                     help="cameo (Algorithm 2), mcwm (Algorithm 1), pm (exact pseudo-marginal), "
-                          "non-reversible parallel tempering over one of them (pt-pm, pt-mcwm, pt-cameo), or "
-                          "de (exact pseudo-marginal chains with differential-evolution population moves; "
-                          "an even number of chains >= 4), or langevin (exact pseudo-marginal chains "
-                          "proposing along the likelihood-ratio gradient of their own episodes); "
-                          "default: the model's (models.get(MODEL).defaults['kernel'], chosen by the "
-                          "reproduction study)")
+                     help="; ".join(f"{n}: {SPECS[n].summary}" for n in KERNELS)
+                     + ". Default: the model's (models.get(MODEL).defaults['kernel'], chosen by the reproduction study)")
     run.add_argument("--levels", dest="num_levels", type=int, default=None,
                      help="pt-*: number of temperature levels (default: the model's)")
     run.add_argument("--reference", default=None,

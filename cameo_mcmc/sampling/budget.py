@@ -56,7 +56,8 @@ def sample_budget(
     max_steps : int, optional
         A cap on the MH steps.
     progress : bool
-        A line per segment on stderr.
+        The env steps spent, on stderr: one line kept up to date on a terminal, else a line
+        each tenth of the budget.
     initial_state : pytree, optional
         Chains to continue.
 
@@ -81,7 +82,8 @@ def sample_budget(
     state = initial_state
     if state is None:  # initialised apart, so that every segment runs one compiled program
         state = initial_states(algorithm, jax.random.fold_in(rng_key, 0), num_chains=num_chains)
-    results, spent, i = [], 0, 0
+    results, spent, i, shown = [], 0, 0, 0
+    live = progress and sys.stderr.isatty()
     while spent < budget and (cap is None or i * segment < cap):
         r = sample(algorithm, jax.random.fold_in(rng_key, i), num_chains=num_chains,
                    num_steps=segment, progress=False, initial_state=state)
@@ -89,9 +91,13 @@ def sample_budget(
         state = r.final_state
         spent += int(np.asarray(core(r.infos).env_steps, np.int64).sum())
         i += 1
-        if progress:
-            print(f"  {getattr(algorithm, 'kernel_name', 'sampling')}: {spent:,}/{budget:,} env steps",
-                  file=sys.stderr)
+        tenth = min(10, 10 * spent // budget)
+        if progress and (live or tenth > shown):  # one line a tenth of the budget off a terminal
+            shown = tenth
+            print(f"{chr(13) if live else ''}  {getattr(algorithm, 'kernel_name', 'sampling')}: "
+                  f"{spent:,}/{budget:,} env steps", end="" if live else "\n", file=sys.stderr, flush=True)
+    if live:
+        print(file=sys.stderr)
     return results[0]._replace(
         positions=join_draws(*[r.positions for r in results]),
         infos=join_draws(*[r.infos for r in results]),

@@ -21,8 +21,10 @@ def test_run_prints_per_chain_table(capsys, tmp_path):
     out = capsys.readouterr().out
     assert "acceptance" in out and "final policy of each chain on 100 fresh episodes" in out
     assert "solved in mean: " in out and "goal paths of the final policies" in out
-    # One row per chain in the chain table and in the final-policy table.
-    assert len([row for row in out.splitlines() if row.strip().startswith(("0 ", "1 "))]) == 4
+    # One row per chain in the chain table and in the final-policy table; then the validated best
+    before, best = out.split("best retained policy per goal path")
+    assert len([row for row in before.splitlines() if row.strip().startswith(("0 ", "1 "))]) == 4
+    assert "validated_mean" in best or ": none" in best.splitlines()[0]
 
 
 def test_bad_input_is_one_line_and_status_2(capsys):

@@ -28,3 +28,20 @@ def test_the_validated_mean_is_not_the_selections_maximum():
     assert row.selection_mean > mean + 4 * se  # the maximum of 200 means of 20 episodes
     assert row.validated_low <= mean + 3 * se and row.validated_high >= mean - 3 * se
     assert abs(row.validated_mean - mean) < abs(row.selection_mean - mean)
+
+
+def test_on_a_grid_one_pick_per_goal_path_or_one_in_all():
+    """On the cliff: per path (the default) every row's greedy path is distinct and ends on the
+    goal; ``per_path=False`` gives the single best, with its path. Fails on a grid run scored
+    with per_path off (a path lookup that only the per-path branch computed)."""
+    from cameo_mcmc import envs
+
+    model = models.get("cliff")
+    env = envs.make("cliff")
+    thetas = np.stack([model.policy.init(jax.random.key(i)) for i in range(6)]).astype(np.float32)
+    idata = az.from_dict(posterior={"theta": thetas.reshape(2, 3, -1)},
+                         sample_stats={"is_accepted": np.ones((2, 3), bool)})
+    per = validated_best(idata, model, num_episodes=3, burn_in=0.0)
+    assert len(set(per["path"])) == len(per) and all(p.split()[-1] == str(env.goal) for p in per["path"])
+    one = validated_best(idata, model, num_episodes=3, burn_in=0.0, per_path=False)
+    assert len(one) == 1 and "path" in one.columns

@@ -32,3 +32,17 @@ def test_the_step_cap_binds_and_says_how_much_was_spent():
     res = cm.sample_budget(model.algorithm("pm", num_episodes=2), jax.random.key(1), num_chains=2,
                            budget=10**9, segment=4, max_steps=8)
     assert res.positions.shape[1] == 8 and res.metadata["env_steps"] == int(np.asarray(res.infos.env_steps).sum())
+
+
+def test_progress_off_a_terminal_is_a_line_a_tenth(capsys):
+    """A budget run in many segments whose stderr is a file (a log, CI) prints at most a line
+    per tenth of the budget, not one per segment (a comparison's log once had 1131 such lines)."""
+    import jax
+
+    import cameo_mcmc as cm
+    from cameo_mcmc import models
+
+    algo = cm.mcwm(models.get("cliff"), num_episodes=1)
+    r = cm.sample_budget(algo, jax.random.key(0), num_chains=2, budget=20000, segment=1, progress=True)
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if "env steps" in ln]
+    assert r.positions.shape[1] > 11 and 1 <= len(lines) <= 11, (r.positions.shape, len(lines))
