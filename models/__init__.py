@@ -84,6 +84,14 @@ _GRID_DEFAULT = dict(
                                  temperature=0.5)),
 )
 
+# The grids' default priors. The cliff's is proper, N(0, 10^2): under the flat prior its target
+# f(theta) ∝ E[exp(G / T)] is bounded below on all of R^D and does not integrate; the chains are
+# transient (their norm grows without bound, each policy freezes on its path) and R-hat <= 1.1
+# in 3 of 8 seeds; under N(0, 10^2) the norm settles near 75 and R-hat <= 1.1 in 7 of 8, with as
+# many chains solved (chosen on seeds 1-4 among 5, 10, 20; reported on 31-38:
+# benchmarks/prior_mixing.py, docs/runs/status.md). The gridworld keeps the study's flat prior.
+_GRID_PRIOR = {"cliff": "normal:10", "gridworld": "flat"}
+
 # preset="default" on cartpole: the flat prior and the correlated exact pseudo-marginal chain
 # (rho = 0.9) on the exp-mean utility, N = 5, T = 2, K = 1000 (about the paper's env steps a
 # chain); on acrobot the same chain on the box prior with K = 4000. MCwM built on these models
@@ -264,7 +272,7 @@ def get(name: str, *, preset: str = "default", prior: Any = None,
         preset_env.pop("pit", None)  # CliffWalking-v1 has its own rule; a user's pit is still checked
     env_kwargs = {**preset_env, **env_kwargs}
     if prior is None:
-        prior = spec.get("prior", "box")
+        prior = _GRID_PRIOR.get(name, spec.get("prior", "box")) if spec is _GRID_DEFAULT else spec.get("prior", "box")
     env = envs.make(name, **env_kwargs)
     defaults = {**_COMMON, **_DEFAULTS[name], **spec.get("defaults", {})}
     policy = MLPPolicy.for_env(env, hidden=hidden, init_scale=defaults["sigma"])

@@ -196,7 +196,7 @@ def sample_model(model, kernel: str, hyper: dict, chains: int, steps: int | None
 
     # Bad input is found while the algorithm is built (before any sampling): a one-line
     # error, exit 2. A ValueError raised while sampling is a bug of ours: a traceback.
-    if kernel.startswith("pt-") and budget is None:
+    if specs.get(kernel).tempers and budget is None:
         return sample_tempered_model(model, kernel, hyper, chains, steps, seed, progress,
                                 checkpoint, checkpoint_every)
     try:
@@ -237,10 +237,11 @@ def sample_tempered_model(model, kernel, hyper, chains, steps, seed, progress, c
         opts["reference"] = None
     try:  # validate every option before the adaptation runs
         kw = {**opts, **hyper}
-        tempered(model, kernel[3:], **{k: v for k, v in kw.items() if k not in ("rounds", "level_acceptance")})
+        tempered(model, specs.get(kernel).tempers,
+                 **{k: v for k, v in kw.items() if k not in ("rounds", "level_acceptance")})
     except (ValueError, TypeError) as e:
         raise CLIError(str(e)) from None
-    result = sample_tempered(model, jax.random.key(seed), kernel=kernel[3:], num_chains=chains,
+    result = sample_tempered(model, jax.random.key(seed), kernel=specs.get(kernel).tempers, num_chains=chains,
                              num_steps=steps, progress=progress, checkpoint=checkpoint,
                              checkpoint_every=checkpoint_every, **{**opts, **hyper})
     return to_inference_data(result, model, seed=seed)
@@ -260,7 +261,7 @@ def validate(model, kernel: str, hyper: dict) -> None:
     """Build the algorithm once (no tracing) so that bad options fail before anything runs."""
     try:
         given = kernel_hyper(model, kernel, hyper)
-        if kernel.startswith("pt-"):
+        if specs.get(kernel).tempers:
             given.pop("rounds", None)
             check_level_acceptance(given.pop("level_acceptance", None), "--level-acceptance")
         model.algorithm(kernel, **given)

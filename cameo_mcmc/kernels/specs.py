@@ -61,6 +61,9 @@ class KernelSpec:
     end_exploration : callable, optional
         ``end_exploration(states, explore_steps)``: the chains' states moved past the
         exploration (a kernel with that phase), so the same compiled step goes on exact.
+    tempers : str, optional
+        Parallel tempering's specs: the kernel of every level (its ladder is adapted first by
+        ``sampling.ladder_adaptation.sample_tempered``).
     """
 
     name: str
@@ -72,6 +75,7 @@ class KernelSpec:
     phases: tuple[str, ...] = ("exact",)
     budget: str = "one phase: the chains run until the budget is spent"
     end_exploration: Callable[[Any, int], Any] | None = None
+    tempers: str | None = None
 
 
 def _pm(model, **hyper):
@@ -150,12 +154,12 @@ SPECS: dict[str, KernelSpec] = {s.name: s for s in (
                "correlation= gives the correlated kernel", _pm, _PM,
                SHARED_DEFAULTS + ("utility", "correlation", "common_resets")),
     KernelSpec("pt-pm", "non-reversible parallel tempering over exact pseudo-marginal levels",
-               _pt("pm"), _TEMPERED_PM + LADDER_HYPERPARAMETERS),
+               _pt("pm"), _TEMPERED_PM + LADDER_HYPERPARAMETERS, tempers="pm"),
     KernelSpec("pt-mcwm", "non-reversible parallel tempering over MCwM levels",
-               _pt("mcwm"), _TEMPERED_PM + LADDER_HYPERPARAMETERS),
+               _pt("mcwm"), _TEMPERED_PM + LADDER_HYPERPARAMETERS, tempers="mcwm"),
     KernelSpec("pt-cameo", "non-reversible parallel tempering over the paper's CAMEO levels",
                _pt("cameo"), _PAPER + LADDER_HYPERPARAMETERS, SHARED_DEFAULTS + ("curiosity", "refresh_current"),
-               phases=("moving",)),
+               phases=("moving",), tempers="cameo"),
     KernelSpec("de", "exact pseudo-marginal chains with differential-evolution population moves",
                differential_evolution, DE_HYPERPARAMETERS, SHARED_DEFAULTS + ("utility",), population=True),
     KernelSpec("langevin", "exact pseudo-marginal chains proposing along the episodes' likelihood-ratio gradient",

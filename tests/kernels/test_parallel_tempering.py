@@ -167,9 +167,11 @@ def test_bad_ladders_and_options():
         pt.tempered(model, "pm", betas=[0.5, 0.9])
     with pytest.raises(ValueError, match="betas"):
         pt.tempered(model, "pm", betas=[0.5, 0.2, 1.0])
+    flat = models.get("cliff", prior="flat")
     with pytest.raises(ValueError, match="improper"):
-        pt.tempered(model, "pm", betas=[0.0, 1.0])
-    pt.tempered(model, "pm", betas=[0.0, 1.0], reference="normal:1")
+        pt.tempered(flat, "pm", betas=[0.0, 1.0])
+    pt.tempered(flat, "pm", betas=[0.0, 1.0], reference="normal:1")
+    pt.tempered(model, "pm", betas=[0.0, 1.0])  # the cliff's default prior is proper: beta_1 = 0 is its own level
     with pytest.raises(ValueError, match="kernel"):
         pt.tempered(model, "hmc")
     with pytest.raises(ValueError, match="num_levels"):

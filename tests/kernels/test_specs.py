@@ -73,3 +73,14 @@ def test_kernel_functions_are_short_and_the_info_core_is_composed():
     for info in (cameo.CAMEOInfo, novelty_cameo.NoveltyCAMEOInfo, parallel_tempering.TemperingInfo,
                  pseudo_marginal.PseudoMarginalInfo):
         assert info._fields[:len(base.CORE_FIELDS)] == base.CORE_FIELDS
+
+
+def test_the_cli_common_module_names_no_kernel():
+    """``cli/common.py`` reads the specs (flags, phases, ladders) and keeps no protocol of one
+    kernel: no string constant there is a kernel's name or a ``pt-`` prefix. Fails when a
+    kernel-specific branch comes back into the CLI's shared code."""
+    from cameo_mcmc.cli import common
+
+    consts = {n.value for n in ast.walk(ast.parse(inspect.getsource(common)))
+              if isinstance(n, ast.Constant) and isinstance(n.value, str)}
+    assert not consts & set(KERNELS) and not any(c.startswith("pt-") for c in consts), consts & set(KERNELS)
