@@ -14,12 +14,13 @@ from cameo_mcmc import tempering as pt
 from cameo_mcmc.kernels.pseudo_marginal import as_top_level_api as pseudo_marginal
 
 MODES, MODE_SD, PRIOR_SD, NOISE = 4.0, 0.4, 5.0, 1.0
+WEIGHTS = (0.3, 0.7)  # unequal: a sampler that splits its chains evenly between the modes is wrong
 
 
 def _log_f(x):
-    """Equal mixture of N(-4, 0.4^2) and N(4, 0.4^2) (unnormalised), x of shape [1]."""
+    """The mixture 0.3 N(-4, 0.4^2) + 0.7 N(4, 0.4^2) (unnormalised), x of shape [1]."""
     z = (x[0] - jnp.array([-MODES, MODES])) / MODE_SD
-    return jax.nn.logsumexp(-0.5 * z**2)
+    return jax.nn.logsumexp(jnp.log(jnp.array(WEIGHTS)) - 0.5 * z**2)
 
 
 def _log_terms(key, x, n=4):
@@ -37,7 +38,7 @@ def _truth():
     """Moments of the cold target p(x) f(x) by quadrature."""
     grid = np.linspace(-12, 12, 200001)
     z = np.stack([(grid + MODES) / MODE_SD, (grid - MODES) / MODE_SD])
-    dens = np.exp(-0.5 * z**2).sum(0) * np.exp(-0.5 * (grid / PRIOR_SD) ** 2)
+    dens = (np.asarray(WEIGHTS)[:, None] * np.exp(-0.5 * z**2)).sum(0) * np.exp(-0.5 * (grid / PRIOR_SD) ** 2)
     dens /= dens.sum()
     return {"x": (dens * grid).sum(), "x2": (dens * grid**2).sum(), "right": dens[grid > 0].sum()}
 
@@ -49,12 +50,14 @@ def _z(draws, truth):
 
 
 def test_bimodal_target_exact_where_a_single_pm_chain_is_stuck():
-    """The cold replicas of NRPT over the exact PM kernel match the moments and the mode
-    masses of a bimodal target (MCSE z-tests), while single PM chains with the same number
-    of estimator calls never leave the mode they start in. Fails on a swap ratio that uses
-    the wrong level's beta, a swap that exchanges theta without its stored estimate (the
-    extended target is then broken and the mode masses drift), or a cold level that is not
-    beta = 1."""
+    """The cold replicas of NRPT over the exact PM kernel match the moments and the unequal mode
+    masses of a bimodal target (MCSE z-tests; all chains start in the lighter mode), while
+    single PM chains with the same number
+    of estimator calls never leave the mode they start in. Fails on a swap that moves theta
+    but leaves the stored per-episode terms with the level (|z| about 5 on the mean and the
+    right mode's mass: the planted bug below). A swap that carries the terms but not the
+    level's re-tempered log-estimate moved the mean by z 2.6 only: this test does not catch
+    that one."""
     betas = np.array([0.01, 0.03, 0.1, 0.3, 0.6, 1.0])
     K, C, S, burn = len(betas), 16, 3000, 500
     algo = pt.as_top_level_api(_log_terms, 1.0, betas, logprior_fn=_log_prior)
@@ -276,3 +279,32 @@ def test_adapt_moves_each_level_scale_toward_the_target_acceptance():
     with pytest.raises(ValueError, match="level_acceptance"):
         pt.adapt(model, jax.random.key(0), kernel="pm", num_chains=2, num_levels=4, rounds=1,
                  num_steps=5, num_episodes=4, level_acceptance=1.5)
+
+
+def test_planted_bug_a_swap_that_leaves_the_estimates_behind_breaks_the_mode_masses():
+    """The bimodal test catches a swap that moves theta to the other level but leaves the
+    stored per-episode terms (the estimates' auxiliary variables) with the level: the extended
+    target is broken and the cold level's moments or mode masses leave their truth."""
+    from cameo_mcmc.kernels import parallel_tempering, replicas
+
+    real = replicas.pseudo_marginal_replica
+
+    def leaky(*a, **k):
+        rep = real(*a, **k)
+
+        def settle(moving, resident, beta):  # theta moves, the estimate's terms stay behind
+            return rep.settle(moving._replace(aux=resident.aux), resident, beta)
+
+        return rep._replace(settle=settle)
+
+    betas = np.array([0.01, 0.03, 0.1, 0.3, 0.6, 1.0])
+    C, S, burn = 16, 3000, 500
+    x0 = jnp.full((C, 1), -MODES)
+    truth = _truth()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(parallel_tempering, "pseudo_marginal_replica", leaky)
+        algo = pt.as_top_level_api(_log_terms, 1.0, betas, logprior_fn=_log_prior)
+        res = cm.sample(algo, jax.random.key(0), num_chains=C, num_steps=S, initial_positions=x0, progress=False)
+    x = np.asarray(res.positions)[:, burn:, 0]
+    zs = [abs(_z(d, truth[n])) for n, d in (("x", x), ("x2", x**2), ("right", (x > 0).astype(float)))]
+    assert max(zs) > 4.0, zs
