@@ -11,7 +11,8 @@ Presets (``models.get(name, preset=...)``): ``"paper"`` is the paper as we read 
 (box prior, R = mu G + (1 - mu) L with the per-step-mean L, terminal pit, one-hot cells,
 refreshed estimates); ``"default"`` is what the reproduction study found to work. On the
 grids the default differs in four ingredients, each an option with tested semantics:
-``pit="restart"``, ``prior="flat"``, coords observations and the kernel: CAMEO with a
+``pit="restart"``, the prior (``"normal:10"`` on the cliff, proper: its flat target does not
+integrate; ``"flat"`` on the gridworld), coords observations and the kernel: CAMEO with a
 visit-count novelty shared by the chains and annealed off after the exploration phase
 (``defaults["novelty"]``, ``kernels.novelty_cameo``; ``cameo-mcmc run cliff`` runs it), exact
 once the weight is 0, K = 8000. The paper's per-chain Phi, when asked for, runs with mu = 1 and
