@@ -22,6 +22,11 @@ from blackjax.base import SamplingAlgorithm
 
 from ..envs.base import Array
 
+__all__ = ["CORE_FIELDS", "EpisodeMeans", "KERNELS", "KernelInfo", "MIN_POPULATION", "ModelAlgorithm",
+           "PopulationAlgorithm", "TEMPERABLE", "chain_multiple", "check_algorithm", "check_population_batch", "core",
+           "is_population", "kept", "kernel_info", "min_chains", "plain", "prior_name", "shared_state_algorithm",
+           "step_all", "with_model"]
+
 # The model kernels by name (``Model.algorithm``, ``cameo-mcmc run --kernel``; each has a spec in
 # ``kernels.specs``): the model's CAMEO and the two by their own names, MCwM and exact PM,
 # parallel tempering over three of them, differential evolution and pseudo-marginal Langevin.
@@ -32,13 +37,29 @@ MIN_POPULATION = 4  # differential evolution: two halves of at least two chains
 
 
 class KernelInfo(NamedTuple):
-    """The core of every kernel's info: one MH step of one chain."""
+    """The core of every kernel's info: one MH step of one chain.
 
-    acceptance_rate: Array  # min(1, exp(log MH ratio)); 0 for a non-finite proposal
+    Attributes
+    ----------
+    acceptance_rate : Array
+        min(1, exp(log MH ratio)); 0 for a non-finite proposal.
+    is_accepted : Array
+        bool.
+    is_nonfinite : Array
+        The proposal's estimate or prior was NaN or +-inf: rejected, counted.
+    env_steps : Array
+        int32, env steps simulated this step (0 for estimators without episodes).
+    current_log_estimate, proposal_log_estimate : Array
+        The log-estimates the MH test used.
+    current_log_prior, proposal_log_prior : Array
+        The log-priors it used.
+    """
+
+    acceptance_rate: Array
     is_accepted: Array
-    is_nonfinite: Array  # the proposal's estimate or prior was NaN or +-inf: rejected, counted
-    env_steps: Array  # int32, env steps simulated this step (0 for estimators without episodes)
-    current_log_estimate: Array  # the log-estimate the MH test used for the current point
+    is_nonfinite: Array
+    env_steps: Array
+    current_log_estimate: Array
     proposal_log_estimate: Array
     current_log_prior: Array
     proposal_log_prior: Array
@@ -47,65 +68,128 @@ class KernelInfo(NamedTuple):
 CORE_FIELDS = KernelInfo._fields
 
 
-def kernel_info(name: str, module: str, doc: str, **fields: Any) -> type:
-    """A kernel's Info type: ``KernelInfo``'s fields first (what the driver, tempering and the
-    InferenceData conversion read, ``core``), then the kernel's own ``fields`` (name -> type,
-    in order). One core composed, not retyped in every kernel.
+def _type_name(t: Any) -> str:
+    return "pytree" if t is Any else str(getattr(t, "__name__", t)).rsplit(".", 1)[-1]
+
+
+def kernel_info(name: str, module: str, summary: str, **fields: tuple[Any, str]) -> type:
+    """A kernel's Info type: ``KernelInfo``'s fields first, then the kernel's own.
+
+    The core is what the driver, tempering and the InferenceData conversion read (``core``):
+    one core composed, not retyped in every kernel.
 
     Parameters
     ----------
     name, module : str
         The type's name and the module it belongs to.
-    doc : str
-        Its docstring: what the kernel's own fields hold.
+    summary : str
+        The docstring's first paragraph.
     **fields
-        The kernel's fields and their types.
+        The kernel's own fields in order, each ``(type, description)``; the docstring's
+        numpydoc Attributes section is made from them.
 
     Returns
     -------
     type
         A NamedTuple whose ``_fields`` are ``CORE_FIELDS + tuple(fields)``.
     """
-    cls = NamedTuple(name, [(f, KernelInfo.__annotations__[f]) for f in CORE_FIELDS] + list(fields.items()))
-    cls.__module__, cls.__doc__ = module, doc
+    cls = NamedTuple(name, [(f, KernelInfo.__annotations__[f]) for f in CORE_FIELDS]
+                     + [(f, t) for f, (t, _) in fields.items()])
+    rows = [f"{', '.join(CORE_FIELDS)}\n    ``KernelInfo``'s (``kernels.base``)."]
+    rows += [f"{f} : {_type_name(t)}\n    {d}" for f, (t, d) in fields.items()]
+    cls.__module__ = module
+    cls.__doc__ = f"{summary}\n\nAttributes\n----------\n" + "\n".join(rows) + "\n"
     return cls
 
 
 class EpisodeMeans(NamedTuple):
-    """What a point's episodes report (CAMEO's info's ``current_aux`` / ``proposal_aux``)."""
+    """What a point's episodes report (CAMEO's info's ``current_aux`` / ``proposal_aux``).
 
-    mean_return: Array  # undiscounted, over the episodes scored (IS estimate for a proposal
-    # under "bootstrap"/"td" without fallback)
-    curiosity_error: Array  # the curiosity term: mean L over the episodes scored, or the novelty bonus B
+    Attributes
+    ----------
+    mean_return : Array
+        Undiscounted, over the episodes scored (an IS estimate for a proposal under
+        "bootstrap"/"td" without fallback).
+    curiosity_error : Array
+        The curiosity term: mean L over the episodes scored, or the novelty bonus B.
+    mean_length : Array
+        Mean episode length.
+    """
+
+    mean_return: Array
+    curiosity_error: Array
     mean_length: Array
 
 
 def core(info: Any) -> KernelInfo:
-    """The ``KernelInfo`` part of any of our kernels' infos (a view, no copy)."""
+    """The ``KernelInfo`` part of any of our kernels' infos (a view, no copy).
+
+    Parameters
+    ----------
+    info : NamedTuple
+        A kernel's info (its first fields are ``CORE_FIELDS``).
+
+    Returns
+    -------
+    KernelInfo
+    """
     return KernelInfo(*(getattr(info, f) for f in CORE_FIELDS))
 
 
 def kept(info: Any, proposal: Any, current: Any) -> Any:
-    """The value at the point the chain holds after the step: ``proposal`` where it was
-    accepted, ``current`` elsewhere (numpy, host side, any shapes that broadcast)."""
+    """The value at the point the chain holds after the step (numpy, host side).
+
+    Parameters
+    ----------
+    info : NamedTuple
+        Its ``is_accepted`` chooses.
+    proposal, current : array_like
+        Values at the proposal and the current point (any shapes that broadcast).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``proposal`` where accepted, ``current`` elsewhere.
+    """
     return np.where(np.asarray(info.is_accepted), np.asarray(proposal), np.asarray(current))
 
 
 class PopulationAlgorithm(NamedTuple):
-    """A kernel whose ``step(keys[chain], states[chain], axis_name=None)`` moves all chains at
-    once, each chain's move drawing on the others (``init(position, rng_key)`` is per chain):
-    its own type, not a ``SamplingAlgorithm``, so nothing steps it one chain at a time.
-    ``axis_name`` is the mesh axis of the chains when they are sharded over devices."""
+    """A kernel that moves all chains at once: its own type, not a ``SamplingAlgorithm``, so
+    nothing steps it one chain at a time.
+
+    Attributes
+    ----------
+    init : callable
+        ``init(position, rng_key)``, per chain.
+    step : callable
+        ``step(keys[chain], states[chain], axis_name=None)``, each chain's move drawing on the
+        others; ``axis_name`` is the mesh axis of the chains when they are sharded over devices.
+    min_chains : int
+        The fewest chains it runs (differential evolution: two halves of at least two).
+    chain_multiple : int
+        The chains on each device: a multiple of this (DE's halves by parity).
+    """
 
     init: Callable
     step: Callable
-    min_chains: int = MIN_POPULATION  # differential evolution: two halves of at least two chains
-    chain_multiple: int = 2  # the chains on each device: a multiple of this (the halves by parity)
+    min_chains: int = MIN_POPULATION
+    chain_multiple: int = 2
 
 
 def shared_state_algorithm(init: Callable, step: Callable) -> PopulationAlgorithm:
-    """A population kernel whose chains move independently given a state they share (CAMEO's
-    shared novelty estimator): any number of chains, on any number of devices."""
+    """A population kernel whose chains move independently given a state they share.
+
+    Parameters
+    ----------
+    init, step : callable
+        As ``PopulationAlgorithm``'s (CAMEO's shared novelty estimator).
+
+    Returns
+    -------
+    PopulationAlgorithm
+        Any number of chains, on any number of devices.
+    """
     return PopulationAlgorithm(init, step, min_chains=1, chain_multiple=1)
 
 
@@ -113,8 +197,23 @@ Algorithm = SamplingAlgorithm | PopulationAlgorithm
 
 
 def check_population_batch(keys: Any, states: Any, kernel: str) -> None:
-    """A population kernel's ``step`` given one chain's state (or keys for another number of
-    chains) is one line naming the call that works, not an index error from inside the kernel."""
+    """Refuse a population step given one chain's state, or keys for another number of chains.
+
+    Parameters
+    ----------
+    keys : Array
+        The step's keys, [chain].
+    states : pytree
+        The chains' states (their ``position`` [chain, D]).
+    kernel : str
+        The kernel's name, for the message.
+
+    Returns
+    -------
+    None
+        Raises ``ValueError`` in one line naming the call that works, not an index error from
+        inside the kernel.
+    """
     position = getattr(states, "position", None)
     if position is None:
         return
@@ -130,11 +229,25 @@ def check_population_batch(keys: Any, states: Any, kernel: str) -> None:
 
 @dataclass(frozen=True, eq=False)
 class ModelAlgorithm:
-    """A kernel built on a model (``cm.mcwm``, ``cm.cameo``, ``model.algorithm(...)``): the plain
-    ``algorithm`` (a BlackJAX ``SamplingAlgorithm``, or a ``PopulationAlgorithm``) and the record
-    ``sample`` and the diagnostics read beside it: the ``model`` (initial positions, scoring),
-    ``kernel_name``, its ``hyperparameters`` (read-only) and, for parallel tempering, the
-    ``replica``. ``init`` / ``step`` and unpacking (``init, step = algo``) are the algorithm's."""
+    """A kernel built on a model (``cm.mcwm``, ``cm.cameo``, ``model.algorithm(...)``).
+
+    ``init`` / ``step`` and unpacking (``init, step = algo``) are the algorithm's.
+
+    Attributes
+    ----------
+    algorithm : SamplingAlgorithm or PopulationAlgorithm
+        The plain kernel.
+    model : Model
+        Initial positions and scoring, for ``sample`` and the diagnostics.
+    kernel_name : str
+        The registry's name.
+    hyperparameters : Mapping
+        As used, read-only.
+    replica : Replica
+        Parallel tempering's level kernel (None otherwise).
+    split_step : SplitStep
+        Per-chain kernels of episodes: the step as propose / episodes / conclude.
+    """
 
     algorithm: Algorithm
     model: Any = None
@@ -166,27 +279,80 @@ class ModelAlgorithm:
 
 
 def plain(algorithm: Any) -> Any:
-    """The bare algorithm of a ``ModelAlgorithm`` (anything else as it is)."""
+    """The bare algorithm of a ``ModelAlgorithm``.
+
+    Parameters
+    ----------
+    algorithm : ModelAlgorithm or any
+        A record, or anything else (returned as it is).
+
+    Returns
+    -------
+    SamplingAlgorithm or PopulationAlgorithm or any
+    """
     return algorithm.algorithm if isinstance(algorithm, ModelAlgorithm) else algorithm
 
 
 def is_population(algorithm: Any) -> bool:
+    """Whether a kernel's step moves all chains at once.
+
+    Parameters
+    ----------
+    algorithm : ModelAlgorithm, SamplingAlgorithm or PopulationAlgorithm
+
+    Returns
+    -------
+    bool
+    """
     return isinstance(plain(algorithm), PopulationAlgorithm)
 
 
 def min_chains(algorithm: Any) -> int:
-    """The fewest chains the kernel runs (1 for a per-chain kernel)."""
+    """The fewest chains the kernel runs.
+
+    Parameters
+    ----------
+    algorithm : ModelAlgorithm, SamplingAlgorithm or PopulationAlgorithm
+
+    Returns
+    -------
+    int
+        1 for a per-chain kernel.
+    """
     return int(plain(algorithm).min_chains) if is_population(algorithm) else 1
 
 
 def chain_multiple(algorithm: Any) -> int:
-    """How many chains each device must hold a multiple of (1 for a per-chain kernel)."""
+    """How many chains each device must hold a multiple of.
+
+    Parameters
+    ----------
+    algorithm : ModelAlgorithm, SamplingAlgorithm or PopulationAlgorithm
+
+    Returns
+    -------
+    int
+        1 for a per-chain kernel.
+    """
     return int(plain(algorithm).chain_multiple) if is_population(algorithm) else 1
 
 
 def check_algorithm(algorithm: Any, population: bool = True) -> None:
-    """A ``SamplingAlgorithm``, a ``PopulationAlgorithm`` (where ``population``) or a
-    ``ModelAlgorithm`` of one, else one clear error."""
+    """Refuse what is not a kernel, in one line.
+
+    Parameters
+    ----------
+    algorithm : any
+        Accepted: a ``SamplingAlgorithm``, a ``PopulationAlgorithm`` (where ``population``) or a
+        ``ModelAlgorithm`` of one.
+    population : bool
+        Whether a population kernel is accepted.
+
+    Returns
+    -------
+    None
+        Raises ``ValueError`` otherwise.
+    """
     if not population and is_population(algorithm):
         raise ValueError(f"{getattr(algorithm, 'kernel_name', 'this')} is a population kernel (its step moves all "
                          f"chains at once): it cannot be stepped one chain at a time; run it with cameo_mcmc.sample")
@@ -196,7 +362,23 @@ def check_algorithm(algorithm: Any, population: bool = True) -> None:
 
 
 def step_all(algorithm, keys, states, axis_name: str | None = None):
-    """One step of every chain: vmapped per chain, or the population's own step."""
+    """One step of every chain: vmapped per chain, or the population's own step.
+
+    Parameters
+    ----------
+    algorithm : ModelAlgorithm, SamplingAlgorithm or PopulationAlgorithm
+    keys : Array
+        [chain] keys.
+    states : pytree
+        The chains' states, leading [chain] axis.
+    axis_name : str, optional
+        The chains' mesh axis under ``shard_map`` (population kernels).
+
+    Returns
+    -------
+    tuple
+        ``(states, infos)``, leading [chain] axis.
+    """
     if is_population(algorithm):
         return algorithm.step(keys, states, axis_name)
     return jax.vmap(algorithm.step)(keys, states)
@@ -204,16 +386,36 @@ def step_all(algorithm, keys, states, axis_name: str | None = None):
 
 def with_model(algorithm: Algorithm, model, kernel_name: str, hyperparameters: dict,
                replica: Any = None) -> ModelAlgorithm:
-    """``algorithm`` with its model, name and hyperparameters beside it."""
+    """A kernel with its model, name and hyperparameters beside it.
+
+    Parameters
+    ----------
+    algorithm : SamplingAlgorithm or PopulationAlgorithm
+    model : Model
+    kernel_name : str
+        The registry's name (``KERNELS``).
+    hyperparameters : dict
+        As used (what ``run.json`` records).
+    replica : Replica, optional
+        Parallel tempering's level kernel.
+
+    Returns
+    -------
+    ModelAlgorithm
+    """
     return ModelAlgorithm(algorithm, model, kernel_name, hyperparameters, replica)
 
 
 def prior_name(prior: Any) -> str:
-    """How a prior is recorded: its spec string, or the repr of a distribution or callable."""
+    """How a prior is recorded.
+
+    Parameters
+    ----------
+    prior : str, distribution or callable
+
+    Returns
+    -------
+    str
+        Its spec string, or the repr of a distribution or callable.
+    """
     return prior if isinstance(prior, str) else repr(prior)
-
-
-__all__ = ["CORE_FIELDS", "EpisodeMeans", "KERNELS", "KernelInfo", "MIN_POPULATION", "ModelAlgorithm",
-           "PopulationAlgorithm", "TEMPERABLE", "chain_multiple", "check_algorithm", "check_population_batch", "core",
-           "is_population", "kept", "kernel_info", "min_chains", "plain", "prior_name", "shared_state_algorithm",
-           "step_all", "with_model"]

@@ -18,12 +18,28 @@ import jax.numpy as jnp
 
 from ..envs.base import Array
 
+__all__ = ["when_any"]
+
 
 def when_any(pred: Array, true_fn: Callable, false_fn: Callable, *operands):
     """``lax.cond(pred, true_fn, false_fn, *operands)``, vmapped as described above.
 
-    ``true_fn`` and ``false_fn`` must be pure functions of ``operands`` alone (no batched
-    values closed over): pass everything that varies along a batch as an operand."""
+    Parameters
+    ----------
+    pred : Array
+        bool; batched under ``vmap``.
+    true_fn, false_fn : callable
+        Pure functions of ``operands`` alone (no batched values closed over): pass everything
+        that varies along a batch as an operand.
+    *operands
+        Their arguments.
+
+    Returns
+    -------
+    pytree
+        ``true_fn(*operands)`` where ``pred``, else ``false_fn(*operands)``; ``true_fn`` runs
+        once for a whole batch when any element needs it, never when none does.
+    """
     return _skip(true_fn, false_fn)(jnp.asarray(pred, bool), *operands)
 
 
@@ -49,6 +65,3 @@ def _skip(true_fn: Callable, false_fn: Callable):
         return out, jax.tree.map(lambda _: True, out)
 
     return f
-
-
-__all__ = ["when_any"]

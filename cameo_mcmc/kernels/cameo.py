@@ -75,29 +75,63 @@ CAMEO_HYPERPARAMETERS = (
 
 
 class CAMEOState(NamedTuple):
-    position: Array  # theta [D]
+    """One CAMEO chain.
+
+    Attributes
+    ----------
+    position : Array
+        theta, [D].
+    log_prior : Array
+        log p(theta).
+    trajectories : Trajectories or None
+        The current point's N episodes where the kernel reuses them (``refresh_current=False``;
+        tempering's swaps); None otherwise (no dead state).
+    curiosity : CuriosityState or None
+        Phi (None when lambda = 0 or no network).
+    step : Array
+        int32, MH steps taken (the clock of ``freeze_after``).
+    """
+
+    position: Array
     log_prior: Array
-    trajectories: Trajectories | None  # the current point's N episodes, where the kernel reuses
-    # them (refresh_current=False; tempering's swaps): None otherwise (no dead state)
-    curiosity: curiosity_net.CuriosityState | None  # Phi (None when lambda = 0 or no network)
-    step: Array  # int32, MH steps taken (for freeze_after)
+    trajectories: Trajectories | None
+    curiosity: curiosity_net.CuriosityState | None
+    step: Array
 
 
 CAMEOInfo = kernel_info(
     "CAMEOInfo", __name__,
-    """``KernelInfo``'s fields first (``kernels.base``; the log-estimates are log U with the
-    current Phi), then CAMEO's own: ``current_aux`` / ``proposal_aux`` (``EpisodeMeans``),
-    ``bootstrap_ess`` (ESS of the IS weights, NaN under "rollout"), ``used_fallback``
-    (bootstrap/td fell back to fresh episodes), ``curiosity_loss`` (Phi's training loss, NaN if
-    not trained), ``curiosity_nonfinite`` (a non-finite Phi update was skipped),
-    ``curiosity_trained`` and ``curiosity_reset`` (L was non-finite or beyond ``max_error``:
-    scored without L, Phi reset).""",
-    current_aux=EpisodeMeans, proposal_aux=EpisodeMeans, bootstrap_ess=Array, used_fallback=Array,
-    curiosity_loss=Array, curiosity_nonfinite=Array, curiosity_trained=Array, curiosity_reset=Array)
+    "One CAMEO step of one chain: ``KernelInfo``'s fields first (the log-estimates are log U with the "
+    "current Phi), then CAMEO's own.",
+    current_aux=(EpisodeMeans, "The current point's episodes."),
+    proposal_aux=(EpisodeMeans, "The proposal's episodes."),
+    bootstrap_ess=(Array, "ESS of the IS weights (NaN under \"rollout\")."),
+    used_fallback=(Array, "bootstrap/td fell back to fresh episodes."),
+    curiosity_loss=(Array, "Phi's training loss (NaN if not trained)."),
+    curiosity_nonfinite=(Array, "A non-finite Phi update was skipped."),
+    curiosity_trained=(Array, "Phi was trained this step."),
+    curiosity_reset=(Array, "L was non-finite or beyond ``max_error``: scored without L, Phi reset."))
 
 
 @dataclass(frozen=True)
 class CAMEOConfig:
+    """What ``build_kernel`` closes over, validated by ``configure``.
+
+    Attributes
+    ----------
+    env : Environment
+    policy : Policy
+    sigma, temperature, num_episodes, gamma, mu, refresh_current, evaluation, freeze_after,
+    ess_threshold, self_normalised
+        ``paper_cameo``'s hyperparameters (its Parameters).
+    curiosity_weight : float
+        lambda in R = mu G + lambda L (1 - mu: the paper's).
+    curiosity : Curiosity or None
+        Phi's configuration; None when lambda = 0 (Phi could not matter).
+    store_trajectories : bool
+        Keep the accepted episodes even when refreshing (tempering's swaps need them).
+    """
+
     env: Environment
     policy: Policy
     sigma: Any
@@ -120,7 +154,23 @@ class CAMEOConfig:
 
 
 def init(config: CAMEOConfig, position: Array, rng_key: Array, logprior_fn) -> CAMEOState:
-    """A fresh Phi, and N episodes at ``position`` where the kernel keeps episodes."""
+    """A chain at ``position``: a fresh Phi, and N episodes where the kernel keeps episodes.
+
+    Parameters
+    ----------
+    config : CAMEOConfig
+        The kernel's configuration.
+    position : Array
+        theta, [D].
+    rng_key : Array
+        Key of the first episodes and of Phi's initial weights.
+    logprior_fn : callable
+        ``logprior_fn(theta) -> log p(theta)``.
+
+    Returns
+    -------
+    CAMEOState
+    """
     k_roll, k_phi = jax.random.split(as_key(rng_key))
     traj = None
     if config.keeps_trajectories:
@@ -150,12 +200,23 @@ def _info(ev: StepEvaluation, accepted, p_accept, nonfinite, log_prior, new_log_
     )
 
 
-def build_kernel(config: CAMEOConfig):
-    """``kernel(rng_key, state, logprior_fn, inverse_temperature=1.0, scale=1.0) -> (state, info)``.
+def build_kernel(config: CAMEOConfig) -> Callable:
+    """Algorithm 2's transition.
 
-    ``inverse_temperature`` beta tempers the utility: U = exp(beta R / T) (the temperature
-    T / beta), what a parallel-tempering level runs (``cameo_mcmc.tempering``); beta = 1 is
-    the kernel above, bit for bit. ``scale`` multiplies sigma_p (a tempering level's own scale)."""
+    Parameters
+    ----------
+    config : CAMEOConfig
+        The kernel's configuration.
+
+    Returns
+    -------
+    callable
+        ``kernel(rng_key, state, logprior_fn, inverse_temperature=1.0, scale=1.0) -> (CAMEOState,
+        CAMEOInfo)``. ``inverse_temperature`` beta tempers the utility: U = exp(beta R / T) (the
+        temperature T / beta), what a parallel-tempering level runs (``cameo_mcmc.tempering``);
+        beta = 1 is the kernel above, bit for bit. ``scale`` multiplies sigma_p (a tempering
+        level's own scale).
+    """
     evaluate = EVALUATION_STRATEGIES[config.evaluation]
 
     def kernel(rng_key: Array, state: CAMEOState, logprior_fn,
@@ -202,24 +263,8 @@ def _curiosity_config(value: Any) -> curiosity_net.Curiosity | None:
                      f"(the paper's per-chain Phi), a dict of its options, True or None, got {value!r}")
 
 
-def configure(model, **hyper: Any) -> tuple[CAMEOConfig, Any, dict]:
-    """(config, prior, record) of CAMEO on ``model``: the model's defaults overridden by
-    ``hyper``, validated (the hyperparameters are ``cameo``'s)."""
-    def default(name: str, value: Any) -> None:  # None means the default, as for every kernel
-        if hyper.get(name) is None:
-            hyper[name] = value
-
-    default("evaluation", "rollout")
-    # The model's default applies to "rollout"; bootstrap and td always refresh the current point.
-    default("refresh_current", model.defaults.get("refresh_current", True) if hyper["evaluation"] == "rollout" else True)
-    hyper.setdefault("curiosity", model.defaults.get("curiosity", curiosity_net.Curiosity()))  # None: no Phi
-    default("ess_threshold", 0.5)
-    default("self_normalised", True)
-    curiosity_given = hyper["curiosity"]
-    hyper["curiosity"] = _curiosity_config(curiosity_given)
-    h = resolve(model, {k: v for k, v in hyper.items() if k != "curiosity"},
-                tuple(k for k in CAMEO_HYPERPARAMETERS if k != "curiosity"), "cameo-paper")
-    h["curiosity"] = hyper["curiosity"]
+def _check(h: dict) -> float:
+    """The paper's own hyperparameters checked (in place: mu); lambda returned."""
     h["mu"] = hp.unit_interval("mu", h["mu"])
     h.setdefault("curiosity_weight", None)
     if h["curiosity_weight"] is None:
@@ -240,6 +285,41 @@ def configure(model, **hyper: Any) -> tuple[CAMEOConfig, Any, dict]:
             raise ValueError(f"freeze_after must be an integer >= 0 or None, got {fa!r}")
     if not 0.0 < hp.number("ess_threshold", h["ess_threshold"]) <= 1.0:
         raise ValueError(f"ess_threshold must be in (0, 1], got {h['ess_threshold']!r}")
+    return weight
+
+
+def configure(model, **hyper: Any) -> tuple[CAMEOConfig, Any, dict]:
+    """CAMEO's configuration on ``model``: the model's defaults overridden by ``hyper``, validated.
+
+    Parameters
+    ----------
+    model : Model
+        Its ``defaults`` fill what is not given.
+    **hyper
+        ``paper_cameo``'s hyperparameters; an unknown or invalid one is a one-line error.
+
+    Returns
+    -------
+    tuple
+        ``(config, prior, record)``: the ``CAMEOConfig``, the prior (a name or a
+        ``logprior_fn``) and the hyperparameters as used (what ``run.json`` records).
+    """
+    def default(name: str, value: Any) -> None:  # None means the default, as for every kernel
+        if hyper.get(name) is None:
+            hyper[name] = value
+
+    default("evaluation", "rollout")
+    # The model's default applies to "rollout"; bootstrap and td always refresh the current point.
+    default("refresh_current", model.defaults.get("refresh_current", True) if hyper["evaluation"] == "rollout" else True)
+    hyper.setdefault("curiosity", model.defaults.get("curiosity", curiosity_net.Curiosity()))  # None: no Phi
+    default("ess_threshold", 0.5)
+    default("self_normalised", True)
+    curiosity_given = hyper["curiosity"]
+    hyper["curiosity"] = _curiosity_config(curiosity_given)
+    h = resolve(model, {k: v for k, v in hyper.items() if k != "curiosity"},
+                tuple(k for k in CAMEO_HYPERPARAMETERS if k != "curiosity"), "cameo-paper")
+    h["curiosity"] = hyper["curiosity"]
+    weight = _check(h)
     if weight == 0.0:  # L cannot change the target: no Phi is built, trained or evaluated
         h["curiosity"] = None
     prior = h.pop("prior", None) or model.prior
@@ -287,8 +367,20 @@ def paper_cameo(model, **hyper: Any) -> ModelAlgorithm:
 
 
 def as_top_level_api(config: CAMEOConfig, logprior_fn: Callable[[Array], Array]) -> SamplingAlgorithm:
-    """The paper's Algorithm 2 for any environment and policy (``config``: ``CAMEOConfig``, its
-    curiosity network and evaluation included) and any ``logprior_fn(theta)``: the plain pair."""
+    """The paper's Algorithm 2 for any environment and policy and any prior: the plain pair.
+
+    Parameters
+    ----------
+    config : CAMEOConfig
+        The env, the policy, its curiosity network and evaluation included.
+    logprior_fn : callable
+        ``logprior_fn(theta) -> log p(theta)``.
+
+    Returns
+    -------
+    SamplingAlgorithm
+        ``init(position, rng_key)`` and ``step(rng_key, state)``; no model needed.
+    """
     kernel = build_kernel(config)
 
     def init_fn(position: Array, rng_key: Array) -> CAMEOState:

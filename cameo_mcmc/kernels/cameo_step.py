@@ -19,14 +19,30 @@ from ..episodes.rollout import Trajectories, rollout
 from ..keys import stream
 from .batching import when_any
 
+__all__ = ["EVALUATION_STRATEGIES", "Estimate", "StepEvaluation", "accepted_trajectories", "fresh_rollouts",
+           "importance_sampled", "score", "train_curiosity"]
+
 
 def _mean_length(traj: Trajectories) -> Array:
     return jnp.mean(traj.lengths.astype(jnp.float32))
 
 
 def score(config: Any, phi: curiosity_net.CuriosityState | None, traj: Trajectories):
-    """(G, L, R = mu G + lambda L) of each episode in ``traj`` (leading axes ``[..., E]``:
-    one Phi pass over all of them), L under ``phi``."""
+    """The episodes' scores, in one Phi pass over all of them.
+
+    Parameters
+    ----------
+    config : CAMEOConfig
+    phi : CuriosityState or None
+        L's network (None: L = 0).
+    traj : Trajectories
+        Leading axes ``[..., E]``.
+
+    Returns
+    -------
+    tuple of Array
+        ``(G, L, R = mu G + lambda L)``, each ``[..., E]``.
+    """
     G = traj.returns(config.gamma)
     if phi is None:
         L = jnp.zeros(G.shape)
@@ -40,7 +56,15 @@ def score(config: Any, phi: curiosity_net.CuriosityState | None, traj: Trajector
 
 
 class Estimate(NamedTuple):
-    """One point's log U and the episodes' means it reports."""
+    """One point's log U and the episodes' means it reports.
+
+    Attributes
+    ----------
+    log_utility : Array
+        log U = logsumexp(R / T) - log N.
+    mean_return, curiosity_error, mean_length : Array
+        As ``EpisodeMeans``.
+    """
 
     log_utility: Array
     mean_return: Array
@@ -49,14 +73,32 @@ class Estimate(NamedTuple):
 
 
 class StepEvaluation(NamedTuple):
-    """What an evaluation strategy returns for one MH step."""
+    """What an evaluation strategy returns for one MH step.
+
+    Attributes
+    ----------
+    current, proposal : Estimate
+        Both points' log U and means.
+    current_trajectories : Trajectories
+        theta's episodes (fresh or stored).
+    proposal_trajectories : Trajectories
+        theta''s own, or theta's under IS without fallback.
+    scored_errors : Array
+        The L of the episodes scored (fed to Phi's error scale).
+    curiosity_reset : Array
+        A blown-up L: scored on G alone, Phi to be reset.
+    bootstrap_ess, used_fallback : Array
+        The IS weights' ESS and whether the proposal got fresh episodes.
+    env_steps : Array
+        Env steps simulated.
+    """
 
     current: Estimate
     proposal: Estimate
-    current_trajectories: Trajectories  # theta's episodes (fresh or stored)
-    proposal_trajectories: Trajectories  # theta''s own, or theta's under IS without fallback
-    scored_errors: Array  # the L of the episodes scored (fed to Phi's error scale)
-    curiosity_reset: Array  # a blown-up L: scored on G alone, Phi to be reset
+    current_trajectories: Trajectories
+    proposal_trajectories: Trajectories
+    scored_errors: Array
+    curiosity_reset: Array
     bootstrap_ess: Array
     used_fallback: Array
     env_steps: Array
@@ -78,7 +120,18 @@ def _estimate(config, G, L, R, traj, temperature, reset) -> Estimate:
 
 def fresh_rollouts(config: Any, keys, theta, new_theta, stored, phi, temperature) -> StepEvaluation:
     """Algorithm 2 as written: N fresh episodes of theta' and (refreshing) of theta, simulated
-    in one batched rollout and scored by the same Phi in one pass over the 2N episodes."""
+    in one batched rollout and scored by the same Phi in one pass over the 2N episodes.
+
+    Parameters
+    ----------
+    config, keys, theta, new_theta, stored, phi, temperature
+        The strategies' signature: ``CAMEOConfig``, (estimate, refresh) keys, both points,
+        the stored episodes or None, Phi, T / beta.
+
+    Returns
+    -------
+    StepEvaluation
+    """
     env, policy, N = config.env, config.policy, config.num_episodes
     key_estimate, key_refresh = keys
     if stored is None:  # the proposal first, as MCwM's batched call (same keys, same episodes)
@@ -101,9 +154,21 @@ def fresh_rollouts(config: Any, keys, theta, new_theta, stored, phi, temperature
 
 
 def importance_sampled(config: Any, keys, theta, new_theta, stored, phi, temperature) -> StepEvaluation:
-    """Sec. IV-B: N fresh episodes of theta score theta' too, by importance sampling
-    (``"bootstrap"``) or the first-order TD estimator (``"td"``); where the weights' ESS is
-    below ``ess_threshold * N`` the proposal gets N fresh episodes of its own (the fallback)."""
+    """Sec. IV-B: theta's N fresh episodes score theta' too, by importance sampling or TD.
+
+    ``"bootstrap"``: IS; ``"td"``: the first-order TD estimator. Where the weights' ESS is
+    below ``ess_threshold * N`` the proposal gets N fresh episodes of its own (the fallback).
+
+    Parameters
+    ----------
+    config, keys, theta, new_theta, stored, phi, temperature
+        The strategies' signature: ``CAMEOConfig``, (estimate, refresh) keys, both points,
+        the stored episodes or None, Phi, T / beta.
+
+    Returns
+    -------
+    StepEvaluation
+    """
     env, policy, N, mu, lam, gamma = (config.env, config.policy, config.num_episodes,
                                       config.mu, config.curiosity_weight, config.gamma)
     key_estimate, key_refresh = keys
@@ -151,17 +216,47 @@ EVALUATION_STRATEGIES = {"rollout": fresh_rollouts, "bootstrap": importance_samp
 
 
 def accepted_trajectories(ev: StepEvaluation, accepted: Array) -> Trajectories:
-    """The episodes of the point the chain moved to."""
+    """The episodes of the point the chain moved to.
+
+    Parameters
+    ----------
+    ev : StepEvaluation
+    accepted : Array
+        bool.
+
+    Returns
+    -------
+    Trajectories
+    """
     return jax.tree.map(lambda p, c: jnp.where(accepted, p, c),
                         ev.proposal_trajectories, ev.current_trajectories)
 
 
 def train_curiosity(config: Any, rng_key: Array, phi, step: Array, ev: StepEvaluation,
                     accepted: Array):
-    """Phi after the MH test (``(phi, loss, nonfinite, trained)``): reset if it blew up,
-    error scale and weights trained on the proposal's episodes (the paper) or the accepted
-    point's, unless frozen (``freeze_after``). The training is skipped, not masked, once no
-    chain trains (``batching.when_any``)."""
+    """Phi after the MH test: reset if it blew up, else trained unless frozen.
+
+    Error scale and weights are trained on the proposal's episodes (the paper) or the accepted
+    point's, unless frozen (``freeze_after``); skipped, not masked, once no chain trains
+    (``batching.when_any``).
+
+    Parameters
+    ----------
+    config : CAMEOConfig
+    rng_key : Array
+        The step's key (reset and training streams).
+    phi : CuriosityState
+    step : Array
+        The chain's step (the clock of ``freeze_after``).
+    ev : StepEvaluation
+    accepted : Array
+        bool.
+
+    Returns
+    -------
+    tuple
+        ``(phi, loss, nonfinite, trained)``.
+    """
     cfg, A = config.curiosity, config.env.action_width
 
     def reset(phi, key):

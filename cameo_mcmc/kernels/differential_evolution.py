@@ -51,14 +51,45 @@ DE_HYPERPARAMETERS = ("temperature", "num_episodes", "gamma", "prior", "utility"
 
 
 def default_scale(num_params: int) -> float:
-    """ter Braak's s = 2.38 / sqrt(2 D)."""
+    """ter Braak's differential-evolution scale.
+
+    Parameters
+    ----------
+    num_params : int
+        D, the dimension of theta.
+
+    Returns
+    -------
+    float
+        s = 2.38 / sqrt(2 D).
+    """
     return 2.38 / float(np.sqrt(2.0 * num_params))
 
 
 def differential_proposal(key: Array, theta: Array, others: Array, scale: Array, jitter: Array,
                           jump_probability: Array) -> Array:
-    """theta + s (z_a - z_b) + eps for a != b drawn from ``others`` ``[M, D]`` (s = 1 with
-    probability ``jump_probability``). Symmetric given ``others``."""
+    """The DE move: theta + s (z_a - z_b) + eps, symmetric given ``others``.
+
+    Parameters
+    ----------
+    key : Array
+        The move's key.
+    theta : Array
+        [D], the chain's position.
+    others : Array
+        [M, D], the other half's positions; a != b drawn from them.
+    scale : Array
+        s (s = 1 with probability ``jump_probability``: a mode jump).
+    jitter : Array
+        sd of eps ~ N(0, jitter^2 I).
+    jump_probability : Array
+        As above.
+
+    Returns
+    -------
+    Array
+        [D], the proposal.
+    """
     k_pick, k_jump, k_eps = jax.random.split(key, 3)
     a, b = jax.random.choice(k_pick, others.shape[0], (2,), replace=False)
     s = jnp.where(jax.random.uniform(k_jump) < jump_probability, 1.0, scale)
@@ -83,9 +114,21 @@ def _half_step(keys, states: PseudoMarginalState, others: Array, log_estimate_fn
 
 
 def build_kernel(has_aux: bool = False) -> Callable:
-    """``kernel(keys, states, log_estimate_fn, logprior_fn, scale, jitter, jump_probability,
-    axis_name=None) -> (states, infos)`` over all chains (leading axis [chain]); under
-    ``shard_map`` ``axis_name`` is the chain axis, and the states are this device's chains."""
+    """The population transition: the even chains move against the odd ones, then the odd ones.
+
+    Parameters
+    ----------
+    has_aux : bool
+        The estimator returns ``(log_estimate, aux)``.
+
+    Returns
+    -------
+    callable
+        ``kernel(keys, states, log_estimate_fn, logprior_fn, scale, jitter, jump_probability,
+        axis_name=None) -> (PseudoMarginalState, PseudoMarginalInfo)`` over all chains (leading
+        axis [chain]); under ``shard_map`` ``axis_name`` is the chain axis, and the states are
+        this device's chains.
+    """
 
     def kernel(keys, states, log_estimate_fn, logprior_fn, scale, jitter, jump_probability,
                axis_name: str | None = None):
@@ -116,14 +159,48 @@ def build_kernel(has_aux: bool = False) -> Callable:
 
 def init(position: Array, rng_key: Array, log_estimate_fn: Callable, logprior_fn: Callable | None = None,
          has_aux: bool = False):
-    """A chain's state: the exact pseudo-marginal chain's (``pseudo_marginal.init``)."""
+    """A chain's state: the exact pseudo-marginal chain's (``pseudo_marginal.init``).
+
+    Parameters
+    ----------
+    position : Array
+        [D], the initial point.
+    rng_key : Array
+        Key of the first estimate.
+    log_estimate_fn : callable
+        ``(rng_key, x) -> log L_hat(x)`` (or ``(log L_hat, aux)`` with ``has_aux``).
+    logprior_fn : callable, optional
+        ``x -> log p(x)``; None is flat.
+    has_aux : bool
+        As above.
+
+    Returns
+    -------
+    PseudoMarginalState
+    """
     return pm_init(position, rng_key, log_estimate_fn, logprior_fn, has_aux)
 
 
 def settings(num_params: int, de_scale: float | None = None, jitter: float = 1e-3,
              jump_probability: float = 0.1) -> dict:
-    """The moves' settings, checked: ``de_scale`` (default ``default_scale``), ``jitter``,
-    ``jump_probability``."""
+    """The moves' settings, checked.
+
+    Parameters
+    ----------
+    num_params : int
+        D, for the default scale.
+    de_scale : float, optional
+        s (None: ``default_scale(D)``), > 0.
+    jitter : float
+        sd of the move's Gaussian jitter, >= 0.
+    jump_probability : float
+        In [0, 1]: the chance of s = 1.
+
+    Returns
+    -------
+    dict
+        ``de_scale``, ``jitter``, ``jump_probability``; a bad one is a one-line error.
+    """
     scale = default_scale(num_params) if de_scale is None else number("de_scale", de_scale, "a number > 0")
     if not scale > 0:
         raise ValueError(f"de_scale must be > 0, got {de_scale!r}")
@@ -137,8 +214,27 @@ def settings(num_params: int, de_scale: float | None = None, jitter: float = 1e-
 def as_top_level_api(log_estimate_fn: Callable, num_params: int, *, logprior_fn: Callable | None = None,
                      has_aux: bool = False, de_scale: float | None = None, jitter: float = 1e-3,
                      jump_probability: float = 0.1) -> PopulationAlgorithm:
-    """Differential-evolution pseudo-marginal MH for any estimator
-    ``log_estimate_fn(rng_key, x) -> log L_hat(x)`` over flat ``x`` of ``num_params``."""
+    """Differential-evolution pseudo-marginal MH for any estimator over flat ``x``.
+
+    Parameters
+    ----------
+    log_estimate_fn : callable
+        ``(rng_key, x) -> log L_hat(x)`` (or ``(log L_hat, aux)`` with ``has_aux``).
+    num_params : int
+        D.
+    logprior_fn : callable, optional
+        ``x -> log p(x)``; None is flat.
+    has_aux : bool
+        As above.
+    de_scale, jitter, jump_probability
+        The moves' settings (``settings``).
+
+    Returns
+    -------
+    PopulationAlgorithm
+        ``init(position, rng_key)`` per chain, ``step(keys[chain], states[chain],
+        axis_name=None)`` over an even number of chains.
+    """
     if not callable(log_estimate_fn):
         raise ValueError("log_estimate_fn must be callable (rng_key, position) -> log-estimate")
     scale, jitter, jump = settings(num_params, de_scale, jitter, jump_probability).values()

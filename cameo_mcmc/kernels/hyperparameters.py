@@ -9,9 +9,28 @@ import numpy as np
 
 from ..envs.base import is_concrete
 
+__all__ = ["OWNERS", "check_known", "choice", "common_resets",
+           "count", "discount", "flag", "merge", "number", "positive", "resolve", "scale",
+           "unit_interval"]
+
 
 def number(name: str, value: Any, what: str = "a number") -> float:
-    """``value`` as a float; a bool, a string, a sequence or None is a ValueError naming ``name``."""
+    """``value`` as a float (a bool, a string, a sequence or None refused).
+
+    Parameters
+    ----------
+    name : str
+        The hyperparameter's name, for the message.
+    value : any
+        What was given.
+    what : str
+        What it must be, for the message.
+
+    Returns
+    -------
+    float
+        A bad value is a ``ValueError`` naming ``name``.
+    """
     if isinstance(value, (bool, str)) or np.ndim(value) != 0:
         raise ValueError(f"{name} must be {what}, got {value!r}")
     try:
@@ -21,6 +40,20 @@ def number(name: str, value: Any, what: str = "a number") -> float:
 
 
 def positive(name: str, value: Any) -> float:
+    """A finite number > 0.
+
+    Parameters
+    ----------
+    name : str
+        The hyperparameter's name, for the message.
+    value : any
+        What was given.
+
+    Returns
+    -------
+    float
+        A bad value is a ``ValueError`` naming ``name``.
+    """
     v = number(name, value, "a number > 0")
     if not (v > 0 and math.isfinite(v)):
         raise ValueError(f"{name} must be > 0 (and finite), got {value!r}")
@@ -28,12 +61,40 @@ def positive(name: str, value: Any) -> float:
 
 
 def count(name: str, value: Any) -> int:
+    """An integer >= 1 (a bool refused).
+
+    Parameters
+    ----------
+    name : str
+        The hyperparameter's name, for the message.
+    value : any
+        What was given.
+
+    Returns
+    -------
+    int
+        A bad value is a ``ValueError`` naming ``name``.
+    """
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
         raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
     return int(value)
 
 
 def discount(name: str, value: Any) -> float:
+    """A discount factor in (0, 1].
+
+    Parameters
+    ----------
+    name : str
+        The hyperparameter's name, for the message.
+    value : any
+        What was given.
+
+    Returns
+    -------
+    float
+        A bad value is a ``ValueError`` naming ``name``.
+    """
     v = number(name, value, "a number in (0, 1]")
     if not 0.0 < v <= 1.0:
         raise ValueError(f"{name} must be in (0, 1], got {value!r}")
@@ -41,6 +102,20 @@ def discount(name: str, value: Any) -> float:
 
 
 def unit_interval(name: str, value: Any) -> float:
+    """A number in [0, 1].
+
+    Parameters
+    ----------
+    name : str
+        The hyperparameter's name, for the message.
+    value : any
+        What was given.
+
+    Returns
+    -------
+    float
+        A bad value is a ``ValueError`` naming ``name``.
+    """
     v = number(name, value, "a number in [0, 1]")
     if not 0.0 <= v <= 1.0:
         raise ValueError(f"{name} must be in [0, 1], got {value!r}")
@@ -48,13 +123,39 @@ def unit_interval(name: str, value: Any) -> float:
 
 
 def flag(name: str, value: Any) -> bool:
+    """True or False (no other truthy value).
+
+    Parameters
+    ----------
+    name : str
+        The hyperparameter's name, for the message.
+    value : any
+        What was given.
+
+    Returns
+    -------
+    bool
+        A bad value is a ``ValueError`` naming ``name``.
+    """
     if not isinstance(value, (bool, np.bool_)):
         raise ValueError(f"{name} must be True or False, got {value!r}")
     return bool(value)
 
 
 def common_resets(value: Any, correlation: Any) -> bool:
-    """``common_resets``: a bool, and only with a correlation (it is the correlated kernel's)."""
+    """``common_resets``: a bool, and True only with a correlation (the correlated kernel's).
+
+    Parameters
+    ----------
+    value : any
+        What was given.
+    correlation : float or None
+        The kernel's rho.
+
+    Returns
+    -------
+    bool
+    """
     v = flag("common_resets", value)
     if v and correlation is None:
         raise ValueError("common_resets is the correlated kernel's: pass correlation= too")
@@ -62,15 +163,43 @@ def common_resets(value: Any, correlation: Any) -> bool:
 
 
 def choice(name: str, value: Any, options: tuple[str, ...]) -> str:
+    """One of ``options``.
+
+    Parameters
+    ----------
+    name : str
+        The hyperparameter's name, for the message.
+    value : any
+        What was given.
+    options : tuple of str
+        The names allowed.
+
+    Returns
+    -------
+    str
+        A bad value is a ``ValueError`` naming ``name`` and the options.
+    """
     if not isinstance(value, str) or value not in options:
         raise ValueError(f"{name} must be one of {options}, got {value!r}")
     return value
 
 
 def scale(name: str, value: Any):
-    """A proposal scale: a number > 0, a vector of positive per-component scales, or a
-    square, finite, non-singular scale matrix S (the move S z has covariance S S^T).
-    Returns a float or a float64 array; a traced value is returned as it is."""
+    """A proposal scale, validated.
+
+    Parameters
+    ----------
+    name : str
+        The hyperparameter's name, for the message.
+    value : any
+        A number > 0, a vector of positive per-component scales, or a square, finite,
+        non-singular scale matrix S (the move S z has covariance S S^T).
+
+    Returns
+    -------
+    float or numpy.ndarray
+        A float or a float64 array; a traced value is returned as it is.
+    """
     if not is_concrete(value):
         return value
     try:
@@ -94,8 +223,23 @@ OWNERS: dict[str, tuple[str, ...]] = {}
 
 
 def check_known(given, allowed: tuple[str, ...], kernel: str) -> None:
-    """A name ``kernel`` does not take is one line: whose it is (``OWNERS``) and what
-    ``kernel`` takes."""
+    """Refuse a hyperparameter a kernel does not take.
+
+    Parameters
+    ----------
+    given : iterable of str
+        The names given.
+    allowed : tuple of str
+        The kernel's.
+    kernel : str
+        Its name.
+
+    Returns
+    -------
+    None
+        Raises ``ValueError`` in one line: whose the name is (``OWNERS``) and what ``kernel``
+        takes.
+    """
     unknown = sorted(set(given) - set(allowed))
     if not unknown:
         return
@@ -106,6 +250,23 @@ def check_known(given, allowed: tuple[str, ...], kernel: str) -> None:
 
 
 def merge(defaults: dict, overrides: dict, allowed: tuple[str, ...], kernel: str) -> dict:
+    """The defaults of ``allowed`` names overridden by what is given (None: the default).
+
+    Parameters
+    ----------
+    defaults : dict
+        A model's defaults.
+    overrides : dict
+        The hyperparameters given (``check_known`` first).
+    allowed : tuple of str
+        The kernel's names.
+    kernel : str
+        Its name, for the message.
+
+    Returns
+    -------
+    dict
+    """
     check_known(overrides, allowed, kernel)
     out = {k: defaults.get(k) for k in allowed if k in defaults}
     out.update({k: v for k, v in overrides.items() if v is not None})
@@ -113,16 +274,27 @@ def merge(defaults: dict, overrides: dict, allowed: tuple[str, ...], kernel: str
 
 
 def resolve(model, hyper: dict, allowed: tuple[str, ...], kernel: str) -> dict:
-    """The model's defaults overridden by ``hyper`` (only ``allowed`` names), validated:
-    what every model kernel shares (sigma, temperature, num_episodes, gamma)."""
+    """The model's defaults overridden by ``hyper``, with what every model kernel shares validated.
+
+    Parameters
+    ----------
+    model : Model
+        Its ``defaults``.
+    hyper : dict
+        The hyperparameters given (only ``allowed`` names).
+    allowed : tuple of str
+        The kernel's names.
+    kernel : str
+        Its name, for the messages.
+
+    Returns
+    -------
+    dict
+        sigma, temperature, num_episodes and gamma validated; the rest as merged.
+    """
     h = merge(model.defaults, hyper, allowed, kernel)
     h["sigma"] = scale("sigma", h["sigma"])
     h["temperature"] = positive("temperature", h["temperature"])
     h["num_episodes"] = count("num_episodes", h["num_episodes"])
     h["gamma"] = discount("gamma", h["gamma"])
     return h
-
-
-__all__ = ["OWNERS", "check_known", "choice", "common_resets",
-           "count", "discount", "flag", "merge", "number", "positive", "resolve", "scale",
-           "unit_interval"]

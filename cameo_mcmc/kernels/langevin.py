@@ -52,8 +52,16 @@ LANGEVIN_HYPERPARAMETERS = ("sigma", "temperature", "num_episodes", "gamma", "pr
 
 
 class LangevinState(NamedTuple):
-    """``PseudoMarginalState``'s fields and ``grad``: g = grad log p + g_hat at the point, from
-    the episodes its estimate came from (the auxiliary variables)."""
+    """One pseudo-marginal Langevin chain.
+
+    Attributes
+    ----------
+    position, log_estimate, log_prior, aux, noise
+        As ``PseudoMarginalState``'s.
+    grad : Array
+        g = grad log p + g_hat at the point, from the episodes its estimate came from (the
+        auxiliary variables).
+    """
 
     position: Array
     log_estimate: Array
@@ -76,7 +84,22 @@ def _solve(scale: Array, v: Array) -> Array:
 
 
 def whitened_drift(scale: Array, grad: Array, max_drift: float | None) -> Array:
-    """d = S^T g / 2, scaled down to norm ``max_drift`` where it is longer (None: no bound)."""
+    """The whitened drift of the Langevin move.
+
+    Parameters
+    ----------
+    scale : Array
+        S: a scalar, per-component scales or a scale matrix.
+    grad : Array
+        g at the point.
+    max_drift : float or None
+        The drift's largest norm (None: no bound).
+
+    Returns
+    -------
+    Array
+        d = S^T g / 2, scaled down to norm ``max_drift`` where it is longer.
+    """
     d = 0.5 * _apply_transpose(scale, grad)
     if max_drift is None:
         return d
@@ -100,7 +123,27 @@ def _evaluate(estimate_fn, has_aux, logprior_fn, key, position, noise):
 
 def init(position: Array, rng_key: Array, estimate_fn: Callable, logprior_fn: Callable | None = None,
          has_aux: bool = False, noise_shape: tuple[int, ...] | None = None) -> LangevinState:
-    """Estimate the likelihood and its gradient at ``position`` (one estimator call)."""
+    """A chain at ``position``: the likelihood and its gradient there (one estimator call).
+
+    Parameters
+    ----------
+    position : Array
+        [D], the initial point.
+    rng_key : Array
+        Key of the first estimate (and of the noise).
+    estimate_fn : callable
+        ``(rng_key, x) -> (log L_hat, grad)`` (``as_top_level_api``).
+    logprior_fn : callable, optional
+        ``x -> log p(x)``; None is flat.
+    has_aux : bool
+        ``estimate_fn`` returns a third output.
+    noise_shape : tuple of int, optional
+        The correlated kernel's noise shape.
+
+    Returns
+    -------
+    LangevinState
+    """
     rng_key = as_key(rng_key)
     position = jnp.asarray(position, jnp.float32)
     noise = None if noise_shape is None else jax.random.normal(stream(rng_key, "noise"), noise_shape)
@@ -111,7 +154,23 @@ def init(position: Array, rng_key: Array, estimate_fn: Callable, logprior_fn: Ca
 
 def build_kernel(has_aux: bool = False, correlation: float | None = None,
                  max_drift: float | None = None) -> Callable:
-    """``kernel(rng_key, state, estimate_fn, logprior_fn, sigma) -> (state, PseudoMarginalInfo)``."""
+    """The pseudo-marginal MALA transition (the Hastings ratio of the drifted move included).
+
+    Parameters
+    ----------
+    has_aux : bool
+        ``estimate_fn`` returns a third output.
+    correlation : float, optional
+        rho of the Crank-Nicolson move of the noise.
+    max_drift : float, optional
+        The whitened drift's largest norm.
+
+    Returns
+    -------
+    callable
+        ``kernel(rng_key, state, estimate_fn, logprior_fn, sigma) -> (LangevinState,
+        PseudoMarginalInfo)``.
+    """
 
     def kernel(rng_key: Array, state: LangevinState, estimate_fn: Callable, logprior_fn: Callable | None,
                sigma: Array) -> tuple[LangevinState, PseudoMarginalInfo]:
@@ -137,6 +196,17 @@ def build_kernel(has_aux: bool = False, correlation: float | None = None,
 
 
 def check_max_drift(max_drift: Any) -> float | None:
+    """The drift bound, checked.
+
+    Parameters
+    ----------
+    max_drift : float or None
+        > 0, or None for no bound.
+
+    Returns
+    -------
+    float or None
+    """
     if max_drift is None:
         return None
     v = number("max_drift", max_drift, "a number > 0 (the whitened drift's largest norm) or None")
@@ -151,10 +221,30 @@ def as_top_level_api(estimate_fn: Callable, sigma: Any, *, logprior_fn: Callable
                      max_drift: float | None = None) -> SamplingAlgorithm:
     """Pseudo-marginal MALA as a ``blackjax.base.SamplingAlgorithm`` over flat positions.
 
-    ``estimate_fn(rng_key, x) -> (log L_hat, grad log L_hat estimate)`` (``has_aux``: a third
-    output kept in the state and info), both from the same random numbers; with
-    ``correlation`` and ``noise_shape``, ``estimate_fn(rng_key, x, noise)``. ``sigma``: the scale
-    S (module docstring); ``max_drift``: the whitened drift's largest norm (None: unbounded)."""
+    Parameters
+    ----------
+    estimate_fn : callable
+        ``(rng_key, x) -> (log L_hat, grad log L_hat estimate)``, both from the same random
+        numbers; ``(rng_key, x, noise)`` with ``correlation``.
+    sigma : float, array or matrix
+        The scale S (module docstring).
+    logprior_fn : callable, optional
+        ``x -> log p(x)`` (differentiable); None is flat.
+    has_aux : bool
+        ``estimate_fn`` returns a third output, kept in the state and info.
+    correlation : float, optional
+        rho in [0, 1): the correlated kernel.
+    noise_shape : tuple of int, optional
+        The noise's shape (with ``correlation``).
+    max_drift : float, optional
+        The whitened drift's largest norm (None: unbounded).
+
+    Returns
+    -------
+    blackjax.base.SamplingAlgorithm
+        ``init(position, rng_key)``, ``step(rng_key, state) -> (LangevinState,
+        PseudoMarginalInfo)``.
+    """
     if not callable(estimate_fn):
         raise ValueError("estimate_fn must be callable (rng_key, position) -> (log-estimate, gradient)")
     if logprior_fn is not None and not callable(logprior_fn):

@@ -88,12 +88,24 @@ def mcwm(model, **hyper: Any) -> ModelAlgorithm:
 
 class SplitStep(NamedTuple):
     """A per-chain step of episodes as three parts, for an engine that runs the episodes of many
-    chains' steps itself (``sampling.asynchronous``): ``propose(rng_key, state) -> Move``,
-    ``evaluations(state, move) -> (thetas [P, D], keys [P], action_uniforms, reset_uniforms)``
-    (the P estimates' policies and rollout keys, and the correlated kernel's uniforms of the
-    proposal or None), ``conclude(state, move, episodes) -> (state, info)`` from the P
-    evaluations' finished ``EpisodeResults [P, N, ...]``. Composed with ``rollout`` they are the
-    kernel's step."""
+    chains' steps itself (``sampling.asynchronous``). Composed with ``rollout`` they are the
+    kernel's step.
+
+    Attributes
+    ----------
+    propose : callable
+        ``propose(rng_key, state) -> Move``.
+    evaluations : callable
+        ``evaluations(state, move) -> (thetas [P, D], keys [P], action_uniforms,
+        reset_uniforms)``: the P estimates' policies and rollout keys, and the correlated
+        kernel's uniforms of the proposal or None.
+    conclude : callable
+        ``conclude(state, move, episodes) -> (state, info)`` from the P evaluations' finished
+        ``EpisodeResults [P, N, ...]``.
+    estimator : UtilityEstimator
+    num_evaluations : int
+        P: 1 exact, 2 MCwM.
+    """
 
     propose: Callable
     evaluations: Callable
@@ -104,7 +116,25 @@ class SplitStep(NamedTuple):
 
 def split_step(estimator: UtilityEstimator, sigma, correlation: float | None, refresh_current: bool,
                log_prior: Callable | None) -> SplitStep:
-    """``SplitStep`` of the (exact, correlated or MCwM) pseudo-marginal step on ``estimator``."""
+    """The (exact, correlated or MCwM) pseudo-marginal step on ``estimator``, in parts.
+
+    Parameters
+    ----------
+    estimator : UtilityEstimator
+        The episodes' estimator of log U_N.
+    sigma : float or Array
+        sigma_p of the random-walk proposal.
+    correlation : float or None
+        rho of the correlated kernel, or None.
+    refresh_current : bool
+        MCwM (fresh current estimates, P = 2 evaluations) or exact (P = 1).
+    log_prior : callable or None
+        ``log_prior(theta)``.
+
+    Returns
+    -------
+    SplitStep
+    """
     P = 2 if refresh_current else 1
 
     def propose_fn(rng_key, state):

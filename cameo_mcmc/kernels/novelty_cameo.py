@@ -58,29 +58,65 @@ NOVELTY_HYPERPARAMETERS = ("sigma", "temperature", "num_episodes", "gamma", "pri
 
 
 class NoveltyCAMEOState(NamedTuple):
-    position: Array  # theta [D]
-    log_estimate: Array  # log U_N of the stored episodes (the task's term, without curiosity)
+    """One chain of the shared-novelty CAMEO.
+
+    Attributes
+    ----------
+    position : Array
+        theta, [D].
+    log_estimate : Array
+        log U_N of the stored episodes (the task's term, without curiosity).
+    log_prior : Array
+        log p(theta).
+    means : tuple of Array
+        (mean undiscounted return, mean length) of the point's N episodes.
+    summary : pytree
+        The estimator's summary of the point's N episodes: the part of the auxiliary variable
+        the target needs beside log U_N (``episodes.novelty``).
+    novelty : pytree
+        The estimator's state (the same copy on every chain when shared).
+    novelty_key : Array
+        The estimator's update key as raw threefry key data (what a checkpoint can hold; the
+        same on every chain when shared).
+    step : Array
+        int32, MH steps taken (the schedule's clock).
+    """
+
+    position: Array
+    log_estimate: Array
     log_prior: Array
-    means: tuple  # (mean undiscounted return, mean length) of the point's N episodes
-    summary: Any  # the estimator's summary of the point's N episodes (the auxiliary variable's part
-    # the target needs beside log U_N; ``episodes.novelty``)
-    novelty: Any  # the estimator's state (the same copy on every chain when shared)
-    novelty_key: Array  # the estimator's update key as raw threefry key data (what a checkpoint can
-    # hold; the same on every chain when shared)
-    step: Array  # int32, MH steps taken (the schedule's clock)
+    means: tuple
+    summary: Any
+    novelty: Any
+    novelty_key: Array
+    step: Array
 
 
 NoveltyCAMEOInfo = kernel_info(
     "NoveltyCAMEOInfo", __name__,
-    """``KernelInfo``'s fields first (``kernels.base``); the log-estimates are the tilted ones
-    the test used, log U_N + w B (log U_N once w = 0). Then ``current_aux`` / ``proposal_aux``
-    (``EpisodeMeans``; ``curiosity_error`` is the point's bonus B, 0 once w = 0) and
-    ``curiosity_weight`` (w_k this step).""",
-    current_aux=EpisodeMeans, proposal_aux=EpisodeMeans, curiosity_weight=Array)
+    "One step of one chain: ``KernelInfo``'s fields first (the log-estimates are the tilted ones the "
+    "test used, log U_N + w B; log U_N once w = 0), then the kernel's own.",
+    current_aux=(EpisodeMeans, "The current point's episodes; ``curiosity_error`` is its bonus B (0 once w = 0)."),
+    proposal_aux=(EpisodeMeans, "The proposal's, likewise."),
+    curiosity_weight=(Array, "w_k this step."))
 
 
 @dataclass(frozen=True)
 class NoveltyCAMEOConfig:
+    """What ``build_kernel`` closes over, validated by ``configure``.
+
+    Attributes
+    ----------
+    env : Environment
+    policy : Policy
+    sigma, temperature, num_episodes, gamma, utility, shared, refresh_current, novelty_seed
+        ``novelty_cameo``'s hyperparameters.
+    estimator : Novelty
+        The novelty estimator (``episodes.novelty``).
+    schedule : CuriositySchedule
+        w_k along the chain.
+    """
+
     env: Environment
     policy: Policy
     sigma: Any
@@ -101,7 +137,25 @@ def _means(traj: Trajectories) -> tuple[Array, Array]:
 
 
 def init(config: NoveltyCAMEOConfig, position: Array, rng_key: Array, logprior_fn) -> NoveltyCAMEOState:
-    """N episodes at ``position``; the estimator from ``novelty_seed`` (shared) or the chain's key."""
+    """A chain at ``position``: N episodes there, the estimator from ``novelty_seed`` (shared) or
+    the chain's key.
+
+    Parameters
+    ----------
+    config : NoveltyCAMEOConfig
+        The kernel's configuration.
+    position : Array
+        theta, [D].
+    rng_key : Array
+        Key of the first episodes (and of a per-chain estimator).
+    logprior_fn : callable
+        ``logprior_fn(theta) -> log p(theta)``.
+
+    Returns
+    -------
+    NoveltyCAMEOState
+        One chain's state; ``sample`` stacks them over chains.
+    """
     rng_key = as_key(rng_key)
     traj = rollout(config.env, config.policy, position, rng_key, config.num_episodes)
     log_u = log_utility(traj.returns(config.gamma), config.temperature, config.utility)
@@ -171,30 +225,49 @@ def _scores(config: NoveltyCAMEOConfig, novelty, proposal, current) -> tuple[Arr
     return b[:c], b[c:]
 
 
-def build_kernel(config: NoveltyCAMEOConfig):
-    """``kernel(keys, states, logprior_fn, axis_name=None) -> (states, infos)`` over all chains
-    (leading axis [chain]); under ``shard_map`` ``axis_name`` is the chain axis."""
-    est, schedule = config.estimator, config.schedule
-    first = lambda tree: jax.tree.map(lambda x: x[0], tree)  # noqa: E731
+def _first(tree):
+    return jax.tree.map(lambda x: x[0], tree)
 
-    def update(states: NoveltyCAMEOState, summaries, axis_name):
-        if not config.shared:  # each chain's estimator from its own episodes
-            keys = jax.vmap(jax.random.split)(jax.random.wrap_key_data(states.novelty_key))
-            new = jax.vmap(lambda s, k, x: est.update(s, k, jax.tree.map(lambda a: a[None], x)))(
-                states.novelty, keys[:, 1], summaries)
-            return new, jax.random.key_data(keys[:, 0])
-        gathered = summaries if axis_name is None else jax.tree.map(
-            lambda x: jax.lax.all_gather(x, axis_name, tiled=True), summaries)
-        key_next, key_use = jax.random.split(jax.random.wrap_key_data(first(states.novelty_key)))
-        new = est.update(first(states.novelty), key_use, gathered)
-        local = states.position.shape[0]
-        spread = lambda x: jnp.broadcast_to(x, (local, *jnp.shape(x)))  # noqa: E731
-        return jax.tree.map(spread, new), spread(jax.random.key_data(key_next))
+
+def _update(config: NoveltyCAMEOConfig, states: NoveltyCAMEOState, summaries, axis_name):
+    """The estimator (and its key) after the step: from every chain's kept episodes, gathered
+    over devices (shared), or each chain's from its own."""
+    est = config.estimator
+    if not config.shared:  # each chain's estimator from its own episodes
+        keys = jax.vmap(jax.random.split)(jax.random.wrap_key_data(states.novelty_key))
+        new = jax.vmap(lambda s, k, x: est.update(s, k, jax.tree.map(lambda a: a[None], x)))(
+            states.novelty, keys[:, 1], summaries)
+        return new, jax.random.key_data(keys[:, 0])
+    gathered = summaries if axis_name is None else jax.tree.map(
+        lambda x: jax.lax.all_gather(x, axis_name, tiled=True), summaries)
+    key_next, key_use = jax.random.split(jax.random.wrap_key_data(_first(states.novelty_key)))
+    new = est.update(_first(states.novelty), key_use, gathered)
+    local = states.position.shape[0]
+    spread = lambda x: jnp.broadcast_to(x, (local, *jnp.shape(x)))  # noqa: E731
+    return jax.tree.map(spread, new), spread(jax.random.key_data(key_next))
+
+
+def build_kernel(config: NoveltyCAMEOConfig) -> Callable:
+    """The population transition (module docstring, steps 1-3 and the estimator's update).
+
+    Parameters
+    ----------
+    config : NoveltyCAMEOConfig
+        The kernel's configuration.
+
+    Returns
+    -------
+    callable
+        ``kernel(keys, states, logprior_fn, axis_name=None) -> (NoveltyCAMEOState,
+        NoveltyCAMEOInfo)`` over all chains (leading axis [chain]); under ``shard_map``
+        ``axis_name`` is the chain axis.
+    """
+    schedule = config.schedule
 
     def kernel(keys, states: NoveltyCAMEOState, logprior_fn, axis_name: str | None = None):
         step = states.step[0]  # every chain is at the same step
         w = schedule(step)
-        novelty = first(states.novelty) if config.shared else states.novelty
+        novelty = _first(states.novelty) if config.shared else states.novelty
         (key_accept, new_theta, new_log_prior, fresh, log_u_new, new_means, refreshed, log_u_cur, cur_means,
          steps) = jax.vmap(lambda k, s: _propose(config, logprior_fn, k, s))(keys, states)
         proposal, current = _summaries(config, w, novelty, states, fresh, refreshed)
@@ -207,7 +280,7 @@ def build_kernel(config: NoveltyCAMEOConfig):
                                  (states.position, log_u_cur, states.log_prior, current, cur_means),
                                  (new_theta, log_u_new, new_log_prior, proposal, new_means))
         novelty_state, novelty_key = jax.lax.cond(
-            schedule(step + 1) > 0, lambda: update(states, summary, axis_name),
+            schedule(step + 1) > 0, lambda: _update(config, states, summary, axis_name),
             lambda: (states.novelty, states.novelty_key))
         new_states = NoveltyCAMEOState(theta, log_u, log_prior, means, summary, novelty_state, novelty_key,
                                        states.step + 1)
@@ -224,10 +297,24 @@ def build_kernel(config: NoveltyCAMEOConfig):
 
 
 def end_exploration(states: NoveltyCAMEOState, explore_steps: int) -> NoveltyCAMEOState:
-    """The chains' states with the schedule's clock moved to ``explore_steps`` (where it is
-    behind): from the next step on w = 0, so the same compiled step continues as the exact
-    chain. How an exploration phase measured in env steps (``cli.common.sample_at_budget``)
-    ends without a second program; ``explore_steps`` is the schedule's."""
+    """End the exploration now: the schedule's clock moved to ``explore_steps`` where it is behind.
+
+    From the next step on w = 0, so the same compiled step continues as the exact chain: how
+    an exploration measured in env steps (``sampling.phases``, ``sample_budget``) ends without
+    a second program.
+
+    Parameters
+    ----------
+    states : NoveltyCAMEOState
+        The chains' states.
+    explore_steps : int
+        The schedule's ``explore_steps``.
+
+    Returns
+    -------
+    NoveltyCAMEOState
+        The same states, ``step`` at least ``explore_steps``.
+    """
     return states._replace(step=jnp.maximum(states.step, jnp.int32(explore_steps)))
 
 
@@ -240,17 +327,45 @@ def is_estimator(value: Any) -> bool:
 
 
 def uses_novelty(model, hyper: dict) -> bool:
-    """Which CAMEO ``cameo(model, **hyper)`` builds: this one when ``curiosity`` names a novelty
-    estimator, or when it is not given, none of ``PAPER_ONLY`` is, and the model has novelty
-    defaults (``model.defaults["novelty"]``: the grids' default preset); else the paper's."""
+    """Which CAMEO ``cameo(model, **hyper)`` builds.
+
+    Parameters
+    ----------
+    model : Model
+        Its ``defaults["novelty"]`` (the grids' default preset) marks a novelty model.
+    hyper : dict
+        The hyperparameters given.
+
+    Returns
+    -------
+    bool
+        True (this kernel) when ``curiosity`` names a novelty estimator, or when it is not
+        given, none of ``PAPER_ONLY`` is and the model has novelty defaults; False (the
+        paper's) otherwise.
+    """
     if hyper.get("curiosity") is not None or "curiosity" in hyper:
         return is_estimator(hyper["curiosity"])
     return "novelty" in model.defaults and not any(hyper.get(k) is not None for k in PAPER_ONLY)
 
 
 def configure(model, **hyper: Any) -> tuple[NoveltyCAMEOConfig, Any, dict]:
-    """(config, prior, record) on ``model``: ``hyper`` over the model's defaults (the novelty's own
-    in ``defaults["novelty"]``; sigma, T, N, gamma, utility and the prior shared with every kernel)."""
+    """The configuration on ``model``: ``hyper`` over the model's defaults, validated.
+
+    Parameters
+    ----------
+    model : Model
+        The novelty's own defaults in ``defaults["novelty"]``; sigma, T, N, gamma, utility
+        and the prior shared with every kernel.
+    **hyper
+        ``novelty_cameo``'s hyperparameters; another is a one-line error naming its owner.
+
+    Returns
+    -------
+    tuple
+        ``(config, prior, record)``: the ``NoveltyCAMEOConfig``, the prior and the
+        hyperparameters as used (``explore_steps_given`` says whether the schedule is the
+        model's, which ``sampling.phases`` fits to a run's length).
+    """
     check_known(hyper, NOVELTY_HYPERPARAMETERS, "cameo-novelty")
     if hyper.get("curiosity") is not None and not is_estimator(hyper["curiosity"]):
         raise ValueError(f"cameo-novelty's curiosity is a novelty estimator ({', '.join(nv.KINDS)} or one of "
@@ -313,10 +428,22 @@ def novelty_cameo(model, **hyper: Any) -> ModelAlgorithm:
 
 
 def as_top_level_api(config: NoveltyCAMEOConfig, logprior_fn: Callable[[Array], Array]) -> PopulationAlgorithm:
-    """CAMEO with a novelty term for any environment, policy and estimator (``config``: the env,
-    the policy, sigma, T, N, gamma, the utility, an ``episodes.novelty`` estimator, a
-    ``CuriositySchedule``, shared or per chain, refresh_current, novelty_seed) and any
-    ``logprior_fn(theta)``: the plain population pair, no model needed."""
+    """CAMEO with a novelty term for any environment, policy and estimator: the plain pair.
+
+    Parameters
+    ----------
+    config : NoveltyCAMEOConfig
+        The env, the policy, sigma, T, N, gamma, the utility, an ``episodes.novelty``
+        estimator, a ``CuriositySchedule``, shared or per chain, refresh_current, novelty_seed.
+    logprior_fn : callable
+        ``logprior_fn(theta) -> log p(theta)``.
+
+    Returns
+    -------
+    PopulationAlgorithm
+        ``init(position, rng_key)`` per chain and ``step(keys[chain], states[chain],
+        axis_name=None)`` over all chains; no model needed.
+    """
     kernel = build_kernel(config)
 
     def init_fn(position: Array, rng_key: Array) -> NoveltyCAMEOState:

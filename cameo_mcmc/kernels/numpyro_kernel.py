@@ -23,10 +23,27 @@ from numpyro.infer.mcmc import MCMCKernel
 from ..envs.base import Array
 from .base import check_algorithm
 
+__all__ = ["NumpyroKernel", "NumpyroKernelState"]
+
 
 class NumpyroKernelState(NamedTuple):
-    z: dict  # {"theta": position}: numpyro's sample field
-    inner: Any  # the wrapped kernel's state
+    """One chain as numpyro's ``MCMC`` sees it.
+
+    Attributes
+    ----------
+    z : dict
+        ``{"theta": position}``: numpyro's sample field.
+    inner : pytree
+        The wrapped kernel's state.
+    accept_prob, is_accepted, log_estimate, log_prior : Array
+        The extra fields ``mcmc.run(extra_fields=...)`` can collect (NaN where the wrapped
+        state has no such field).
+    rng_key : Array
+        The next step's key.
+    """
+
+    z: dict
+    inner: Any
     accept_prob: Array
     is_accepted: Array
     log_estimate: Array
@@ -35,6 +52,15 @@ class NumpyroKernelState(NamedTuple):
 
 
 class NumpyroKernel(MCMCKernel):
+    """One of our per-chain kernels as a ``numpyro.infer.MCMCKernel`` (module docstring).
+
+    Parameters
+    ----------
+    algorithm : SamplingAlgorithm
+        A per-chain kernel (a population kernel is refused in one line); a model's draws its
+        initial positions from its policy when ``init_params`` is not given.
+    """
+
     sample_field = "z"
 
     def __init__(self, algorithm: SamplingAlgorithm):
@@ -83,6 +109,3 @@ class NumpyroKernel(MCMCKernel):
 
     def postprocess_fn(self, model_args, model_kwargs):
         return lambda z: z
-
-
-__all__ = ["NumpyroKernel", "NumpyroKernelState"]

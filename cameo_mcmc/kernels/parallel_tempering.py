@@ -65,26 +65,50 @@ ArrayTree = Any
 
 
 class TemperingState(NamedTuple):
-    position: ArrayTree  # the beta = 1 replica's position (what ``sample`` records)
-    replicas: Any  # the wrapped kernel's states, leading axis [level]; level k at betas[k]
-    betas: Array  # [K], increasing, betas[-1] == 1
-    index: Array  # [K] int32: which replica (by its id) is at each level
-    phase: Array  # [K] int32 per replica id: 0, 1 (seen beta_1), 2 (then seen beta_K)
-    round_trips: Array  # [K] int32 per replica id: beta_1 -> beta_K -> beta_1 tours
-    step: Array  # int32, steps taken (its parity picks the swap pairs)
-    scales: Array  # [K] each level's proposal scale as a multiple of sigma (1 unless adapted)
+    """One chain's ladder of replicas.
+
+    Attributes
+    ----------
+    position : pytree
+        The beta = 1 replica's position (what ``sample`` records as the chain).
+    replicas : pytree
+        The wrapped kernel's states, leading axis [level]; level k at ``betas[k]``.
+    betas : Array
+        [K], increasing, ``betas[-1] == 1``.
+    index : Array
+        [K] int32: which replica (by its id) is at each level.
+    phase : Array
+        [K] int32 per replica id: 0, 1 (seen beta_1), 2 (then seen beta_K).
+    round_trips : Array
+        [K] int32 per replica id: beta_1 -> beta_K -> beta_1 tours.
+    step : Array
+        int32, steps taken (its parity picks the swap pairs).
+    scales : Array
+        [K] each level's proposal scale as a multiple of sigma (1 unless adapted).
+    """
+
+    position: ArrayTree
+    replicas: Any
+    betas: Array
+    index: Array
+    phase: Array
+    round_trips: Array
+    step: Array
+    scales: Array
 
 
 TemperingInfo = kernel_info(
     "TemperingInfo", __name__,
-    """``KernelInfo``'s fields first (``kernels.base``: the beta = 1 level's; ``env_steps`` of
-    all levels), then the ladder's: ``cold`` (the wrapped kernel's info at beta = 1),
-    ``level_acceptance_rate`` [K] (local-move acceptance per level), ``swap_rate`` [K-1]
-    (min(1, swap ratio) of each adjacent pair, proposed or not), ``swap_proposed`` /
-    ``swap_accepted`` [K-1] (this step's pairs, even or odd), ``index`` [K] (the replica at each
-    level after the swaps), ``level_mean_return`` [K] and ``round_trips`` (total so far).""",
-    cold=Any, level_acceptance_rate=Array, swap_rate=Array, swap_proposed=Array, swap_accepted=Array,
-    index=Array, level_mean_return=Array, round_trips=Array)
+    "One NRPT step of one chain: ``KernelInfo``'s fields first (the beta = 1 level's; ``env_steps`` of "
+    "all levels), then the ladder's.",
+    cold=(Any, "The wrapped kernel's info at beta = 1."),
+    level_acceptance_rate=(Array, "[K] local-move acceptance per level."),
+    swap_rate=(Array, "[K-1] min(1, swap ratio) of each adjacent pair, proposed or not."),
+    swap_proposed=(Array, "[K-1] this step's pairs (even or odd)."),
+    swap_accepted=(Array, "[K-1] the pairs that swapped."),
+    index=(Array, "[K] the replica at each level after the swaps."),
+    level_mean_return=(Array, "[K] each level's stored mean return."),
+    round_trips=(Array, "Round trips so far, all replicas."))
 
 
 def _level_keys(rng_key: Array, num_levels: int) -> tuple[Array, Array]:
@@ -96,8 +120,42 @@ def _level_keys(rng_key: Array, num_levels: int) -> tuple[Array, Array]:
     return keys, others[num_levels - 1]
 
 
+def _swap_round(replica: Replica, key_swap: Array, replicas, state: TemperingState):
+    """The DEO swap round after the local moves: (replicas, index, rate, proposed, accepted)."""
+    betas, K = state.betas, state.betas.shape[0]
+    if K == 1:
+        return replicas, state.index, jnp.zeros(0), jnp.zeros(0, bool), jnp.zeros(0, bool)
+    take = lambda tree, i: jax.tree.map(lambda x: x[i], tree)  # noqa: E731
+    lo, hi = take(replicas, jnp.arange(K - 1)), take(replicas, jnp.arange(1, K))
+    b_lo, b_hi = betas[:-1], betas[1:]
+    ld = jax.vmap(replica.log_density)
+    log_ratio = (ld(hi, lo, b_lo) + ld(lo, hi, b_hi)) - (ld(lo, lo, b_lo) + ld(hi, hi, b_hi))
+    log_ratio = jnp.where(jnp.isnan(log_ratio), -jnp.inf, log_ratio)
+    rate = jnp.exp(jnp.minimum(log_ratio, 0.0))
+    proposed = (jnp.arange(K - 1) % 2) == (state.step % 2)
+    u = jax.random.uniform(key_swap, (K - 1,))
+    accepted = proposed & (jnp.log(u) < log_ratio)
+    # Level k takes level k+1's replica when pair k swaps, level k-1's when pair k-1 does.
+    up = jnp.concatenate([accepted, jnp.zeros(1, bool)]).astype(jnp.int32)
+    down = jnp.concatenate([jnp.zeros(1, bool), accepted]).astype(jnp.int32)
+    perm = jnp.arange(K) + up - down
+    moving = take(replicas, perm)
+    return jax.vmap(replica.settle)(moving, replicas, betas), state.index[perm], rate, proposed, accepted
+
+
 def build_kernel(replica: Replica) -> Callable:
-    """``kernel(rng_key, state) -> (state, info)``: local moves, then a DEO swap round."""
+    """NRPT's transition: local moves at every level, then a DEO swap round.
+
+    Parameters
+    ----------
+    replica : Replica
+        One level's kernel (``pseudo_marginal_replica``, ``cameo_replica``).
+
+    Returns
+    -------
+    callable
+        ``kernel(rng_key, state) -> (TemperingState, TemperingInfo)``.
+    """
 
     def kernel(rng_key: Array, state: TemperingState) -> tuple[TemperingState, TemperingInfo]:
         betas = state.betas
@@ -105,28 +163,7 @@ def build_kernel(replica: Replica) -> Callable:
         keys, key_swap = _level_keys(as_key(rng_key), K)
         replicas, infos = jax.vmap(replica.step)(keys, state.replicas, betas, state.scales)
 
-        if K > 1:
-            take = lambda tree, i: jax.tree.map(lambda x: x[i], tree)  # noqa: E731
-            lo, hi = take(replicas, jnp.arange(K - 1)), take(replicas, jnp.arange(1, K))
-            b_lo, b_hi = betas[:-1], betas[1:]
-            ld = jax.vmap(replica.log_density)
-            log_ratio = (ld(hi, lo, b_lo) + ld(lo, hi, b_hi)) - (ld(lo, lo, b_lo) + ld(hi, hi, b_hi))
-            log_ratio = jnp.where(jnp.isnan(log_ratio), -jnp.inf, log_ratio)
-            rate = jnp.exp(jnp.minimum(log_ratio, 0.0))
-            proposed = (jnp.arange(K - 1) % 2) == (state.step % 2)
-            u = jax.random.uniform(key_swap, (K - 1,))
-            accepted = proposed & (jnp.log(u) < log_ratio)
-            # Level k takes level k+1's replica when pair k swaps, level k-1's when pair k-1 does.
-            up = jnp.concatenate([accepted, jnp.zeros(1, bool)]).astype(jnp.int32)
-            down = jnp.concatenate([jnp.zeros(1, bool), accepted]).astype(jnp.int32)
-            perm = jnp.arange(K) + up - down
-            moving = take(replicas, perm)
-            replicas = jax.vmap(replica.settle)(moving, replicas, betas)
-            index = state.index[perm]
-        else:
-            rate = jnp.zeros(0)
-            proposed = accepted = jnp.zeros(0, bool)
-            index = state.index
+        replicas, index, rate, proposed, accepted = _swap_round(replica, key_swap, replicas, state)
 
         # Round trips (Syed et al.): a replica at beta_1 after beta_K after beta_1 completes one.
         hot, cold = index[0], index[K - 1]
@@ -151,7 +188,23 @@ def build_kernel(replica: Replica) -> Callable:
 
 
 def init(replica: Replica, positions: ArrayTree, rng_key: Array, betas: Array) -> TemperingState:
-    """Initialise every level: ``positions`` has a leading [K] axis (level k starts there)."""
+    """Every level of one chain's ladder.
+
+    Parameters
+    ----------
+    replica : Replica
+        One level's kernel.
+    positions : pytree
+        Leading [K] axis: level k starts at ``positions[k]``.
+    rng_key : Array
+        Level K-1 (beta = 1) initialises with this key itself, the others from its stream.
+    betas : Array
+        [K] inverse temperatures (``check_betas``).
+
+    Returns
+    -------
+    TemperingState
+    """
     betas = jnp.asarray(betas, jnp.float32)
     K = betas.shape[0]
     keys, _ = _level_keys(as_key(rng_key), K)  # level K-1 initialises with rng_key itself
@@ -172,13 +225,34 @@ def as_top_level_api(
     reference_fn: Callable | None = None,
     has_aux: bool = False,
 ) -> SamplingAlgorithm:
-    """NRPT over the pseudo-marginal kernel for any estimator U_hat = mean_i exp(ell_i),
-    ``log_terms_fn(key, x) -> ell [N]`` (or ``(ell, aux)`` with ``has_aux``).
+    """NRPT over the pseudo-marginal kernel for any estimator U_hat = mean_i exp(ell_i).
 
-    ``init(position, rng_key)`` starts every level at ``position``; ``step(rng_key, state)``
-    makes the local moves and one swap round. ``reference_fn``: log q of a proper reference
-    (level k's target has q^(1 - beta_k)), needed when beta_1 = 0 and the prior is improper.
-    The state's ``position`` is the beta = 1 replica's: ``sample`` records it as the chain."""
+    Parameters
+    ----------
+    log_terms_fn : callable
+        ``(key, x) -> ell [N]`` (or ``(ell, aux)`` with ``has_aux``): the per-episode terms,
+        which a level at beta scores as log mean_i exp(beta ell_i).
+    sigma : float, array or matrix
+        The random walk's scale at every level (``rescale`` sets per-level multiples).
+    betas : array_like
+        0 <= beta_1 < ... < beta_K = 1.
+    refresh_current : bool
+        MCwM levels (True) or exact ones (False).
+    logprior_fn : callable, optional
+        ``x -> log p(x)``; None is flat.
+    reference_fn : callable, optional
+        log q of a proper reference (level k's target has q^(1 - beta_k)), needed when
+        beta_1 = 0 and the prior is improper.
+    has_aux : bool
+        ``log_terms_fn`` returns ``(ell, aux)``.
+
+    Returns
+    -------
+    blackjax.base.SamplingAlgorithm
+        ``init(position, rng_key)`` starts every level at ``position``; ``step(rng_key,
+        state)`` makes the local moves and one swap round. The state's ``position`` is the
+        beta = 1 replica's: ``sample`` records it as the chain.
+    """
     b = jnp.asarray(check_betas(betas), jnp.float32)
     replica = pseudo_marginal_replica(log_terms_fn, sigma, refresh_current=refresh_current,
                                       logprior_fn=logprior_fn, reference_fn=reference_fn,
@@ -285,8 +359,22 @@ def tempered(model, kernel: str = "pm", *, num_levels: int = 8, betas: Any = Non
 
 
 def retemper(algorithm, state: TemperingState, betas: Any) -> TemperingState:
-    """The chains' states (leading [chain] axis) moved onto a new ladder of the same length:
-    each level's stored estimate and prior recomputed at its new beta (the replicas stay)."""
+    """The chains moved onto a new ladder of the same length (the replicas stay).
+
+    Parameters
+    ----------
+    algorithm : ModelAlgorithm
+        From ``tempered`` (its ``replica`` recomputes a level's terms).
+    state : TemperingState
+        The chains' states, leading [chain] axis.
+    betas : array_like
+        The new ladder, as many levels.
+
+    Returns
+    -------
+    TemperingState
+        Each level's stored estimate and prior recomputed at its new beta.
+    """
     b = jnp.asarray(check_betas(betas), jnp.float32)
     replica = algorithm.replica
 
@@ -300,9 +388,21 @@ def retemper(algorithm, state: TemperingState, betas: Any) -> TemperingState:
 
 
 def rescale(state: TemperingState, scales: Any) -> TemperingState:
-    """The chains' states (leading [chain] axis) with each level's proposal scale set to
-    ``scales [K]`` (multiples of sigma, > 0), the same for every chain. The kernel never
-    changes them: a fixed scale per level is a fixed kernel."""
+    """Each level's proposal scale set, the same for every chain.
+
+    The kernel never changes them: a fixed scale per level is a fixed kernel.
+
+    Parameters
+    ----------
+    state : TemperingState
+        The chains' states, leading [chain] axis.
+    scales : array_like
+        [K] multiples of sigma, finite and > 0.
+
+    Returns
+    -------
+    TemperingState
+    """
     s = np.asarray(scales, np.float64).reshape(-1)
     if s.shape[0] != state.scales.shape[-1] or not np.all(np.isfinite(s)) or not np.all(s > 0):
         raise ValueError(f"scales must be {state.scales.shape[-1]} finite numbers > 0, got {scales!r}")

@@ -18,24 +18,62 @@ from numpyro.distributions import Distribution
 
 from ..envs.base import Array
 
+__all__ = ["PRIOR_NAMES", "as_log_prior", "box_log_prior", "flat_log_prior", "normal_log_prior"]
+
 LogPrior = Callable[[Array], Array]
 PRIOR_NAMES = ("box", "box:WIDTH", "normal:SCALE", "flat")
 
 
 def box_log_prior(theta: Array, width: float = 1.0) -> Array:
-    """The paper's box prior, Sec. IV-A, on [-width, width]^D (width 1: the paper's):
-    -(1/D) sum_j 1[|theta_j| > width] (theta_j^2 - width^2)^2."""
+    """The paper's box prior (Sec. IV-A) on [-width, width]^D.
+
+    Parameters
+    ----------
+    theta : Array
+        [..., D].
+    width : float
+        a (1: the paper's).
+
+    Returns
+    -------
+    Array
+        [...]: -(1/D) sum_j 1[|theta_j| > a] (theta_j^2 - a^2)^2.
+    """
     excess = jnp.where(jnp.abs(theta) > width, (theta**2 - width**2) ** 2, 0.0)
     return -jnp.mean(excess, axis=-1)
 
 
 def normal_log_prior(theta: Array, scale: float = 1.0) -> Array:
-    """N(0, scale^2 I) up to its normalising constant: -sum_j theta_j^2 / (2 scale^2)."""
+    """N(0, scale^2 I) up to its normalising constant.
+
+    Parameters
+    ----------
+    theta : Array
+        [..., D].
+    scale : float
+        s.
+
+    Returns
+    -------
+    Array
+        [...]: -sum_j theta_j^2 / (2 s^2).
+    """
     return -0.5 * jnp.sum((theta / scale) ** 2, axis=-1)
 
 
 def flat_log_prior(theta: Array) -> Array:
-    """Improper flat prior (the paper's "uniform" baseline): log p = 0."""
+    """The improper flat prior (the paper's "uniform" baseline).
+
+    Parameters
+    ----------
+    theta : Array
+        [..., D].
+
+    Returns
+    -------
+    Array
+        [...] zeros.
+    """
     return jnp.zeros(jnp.shape(theta)[:-1], jnp.float32)
 
 
@@ -51,8 +89,21 @@ def _parameter(spec: str, head: str) -> float | None:
 
 
 def as_log_prior(prior: Any, name: str = "prior") -> LogPrior:
-    """``"box"``, ``"box:WIDTH"``, ``"normal:SCALE"``, ``"flat"``, a numpyro distribution, or a
-    callable ``theta -> log p``; ``name`` is the argument an error names."""
+    """A prior as the function ``theta -> log p(theta)`` the kernels call.
+
+    Parameters
+    ----------
+    prior : str, numpyro Distribution or callable
+        ``"box"``, ``"box:WIDTH"``, ``"normal:SCALE"``, ``"flat"``, a distribution (summed over
+        the components of theta), or a callable ``theta -> log p``.
+    name : str
+        The argument an error names.
+
+    Returns
+    -------
+    callable
+        A bad spec is a one-line ``ValueError`` listing ``PRIOR_NAMES``.
+    """
     if isinstance(prior, str):
         width, scale = _parameter(prior, "box"), _parameter(prior, "normal")
         if prior == "box" or width == 1.0:
@@ -75,6 +126,3 @@ def as_log_prior(prior: Any, name: str = "prior") -> LogPrior:
     if callable(prior):
         return prior
     raise ValueError(f"{name} must be one of {PRIOR_NAMES}, a numpyro distribution or a callable, got {prior!r}")
-
-
-__all__ = ["PRIOR_NAMES", "as_log_prior", "box_log_prior", "flat_log_prior", "normal_log_prior"]

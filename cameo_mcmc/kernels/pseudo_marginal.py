@@ -58,32 +58,78 @@ ArrayTree = Any
 
 
 class PseudoMarginalState(NamedTuple):
-    """The chain's state: the point, its stored log-estimate and log-prior, and the
-    estimator's auxiliary output at the point (``()`` without ``has_aux``)."""
+    """One pseudo-marginal chain.
+
+    Attributes
+    ----------
+    position : pytree
+        The point x.
+    log_estimate : Array
+        The stored log L_hat(x) (refreshed every step under MCwM).
+    log_prior : Array
+        log p(x) (0 without a prior).
+    aux : pytree
+        The estimator's auxiliary output at the point (``()`` without ``has_aux``).
+    noise : Array or ()
+        Correlated PM: the estimator's auxiliary N(0, I) variable at the point.
+    """
 
     position: ArrayTree
     log_estimate: Array
     log_prior: Array
     aux: Any
-    noise: Any = ()  # correlated PM: the estimator's auxiliary N(0, I) variable at the point
+    noise: Any = ()
 
 
 PseudoMarginalInfo = kernel_info(
     "PseudoMarginalInfo", __name__,
-    """``KernelInfo``'s fields first (``kernels.base``; ``env_steps``: the estimator calls'
-    ``aux.env_steps`` where the aux has one, else 0), then ``current_nonfinite`` (the current
-    point's estimate, refreshed or stored, was not finite), ``current_aux`` / ``proposal_aux``
-    (the aux of the estimates the test used) and ``num_estimates`` (estimator calls this step:
-    1 exact, 2 MCwM).""",
-    current_nonfinite=Array, current_aux=Any, proposal_aux=Any, num_estimates=Array)
+    "One pseudo-marginal step of one chain: ``KernelInfo``'s fields first (``env_steps``: the estimator "
+    "calls' ``aux.env_steps`` where the aux has one, else 0), then the kernel's own.",
+    current_nonfinite=(Array, "The current point's estimate, refreshed or stored, was not finite."),
+    current_aux=(Any, "The aux of the current point's estimate the test used."),
+    proposal_aux=(Any, "The aux of the proposal's."),
+    num_estimates=(Array, "Estimator calls this step: 1 exact, 2 MCwM."))
 
 
 def estimate_env_steps(aux: Any) -> Array:
-    """An estimate's cost in env steps: ``aux.env_steps`` (our episode summaries), else 0."""
+    """An estimate's cost in env steps.
+
+    Parameters
+    ----------
+    aux : pytree
+        An estimator's auxiliary output.
+
+    Returns
+    -------
+    Array
+        int32 ``aux.env_steps`` (our episode summaries), else 0.
+    """
     return jnp.asarray(getattr(aux, "env_steps", 0), jnp.int32)
 
 
-def call_estimator(log_estimate_fn, has_aux, key, position, noise=None):
+def call_estimator(log_estimate_fn: Callable, has_aux: bool, key: Array, position: ArrayTree,
+                   noise: Any = None) -> tuple[Array, Any]:
+    """One estimator call, with or without aux and noise.
+
+    Parameters
+    ----------
+    log_estimate_fn : callable
+        ``(key, position) -> log_est`` or ``(key, position, noise) -> log_est``, with
+        ``(log_est, aux)`` returned under ``has_aux``.
+    has_aux : bool
+        Whether it returns an aux.
+    key : Array
+        The estimate's key.
+    position : pytree
+        The point.
+    noise : Array, optional
+        The correlated kernel's noise (None: not passed).
+
+    Returns
+    -------
+    tuple
+        ``(log_est, aux)``: a float32 scalar and the aux (``()`` without one).
+    """
     out = log_estimate_fn(key, position) if noise is None else log_estimate_fn(key, position, noise)
     if has_aux:
         log_est, aux = out
@@ -100,8 +146,28 @@ def init(
     has_aux: bool = False,
     noise_shape: tuple[int, ...] | None = None,
 ) -> PseudoMarginalState:
-    """Estimate the likelihood at the initial position (one estimator call); with
-    ``noise_shape`` (correlated PM) the auxiliary noise is drawn N(0, I) first."""
+    """A chain at ``position``: one estimator call there.
+
+    Parameters
+    ----------
+    position : pytree
+        The initial point.
+    rng_key : Array
+        Key of the first estimate (and of the noise).
+    log_estimate_fn : callable
+        The estimator (``as_top_level_api``).
+    logprior_fn : callable, optional
+        ``position -> log p(position)``; None is flat.
+    has_aux : bool
+        The estimator returns ``(log_estimate, aux)``.
+    noise_shape : tuple of int, optional
+        Correlated PM: the auxiliary noise's shape, drawn N(0, I) first.
+
+    Returns
+    -------
+    PseudoMarginalState
+        Refused in one line at a concrete init whose estimate or prior is not finite.
+    """
     rng_key = as_key(rng_key)
     noise = None if noise_shape is None else jax.random.normal(stream(rng_key, "noise"), noise_shape)
     log_est, aux = call_estimator(log_estimate_fn, has_aux, rng_key, position, noise)
@@ -111,8 +177,23 @@ def init(
 
 
 def check_initial_estimate(log_estimate: Array, log_prior: Array) -> None:
-    """At a concrete init (not inside jit/vmap): a NaN or -inf initial estimate or prior
-    would freeze the exact chain forever (every ratio NaN or rejected): say so."""
+    """Refuse a start the exact chain could never leave.
+
+    At a concrete init (not inside jit/vmap) a NaN or -inf initial estimate or prior would
+    freeze the chain forever (every ratio NaN or rejected).
+
+    Parameters
+    ----------
+    log_estimate : Array
+        The initial log-estimate(s).
+    log_prior : Array
+        The initial log-prior(s).
+
+    Returns
+    -------
+    None
+        Raises ``ValueError`` naming the fix.
+    """
     if is_concrete(log_estimate) and is_concrete(log_prior):
         e, p = np.asarray(log_estimate), np.asarray(log_prior)
         if not (np.all(np.isfinite(e)) and np.all(np.isfinite(p))):
@@ -123,12 +204,27 @@ def check_initial_estimate(log_estimate: Array, log_prior: Array) -> None:
 
 def accept(key_accept: Array, current: PseudoMarginalState, proposed: PseudoMarginalState,
            refreshed: bool = False, log_hastings: Array = 0.0) -> tuple[Any, PseudoMarginalInfo]:
-    """The shared MH test between two pseudo-marginal states and the step's info: every
-    pseudo-marginal move (random walk, MCwM, differential evolution, Langevin) ends here.
-    ``refreshed``: the current point was re-estimated this step (MCwM), which counts its
-    episodes too; ``log_hastings``: log q(current | proposed) - log q(proposed | current) for an
-    asymmetric proposal (the Langevin kernel's). The states may be any NamedTuple with the
-    fields of ``PseudoMarginalState``."""
+    """The shared MH test between two pseudo-marginal states, and the step's info.
+
+    Every pseudo-marginal move (random walk, MCwM, differential evolution, Langevin) ends here.
+
+    Parameters
+    ----------
+    key_accept : Array
+        The test's key.
+    current, proposed : PseudoMarginalState
+        Or any NamedTuple with its fields.
+    refreshed : bool
+        The current point was re-estimated this step (MCwM): its episodes are counted too.
+    log_hastings : Array
+        log q(current | proposed) - log q(proposed | current) for an asymmetric proposal (the
+        Langevin kernel's); 0 for a symmetric one.
+
+    Returns
+    -------
+    tuple
+        ``(state, PseudoMarginalInfo)``: the accepted state (``proposed`` or ``current``).
+    """
     new_state, accepted, p_accept, nonfinite = metropolis_hastings(
         key_accept, proposed.log_estimate, proposed.log_prior, current.log_estimate, current.log_prior,
         current, proposed, log_hastings)
@@ -150,20 +246,50 @@ def accept(key_accept: Array, current: PseudoMarginalState, proposed: PseudoMarg
 
 
 class Move(NamedTuple):
-    """A step's proposal before its estimate: the proposed point and noise, and the keys the
-    step's estimates and MH test use (``propose``; ``conclude`` ends the step)."""
+    """A step's proposal before its estimate (``propose``; ``conclude`` ends the step).
+
+    Attributes
+    ----------
+    position : pytree
+        The proposed point.
+    noise : Array or ()
+        The proposal's correlated noise (``()`` without correlation).
+    key_estimate : Array
+        Key of the proposal's estimate.
+    key_refresh : Array
+        MCwM: key of the current point's fresh estimate.
+    key_accept : Array
+        Key of the MH test.
+    """
 
     position: ArrayTree
-    noise: Any  # the proposal's correlated noise (None-like ``()`` without correlation)
-    key_estimate: Array  # the proposal's estimate
-    key_refresh: Array  # MCwM: the current point's fresh estimate
+    noise: Any
+    key_estimate: Array
+    key_refresh: Array
     key_accept: Array
 
 
 def propose(rng_key: Array, state: PseudoMarginalState, sigma: Array, correlation: float | None = None) -> Move:
-    """The first half of a step: x' = x + sigma z, the Crank-Nicolson move of the noise, and the
-    step's keys, all from ``rng_key`` as the kernel splits it. An engine that runs the estimates
-    elsewhere (``sampling.asynchronous``) calls ``propose``, estimates, then ``conclude``."""
+    """The first half of a step: x' = x + sigma z, the Crank-Nicolson move of the noise, the keys.
+
+    An engine that runs the estimates elsewhere (``sampling.asynchronous``) calls ``propose``,
+    estimates, then ``conclude``; composed they are ``build_kernel``'s step, key for key.
+
+    Parameters
+    ----------
+    rng_key : Array
+        The step's key, split as the kernel splits it.
+    state : PseudoMarginalState
+        The current state.
+    sigma : Array
+        The random walk's scale (``as_top_level_api``).
+    correlation : float, optional
+        rho of the Crank-Nicolson move (None: no noise).
+
+    Returns
+    -------
+    Move
+    """
     rng_key = as_key(rng_key)
     key_proposal, key_accept = jax.random.split(rng_key, 2)
     key_estimate, key_refresh = jax.random.split(stream(rng_key, "estimate"), 2)
@@ -179,9 +305,25 @@ def propose(rng_key: Array, state: PseudoMarginalState, sigma: Array, correlatio
 
 def conclude(state: PseudoMarginalState, move: Move, estimates: tuple,
              logprior_fn: Callable | None) -> tuple[PseudoMarginalState, PseudoMarginalInfo]:
-    """The second half of a step: the MH test of ``move`` given its estimates, ``(log_est,
-    aux)`` for the proposal, or ``(log_est, aux, current_log_est, current_aux)`` (MCwM: the
-    current point re-estimated)."""
+    """The second half of a step: the MH test of ``move`` given its estimates.
+
+    Parameters
+    ----------
+    state : PseudoMarginalState
+        The current state.
+    move : Move
+        From ``propose``.
+    estimates : tuple
+        ``(log_est, aux)`` of the proposal, or ``(log_est, aux, current_log_est, current_aux)``
+        (MCwM: the current point re-estimated).
+    logprior_fn : callable or None
+        ``position -> log p(position)``.
+
+    Returns
+    -------
+    tuple
+        ``(PseudoMarginalState, PseudoMarginalInfo)``.
+    """
     new_log_est, new_aux = estimates[0], estimates[1]
     refreshed = len(estimates) == 4
     current = state._replace(log_estimate=estimates[2], aux=estimates[3]) if refreshed else state
@@ -192,8 +334,23 @@ def conclude(state: PseudoMarginalState, move: Move, estimates: tuple,
 
 def build_kernel(refresh_current: bool = False, has_aux: bool = False,
                  correlation: float | None = None) -> Callable:
-    """Return ``kernel(rng_key, state, log_estimate_fn, logprior_fn, sigma)``; with
-    ``correlation`` the state carries ``noise`` and the estimator takes it (module docstring)."""
+    """The pseudo-marginal transition.
+
+    Parameters
+    ----------
+    refresh_current : bool
+        MCwM (True) or the exact kernel (False).
+    has_aux : bool
+        The estimator returns ``(log_estimate, aux)``.
+    correlation : float, optional
+        rho: the state carries ``noise`` and the estimator takes it (module docstring).
+
+    Returns
+    -------
+    callable
+        ``kernel(rng_key, state, log_estimate_fn, logprior_fn, sigma) -> (PseudoMarginalState,
+        PseudoMarginalInfo)``.
+    """
     if correlation is not None and refresh_current:
         raise ValueError("correlation is for the exact kernel (refresh_current=False): MCwM "
                          "re-estimates the current point, which has no stored noise to correlate with")
@@ -222,14 +379,38 @@ def build_kernel(refresh_current: bool = False, has_aux: bool = False,
 
 
 def check_sigma(sigma: Any) -> Array:
-    """sigma as the kernel uses it (float32), validated by ``hyperparameters.scale``."""
+    """sigma as the kernel uses it.
+
+    Parameters
+    ----------
+    sigma : float, array or matrix
+        A scale, per-component scales or a scale matrix (a traced value passes unchecked).
+
+    Returns
+    -------
+    Array
+        float32, validated by ``hyperparameters.scale`` (one-line error otherwise).
+    """
     if not is_concrete(sigma):
         return sigma
     return jnp.asarray(scale("sigma", sigma), jnp.float32)
 
 
 def check_correlation(correlation: Any, noise_shape: Any) -> tuple[float | None, tuple[int, ...] | None]:
-    """rho in [0, 1) (None: the uncorrelated kernel) and the noise's shape, required with it."""
+    """The correlated kernel's rho and noise shape, validated.
+
+    Parameters
+    ----------
+    correlation : float or None
+        rho in [0, 1); None is the uncorrelated kernel.
+    noise_shape : tuple of int or None
+        Required with ``correlation``, refused without it.
+
+    Returns
+    -------
+    tuple
+        ``(rho, shape)`` or ``(None, None)``.
+    """
     if correlation is None:
         if noise_shape is not None:
             raise ValueError("noise_shape is the correlated kernel's: pass correlation= too")

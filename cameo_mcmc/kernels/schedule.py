@@ -20,9 +20,23 @@ import jax.numpy as jnp
 
 from ..envs.base import Array
 
+__all__ = ["CuriositySchedule"]
+
 
 @dataclass(frozen=True)
 class CuriositySchedule:
+    """w_k along the chain (module docstring); ``schedule(step)`` is w at that step.
+
+    Attributes
+    ----------
+    weight : float
+        w before the anneal, finite and >= 0.
+    explore_steps : int or None
+        The step from which w = 0 (None: always on).
+    anneal_steps : int
+        The linear ramp's length, ending at ``explore_steps`` (0: a step down).
+    """
+
     weight: float
     explore_steps: int | None = None
     anneal_steps: int = 0
@@ -51,6 +65,3 @@ class CuriositySchedule:
         end = jnp.float32(self.explore_steps)
         ramp = jnp.clip((end - k) / max(self.anneal_steps, 1), 0.0, 1.0) if self.anneal_steps else (k < end)
         return w * jnp.asarray(ramp, jnp.float32)
-
-
-__all__ = ["CuriositySchedule"]

@@ -97,8 +97,20 @@ _NOVELTY = novelty.NOVELTY_HYPERPARAMETERS
 
 
 def cameo_variant(model, hyper: dict) -> str:
-    """``"cameo-novelty"`` or ``"cameo-paper"``: the CAMEO that ``cameo(model, **hyper)`` builds
-    (module docstring)."""
+    """The CAMEO that ``cameo(model, **hyper)`` builds (module docstring).
+
+    Parameters
+    ----------
+    model : Model
+        Novelty defaults (``defaults["novelty"]``) make ``cameo-novelty`` its CAMEO.
+    hyper : dict
+        The hyperparameters given (``curiosity`` chooses).
+
+    Returns
+    -------
+    str
+        ``"cameo-novelty"`` or ``"cameo-paper"``.
+    """
     return "cameo-novelty" if novelty.uses_novelty(model, hyper) else "cameo-paper"
 
 
@@ -168,16 +180,39 @@ SPECS: dict[str, KernelSpec] = {s.name: s for s in (
 
 
 def check_registry(names=KERNELS) -> None:
-    """Every registered kernel name has a spec (a kernel added to ``KERNELS`` without one
-    would build nothing the CLI, ``sample`` and the docs could describe)."""
+    """Every registered kernel name has a spec.
+
+    A kernel added to ``KERNELS`` without one would build nothing the CLI, ``sample`` and the
+    docs could describe; the module runs this at import.
+
+    Parameters
+    ----------
+    names : iterable of str
+        The registered names (``base.KERNELS``).
+
+    Returns
+    -------
+    None
+        Raises ``RuntimeError`` naming the kernels without a spec.
+    """
     missing = [n for n in names if n not in SPECS]
     if missing:
         raise RuntimeError(f"kernel(s) {missing} are registered without a KernelSpec in kernels.specs.SPECS")
 
 
 def get(name: str) -> KernelSpec:
-    """The spec of ``name``; an unknown name is one line with the names there are (and the
-    nearest)."""
+    """The spec of a kernel name.
+
+    Parameters
+    ----------
+    name : str
+        A key of ``SPECS``.
+
+    Returns
+    -------
+    KernelSpec
+        An unknown name is one line with the names there are (and the nearest).
+    """
     if isinstance(name, str) and name in SPECS:
         return SPECS[name]
     near = difflib.get_close_matches(str(name), list(SPECS), n=1)
@@ -186,12 +221,36 @@ def get(name: str) -> KernelSpec:
 
 
 def owners(hyperparameter: str, but: str | None = None) -> list[str]:
-    """The kernels that take ``hyperparameter`` (other than ``but``), for an error's fix."""
+    """The kernels that take a hyperparameter, for an error's fix.
+
+    Parameters
+    ----------
+    hyperparameter : str
+        Its name.
+    but : str, optional
+        A kernel to leave out (the one refusing it).
+
+    Returns
+    -------
+    list of str
+        Spec names (``cameo``, the dispatcher, never listed).
+    """
     return [s.name for s in SPECS.values() if hyperparameter in s.hyperparameters and s.name not in (but, "cameo")]
 
 
 def spec_of(algorithm: Any) -> KernelSpec | None:
-    """The spec of a built ``ModelAlgorithm`` (None for a kernel built without a model)."""
+    """The spec of a built kernel.
+
+    Parameters
+    ----------
+    algorithm : ModelAlgorithm or SamplingAlgorithm
+        Built by a spec (it has a ``kernel_name``) or without a model.
+
+    Returns
+    -------
+    KernelSpec or None
+        None for a kernel built without a model.
+    """
     name = getattr(algorithm, "kernel_name", None)
     if name == "cameo":
         from .base import is_population

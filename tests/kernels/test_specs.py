@@ -36,6 +36,39 @@ def test_every_kernel_module_has_all_after_its_imports_and_a_numpydoc_builder(na
     assert "Parameters\n----------" in doc and "Returns\n-------" in doc, f"{module.__name__}.{fn_name}"
 
 
+def _kernel_modules():
+    import importlib
+    import pkgutil
+
+    import cameo_mcmc.kernels as package
+
+    return [importlib.import_module(f"{package.__name__}.{m.name}") for m in pkgutil.iter_modules(package.__path__)]
+
+
+def test_every_module_in_kernels_documents_its_public_api_in_numpydoc():
+    """Every function in a ``kernels/`` module's ``__all__`` (defined there) has numpydoc
+    Parameters and Returns sections, every class (States, Infos, configs) an Attributes or
+    Parameters section, and ``__all__`` follows the imports. Fails on a new public helper
+    documented in prose only, or an Info type whose fields are not listed."""
+    missing = []
+    for module in _kernel_modules():
+        body = ast.parse(inspect.getsource(module)).body
+        imports = [i for i, n in enumerate(body) if isinstance(n, (ast.Import, ast.ImportFrom))]
+        at = [i for i, n in enumerate(body) if isinstance(n, ast.Assign)
+              and any(getattr(t, "id", "") == "__all__" for t in n.targets)]
+        assert at == [max(imports) + 1], f"{module.__name__}: __all__ must follow the imports"
+        for name in module.__all__:
+            obj = getattr(module, name)
+            if getattr(obj, "__module__", None) != module.__name__:
+                continue  # a re-export, or a constant
+            doc = inspect.getdoc(obj) or ""
+            if inspect.isfunction(obj) and not ("Parameters\n----------" in doc and "Returns\n-------" in doc):
+                missing.append(f"{module.__name__}.{name}")
+            elif inspect.isclass(obj) and not ("Attributes\n----------" in doc or "Parameters\n----------" in doc):
+                missing.append(f"{module.__name__}.{name}")
+    assert not missing, missing
+
+
 def test_specs_say_what_the_built_kernels_are():
     """A spec's population flag, phases and hyperparameters are the built kernel's: the table
     cannot drift from the code it describes (a kernel made population without its spec saying
