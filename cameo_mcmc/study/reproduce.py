@@ -38,22 +38,24 @@ from .statistics import mean_interval, wilson
 from .variants import FULL, GROUPS, QUICK, Sizes, Variant, variants
 from .writers import rewrite, write
 
-__all__ = ["FULL", "GROUPS", "QUICK", "Sizes", "Variant", "claims", "main_job", "mean_interval", "reproduce",
-           "rewrite", "run_variant", "targets", "variants", "wilson", "write"]
+__all__ = ["FULL", "GROUPS", "QUICK", "Sizes", "Variant", "claims", "goal_paths", "main_job", "mean_interval",
+           "reproduce", "rewrite", "run_variant", "sample_variant", "score_chains", "targets", "variants", "wilson",
+           "write"]
 
 
-def run_variant(v: Variant, sizes: Sizes, seed: int, budget: int | None = None) -> dict[str, Any]:
-    """Sample the variant's chains and score them; per-chain figures and their summaries.
-    ``budget``: env steps per chain instead of the grid's (rows with ``budget_of``); pt-*
-    rows run ``tempering.sample_tempered`` with the model's tempering defaults, and their
-    env steps include the ladder adaptation."""
+# The study's evaluation streams, named: the scoring keys of a row are ``fold_in(row key,
+# EVALUATION_FOLD)`` (then split into the final and the late policies' keys), and the README's
+# main job runs seed + MAIN_JOB_SEED_OFFSET + i (the chains' own keys stay the row's).
+EVALUATION_FOLD = 12345
+MAIN_JOB_SEED_OFFSET = 1000
 
-    t0 = time.perf_counter()
-    model, algo = v.build()
+
+def sample_variant(v: Variant, model, algo, sizes: Sizes, key, budget: int | None = None):
+    """The variant's chains: at an env-step budget (``budget`` per chain, or the grid's), for
+    the control tasks' K steps, or pt-* with the model's tempering defaults (its ladder adapted
+    first). Returns ``(result, hyperparameters used)``."""
     used = dict(algo.hyperparameters)  # what the row ran with (pt-*: its adapted ladder too)
-    key = jax.random.key(seed)
     if v.kernel.startswith("pt-"):
-
         opts = dict(model.defaults.get("tempering", {}))
         steps = sizes.tempering_steps or opts.pop("num_steps", model.defaults["num_steps"])
         opts.pop("num_steps", None)
@@ -63,40 +65,72 @@ def run_variant(v: Variant, sizes: Sizes, seed: int, budget: int | None = None) 
                                  **{**opts, **v.hyper})
         used.update(result.metadata["hyperparameters"])
     elif budget is not None:
-        result = cm.sample_budget(algo, key, num_chains=sizes.seeds, budget=sizes.seeds * budget,
-                                  segment=100)
+        result = cm.sample_budget(algo, key, num_chains=sizes.seeds, budget=sizes.seeds * budget, segment=100)
     elif v.model in sizes.grid_budget:
         result = cm.sample_budget(algo, key, num_chains=sizes.seeds, budget=sizes.seeds * sizes.grid_budget[v.model],
                                   max_steps=sizes.max_steps)
     else:
-        result = cm.sample(algo, key, num_chains=sizes.seeds, num_steps=sizes.control_steps[v.model],
-                           progress=False)
-    positions = np.asarray(result.positions)
-    accepted = np.asarray(result.infos.is_accepted)
-    k_final, k_late = jax.random.split(jax.random.fold_in(key, 12345))
+        result = cm.sample(algo, key, num_chains=sizes.seeds, num_steps=sizes.control_steps[v.model], progress=False)
+    return result, used
+
+
+def score_chains(model, positions: np.ndarray, accepted: np.ndarray, sizes: Sizes, eval_key) -> tuple[dict, list]:
+    """Each chain on fresh episodes from ``eval_key``: its final policy and its late retained
+    policies (the accepted points of the last half, thinned). Returns ``(per_chain, goal
+    paths)``, the greedy paths of late policies that reach the goal in >= 90 % of episodes."""
+    k_final, k_late = jax.random.split(eval_key)
     final = final_policies(model, positions[:, -1], k_final, sizes.eval_episodes)
     grid = isinstance(model.env, GridWorld)
+    chains = positions.shape[0]
     per_chain = dict(
         final_mean_return=final["mean_return"].tolist(),
         solved=final["solved_in_mean"].tolist(),
         best_episode_solved=final["solved_best_episode"].tolist(),
-        goal_rate=final["goal_rate"].tolist() if grid else [float("nan")] * sizes.seeds,
+        goal_rate=final["goal_rate"].tolist() if grid else [float("nan")] * chains,
         acceptance=accepted.mean(1).tolist(),
     )
     late_solved, late_n, paths, cos = [], [], [], []
-    for c in range(sizes.seeds):
-        kept = retained(positions[c:c + 1], accepted[c:c + 1], burn_in=0.5,
-                        max_policies=sizes.late_policies)
+    for c in range(chains):
+        kept = retained(positions[c:c + 1], accepted[c:c + 1], burn_in=0.5, max_policies=sizes.late_policies)
         if len(kept) == 0:  # no acceptance in the late half: the chain sat on one point
             kept = positions[c:c + 1, -1]
         late = final_policies(model, kept, jax.random.fold_in(k_late, c), sizes.late_episodes)
         late_solved.append(float(late["solved_in_mean"].mean()))
         late_n.append(len(kept))
         cos.append(mean_offdiagonal(cosine_similarity(kept)))
-        if grid:  # greedy paths of goal-reaching policies (>= 90 % of episodes on the goal)
+        if grid:
             paths += [p for p, ok in zip(late.attrs["paths"], late["goal_rate"] >= 0.9)
                       if ok and p[-1] == model.env.goal]
     per_chain.update(late_solved=late_solved, late_policies=late_n, cosine=cos)
+    return per_chain, paths
+
+
+def goal_paths(env: GridWorld, paths: list) -> dict:
+    """The distinct goal paths: how many of the shortest, their edge/safe split, their lengths."""
+    moves, n_short = shortest_paths(env)
+    distinct = sorted(set(paths))
+    shortest = [p for p in distinct if len(p) - 1 == moves and p[-1] == env.goal]
+    return dict(
+        shortest_total=n_short, shortest_found=len(shortest), distinct_goal_paths=len(distinct),
+        edge=sum(path_risk(env, p) == "edge" for p in distinct),
+        safe=sum(path_risk(env, p) == "safe" for p in distinct),
+        lengths=sorted({len(p) - 1 for p in distinct}),
+    )
+
+
+def run_variant(v: Variant, sizes: Sizes, seed: int, budget: int | None = None,
+                eval_key=None) -> dict[str, Any]:
+    """Sample the variant's chains (``sample_variant``) and score them (``score_chains``);
+    per-chain figures and their summaries. ``budget``: env steps per chain instead of the
+    grid's (rows with ``budget_of``); pt-* rows' env steps include the ladder adaptation.
+    ``eval_key``: the scoring episodes' key (default ``fold_in(key(seed), EVALUATION_FOLD)``)."""
+    t0 = time.perf_counter()
+    model, algo = v.build()
+    key = jax.random.key(seed)
+    result, used = sample_variant(v, model, algo, sizes, key, budget)
+    positions, accepted = np.asarray(result.positions), np.asarray(result.infos.is_accepted)
+    eval_key = jax.random.fold_in(key, EVALUATION_FOLD) if eval_key is None else eval_key
+    per_chain, paths = score_chains(model, positions, accepted, sizes, eval_key)
     solved = np.asarray(per_chain["solved"])
     out: dict[str, Any] = dict(
         id=v.id, label=v.label, model=v.model, kernel=v.kernel, preset=v.preset, prior=str(model.prior),
@@ -107,37 +141,31 @@ def run_variant(v: Variant, sizes: Sizes, seed: int, budget: int | None = None) 
         solved=wilson(int(solved.sum()), sizes.seeds),
         best_episode_solved=wilson(int(np.sum(per_chain["best_episode_solved"])), sizes.seeds),
         final_mean_return=mean_interval(per_chain["final_mean_return"]),
-        late_solved=mean_interval(late_solved),
+        late_solved=mean_interval(per_chain["late_solved"]),
         goal_rate=mean_interval(per_chain["goal_rate"]),
         acceptance=float(accepted.mean()),
-        cosine=mean_interval(cos),
+        cosine=mean_interval(per_chain["cosine"]),
     )
-    if grid:
-        moves, n_short = shortest_paths(model.env)
-        distinct = sorted(set(paths))
-        shortest = [p for p in distinct if len(p) - 1 == moves and p[-1] == model.env.goal]
-        out["paths"] = dict(
-            shortest_total=n_short, shortest_found=len(shortest), distinct_goal_paths=len(distinct),
-            edge=sum(path_risk(model.env, p) == "edge" for p in distinct),
-            safe=sum(path_risk(model.env, p) == "safe" for p in distinct),
-            lengths=sorted({len(p) - 1 for p in distinct}),
-        )
+    if isinstance(model.env, GridWorld):
+        out["paths"] = goal_paths(model.env, paths)
     return out
 
 
-def main_job(sizes: Sizes, seed: int, chains: int = 4) -> dict[str, Any]:
+def main_job(sizes: Sizes, seed: int, chains: int = 4, seeds: list[int] | None = None) -> dict[str, Any]:
     """The README's main job, ``cameo-mcmc run cliff`` (the model's default kernel, 4 chains,
     its default K, final policies on 100 fresh episodes), repeated for ``main_job_runs``
-    independent seeds: how many chains each run ends solved."""
+    independent seeds (default ``seed + MAIN_JOB_SEED_OFFSET + i``): how many chains each run
+    ends solved."""
 
     model = models.get("cliff")
     algo = model.algorithm()
     kernel = algo.kernel_name
     steps = sizes.main_job_steps or model.defaults["num_steps"]
+    seeds = seeds or [seed + MAIN_JOB_SEED_OFFSET + i for i in range(sizes.main_job_runs)]
     solved, walls = [], []
-    for i in range(sizes.main_job_runs):
+    for run_seed in seeds:
         t0 = time.perf_counter()
-        key = jax.random.key(seed + 1000 + i)
+        key = jax.random.key(run_seed)
         r = cm.sample(algo, key, num_chains=chains, num_steps=steps, progress=False)
         final = final_policies(model, np.asarray(r.final_state.position), jax.random.fold_in(key, 99), 100)
         solved.append(int(final["solved_in_mean"].sum()))
@@ -145,7 +173,7 @@ def main_job(sizes: Sizes, seed: int, chains: int = 4) -> dict[str, Any]:
     ok = sum(k >= 3 for k in solved)
     return dict(kernel=kernel, chains=chains, steps=steps, solved_per_run=solved,
                 runs_meeting=wilson(ok, len(solved)), chain_solved=wilson(sum(solved), chains * len(solved)),
-                wall_s=walls, seeds=[seed + 1000 + i for i in range(sizes.main_job_runs)])
+                wall_s=walls, seeds=seeds)
 
 
 def reproduce(out: str, *, quick: bool = False, seed: int = 2026, models_: tuple[str, ...] | None = None,
