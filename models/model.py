@@ -11,7 +11,7 @@ from cameo_mcmc.envs.base import Array, Environment
 from cameo_mcmc.envs.grids import optimal_return
 from cameo_mcmc.episodes.policy import Policy
 from cameo_mcmc.episodes.rollout import rollout
-from cameo_mcmc.kernels import registry
+from cameo_mcmc.kernels import registry, specs
 from cameo_mcmc.kernels.priors import as_log_prior
 
 KERNELS = registry.KERNELS
@@ -42,7 +42,7 @@ class Model:
         may hold ``num_levels``, ``betas``, ``reference``; the ladder is not adapted here,
         ``tempering.sample_tempered`` adapts it); default ``defaults["kernel"]``, else
         ``"cameo"``. ``hyper`` go to the kernel."""
-        return registry.build(self, kernel or self.defaults.get("kernel", "cameo"), **hyper)
+        return specs.build(self, kernel or self.defaults.get("kernel", "cameo"), **hyper)
 
     def solved(self, returns: Array) -> Array:
         """``returns [..., episode]`` (undiscounted, evaluation episodes) -> solved flag."""

@@ -9,6 +9,12 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(tempfile.gettempdir(), "cameo-mcmc-test-jax-cache"))
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
+# On a clean clone most of the suite's time is XLA compiling (about 30 min cold against 5 warm
+# here): LLVM's backend optimisations cost more to run than the small test programs they speed
+# up (test_novelty_cameo.py cold: 108 s with them, 68 s without). XLA's HLO passes, which decide
+# the floating-point results, are untouched, so pinned draws stay what they are.
+if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip()
 
 
 import pytest  # noqa: E402

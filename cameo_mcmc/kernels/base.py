@@ -25,7 +25,7 @@ from ..envs.base import Array
 __all__ = ["CORE_FIELDS", "EpisodeMeans", "KERNELS", "KernelInfo", "MIN_POPULATION", "ModelAlgorithm",
            "PopulationAlgorithm", "TEMPERABLE", "chain_multiple", "check_algorithm", "check_population_batch", "core",
            "is_population", "kept", "kernel_info", "min_chains", "plain", "prior_name", "shared_state_algorithm",
-           "step_all", "with_model"]
+           "step_all"]
 
 # The model kernels by name (``Model.algorithm``, ``cameo-mcmc run --kernel``; each has a spec in
 # ``kernels.specs``): the model's CAMEO and the two by their own names, MCwM and exact PM,
@@ -382,28 +382,6 @@ def step_all(algorithm, keys, states, axis_name: str | None = None):
     if is_population(algorithm):
         return algorithm.step(keys, states, axis_name)
     return jax.vmap(algorithm.step)(keys, states)
-
-
-def with_model(algorithm: Algorithm, model, kernel_name: str, hyperparameters: dict,
-               replica: Any = None) -> ModelAlgorithm:
-    """A kernel with its model, name and hyperparameters beside it.
-
-    Parameters
-    ----------
-    algorithm : SamplingAlgorithm or PopulationAlgorithm
-    model : Model
-    kernel_name : str
-        The registry's name (``KERNELS``).
-    hyperparameters : dict
-        As used (what ``run.json`` records).
-    replica : Replica, optional
-        Parallel tempering's level kernel.
-
-    Returns
-    -------
-    ModelAlgorithm
-    """
-    return ModelAlgorithm(algorithm, model, kernel_name, hyperparameters, replica)
 
 
 def prior_name(prior: Any) -> str:

@@ -57,7 +57,7 @@ from ..episodes.rollout import Trajectories, rollout
 from ..keys import as_key, stream
 from . import hyperparameters as hp
 from .acceptance import metropolis_hastings
-from .base import EpisodeMeans, ModelAlgorithm, kernel_info, prior_name, with_model
+from .base import EpisodeMeans, ModelAlgorithm, kernel_info, prior_name
 from .cameo_step import EVALUATION_STRATEGIES, StepEvaluation, accepted_trajectories, train_curiosity
 from .hyperparameters import resolve
 from .priors import as_log_prior
@@ -316,7 +316,7 @@ def configure(model, **hyper: Any) -> tuple[CAMEOConfig, Any, dict]:
     default("self_normalised", True)
     curiosity_given = hyper["curiosity"]
     hyper["curiosity"] = _curiosity_config(curiosity_given)
-    h = resolve(model, {k: v for k, v in hyper.items() if k != "curiosity"},
+    h = resolve(model.defaults, {k: v for k, v in hyper.items() if k != "curiosity"},
                 tuple(k for k in CAMEO_HYPERPARAMETERS if k != "curiosity"), "cameo-paper")
     h["curiosity"] = hyper["curiosity"]
     weight = _check(h)
@@ -363,7 +363,7 @@ def paper_cameo(model, **hyper: Any) -> ModelAlgorithm:
         A per-chain kernel; its target moves while Phi learns.
     """
     config, prior, record = configure(model, **hyper)
-    return with_model(as_top_level_api(config, as_log_prior(prior)), model, "cameo", record)
+    return ModelAlgorithm(as_top_level_api(config, as_log_prior(prior)), model, "cameo", record)
 
 
 def as_top_level_api(config: CAMEOConfig, logprior_fn: Callable[[Array], Array]) -> SamplingAlgorithm:

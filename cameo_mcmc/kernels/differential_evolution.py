@@ -37,7 +37,7 @@ import numpy as np
 from ..envs.base import Array
 from ..episodes.estimators import UTILITIES, UtilityEstimator
 from ..keys import stream
-from .base import ModelAlgorithm, PopulationAlgorithm, check_population_batch, prior_name, with_model
+from .base import ModelAlgorithm, PopulationAlgorithm, check_population_batch, prior_name
 from .hyperparameters import check_known, choice, number, resolve, unit_interval
 from .priors import as_log_prior
 from .pseudo_marginal import PseudoMarginalState, accept, call_estimator
@@ -275,7 +275,7 @@ def differential_evolution(model, **hyper: Any) -> ModelAlgorithm:
     own = {k: hyper.pop(k) for k in ("de_scale", "jitter", "jump_probability") if k in hyper}
     defaults = {k: model.defaults[k] for k in ("de_scale", "jitter", "jump_probability") if k in model.defaults}
     own = {**defaults, **{k: v for k, v in own.items() if v is not None}}
-    h = resolve(model, {**hyper, "sigma": None},
+    h = resolve(model.defaults, {**hyper, "sigma": None},
                 ("sigma", "temperature", "num_episodes", "gamma", "prior", "utility"), "de")
     h.pop("sigma", None)
     h["utility"] = choice("utility", h.get("utility", "mean-exp"), UTILITIES)
@@ -291,4 +291,4 @@ def differential_evolution(model, **hyper: Any) -> ModelAlgorithm:
         return init(position, rng_key)
 
     record = {**h, **settings(model.policy.num_params, **own), "prior": prior_name(prior)}
-    return with_model(PopulationAlgorithm(init_fn, step), model, "de", record)
+    return ModelAlgorithm(PopulationAlgorithm(init_fn, step), model, "de", record)

@@ -273,13 +273,13 @@ def merge(defaults: dict, overrides: dict, allowed: tuple[str, ...], kernel: str
     return out
 
 
-def resolve(model, hyper: dict, allowed: tuple[str, ...], kernel: str) -> dict:
-    """The model's defaults overridden by ``hyper``, with what every model kernel shares validated.
+def resolve(defaults: dict, hyper: dict, allowed: tuple[str, ...], kernel: str) -> dict:
+    """A model's defaults overridden by ``hyper``, with what every model kernel shares validated.
 
     Parameters
     ----------
-    model : Model
-        Its ``defaults``.
+    defaults : dict
+        The model's ``defaults``.
     hyper : dict
         The hyperparameters given (only ``allowed`` names).
     allowed : tuple of str
@@ -292,7 +292,7 @@ def resolve(model, hyper: dict, allowed: tuple[str, ...], kernel: str) -> dict:
     dict
         sigma, temperature, num_episodes and gamma validated; the rest as merged.
     """
-    h = merge(model.defaults, hyper, allowed, kernel)
+    h = merge(defaults, hyper, allowed, kernel)
     h["sigma"] = scale("sigma", h["sigma"])
     h["temperature"] = positive("temperature", h["temperature"])
     h["num_episodes"] = count("num_episodes", h["num_episodes"])

@@ -39,7 +39,7 @@ from blackjax.base import SamplingAlgorithm
 from ..envs.base import Array
 from ..episodes.estimators import UTILITIES, UtilityEstimator
 from ..keys import as_key, stream
-from .base import prior_name, with_model
+from .base import ModelAlgorithm, prior_name
 from .hyperparameters import choice, common_resets, number, resolve
 from .priors import as_log_prior
 from .pseudo_marginal import PseudoMarginalInfo, accept, check_correlation, check_initial_estimate, check_sigma
@@ -282,7 +282,7 @@ def langevin(model, **hyper: Any):
     ModelAlgorithm
         A per-chain kernel, exact for p(theta) U(theta) (the Hastings term of the drift included).
     """
-    h = resolve(model, hyper, LANGEVIN_HYPERPARAMETERS, "langevin")
+    h = resolve(model.defaults, hyper, LANGEVIN_HYPERPARAMETERS, "langevin")
     prior = h.pop("prior", None) or model.prior
     h["utility"] = choice("utility", h.get("utility", "mean-exp"), UTILITIES)
     h["max_drift"] = check_max_drift(h.get("max_drift", 1.0))
@@ -300,4 +300,4 @@ def langevin(model, **hyper: Any):
         model.policy.check_theta(position)
         return init(position, rng_key)
 
-    return with_model(SamplingAlgorithm(init_fn, step), model, "langevin", {**h, "prior": prior_name(prior)})
+    return ModelAlgorithm(SamplingAlgorithm(init_fn, step), model, "langevin", {**h, "prior": prior_name(prior)})

@@ -16,7 +16,7 @@ import jax.numpy as jnp
 
 from ..episodes.estimators import UTILITIES, UtilityEstimator
 from ..episodes.pool import check_num_slots
-from .base import ModelAlgorithm, prior_name, with_model
+from .base import ModelAlgorithm, prior_name
 from .hyperparameters import choice, common_resets, resolve
 from .priors import as_log_prior
 from .pseudo_marginal import as_top_level_api as pseudo_marginal
@@ -60,7 +60,7 @@ def mcwm(model, **hyper: Any) -> ModelAlgorithm:
         its ``split_step`` is the step in parts, for ``sample_async``.
     """
     hyper.setdefault("refresh_current", True)
-    h = resolve(model, hyper, MCWM_HYPERPARAMETERS, "mcwm")
+    h = resolve(model.defaults, hyper, MCWM_HYPERPARAMETERS, "mcwm")
     prior = h.pop("prior", None) or model.prior
     log_prior = as_log_prior(prior)
     h["utility"] = choice("utility", h.get("utility", "mean-exp"), UTILITIES)
@@ -83,7 +83,7 @@ def mcwm(model, **hyper: Any) -> ModelAlgorithm:
     )
     name = "mcwm" if h["refresh_current"] else "pm"
     split = split_step(estimator, check_sigma(h["sigma"]), rho, bool(h["refresh_current"]), log_prior)
-    return with_model(algorithm, model, name, {**h, "prior": prior_name(prior)}).replace(split_step=split)
+    return ModelAlgorithm(algorithm, model, name, {**h, "prior": prior_name(prior)}).replace(split_step=split)
 
 
 class SplitStep(NamedTuple):

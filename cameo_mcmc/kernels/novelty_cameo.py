@@ -43,7 +43,7 @@ from ..episodes.rollout import Trajectories, rollout
 from ..keys import as_key, stream
 from .acceptance import metropolis_hastings
 from .base import (EpisodeMeans, ModelAlgorithm, PopulationAlgorithm, check_population_batch, kernel_info,
-                   prior_name, shared_state_algorithm, with_model)
+                   prior_name, shared_state_algorithm)
 from .hyperparameters import check_known, choice, flag, resolve
 from .priors import as_log_prior
 from .pseudo_marginal import check_initial_estimate, check_sigma
@@ -372,7 +372,7 @@ def configure(model, **hyper: Any) -> tuple[NoveltyCAMEOConfig, Any, dict]:
                          f"episodes.novelty), got {hyper['curiosity']!r}: a Curiosity or its options are the paper's "
                          f"per-chain Phi (cameo-paper)")
     own = model.defaults.get("novelty", {})  # the novelty kernel's defaults (the grids' default preset)
-    h = resolve(model, {k: hyper.get(k) for k in ("sigma", "temperature", "num_episodes", "gamma", "prior")},
+    h = resolve(model.defaults, {k: hyper.get(k) for k in ("sigma", "temperature", "num_episodes", "gamma", "prior")},
                 ("sigma", "temperature", "num_episodes", "gamma", "prior"), "cameo")
     get = lambda k, default: hyper[k] if hyper.get(k) is not None else own.get(k, default)  # noqa: E731
     h["utility"] = choice("utility", hyper.get("utility") or model.defaults.get("utility", "mean-exp"), UTILITIES)
@@ -424,7 +424,7 @@ def novelty_cameo(model, **hyper: Any) -> ModelAlgorithm:
         states[chain], axis_name=None)``; exact from ``explore_steps`` on.
     """
     config, prior, record = configure(model, **hyper)
-    return with_model(as_top_level_api(config, as_log_prior(prior)), model, "cameo", record)
+    return ModelAlgorithm(as_top_level_api(config, as_log_prior(prior)), model, "cameo", record)
 
 
 def as_top_level_api(config: NoveltyCAMEOConfig, logprior_fn: Callable[[Array], Array]) -> PopulationAlgorithm:

@@ -48,7 +48,7 @@ from blackjax.base import SamplingAlgorithm
 from ..envs.base import Array
 from ..episodes.estimators import UtilityEstimator
 from ..keys import as_key, stream
-from .base import TEMPERABLE, core, kernel_info, prior_name, with_model
+from .base import TEMPERABLE, ModelAlgorithm, core, kernel_info, prior_name
 from .cameo import configure as _cameo_configure
 from .hyperparameters import resolve
 from .ladder import check_betas, communication_barrier, equalise, ladder
@@ -286,7 +286,7 @@ def _level(model, kernel: str, hyper: dict, reference_fn, reference_power: float
     # not for tempered levels: the correlated kernel, and utilities other than the paper's
     # (a level's estimate is the log-mean-exp of beta times the stored per-episode terms)
     allowed = tuple(k for k in MCWM_HYPERPARAMETERS if k not in ("correlation", "utility", "common_resets"))
-    h = resolve(model, {**hyper, "refresh_current": kernel == "mcwm"}, allowed, f"pt-{kernel}")
+    h = resolve(model.defaults, {**hyper, "refresh_current": kernel == "mcwm"}, allowed, f"pt-{kernel}")
     prior = h.pop("prior", None) or model.prior
     estimator = UtilityEstimator(model.env, model.policy, h["num_episodes"], h["temperature"], h["gamma"])
     replica = pseudo_marginal_replica(
@@ -353,8 +353,8 @@ def tempered(model, kernel: str = "pm", *, num_levels: int = 8, betas: Any = Non
               "reference_power": float(reference_power),
               "reference": None if reference is None else
               prior_name(reference)}
-    algorithm = with_model(SamplingAlgorithm(init_fn, build_kernel(replica)), model, f"pt-{kernel}", record,
-                           replica=replica)
+    algorithm = ModelAlgorithm(SamplingAlgorithm(init_fn, build_kernel(replica)), model, f"pt-{kernel}", record,
+                               replica=replica)
     return algorithm
 
 

@@ -29,7 +29,7 @@ from .langevin import LANGEVIN_HYPERPARAMETERS, langevin
 from .mcwm import MCWM_HYPERPARAMETERS, mcwm
 from .parallel_tempering import LADDER_HYPERPARAMETERS, tempered
 
-__all__ = ["SPECS", "KernelSpec", "cameo", "cameo_variant", "check_registry", "get", "owners", "spec_of"]
+__all__ = ["SPECS", "KernelSpec", "build", "cameo", "cameo_variant", "check_registry", "get", "owners", "spec_of"]
 
 # what every model kernel reads from ``model.defaults`` (``hyperparameters.resolve``)
 SHARED_DEFAULTS = ("sigma", "temperature", "num_episodes", "gamma", "prior")
@@ -218,6 +218,30 @@ def get(name: str) -> KernelSpec:
     near = difflib.get_close_matches(str(name), list(SPECS), n=1)
     hint = f" (did you mean {near[0]!r}?)" if near else ""
     raise ValueError(f"kernel must be one of {tuple(SPECS)}, got {name!r}{hint}")
+
+
+def build(model, kernel: str, **hyper: Any) -> ModelAlgorithm:
+    """A kernel on a model, from its spec (``SPECS[kernel].build``): what ``Model.algorithm`` calls.
+
+    Parameters
+    ----------
+    model : Model
+        Its ``defaults`` fill what is not given.
+    kernel : str
+        ``"cameo"`` (the model's CAMEO), ``"cameo-paper"`` (Algorithm 2), ``"cameo-novelty"``
+        (the shared novelty, annealed), ``"mcwm"`` (Algorithm 1), ``"pm"`` (exact
+        pseudo-marginal), parallel tempering ``"pt-pm"``, ``"pt-mcwm"``, ``"pt-cameo"``,
+        ``"de"`` (differential evolution moves) or ``"langevin"``; an unknown name is one line
+        naming the choices.
+    **hyper
+        The kernel's hyperparameters (its spec's); another kernel's is a one-line error
+        naming its owner.
+
+    Returns
+    -------
+    ModelAlgorithm
+    """
+    return get(kernel).build(model, **hyper)
 
 
 def owners(hyperparameter: str, but: str | None = None) -> list[str]:

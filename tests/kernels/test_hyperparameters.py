@@ -56,7 +56,7 @@ def test_merge_and_resolve():
     with pytest.raises(ValueError, match="unknown hyperparameter"):
         hp.merge({}, {"sigmaa": 1.0}, ("sigma",), "pm")
     model = models.get("gridworld")
-    h = hp.resolve(model, {"sigma": None, "num_episodes": 3}, ("sigma", "temperature", "num_episodes", "gamma"), "pm")
+    h = hp.resolve(model.defaults, {"sigma": None, "num_episodes": 3}, ("sigma", "temperature", "num_episodes", "gamma"), "pm")
     assert h["sigma"] == model.defaults["sigma"] and h["num_episodes"] == 3
     with pytest.raises(ValueError, match="gamma"):
-        hp.resolve(model, {"gamma": 2.0}, ("sigma", "temperature", "num_episodes", "gamma"), "pm")
+        hp.resolve(model.defaults, {"gamma": 2.0}, ("sigma", "temperature", "num_episodes", "gamma"), "pm")

@@ -91,3 +91,50 @@ def test_presets():
     assert d.algorithm("mcwm").kernel_name == "mcwm"
     with pytest.raises(ValueError, match="kernel must be one of"):
         d.algorithm("hmc")
+
+
+class _FirstRollout(Exception):
+    pass
+
+
+def _files_the_model_passes(model, kernel):
+    """The project files whose functions hold ``model`` in their frame, in call order, from
+    ``model.algorithm(kernel)`` through ``sample`` to the first ``episodes/rollout.py:rollout``
+    (the trace stops there, before anything compiles)."""
+    import os
+    import sys
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(cm.__file__)))
+    seen = []
+
+    def tracer(frame, event, arg):
+        if event != "call" or not frame.f_code.co_filename.startswith(root):
+            return None
+        path = os.path.relpath(frame.f_code.co_filename, root)
+        if path.endswith(os.path.join("episodes", "rollout.py")) and frame.f_code.co_name == "rollout":
+            seen.append(path)
+            raise _FirstRollout
+        if any(v is model for v in frame.f_locals.values()) and (not seen or seen[-1] != path):
+            seen.append(path)
+        return None
+
+    sys.settrace(tracer)
+    try:
+        cm.sample(model.algorithm(kernel), jax.random.key(0), num_chains=2, num_steps=1, progress=False)
+    except _FirstRollout:
+        pass
+    finally:
+        sys.settrace(None)
+    return seen
+
+
+@pytest.mark.parametrize("name,kernel", [("cliff", None), ("cartpole", None), ("gridworld", "mcwm"),
+                                         ("acrobot", "cameo-paper")])
+def test_a_model_reaches_its_first_rollout_through_few_files(name, kernel):
+    """From ``model.algorithm()`` to the first rollout the model passes the model, its spec, its
+    kernel module, the driver and the rollout: at most 6 files, none visited twice. Fails when
+    the glue that turns a model into a kernel spreads out again (a registry hop, defaults read
+    in a helper module, a kernel module calling another kernel's builder)."""
+    files = _files_the_model_passes(models.get(name), kernel)
+    assert files[-1].endswith("rollout.py"), files
+    assert len(files) <= 6 and len(set(files)) == len(files), files
