@@ -64,6 +64,33 @@ def portfolio(idata, model=None, *, solved: bool = False, distinct: str | None =
     only the policies whose fresh episodes solve the task in mean. Evaluation episodes use
     ``jax.random.key(seed)``; the candidates are the accepted draws after ``burn_in`` (a
     fraction of the draws), evenly thinned to ``max_candidates``.
+
+    Parameters
+    ----------
+    idata : arviz.InferenceData
+        A run (``to_inference_data``, ``cameo-mcmc run``'s ``idata.nc``).
+    model : Model, optional
+        Required for a model of one's own.
+    solved : bool
+        Keep only the solving policies.
+    distinct : str, optional
+        ``"path"``, ``"visits"``, ``"theta"`` or ``"none"`` (module docstring; the default is
+        ``"path"`` on the grids, ``"visits"`` elsewhere).
+    min_distance : float
+        ``"visits"``' Jensen-Shannon threshold.
+    num_episodes : int
+        Fresh episodes per candidate, and as many again for the validated score.
+    burn_in : float
+        The fraction of draws left out.
+    max_candidates, max_policies : int
+        Candidates scored; policies kept (all distinct ones by default).
+    seed : int
+        The evaluation episodes' key.
+
+    Returns
+    -------
+    xarray.Dataset
+        One row per kept policy (module docstring), best mean return first.
     """
     if model is None:
         model = model_from_idata(idata)
@@ -143,12 +170,34 @@ def portfolio(idata, model=None, *, solved: bool = False, distinct: str | None =
 
 
 def save(ds, path: str | os.PathLike) -> str:
-    """Write a portfolio as NetCDF atomically (a temporary file, then a rename)."""
+    """Write a portfolio as NetCDF atomically (a temporary file, then a rename).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A portfolio (``portfolio``).
+    path : str or PathLike
+
+    Returns
+    -------
+    str
+        The path written.
+    """
     return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"), ".nc")
 
 
 def load(path: str | os.PathLike):
-    """Read a portfolio written by ``save`` (or ``cameo-mcmc export``): an ``xarray.Dataset``."""
+    """Read a portfolio written by ``save`` (or ``cameo-mcmc export``).
+
+    Parameters
+    ----------
+    path : str or PathLike
+
+    Returns
+    -------
+    xarray.Dataset
+        A missing, corrupt or foreign file is one ``ValueError`` line.
+    """
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise ValueError(f"no portfolio file at {path}")
@@ -220,7 +269,25 @@ def load_policy(path_or_portfolio, i: int = 0, *, greedy: bool = False, seed: in
                 model=None) -> GymnasiumPolicy:
     """Policy ``i`` of a saved portfolio (a path or a Dataset) as ``policy(obs) -> action``.
     ``model``: the model it was sampled with, required for a model of one's own (a user's
-    network or environment cannot be rebuilt from the file); its parameters must match."""
+    network or environment cannot be rebuilt from the file); its parameters must match.
+
+    Parameters
+    ----------
+    path_or_portfolio : str, PathLike or xarray.Dataset
+    i : int
+        The policy's row (0: the best).
+    greedy : bool
+        Play the most likely action instead of sampling pi_theta.
+    seed : int, optional
+        The action sampler's seed.
+    model : Model, optional
+
+    Returns
+    -------
+    GymnasiumPolicy
+        ``policy(obs) -> action`` for gymnasium's own environment; ``policy.info`` says where it
+        came from and how it scored.
+    """
     ds = path_or_portfolio if hasattr(path_or_portfolio, "attrs") else load(path_or_portfolio)
     n = ds.sizes["policy"]
     if isinstance(i, bool) or not (isinstance(i, (int, np.integer)) and -n <= i < n):

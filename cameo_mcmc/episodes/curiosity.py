@@ -53,7 +53,35 @@ class Curiosity:
     """Phi's settings. ``train_on="proposal"`` is the paper's (Algorithm 2 trains on the
     proposal's trajectories); ``"accepted"`` trains on the trajectories of the point the
     chain moves to. ``normalise`` standardises observations with running statistics (the
-    variance floored at ``min_var`` so a rarely seen one-hot cell cannot explode)."""
+    variance floored at ``min_var`` so a rarely seen one-hot cell cannot explode).
+
+    Attributes
+    ----------
+    hidden : int
+        Phi's hidden width (the paper's 150).
+    inputs : str
+        What Phi reads: ``"state"`` (s_t -> s_t+1) or ``"state_action"``.
+    learning_rate : float
+        Adam's step size.
+    train_steps : int
+        Gradient steps per MH step.
+    batch_size : int
+        Transitions per gradient step.
+    train_on : str
+        ``"proposal"`` (the paper's) or ``"accepted"``.
+    normalise : bool
+        Standardise observations with running statistics.
+    min_var : float
+        The running variance's floor.
+    aggregation : str
+        How a trajectory's per-step errors make L: ``"mean"`` (the paper's per-step mean), ``"sum"`` or ``"standardised"``.
+    scale_rate, scale_floor : float
+        The running scale L is standardised by: its update rate in (0, 1] and its floor.
+    max_update_norm : float
+        Gradient-norm clip of a training step.
+    max_error : float
+        An L beyond it (or non-finite) resets Phi (``curiosity_reset`` in the info).
+    """
 
     hidden: int = 150
     inputs: str = "state"

@@ -35,7 +35,20 @@ def log_mean_exp(terms: Array) -> Array:
 
 
 def log_mean_exp_utility(values: Array, temperature: float | Array) -> Array:
-    """log U_N = log((1/N) sum_i exp(values_i / T)), over the last axis, in log space."""
+    """log U_N = log((1/N) sum_i exp(values_i / T)), over the last axis, in log space (eq. 3).
+
+    Parameters
+    ----------
+    values : Array
+        ``[..., N]`` returns G_i.
+    temperature : float or Array
+        T.
+
+    Returns
+    -------
+    Array
+        ``[...]``.
+    """
     return log_mean_exp(values / temperature)
 
 
@@ -78,7 +91,19 @@ def likelihood_ratio_gradient(policy: MLPPolicy, theta: Array, trajectories: Tra
 
 
 class EpisodeSummary(NamedTuple):
-    """Per-evaluation scalars kept along the chain (no trajectories: memory is C*K*D)."""
+    """Per-evaluation scalars kept along the chain (no trajectories: memory is C*K*D).
+
+    Attributes
+    ----------
+    mean_return : Array
+        The episodes' mean undiscounted return, the task's score.
+    mean_discounted_return : Array
+        Their mean G = sum gamma^t r_t, what the target uses.
+    mean_length : Array
+        Their mean length in steps.
+    env_steps : Array
+        int32: the env steps simulated for this estimate.
+    """
 
     mean_return: Array  # undiscounted, the task's score
     mean_discounted_return: Array  # G = sum gamma^t r_t, what the target uses
@@ -97,7 +122,25 @@ def summarize(trajectories: Trajectories, gamma: float) -> EpisodeSummary:
 
 class UtilityEstimator(NamedTuple):
     """N fresh episodes of pi_theta -> log U_N(theta) = logsumexp(G_i / T) - log N (Alg. 1),
-    or with ``utility="exp-mean"`` the mean of G_i / T (``log_utility``)."""
+    or with ``utility="exp-mean"`` the mean of G_i / T (``log_utility``).
+
+    Attributes
+    ----------
+    env : Environment
+    policy : Policy
+    num_episodes : int
+        N.
+    temperature : float
+        T of U = exp(G / T).
+    gamma : float
+        The discount of G.
+    utility : str
+        ``"mean-exp"`` (the paper's, an unbiased estimate of E[exp(G / T)]) or ``"exp-mean"``.
+    common_resets : bool
+        The correlated kernel's noise drives the resets too.
+    num_slots : int, optional
+        The estimate's episodes from a slot pool of this size (``episodes.pool``).
+    """
 
     env: Environment
     policy: MLPPolicy

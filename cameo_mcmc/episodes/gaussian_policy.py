@@ -50,7 +50,23 @@ _U_EPS = 2.0**-24  # u is kept in [eps, 1 - eps]: z finite
 @dataclass(frozen=True)
 class GaussianPolicy:
     """pi_theta(a | s): the clipped Gaussian of the module docstring. ``mean_network`` maps
-    ``obs [obs_size]`` to ``[action_size]`` outputs (``logits``)."""
+    ``obs [obs_size]`` to ``[action_size]`` outputs (``logits``).
+
+    Attributes
+    ----------
+    mean_network : MLPPolicy or NetworkPolicy
+        Its outputs are the action's mean before the clip (``action_size`` of them).
+    action_low, action_high : tuple of float
+        The action box the Gaussian's draws are clipped to.
+    std : float
+        The Gaussian's scale (the initial one with ``learn_std``).
+    learn_std : bool
+        A log-std per action dimension joins theta.
+    obs_low, obs_high : tuple of float
+        A box the observations are scaled from to [-1, 1] before the network; () keeps them.
+    deterministic : bool
+        Play the mean action (scoring, the ES peers); not for the sampler.
+    """
 
     mean_network: Any  # MLPPolicy or NetworkPolicy with action_size outputs
     action_low: tuple

@@ -32,7 +32,22 @@ from .policy import SoftmaxPolicy
 class NetworkPolicy(SoftmaxPolicy):
     """A softmax policy whose logits are ``apply_fn(params, obs)`` (module docstring). A run of it
     cannot rebuild its network from a file: ``report``, ``portfolio`` and ``load_policy`` take
-    the model."""
+    the model.
+
+    Attributes
+    ----------
+    apply_fn : callable
+        ``apply_fn(params, obs) -> logits [num_actions]`` (a flax ``apply``, an equinox call).
+    params : pytree
+        An example of the parameter pytree: its structure, shapes and dtypes (theta is its
+        ``jax.flatten_util.ravel_pytree``).
+    obs_size, num_actions : int
+    init_fn : callable, optional
+        ``init_fn(key) -> params``; without it theta_0 ~ N(0, init_scale^2 I).
+    init_scale : float
+    name : str
+        What reports call it.
+    """
 
     kind = "network"
 

@@ -30,7 +30,17 @@ from ..envs.base import Array, Environment
 
 @runtime_checkable
 class Policy(Protocol):
-    """What the package needs of a policy over a flat theta (module docstring)."""
+    """What the package needs of a policy over a flat theta (module docstring).
+
+    Attributes
+    ----------
+    obs_size : int
+        The observation's length.
+    num_actions : int
+        Discrete actions (0 for a continuous policy).
+    noise_shape : tuple
+        The shape of the uniforms ``act`` turns into one action.
+    """
 
     obs_size: int
     num_actions: int
@@ -125,7 +135,19 @@ class SoftmaxPolicy:
 
 @dataclass(frozen=True)
 class MLPPolicy(SoftmaxPolicy):
-    """The paper's softmax MLP; ``models.get`` rebuilds it from a run's attributes."""
+    """The paper's softmax MLP; ``models.get`` rebuilds it from a run's attributes.
+
+    Attributes
+    ----------
+    obs_size : int
+        Inputs.
+    num_actions : int
+        Outputs: the softmax's logits.
+    hidden : tuple of int
+        Hidden widths (tanh layers; the paper's (8,)).
+    init_scale : float
+        sigma_p of theta_0 ~ N(0, sigma_p^2 I).
+    """
 
     kind = "mlp"
     obs_size: int

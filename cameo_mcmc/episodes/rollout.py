@@ -40,6 +40,23 @@ class Trajectories(NamedTuple):
     ``obs[e, t]`` is the observation the action ``actions[e, t]`` was taken in;
     ``mask[e, t]`` marks the steps that happened. After an episode ends ``obs`` repeats its
     last observation, and ``final_obs[e]`` is the observation after its last step.
+
+    Attributes
+    ----------
+    obs : Array
+        ``[E, H, obs_size]`` float32.
+    actions : Array
+        ``[E, H]`` int32, 0 where masked; continuous: ``[E, H, action_size]`` float32.
+    rewards : Array
+        ``[E, H]`` float32, 0 where masked.
+    log_probs : Array
+        ``[E, H]`` float32, log pi_theta(a_t | s_t), 0 where masked.
+    mask : Array
+        ``[E, H]`` bool: the steps that happened.
+    terminated, truncated : Array
+        ``[E]`` bool: ended by the task; cut at ``max_steps``.
+    final_obs : Array
+        ``[E, obs_size]``.
     """
 
     obs: Array  # [E, H, obs_size] float32
@@ -118,6 +135,24 @@ def rollout(
     in [0, 1)) are given too: then each episode starts from ``env.reset_from_uniforms``, the
     same reset as from a key that draws those uniforms (cartpole and acrobot are otherwise
     deterministic, so the episodes are then a function of theta and the uniforms alone).
+
+    Parameters
+    ----------
+    env : Environment
+    policy : Policy
+    theta : Array
+        ``[num_params]``: vmap over chains.
+    key : Array
+        The episodes' randomness.
+    num_episodes : int
+    chunk_size : int, optional
+    active : bool or Array
+    action_uniforms, reset_uniforms : Array, optional
+
+    Returns
+    -------
+    Trajectories
+        ``[num_episodes, env.max_steps, ...]``.
     """
     _check_inputs(env, policy, theta, num_episodes)
     key = as_key(key, "key")

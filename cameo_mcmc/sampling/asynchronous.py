@@ -39,7 +39,26 @@ def sample_async(algorithm: Any, rng_key: Array, *, num_chains: int, num_steps: 
     waiting for another (module docstring).
     The slots take ``chunk`` env steps between the chains' decisions and refills (a slot whose
     episode ends idles till then): fewer, larger loop iterations against idle slot-steps.
-    ``metadata`` adds the pool's ``slot_steps`` and ``valid_steps`` (their ratio: utilization)."""
+    ``metadata`` adds the pool's ``slot_steps`` and ``valid_steps`` (their ratio: utilization).
+
+    Parameters
+    ----------
+    algorithm : ModelAlgorithm
+        A per-chain kernel of episodes with a split step (``pm``, ``mcwm``, correlated ``pm``).
+    rng_key : Array
+        As ``sample``'s: the same key gives the same draws.
+    num_chains, num_steps : int
+    num_slots : int
+        The pool's slots.
+    chunk : int
+        Env steps between decisions.
+    initial_positions : Array, optional
+        ``[num_chains, num_params]``; the model's policy draws by default.
+
+    Returns
+    -------
+    SampleResult
+    """
     split = getattr(algorithm, "split_step", None)
     if split is None:
         raise ValueError(f"{getattr(algorithm, 'kernel_name', 'this kernel')} has no split step: the asynchronous "

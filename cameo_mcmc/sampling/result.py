@@ -20,6 +20,24 @@ class Evaluation(NamedTuple):
 
 
 class SampleResult(NamedTuple):
+    """What ``sample`` returns (``cameo_mcmc.diagnostics.to_inference_data`` turns it into ArviZ's ``InferenceData``).
+
+    Attributes
+    ----------
+    positions : Array
+        ``[chain, draw, *position_shape]``.
+    infos : pytree
+        Each leaf ``[chain, draw, ...]``: the kernel's info (``kernels.base.KernelInfo`` first).
+    final_state : pytree
+        The chains' last states (leading ``[chain]``): resume from here.
+    initial_positions : Array
+        ``[chain, *position_shape]``.
+    evaluations : Evaluation, optional
+        Fresh episodes of the final policies (with ``evaluation_episodes > 0``).
+    metadata : dict, optional
+        Kernel, hyperparameters, sizes, phases, wall time.
+    """
+
     positions: Array  # [chain, draw, *position_shape]
     infos: Any  # each leaf [chain, draw, ...]; the kernel's info (``kernels.base.KernelInfo`` first)
     final_state: Any  # the chains' last states (leading [chain]); resume from here
