@@ -35,6 +35,7 @@ def _assert_same(traj, out):
     np.testing.assert_array_equal(np.asarray(out.returns(0.97)), np.asarray(traj.returns(0.97)))
 
 
+@pytest.mark.default_compiler
 @pytest.mark.parametrize("name", TASKS)
 @pytest.mark.parametrize("slots", [3, 64])
 def test_pool_equals_lockstep_rollout_bit_for_bit(name, slots):
