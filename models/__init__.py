@@ -11,8 +11,8 @@ Presets (``models.get(name, preset=...)``): ``"paper"`` is the paper as we read 
 (box prior, R = mu G + (1 - mu) L with the per-step-mean L, terminal pit, one-hot cells,
 refreshed estimates); ``"default"`` is what the reproduction study found to work. On the
 grids the default differs in four ingredients, each an option with tested semantics:
-``pit="restart"``, the prior (``"normal:10"`` on the cliff, proper: its flat target does not
-integrate; ``"flat"`` on the gridworld), coords observations and the kernel: CAMEO with a
+``pit="restart"``, the prior (``"normal:10"``, proper: the grids' flat target does not
+integrate), coords observations and the kernel: CAMEO with a
 visit-count novelty shared by the chains and annealed off after the exploration phase
 (``defaults["novelty"]``, ``kernels.novelty_cameo``; ``cameo-mcmc run cliff`` runs it), exact
 once the weight is 0, K = 8000. The paper's per-chain Phi, when asked for, runs with mu = 1 and
@@ -90,8 +90,11 @@ _GRID_DEFAULT = dict(
 # transient (their norm grows without bound, each policy freezes on its path) and R-hat <= 1.1
 # in 3 of 8 seeds; under N(0, 10^2) the norm settles near 75 and R-hat <= 1.1 in 7 of 8, with as
 # many chains solved (chosen on seeds 1-4 among 5, 10, 20; reported on 31-38:
-# benchmarks/prior_mixing.py, docs/runs/status.md). The gridworld keeps the study's flat prior.
-_GRID_PRIOR = {"cliff": "normal:10", "gridworld": "flat"}
+# benchmarks/prior_mixing.py, docs/runs/status.md). The gridworld's, the same N(0, 10^2): its
+# flat target is improper too (norm 300-340 by the end, growing), and with 8 chains the proper
+# one covers >= 6 of the 8 shortest paths in 7 of 8 seeds against 6 of 8, R-hat <= 1.1 in 8
+# against 6 (chosen on seeds 1-4 among flat, 5, 10; reported on 31-38: docs/tuning.md).
+_GRID_PRIOR = {"cliff": "normal:10", "gridworld": "normal:10"}
 
 # preset="default" on cartpole: the flat prior and the correlated exact pseudo-marginal chain
 # (rho = 0.9) on the exp-mean utility, N = 5, T = 2, K = 1000 (about the paper's env steps a

@@ -20,9 +20,9 @@ PATH = os.path.join(os.path.dirname(__file__), "data", "pinned_draws.npz")
 
 CASES = {
     # name: (model, kernel, hyperparameters, num_chains, num_steps)
-    "pm": ("gridworld", "pm", dict(num_episodes=4), 2, 12),
+    "pm": ("gridworld", "pm", dict(num_episodes=4, prior="flat"), 2, 12),
     "mcwm": ("cartpole", "mcwm", dict(num_episodes=3), 2, 6),
-    "cameo": ("gridworld", "cameo-paper", dict(num_episodes=4, mu=0.5, refresh_current=True), 2, 8),
+    "cameo": ("gridworld", "cameo-paper", dict(num_episodes=4, mu=0.5, refresh_current=True, prior="flat"), 2, 8),
     "pt-pm": ("cliff", "pt-pm", dict(num_levels=3, num_episodes=3), 2, 6),
 }
 

@@ -59,7 +59,7 @@ def test_presets():
     assert algo.hyperparameters["curiosity_weight"] is None and algo.hyperparameters["refresh_current"]
     d = models.get("cliff")
     assert d.env.pit == "restart" and d.prior == "normal:10" and d.defaults["mu"] == 1.0  # proper: flat does not integrate
-    assert models.get("gridworld").prior == "flat"
+    assert models.get("gridworld").prior == "normal:10"
     algo = cm.cameo(d)  # the default preset's CAMEO: the shared novelty, annealed off
     assert algo.hyperparameters["curiosity"] == "counts" and algo.hyperparameters["explore_steps"] > 0
     assert not algo.hyperparameters["refresh_current"] and d.algorithm().kernel_name == "cameo"
