@@ -45,18 +45,20 @@ def main(argv=None) -> None:
     ap.add_argument("--steps", type=int, default=None, help="default: the model's num_steps")
     ap.add_argument("--target", type=float, default=None, help="default: the model's solved_threshold")
     ap.add_argument("--save", default=None, help="a folder: each seed's run as SEED.nc (re-scored without sampling)")
+    ap.add_argument("--sigma", type=float, default=None, help="the random walk's scale (default: the model's)")
     args = ap.parse_args(argv)
+    hyper = {} if args.sigma is None else {"sigma": args.sigma}
     model = models.get(args.model)
     steps = args.steps or model.defaults["num_steps"]
     target = model.solved_threshold if args.target is None else args.target
-    print(f"{model.name}: {model.algorithm().kernel_name}, {args.chains} chains x {steps} steps; "
+    print(f"{model.name}: {model.algorithm(**hyper).kernel_name} {hyper or ''}, {args.chains} chains x {steps} steps; "
           f"target {target:g}", flush=True)
     print(f"{'seed':>5} {'env steps':>11} {'wall s':>7} {'final (mean of chains)':>23} "
           f"{'best: selection':>16} {'validated [95 %]':>24}", flush=True)
     finals, validated = [], []
     for seed in args.seeds:
         t0 = time.perf_counter()
-        r = cm.sample(model.algorithm(), jax.random.key(seed), num_chains=args.chains, num_steps=steps,
+        r = cm.sample(model.algorithm(**hyper), jax.random.key(seed), num_chains=args.chains, num_steps=steps,
                       progress=False)
         idata = diagnostics.to_inference_data(r, model, seed=seed)
         wall = time.perf_counter() - t0
