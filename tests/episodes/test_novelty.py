@@ -128,8 +128,9 @@ def test_rnd_error_falls_with_visits_like_a_count(options):
 
     seen, unseen = jnp.array([0.5, 0.0, -0.5, 0.0]), jnp.array([-0.5, 1.0, 0.5, -1.0])
     first = None
+    step = jax.jit(lambda s, k, t: learn(est, s, k, t))  # one program for the 60 updates, not 60 eager scans
     for i in range(60):
-        state = learn(est, state, jax.random.fold_in(key, i), batch(jax.random.fold_in(key, 1000 + i), seen))
+        state = step(state, jax.random.fold_in(key, i), batch(jax.random.fold_in(key, 1000 + i), seen))
         if i == 0:
             first = state
     target0 = jax.tree.map(np.asarray, first.target)

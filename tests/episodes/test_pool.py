@@ -35,8 +35,10 @@ def _assert_same(traj, out):
     np.testing.assert_array_equal(np.asarray(out.returns(0.97)), np.asarray(traj.returns(0.97)))
 
 
-@pytest.mark.default_compiler
-@pytest.mark.parametrize("name", TASKS)
+# Acrobot's equality rests on the compiler's choices (the suite's fast-compile flags change its last
+# bits; tests/conftest.py): it is checked under XLA's defaults, what users get.
+@pytest.mark.parametrize("name", [pytest.param(t, marks=pytest.mark.default_compiler) if t == "acrobot" else t
+                                  for t in TASKS])
 @pytest.mark.parametrize("slots", [3, 64])
 def test_pool_equals_lockstep_rollout_bit_for_bit(name, slots):
     """Bugs: a slot that starts its next job from another job's reset, draws the uniforms of

@@ -45,18 +45,20 @@ def test_replay_through_env_and_policy(name):
     env, policy, theta = setup(name, seed=3)
     tr = cm.rollout(env, policy, theta, jax.random.key(2), 4)
     _, states = jax.vmap(env.reset)(jax.random.split(jax.random.split(jax.random.key(2), 3)[0], 4))
-    step = jax.jit(jax.vmap(env.step))
+    # one compiled program per function for the episode's up to 999 steps (eager calls re-trace each step)
+    step, observe = jax.jit(jax.vmap(env.step)), jax.jit(jax.vmap(env.observe))
+    log_prob = jax.jit(policy.log_prob)
+    tr = jax.tree.map(np.asarray, tr)
     keys = jax.random.split(jax.random.key(0), 4)
     tol = 1e-4 if env.continuous else 1e-6  # the pendulum's float32 ulps grow over its 200 steps in two programs
     for t in range(int(tr.lengths.max())):
-        live = np.asarray(tr.mask[:, t])
-        np.testing.assert_allclose(
-            np.asarray(jax.vmap(env.observe)(states))[live], np.asarray(tr.obs[:, t])[live], atol=tol)
-        lp = policy.log_prob(theta, tr.obs[:, t], tr.actions[:, t])
-        np.testing.assert_allclose(np.asarray(lp)[live], np.asarray(tr.log_probs[:, t])[live], atol=1e-5)
+        live = tr.mask[:, t]
+        np.testing.assert_allclose(np.asarray(observe(states))[live], tr.obs[:, t][live], atol=tol)
+        lp = log_prob(theta, tr.obs[:, t], tr.actions[:, t])
+        np.testing.assert_allclose(np.asarray(lp)[live], tr.log_probs[:, t][live], atol=1e-5)
         _, states, r, _, _ = step(keys, states, tr.actions[:, t])
-        np.testing.assert_allclose(np.asarray(r)[live], np.asarray(tr.rewards[:, t])[live], rtol=tol, atol=tol)
-    final = np.asarray(jax.vmap(env.observe)(states))
+        np.testing.assert_allclose(np.asarray(r)[live], tr.rewards[:, t][live], rtol=tol, atol=tol)
+    final = np.asarray(observe(states))
     short = np.asarray(tr.lengths) == int(tr.lengths.max())
     np.testing.assert_allclose(final[short], np.asarray(tr.final_obs)[short], atol=tol)
 
