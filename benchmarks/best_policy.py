@@ -63,10 +63,12 @@ def main(argv=None) -> None:
     ap.add_argument("--save", default=None, help="a folder: each seed's run as SEED.nc (re-scored without sampling)")
     ap.add_argument("--sigma", type=float, default=None, help="the random walk's scale (default: the model's)")
     ap.add_argument("--temperature", type=float, default=None, help="T of the target (default: the model's)")
+    ap.add_argument("--episodes", type=int, default=None, help="N, episodes an estimate (default: the model's)")
     ap.add_argument("--oracle", type=int, default=0, metavar="E",
                     help="score every candidate on E more fresh episodes (0: off)")
     args = ap.parse_args(argv)
-    hyper = {k: v for k, v in (("sigma", args.sigma), ("temperature", args.temperature)) if v is not None}
+    hyper = {k: v for k, v in (("sigma", args.sigma), ("temperature", args.temperature),
+                               ("num_episodes", args.episodes)) if v is not None}
     model = models.get(args.model)
     steps = args.steps or model.defaults["num_steps"]
     target = model.solved_threshold if args.target is None else args.target
@@ -86,10 +88,13 @@ def main(argv=None) -> None:
             diagnostics.save(idata, f"{args.save}/{seed}.nc")
         f = chain_finals(idata, model, seed=seed)["mean_return"].mean()
         best = diagnostics.validated_best(idata, model, seed=seed)
-        row = best.iloc[0]
         finals.append(f)
-        validated.append(row.validated_mean)
         env_steps = int(idata.sample_stats["env_steps"].values.sum())
+        if best.empty:  # no accepted draw after the burn-in: nothing to pick from
+            print(f"{seed:5d} {env_steps:11,d} {wall:7.0f} {f:23.1f} {'no candidates':>16}", flush=True)
+            continue
+        row = best.iloc[0]
+        validated.append(row.validated_mean)
         print(f"{seed:5d} {env_steps:11,d} {wall:7.0f} {f:23.1f} {row.selection_mean:16.1f} "
               f"{row.validated_mean:8.1f} [{row.validated_low:.1f}, {row.validated_high:.1f}]", end="", flush=True)
         if args.oracle:
@@ -98,7 +103,7 @@ def main(argv=None) -> None:
             print(f" {len(means):4d} {np.median(means):7.1f} {means.max():7.1f}", end="")
         print(flush=True)
     hits = int(np.sum(np.asarray(validated) >= target))
-    print(f"over {len(args.seeds)} seeds: final policies {interval(finals)}; validated best {interval(validated)}; "
+    print(f"over {len(args.seeds)} seeds: final policies {interval(finals)}; validated best {interval(validated or [np.nan])}; "
           f"validated best >= {target:g} in {hits} of {len(args.seeds)}", flush=True)
     if best_candidates:
         print(f"the best candidate ({args.oracle} episodes each) {interval(best_candidates)}; >= {target:g} in "

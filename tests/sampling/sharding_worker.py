@@ -12,8 +12,8 @@ import sys
 
 out, model_name, kernel, chains, steps, devices = sys.argv[1:7]
 distributed = len(sys.argv) > 7
-if not distributed:
-    os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
+if not distributed:  # two CPU devices, beside the suite's compile flags (tests/conftest.py)
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2").strip()
 os.environ["JAX_PLATFORMS"] = "cpu"
 
 import jax  # noqa: E402

@@ -72,8 +72,7 @@ def test_two_processes_under_jax_distributed_agree_with_one(tmp_path, one_device
     """Two local processes (jax.distributed.initialize, CPU collectives through gloo), one
     device each, sample 2 x 2 chains together; the draws equal one process sampling the 4."""
     port = _free_port()
-    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    procs = [_run(tmp_path / f"p{i}.npz", "gridworld", "mcwm", 4, 12, "all", i, 2, port, env=env)
+    procs = [_run(tmp_path / f"p{i}.npz", "gridworld", "mcwm", 4, 12, "all", i, 2, port)
              for i in range(2)]
     for p in procs:
         assert p.wait(timeout=300) == 0, p.stdout.read()
