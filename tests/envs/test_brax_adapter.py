@@ -27,8 +27,8 @@ def test_rollout_episodes_are_braxs_own_steps(brax_model):
     assert env.continuous and env.action_size == raw.action_size and env.obs_size == raw.observation_size
     theta = 3.0 * policy.init(jax.random.key(0))  # a wide policy: some episodes fall before the horizon
     key, E = jax.random.key(1), 3
-    traj = cm.rollout(env, policy, theta, key, E)
-    lengths = np.asarray(traj.lengths)
+    traj = jax.tree.map(np.asarray, cm.rollout(env, policy, theta, key, E))  # numpy: no eager op a step
+    lengths = traj.lengths
     assert (lengths >= 1).all()
     k_reset = jax.random.split(key, 3)[0]
     reset, step = jax.jit(raw.reset), jax.jit(raw.step)
