@@ -94,7 +94,7 @@ def _visit_bins(env, obs: np.ndarray, mask: np.ndarray, bins: int = 8, plane=Non
     """Visitation histogram of one policy's episodes: cells on grids, else a 2-D histogram over
     ``state_plane``."""
     if isinstance(env, GridWorld):
-        cells = np.asarray(env.index_from_obs(jnp.asarray(obs)))[mask]
+        cells = env.index_from_obs(np.asarray(obs))[mask]
         h = np.bincount(cells, minlength=env.num_cells).astype(np.float64)
     else:
         project, ranges, _ = plane or state_plane(env, obs)
@@ -111,7 +111,7 @@ def failed_episodes(env, traj) -> np.ndarray:
     a Brax hopper fell)."""
     term = np.asarray(traj.terminated)
     if isinstance(env, GridWorld):
-        final_cells = np.asarray(env.index_from_obs(traj.final_obs))
+        final_cells = env.index_from_obs(np.asarray(traj.final_obs))
         return term & np.isin(final_cells, env.hazards)
     if env.name == "acrobot" or getattr(env, "goal_on_termination", False):
         return ~term
@@ -245,7 +245,7 @@ def goal_reached(env, traj) -> np.ndarray:
     last = np.maximum(lengths - 1, 0)
     nxt = np.asarray(traj.next_obs())
     obs_last = np.take_along_axis(nxt, last[..., None, None], axis=-2)[..., 0, :]
-    return (np.asarray(env.index_from_obs(jnp.asarray(obs_last))) == env.goal) & (lengths > 0)
+    return (env.index_from_obs(obs_last) == env.goal) & (lengths > 0)
 
 
 def final_policies(model, thetas: np.ndarray, rng_key, num_episodes: int = 100):

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from typing import ClassVar, NamedTuple
 
 import jax.numpy as jnp
+import numpy as np
 
 from .base import Array, Environment
 
@@ -91,13 +92,15 @@ class GridWorld(Environment):
         return jnp.stack([scale(row, self.nrows), scale(col, self.ncols)]).astype(jnp.float32)
 
     def index_from_obs(self, obs: Array) -> Array:
-        """The cell of an observation (inverse of ``observe``), ``[...]`` int32."""
+        """The cell of an observation (inverse of ``observe``), ``[...]`` int32; numpy in, numpy
+        out (the reports read many episodes' cells: no eager JAX op, no compile, per call)."""
+        xp = np if isinstance(obs, np.ndarray) else jnp
         if self.obs == "onehot":
-            return jnp.argmax(obs, axis=-1).astype(jnp.int32)
-        unscale = lambda v, n: jnp.round((v + 1.0) * max(n - 1, 1) / 2.0)  # noqa: E731
+            return xp.argmax(obs, axis=-1).astype(np.int32)
+        unscale = lambda v, n: xp.round((v + 1.0) * max(n - 1, 1) / 2.0)  # noqa: E731
         row = unscale(obs[..., 0], self.nrows)
         col = unscale(obs[..., 1], self.ncols)
-        return (row * self.ncols + col).astype(jnp.int32)
+        return (row * self.ncols + col).astype(np.int32)
 
     def reset(self, key: Array) -> tuple[Array, GridState]:
         state = self.from_index(self.start)
