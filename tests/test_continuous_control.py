@@ -48,6 +48,10 @@ def test_portfolio_replays_in_gymnasium_with_the_same_actions(pendulum_run, tmp_
     assert ds.attrs["policy"] == "gaussian-mlp" and ds.attrs["action_size"] == 1
     theta = jnp.asarray(ds["theta"].values[0])
     env = gym.make("Pendulum-v1")
+    # each compiled once for the 2 x 200 steps (eager calls dispatch every op of them every step)
+    observe, step = jax.jit(model.env.observe), jax.jit(model.env.step)
+    greedy_action = jax.jit(lambda o: model.policy.greedy(theta, o))
+    sampled_action = jax.jit(lambda o, u: model.policy.act(theta, o, u)[0])
     for greedy in (True, False):
         pol = cm.load_policy(out, 0, greedy=greedy, seed=7)
         rng = np.random.default_rng(7)
@@ -57,12 +61,11 @@ def test_portfolio_replays_in_gymnasium_with_the_same_actions(pendulum_run, tmp_
         for t in range(200):
             a = pol(obs)
             assert a.shape == (1,) and a.dtype == np.float32 and -2.0 <= a[0] <= 2.0
-            o = model.env.observe(state)
-            want = (model.policy.greedy(theta, o) if greedy
-                    else model.policy.act(theta, o, jnp.asarray(rng.random(1), jnp.float32))[0])
+            o = observe(state)
+            want = greedy_action(o) if greedy else sampled_action(o, jnp.asarray(rng.random(1), jnp.float32))
             np.testing.assert_allclose(a, np.asarray(want), atol=1e-4)
             obs, r, term, trunc, _ = env.step(a)
-            _, state, r_jax, _, _ = model.env.step(jax.random.key(0), state, jnp.asarray(a))
+            _, state, r_jax, _, _ = step(jax.random.key(0), state, jnp.asarray(a))
             state = model.env.from_physics(np.asarray(env.unwrapped.state))  # re-sync: float64 vs float32
             total_gym, total_jax = total_gym + r, total_jax + float(r_jax)
             if term or trunc:

@@ -31,11 +31,12 @@ def _replay(env, pol, model, theta, seed, uniforms=None):
     policy's action (greedy, or by inverse CDF of the same uniform) and the JAX env's reward
     and flags must equal gymnasium's. Returns (gymnasium return, JAX return, steps)."""
     step = jax.jit(model.env.step)
+    probs = jax.jit(lambda s: jax.nn.softmax(model.policy.logits(jnp.asarray(theta), model.env.observe(s))))
     obs, _ = env.reset(seed=seed)
     g_total = j_total = 0.0
     for t in range(model.env.max_steps):
         state = model.env.from_physics(np.asarray(env.unwrapped.state))
-        p = np.asarray(jax.nn.softmax(model.policy.logits(jnp.asarray(theta), model.env.observe(state))))
+        p = np.asarray(probs(state))
         a_jax = int(np.argmax(p)) if uniforms is None else int(np.sum(uniforms[t] > np.cumsum(p)[:-1]))
         a = pol(obs)
         assert a == a_jax, (seed, t)

@@ -24,16 +24,17 @@ def test_rollout_episodes_are_gymnaxs_own_transitions(name):
     policy = cm.MLPPolicy.for_env(env, init_scale=2.0)
     theta = policy.init(jax.random.key(0))
     key, E = jax.random.key(1), 3
-    traj = cm.rollout(env, policy, theta, key, E)
+    traj = jax.tree.map(np.asarray, cm.rollout(env, policy, theta, key, E))  # numpy: no eager op a step
     k_reset, _, k_env = jax.random.split(key, 3)
+    reset_env, step_env = jax.jit(raw.reset_env), jax.jit(raw.step_env)  # compiled once, not op by op
+    step_keys = jax.jit(lambda t: jax.random.split(jax.random.fold_in(k_env, t), E))
     for e in range(E):
-        obs, state = raw.reset_env(jax.random.split(k_reset, E)[e], params)
+        obs, state = reset_env(jax.random.split(k_reset, E)[e], params)
         steps = int(traj.lengths[e])
         assert steps >= 1
         for t in range(steps):
-            np.testing.assert_allclose(np.asarray(traj.obs[e, t]), np.ravel(obs), atol=1e-6)
-            step_key = jax.random.split(jax.random.fold_in(k_env, t), E)[e]
-            obs, state, reward, done, _ = raw.step_env(step_key, state, traj.actions[e, t], params)
+            np.testing.assert_allclose(traj.obs[e, t], np.ravel(obs), atol=1e-6)
+            obs, state, reward, done, _ = step_env(step_keys(t)[e], state, traj.actions[e, t], params)
             assert float(traj.rewards[e, t]) == pytest.approx(float(reward))
             assert bool(done) == (t == steps - 1), (e, t)
         np.testing.assert_allclose(np.asarray(traj.final_obs[e]), np.ravel(obs), atol=1e-6)
