@@ -155,3 +155,18 @@ def test_pit_option_validation():
         envs.make("cliff", rewards="gymnasium", pit="terminal")
     assert envs.make("cliff", rewards="gymnasium").pit == "restart"
     assert envs.make("cliff").pit == "terminal"
+
+
+@pytest.mark.parametrize("name,obs", [("cliff", "coords"), ("cliff", "onehot"), ("gridworld", "coords")])
+def test_index_from_obs_in_numpy_and_jax_gives_every_cell_back(name, obs):
+    """``index_from_obs`` on numpy input (the reports) and on JAX input (inside the kernels) is
+    the inverse of ``observe`` for every cell, as int32 in both. Fails if the numpy branch
+    returns floats (a report's ``bincount`` and ``isin`` of the hazards read it) or another
+    cell than the JAX branch."""
+    env = envs.make(name, obs=obs)
+    cells = jnp.arange(env.num_cells, dtype=jnp.int32)
+    observed = jax.vmap(lambda c: env.observe(env.from_index(c)))(cells)
+    from_jax, from_numpy = env.index_from_obs(observed), env.index_from_obs(np.asarray(observed))
+    assert isinstance(from_numpy, np.ndarray) and from_numpy.dtype == np.int32
+    np.testing.assert_array_equal(np.asarray(from_jax), np.arange(env.num_cells))
+    np.testing.assert_array_equal(from_numpy, np.arange(env.num_cells))
