@@ -33,6 +33,7 @@ from cameo_mcmc.diagnostics import behaviour as bh
 from cameo_mcmc.diagnostics.report import chain_finals
 
 ORACLE = 7004  # fold_in tag: a stream apart from validated_best's (7001-7003)
+BURN_IN, MAX_CANDIDATES = 0.5, 200  # validated_best's candidates, which the oracle scores again
 
 
 def interval(x) -> str:
@@ -44,13 +45,12 @@ def interval(x) -> str:
 
 
 def oracle(idata, model, seed: int, num_episodes: int) -> np.ndarray:
-    """The candidates of ``validated_best`` (same burn-in and thinning), each on ``num_episodes``
-    episodes of a stream of their own: how many, their median and their best mean return."""
-    chain, draw = bh.retained_index(idata.sample_stats["is_accepted"].values, 0.5, 200)
+    """Each candidate of ``validated_best`` (the same burn-in and thinning) on ``num_episodes``
+    episodes of a stream of its own: their mean returns."""
+    chain, draw = bh.retained_index(idata.sample_stats["is_accepted"].values, BURN_IN, MAX_CANDIDATES)
     thetas = np.asarray(idata.posterior["theta"].values, np.float32)[chain, draw]
     key = jax.random.fold_in(jax.random.key(seed), ORACLE)
-    means = bh.evaluate_policies(model, thetas, key, num_episodes).returns.mean(1)
-    return means
+    return bh.evaluate_policies(model, thetas, key, num_episodes).returns.mean(1)
 
 
 def main(argv=None) -> None:
@@ -87,7 +87,7 @@ def main(argv=None) -> None:
         if args.save:
             diagnostics.save(idata, f"{args.save}/{seed}.nc")
         f = chain_finals(idata, model, seed=seed)["mean_return"].mean()
-        best = diagnostics.validated_best(idata, model, seed=seed)
+        best = diagnostics.validated_best(idata, model, seed=seed, burn_in=BURN_IN, max_candidates=MAX_CANDIDATES)
         finals.append(f)
         env_steps = int(idata.sample_stats["env_steps"].values.sum())
         if best.empty:  # no accepted draw after the burn-in: nothing to pick from
