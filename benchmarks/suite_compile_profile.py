@@ -11,7 +11,7 @@ to ``SUITE_PROFILE_OUT`` (default ``suite-profile.jsonl``); run as a script it s
 Columns: ``wall`` (the test's call), ``compile`` (XLA backend compiles, with their count
 ``programs``), ``lower`` (jaxpr to MLIR), ``trace`` (Python to jaxpr), and ``rest`` (running the
 programs, Python, subprocesses). An empty compilation cache gives the cold figures; a persistent
-cache hit still traces and lowers. Fixtures' setup and subprocesses' compiles are not counted.
+cache hit still traces and lowers. A fixture's setup is a row of its own (``[setup]``, when over 50 ms); subprocesses' compiles are not counted.
 """
 
 from __future__ import annotations
@@ -37,8 +37,7 @@ def _listen(event: str, duration: float, **_) -> None:
         _totals["programs"] += name == "compile"
 
 
-@pytest.hookimpl(hookwrapper=True)
-def pytest_runtest_call(item):
+def _record(item, phase: str):
     global _listening
     import jax
 
@@ -48,9 +47,20 @@ def pytest_runtest_call(item):
     before, t0 = dict(_totals), time.perf_counter()
     yield
     row = {k: _totals[k] - before[k] for k in _totals}
-    row.update(wall=time.perf_counter() - t0, id=item.nodeid)
-    with open(os.environ.get("SUITE_PROFILE_OUT", "suite-profile.jsonl"), "a") as f:
-        f.write(json.dumps(row) + "\n")
+    row.update(wall=time.perf_counter() - t0, id=item.nodeid + ("" if phase == "call" else f" [{phase}]"))
+    if phase == "call" or row["wall"] > 0.05:
+        with open(os.environ.get("SUITE_PROFILE_OUT", "suite-profile.jsonl"), "a") as f:
+            f.write(json.dumps(row) + "\n")
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_setup(item):
+    yield from _record(item, "setup")
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_call(item):
+    yield from _record(item, "call")
 
 
 def main(path: str, top: int = 25) -> None:

@@ -17,7 +17,9 @@ os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
 # pinned draws (tests/test_pinned_draws.py) are the same bits under either setting.
 # A user's or a benchmark's XLA_FLAGS are left as they are. A test of a property that rests on
 # the compiler's choices (two different programs giving the same bits) is marked
-# ``default_compiler`` and runs in a subprocess under XLA's default settings, what users get.
+# ``default_compiler`` and runs in a subprocess under XLA's default settings, what users get; so
+# does a test whose time is running a few programs, not compiling many (the README's 4 x 3000-step
+# mountain car: 86 s so against 136 s under the fast flags, a fresh cache each).
 FAST_COMPILE_FLAGS = "--xla_backend_optimization_level=0 --xla_cpu_use_fusion_emitters=false"
 if "XLA_FLAGS" not in os.environ:
     os.environ["XLA_FLAGS"] = FAST_COMPILE_FLAGS

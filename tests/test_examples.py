@@ -93,6 +93,9 @@ def test_sparse_gymnax_counts_goals_and_budgets(capsys):
     assert "over all seeds" in out and "cameo: reached" in out
 
 
+# 4 chains x 3000 steps of the mountain car: a run, not a compile (8 programs). XLA's default settings
+# (a subprocess) run it in about 0.6x the time the suite's fast-compile flags take, import included.
+@pytest.mark.default_compiler
 def test_readme_continuous_control_script():
     """The README's continuous-control script, as written there: the mountain car's default model
     sampled, and a Gaussian policy over gymnax's Pendulum. Fails if the README drifted from the
