@@ -64,11 +64,22 @@ def main(argv=None) -> None:
     ap.add_argument("--sigma", type=float, default=None, help="the random walk's scale (default: the model's)")
     ap.add_argument("--temperature", type=float, default=None, help="T of the target (default: the model's)")
     ap.add_argument("--episodes", type=int, default=None, help="N, episodes an estimate (default: the model's)")
+    ap.add_argument("--kernel", default=None, help="a registered kernel (default: the model's)")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="another hyperparameter of the kernel (a number where it parses as one), repeatable")
     ap.add_argument("--oracle", type=int, default=0, metavar="E",
                     help="score every candidate on E more fresh episodes (0: off)")
     args = ap.parse_args(argv)
     hyper = {k: v for k, v in (("sigma", args.sigma), ("temperature", args.temperature),
                                ("num_episodes", args.episodes)) if v is not None}
+    for item in args.set:
+        name, _, value = item.partition("=")
+        try:
+            hyper[name] = int(value) if value.lstrip("-").isdigit() else float(value)
+        except ValueError:
+            hyper[name] = value
+    if args.kernel:
+        hyper = {"kernel": args.kernel, **hyper}
     model = models.get(args.model)
     steps = args.steps or model.defaults["num_steps"]
     target = model.solved_threshold if args.target is None else args.target
