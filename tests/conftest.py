@@ -63,6 +63,19 @@ def _run_under_default_compiler(item) -> None:
         _DEFAULT_COMPILER_RUNS.setdefault(nodeid, (False, f"no result:\n{r.stdout[-3000:]}{r.stderr[-2000:]}"))
 
 
+# The modules whose tests run for half a minute or more each (subprocesses, Brax's compiles, the
+# README's runs) go first: xdist hands each worker a contiguous share of the collection, and a
+# minute-long test left at the end of one share runs alone while the other worker idles (the
+# README's mountain car ran last in a profiled cold run). Otherwise the collection order is kept.
+FIRST_MODULES = ("tests/test_examples.py", "tests/cli/test_first_run.py", "tests/sampling/test_sharding.py",
+                 "tests/envs/test_brax_adapter.py", "tests/test_continuous_control.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {m: i for i, m in enumerate(FIRST_MODULES)}
+    items.sort(key=lambda item: rank.get(item.nodeid.split("::")[0], len(rank)))
+
+
 def pytest_pyfunc_call(pyfuncitem):
     """A ``default_compiler`` test, under the suite's fast-compile flags, passes or fails with
     its run under XLA's defaults (``_run_under_default_compiler``)."""
