@@ -50,7 +50,7 @@ def test_a_brax_model_samples_and_scores(brax_model):
     result = cm.sample(brax_model.algorithm(), jax.random.key(2), num_chains=2, num_steps=5, progress=False)
     assert result.positions.shape == (2, 5, brax_model.policy.num_params)
     assert np.isfinite(np.asarray(result.infos.current_log_estimate)).all()
-    # 3 episodes: the rollout program of the replay test above (Brax's step compiles for ~10 s a program)
+    # 3 episodes: the replay test's rollout program (a second one, for 4, traced and compiled Brax for ~24 s)
     returns = brax_model.evaluate(result.final_state.position[0], jax.random.key(3), 3)
     assert returns.shape == (3,) and (np.asarray(returns) >= 1).all()
 
