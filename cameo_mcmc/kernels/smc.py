@@ -1,0 +1,335 @@
+"""Adaptive tempered sequential Monte Carlo for noisy targets (docs/design.md, "A population
+that anneals").
+
+A population of M particles (theta, u), u the estimator's auxiliary variables: the standard
+normals that drive the N episodes' actions (and the episodes' other randomness, drawn fresh
+from a key at each evaluation). Level lambda in [0, 1] targets, on the extended space,
+
+    pi_lambda(theta, u) ∝ q0(theta)^(1 - lambda) * (p(theta) * U_hat(theta, u))^lambda * q(u),
+
+q0 the initial distribution (normalised; the prior itself where the prior is proper and chosen),
+p the prior, U_hat = exp(l(theta, u)) the unbiased estimate of the utility at the target's
+temperature (``UtilityEstimator``). Every level is an exact target on the extended space and
+lambda = 1 is the pseudo-marginal target p(theta) q(u) U_hat(theta, u), whose theta-marginal is
+p(theta) E[U_hat]. The incremental weight of a step lambda -> lambda + delta is
+delta * (log p + l - log q0), computed from the stored episodes' values: no new episode. The
+next lambda keeps ``target_ess`` of the weights' ESS (BlackJAX's ``ess_solver`` with its
+``dichotomy``); BlackJAX's systematic resampling is the selection; ``num_moves``
+pseudo-marginal MH moves at the new level are the mutation: theta' = theta + s L eps (L the
+Cholesky factor of the particles' covariance, s adapted between levels on the acceptance:
+adaptive SMC), u' = rho u + sqrt(1 - rho^2) eps' (Crank-Nicolson, leaves q invariant), the
+proposal's episodes run on u' with fresh keys; the acceptance is the shared MH test
+(``kernels.acceptance``).
+
+For ``utility="exp-mean"`` l = mean_i G_i / T, so lambda is a temperature: level lambda is the
+exp-mean target at T / lambda. For the paper's mean-exp utility the levels are powers
+U_hat^lambda of one estimate (each exact on the extended space, with theta-marginal
+q0^(1-lambda) p^lambda E[U_hat^lambda]); only lambda = 1 is the named target.
+
+The number of episodes may grow along the levels (``extend``): a particle's u gains k more
+episodes drawn from q, weighted by U_hat_{N+k}^lambda / U_hat_N^lambda (an SMC step between
+two extended targets at one lambda), so the log-estimate's noise at the level can stay near
+the range where pseudo-marginal moves still accept. With ``exp-mean`` the target depends on N
+(``episodes.estimators``): the run ends at the N it is given.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+from blackjax.smc import resampling
+from blackjax.smc.ess import ess as blackjax_ess
+from blackjax.smc.ess import ess_solver
+from blackjax.smc.solver import dichotomy
+
+from ..envs.base import Array
+from .acceptance import metropolis_hastings
+
+__all__ = ["NoisyEstimator", "SMCInfo", "SMCState", "build_kernel", "extend", "init", "jackknife_sd",
+           "level_log_density", "mutate"]
+
+SCALE_UP, SCALE_DOWN = 1.3, 0.7  # the random walk's scale between levels, on the level's acceptance
+ACCEPT_HIGH, ACCEPT_LOW = 0.35, 0.15
+JITTER = 1e-8  # added to the particles' covariance's diagonal
+
+
+class NoisyEstimator(NamedTuple):
+    """An unbiased estimator of a likelihood from N independent pieces (episodes).
+
+    Attributes
+    ----------
+    values : callable
+        ``values(rng_key, position, noise [n, W]) -> (values [n], extras)``: one value per piece
+        (an episode's discounted return) and per-piece pytree ``extras`` (leaves ``[n]``);
+        ``noise`` is the pieces' standard normals (u), the key their other randomness.
+    log_estimate : callable
+        ``log_estimate(values [n]) -> l``: the log of the unbiased estimate from n pieces.
+    noise_width : int
+        W, the standard normals per piece (0: none).
+    env_steps : callable
+        ``env_steps(extras) -> int32``: the work of a batch of pieces (``extras`` leaves
+        ``[M, n]``; 0 for a generic estimator).
+    """
+
+    values: Callable
+    log_estimate: Callable
+    noise_width: int
+    env_steps: Callable = lambda extras: jnp.int32(0)
+
+
+class SMCState(NamedTuple):
+    """A population at one level.
+
+    Attributes
+    ----------
+    position : Array
+        ``[M, D]`` the particles' theta.
+    noise : Array
+        ``[M, N, W]`` their auxiliary normals u.
+    values : Array
+        ``[M, N]`` the pieces' values (discounted returns) the estimates combine.
+    extras : pytree
+        Leaves ``[M, N]``: per-episode undiscounted returns and lengths.
+    log_estimate : Array
+        ``[M]`` l(theta, u), the log-estimate at the target's temperature.
+    log_prior : Array
+        ``[M]`` log p(theta).
+    log_initial : Array
+        ``[M]`` log q0(theta).
+    tempering : Array
+        lambda.
+    log_evidence : Array
+        log Z_hat_lambda: the running sum of the levels' log mean incremental weights.
+    scale : Array
+        s, the random walk's factor on the particles' Cholesky factor.
+    """
+
+    position: Array
+    noise: Array
+    values: Array
+    extras: Any
+    log_estimate: Array
+    log_prior: Array
+    log_initial: Array
+    tempering: Array
+    log_evidence: Array
+    scale: Array
+
+
+class SMCInfo(NamedTuple):
+    """One level (or one extension of the episodes at a level).
+
+    Attributes
+    ----------
+    tempering : Array
+        lambda after the step.
+    ess : Array
+        The incremental weights' ESS over M, before resampling.
+    log_evidence_increment : Array
+        log of their mean.
+    acceptance_rate : Array
+        Mean MH acceptance probability over the moves and particles.
+    particle_acceptance : Array
+        ``[M]`` each particle's accepted share of the moves.
+    is_nonfinite : Array
+        Proposals rejected for a non-finite estimate or prior, over the moves.
+    env_steps : Array
+        int32: env steps of the step (moves and new episodes).
+    ancestors : Array
+        ``[M]`` the resampled indices.
+    scale : Array
+        The random walk's scale the moves used.
+    """
+
+    tempering: Array
+    ess: Array
+    log_evidence_increment: Array
+    acceptance_rate: Array
+    particle_acceptance: Array
+    is_nonfinite: Array
+    env_steps: Array
+    ancestors: Array
+    scale: Array
+
+
+def _evaluate(estimator: NoisyEstimator, rng_key: Array, positions: Array, noise: Array):
+    keys = jax.random.split(rng_key, positions.shape[0])
+    values, extras = jax.vmap(estimator.values)(keys, positions, noise)
+    steps = jnp.asarray(estimator.env_steps(extras), jnp.int32)
+    return values, extras, steps
+
+
+def init(positions: Array, rng_key: Array, estimator: NoisyEstimator, log_prior_fn: Callable,
+         log_initial_fn: Callable, num_episodes: int, scale: float) -> tuple[SMCState, Array]:
+    """Level 0: the particles (draws of q0) with fresh u ~ q and their episodes.
+
+    Returns
+    -------
+    tuple
+        ``(SMCState, env_steps)``.
+    """
+    k_noise, k_values = jax.random.split(rng_key)
+    m = positions.shape[0]
+    noise = jax.random.normal(k_noise, (m, num_episodes, estimator.noise_width))
+    values, extras, steps = _evaluate(estimator, k_values, positions, noise)
+    state = SMCState(positions, noise, values, extras, jax.vmap(estimator.log_estimate)(values),
+                     jax.vmap(log_prior_fn)(positions), jax.vmap(log_initial_fn)(positions),
+                     jnp.float32(0.0), jnp.float32(0.0), jnp.float32(scale))
+    return state, steps
+
+
+def level_log_density(tempering: Array, log_estimate: Array, log_prior: Array, log_initial: Array) -> Array:
+    """log pi_lambda(theta, u) - log q(u), up to a constant (module docstring)."""
+    return (1.0 - tempering) * log_initial + tempering * (log_prior + log_estimate)
+
+
+def _bridge(state: SMCState) -> Array:
+    """log p + l - log q0 per particle: delta times it is a step's incremental log-weight."""
+    g = state.log_prior + state.log_estimate - state.log_initial
+    return jnp.where(jnp.isnan(g), -jnp.inf, g)
+
+
+def _select(rng_key: Array, state: SMCState, log_weights: Array, resample: Callable):
+    """Resample by the weights; the log mean weight and the ESS share before it."""
+    m = log_weights.shape[0]
+    log_weights = jnp.where(jnp.isnan(log_weights), -jnp.inf, log_weights)
+    increment = jax.nn.logsumexp(log_weights) - jnp.log(jnp.float32(m))
+    ess = blackjax_ess(log_weights) / m
+    ancestors = resample(rng_key, jax.nn.softmax(log_weights), m)
+    moved = jax.tree.map(lambda x: x[ancestors], state._replace(tempering=None, log_evidence=None, scale=None))
+    moved = moved._replace(tempering=state.tempering, log_evidence=state.log_evidence + increment,
+                           scale=state.scale)
+    return moved, increment, ess, ancestors
+
+
+def mutate(rng_key: Array, state: SMCState, num_moves: int, estimator: NoisyEstimator, log_prior_fn: Callable,
+           log_initial_fn: Callable, correlation: float) -> tuple[SMCState, tuple]:
+    """``num_moves`` pseudo-marginal MH moves of every particle at the state's level.
+
+    theta' = theta + s L eps with L the Cholesky factor of the particles' covariance (fixed over
+    the moves), u' = rho u + sqrt(1 - rho^2) eps'; the episodes of theta' run on u' with fresh
+    keys. The current point keeps its stored estimate (exact pseudo-marginal).
+
+    Returns
+    -------
+    tuple
+        ``(state, (mean acceptance, per-particle accepted share, nonfinite count, env steps))``.
+    """
+    m, d = state.position.shape
+    cov = jnp.atleast_2d(jnp.cov(state.position, rowvar=False)) + JITTER * jnp.eye(d)
+    chol = jnp.linalg.cholesky(cov) * state.scale
+    chol = jnp.where(jnp.all(jnp.isfinite(chol)), chol, state.scale * jnp.eye(d))
+    rho = jnp.float32(correlation)
+    lam = state.tempering
+
+    def one(carry, key):
+        s = carry
+        k_theta, k_noise, k_values, k_accept = jax.random.split(key, 4)
+        position = s.position + jax.random.normal(k_theta, s.position.shape) @ chol.T
+        noise = rho * s.noise + jnp.sqrt(1.0 - rho ** 2) * jax.random.normal(k_noise, s.noise.shape)
+        values, extras, steps = _evaluate(estimator, k_values, position, noise)
+        log_estimate = jax.vmap(estimator.log_estimate)(values)
+        log_prior = jax.vmap(log_prior_fn)(position)
+        log_initial = jax.vmap(log_initial_fn)(position)
+        proposed = s._replace(position=position, noise=noise, values=values, extras=extras,
+                              log_estimate=log_estimate, log_prior=log_prior, log_initial=log_initial)
+        fields = ("position", "noise", "values", "extras", "log_estimate", "log_prior", "log_initial")
+        cur = {f: getattr(s, f) for f in fields}
+        new = {f: getattr(proposed, f) for f in fields}
+        # the level's density: lambda l is the estimate's part, the rest the prior's
+        kept, accepted, p_accept, nonfinite = jax.vmap(metropolis_hastings)(
+            jax.random.split(k_accept, m), lam * log_estimate,
+            level_log_density(lam, 0.0, log_prior, log_initial),
+            lam * s.log_estimate, level_log_density(lam, 0.0, s.log_prior, s.log_initial), cur, new)
+        # at lambda = 0 the estimate does not enter the level, but a non-finite one is still refused
+        return s._replace(**kept), (p_accept, accepted, nonfinite, steps)
+
+    state, (p_accept, accepted, nonfinite, steps) = jax.lax.scan(one, state, jax.random.split(rng_key, num_moves))
+    return state, (jnp.mean(p_accept), jnp.mean(accepted.astype(jnp.float32), axis=0),
+                   jnp.sum(nonfinite).astype(jnp.int32), jnp.sum(steps).astype(jnp.int32))
+
+
+def _adapt_scale(scale: Array, acceptance: Array) -> Array:
+    return scale * jnp.where(acceptance > ACCEPT_HIGH, SCALE_UP, jnp.where(acceptance < ACCEPT_LOW, SCALE_DOWN, 1.0))
+
+
+def build_kernel(estimator: NoisyEstimator, log_prior_fn: Callable, log_initial_fn: Callable, *,
+                 target_ess: float, num_moves: int, correlation: float,
+                 resample: Callable = resampling.systematic) -> Callable:
+    """One level: the next lambda, the selection and the mutation.
+
+    Returns
+    -------
+    callable
+        ``kernel(rng_key, state, max_tempering=1.0) -> (state, SMCInfo)``; ``max_tempering``
+        caps lambda (a level that stops short of the target, e.g. to grow N first). With
+        lambda already at the cap the step only moves (delta = 0, uniform weights, no
+        resampling).
+    """
+
+    def kernel(rng_key: Array, state: SMCState, max_tempering: Array = 1.0):
+        k_select, k_move = jax.random.split(rng_key)
+        bridge = _bridge(state)
+        room = jnp.maximum(jnp.float32(max_tempering) - state.tempering, 0.0)
+        delta = ess_solver(lambda g: g, bridge, target_ess, room, dichotomy)
+        delta = jnp.clip(jnp.nan_to_num(delta, nan=0.0), 0.0, room)
+        delta = jnp.where(state.tempering + delta > 1.0 - 1e-6, 1.0 - state.tempering, delta)
+
+        def select(s):
+            return _select(k_select, s, jnp.where(delta > 0, delta * bridge, 0.0), resample)
+
+        def keep(s):
+            return s, jnp.float32(0.0), jnp.float32(1.0), jnp.arange(bridge.shape[0])
+
+        state, increment, ess, ancestors = jax.lax.cond(delta > 0, select, keep, state)
+        state = state._replace(tempering=jnp.minimum(state.tempering + delta, 1.0))
+        scale = state.scale
+        state, (acc, per_particle, nonfinite, steps) = mutate(
+            k_move, state, num_moves, estimator, log_prior_fn, log_initial_fn, correlation)
+        state = state._replace(scale=_adapt_scale(state.scale, acc))
+        return state, SMCInfo(state.tempering, ess, increment, acc, per_particle, nonfinite, steps, ancestors, scale)
+
+    return kernel
+
+
+def extend(rng_key: Array, state: SMCState, num_new: int, estimator: NoisyEstimator,
+           resample: Callable = resampling.systematic) -> tuple[SMCState, SMCInfo]:
+    """``num_new`` more pieces (episodes) per particle at the state's level (module docstring).
+
+    The new pieces' u are drawn from q; the weight is lambda (l_{N+k} - l_N); the population
+    is resampled by it. No move: the level's kernel follows.
+    """
+    k_noise, k_values, k_select = jax.random.split(rng_key, 3)
+    m = state.position.shape[0]
+    noise_new = jax.random.normal(k_noise, (m, num_new, estimator.noise_width))
+    values_new, extras_new, steps = _evaluate(estimator, k_values, state.position, noise_new)
+    values = jnp.concatenate([state.values, values_new], axis=1)
+    extras = jax.tree.map(lambda a, b: jnp.concatenate([a, b], axis=1), state.extras, extras_new)
+    log_estimate = jax.vmap(estimator.log_estimate)(values)
+    lam = state.tempering
+    log_weights = jnp.where(lam > 0, lam * (log_estimate - state.log_estimate), 0.0)
+    grown = state._replace(noise=jnp.concatenate([state.noise, noise_new], axis=1), values=values,
+                           extras=extras, log_estimate=log_estimate)
+    grown, increment, ess, ancestors = _select(k_select, grown, log_weights, resample)
+    zero = jnp.float32(0.0)
+    return grown, SMCInfo(grown.tempering, ess, increment, zero, jnp.zeros(m), jnp.int32(0), steps, ancestors,
+                          state.scale)
+
+
+def jackknife_sd(log_estimate: Callable, values: Array) -> Array:
+    """The jackknife's sd of the log-estimate of one particle's ``values [n]`` (n >= 2): the
+    noise of l at that particle, from its own pieces (what N's growth reads)."""
+    n = values.shape[-1]
+    if n < 2:
+        return jnp.float32(jnp.inf)
+    drop = jnp.array([[j for j in range(n) if j != i] for i in range(n)])
+    loo = jax.vmap(log_estimate)(values[drop])
+    return jnp.sqrt((n - 1) / n * jnp.sum((loo - loo.mean()) ** 2))
+
+
+def initial_scale(num_params: int) -> float:
+    """2.38 / sqrt(d): the random walk's optimal scale on a Gaussian (Roberts et al. 1997)."""
+    return 2.38 / math.sqrt(num_params)
