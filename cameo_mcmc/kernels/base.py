@@ -24,7 +24,7 @@ from ..envs.base import Array
 
 __all__ = ["CORE_FIELDS", "EpisodeMeans", "KERNELS", "KernelInfo", "MIN_POPULATION", "ModelAlgorithm",
            "PopulationAlgorithm", "TEMPERABLE", "chain_multiple", "check_algorithm", "check_population_batch", "core",
-           "is_population", "kept", "kernel_info", "min_chains", "plain", "prior_name", "shared_state_algorithm",
+           "is_population", "is_smc", "kept", "kernel_info", "min_chains", "plain", "prior_name", "shared_state_algorithm",
            "step_all"]
 
 # The model kernels by name (``Model.algorithm``, ``cameo-mcmc run --kernel``; each has a spec in
@@ -257,8 +257,8 @@ class ModelAlgorithm:
     split_step: Any = None  # per-chain kernels of episodes: the step as propose / episodes / conclude
 
     def __post_init__(self):
-        if not isinstance(self.algorithm, (SamplingAlgorithm, PopulationAlgorithm)):
-            raise ValueError(f"algorithm must be a SamplingAlgorithm or a PopulationAlgorithm, got "
+        if not isinstance(self.algorithm, (SamplingAlgorithm, PopulationAlgorithm)) and not is_smc(self.algorithm):
+            raise ValueError(f"algorithm must be a SamplingAlgorithm, a PopulationAlgorithm or an SMCAlgorithm, got "
                              f"{type(self.algorithm).__name__}")
         object.__setattr__(self, "hyperparameters", MappingProxyType(dict(self.hyperparameters)))
 
@@ -276,6 +276,21 @@ class ModelAlgorithm:
     def replace(self, **changes: Any) -> "ModelAlgorithm":
         """The same record with some fields changed (e.g. ``algorithm=`` a wrapped step)."""
         return dataclasses.replace(self, **changes)
+
+
+def is_smc(algorithm: Any) -> bool:
+    """Whether a kernel is a tempered SMC sampler (``kernels.smc_model.SMCAlgorithm``: run by
+    ``sample_smc``, level by level, not stepped per chain by ``sample``).
+
+    Parameters
+    ----------
+    algorithm : ModelAlgorithm or any
+
+    Returns
+    -------
+    bool
+    """
+    return bool(getattr(plain(algorithm), "anneals", False))
 
 
 def plain(algorithm: Any) -> Any:

@@ -1,0 +1,246 @@
+"""Tempered SMC on a model (``cm.smc``, kernel ``smc``): the episodes as the noisy estimator of
+``kernels.smc``, the model's prior and utility, and the schedule of the episodes' number.
+
+A particle's auxiliary variables are the standard normals of its episodes' actions and its
+episodes' resets. The resets are drawn fresh at every evaluation (``resets="stratified"``, the
+default: a Latin hypercube over each block of ``initial_episodes`` episodes, so the estimate does
+not hinge on how many easy start states an evaluation drew; ``"fresh"``: independent) or are
+driven by the noise u and moved with it (``"common"``: correlated resets let the selection pick
+particles whose episodes started in easy states, docs/design.md). With stratified resets the
+exp-mean target is E[exp(mean_i G_i / T)] over the stratified law of the N starts: less
+risk-seeking than over independent ones. q0, where the population starts, is N(0, s^2 I): the prior itself where it is ``"normal:S"``,
+else s is the policy's ``init_scale`` (``initial_scale``), and the levels bridge q0 to the prior
+too (a q0 much narrower than the prior confines the early levels: on Pendulum, q0 = N(0, 0.3^2)
+under an N(0, 10^2) prior ended at a median -949 where starting from the prior gave -190,
+docs/smc.md). The population anneals from q0 to p(theta) q(u) U_hat(theta, u) at the
+target's T and N; N starts at ``initial_episodes`` and grows at a level (``smc.extend``) while
+the jackknife sd of lambda * l at the particles exceeds ``noise_sd`` (``next_num_episodes``), and
+is N by the last level.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..episodes.estimators import UTILITIES, UtilityEstimator, log_utility
+from ..episodes.rollout import rollout
+from . import smc as core
+from .base import ModelAlgorithm, prior_name
+from .hyperparameters import choice, count, merge, number, positive, unit_interval
+from .priors import as_log_prior
+
+__all__ = ["SMC_HYPERPARAMETERS", "SMCAlgorithm", "initial_scale_of", "next_num_episodes", "smc"]
+
+SMC_HYPERPARAMETERS = ("temperature", "num_episodes", "gamma", "prior", "utility", "num_particles",
+                       "initial_episodes", "target_ess", "num_moves", "final_moves", "correlation",
+                       "resets", "noise_sd", "initial_scale", "max_levels")
+RESETS = ("stratified", "fresh", "common")
+MODEL_DEFAULTS = ("temperature", "num_episodes", "gamma", "utility")  # read from model.defaults
+SMC_DEFAULTS = dict(num_particles=128, initial_episodes=None, target_ess=0.9, num_moves=10, final_moves=20,
+                    correlation=0.99, resets="stratified", noise_sd=1.2, initial_scale=None, max_levels=200,
+                    utility="exp-mean")
+
+
+class SMCAlgorithm(NamedTuple):
+    """A tempered SMC sampler: the pieces ``sampling.smc_driver.sample_smc`` runs.
+
+    Attributes
+    ----------
+    init : callable
+        ``init(rng_key) -> (SMCState, env_steps)``: q0's particles and their first episodes.
+    step : callable
+        ``step(rng_key, state, max_tempering) -> (state, SMCInfo)``: one level (jitted).
+    extend : callable
+        ``extend(rng_key, state, num_new) -> (state, SMCInfo)``: more episodes at a level.
+    noise_sd : callable
+        ``noise_sd(state) -> [M]``: the jackknife sd of l at each particle.
+    estimator : NoisyEstimator
+    num_particles, num_episodes, initial_episodes, num_moves, final_moves, max_levels : int
+    target_sd : float
+        ``noise_sd``, the sd of lambda * l the episodes' growth keeps.
+    temperature : float
+        The target's T (level lambda's is T / lambda for ``exp-mean``).
+    """
+
+    anneals = True  # kernels.base.is_smc
+
+    init: Callable
+    step: Callable
+    extend: Callable
+    noise_sd: Callable
+    estimator: core.NoisyEstimator
+    num_particles: int
+    num_episodes: int
+    initial_episodes: int
+    num_moves: int
+    final_moves: int
+    max_levels: int
+    target_sd: float
+    temperature: float
+
+
+def initial_scale_of(policy: Any, prior: Any = None) -> float:
+    """s of q0 = N(0, s^2 I): a ``"normal:S"`` prior's S (q0 is then the prior, and the levels
+    temper the utility alone), else the policy's ``init_scale`` (a Gaussian policy's mean
+    network's)."""
+    if isinstance(prior, str) and prior.startswith("normal:"):
+        return float(prior.split(":", 1)[1])
+    for obj in (policy, getattr(policy, "mean_network", None)):
+        s = getattr(obj, "init_scale", None)
+        if s is not None:
+            return float(s)
+    return 1.0
+
+
+def next_num_episodes(n: int, final: int, tempering: float, sd: np.ndarray, target_sd: float) -> int:
+    """The episodes a particle should have at ``tempering``: n while the median of
+    lambda * sd(l) is at most ``target_sd``, else 2n (one compiled program per doubling), never
+    beyond ``final``; at lambda = 1 doubled until ``final``.
+
+    Parameters
+    ----------
+    n, final : int
+        The episodes now and at the target.
+    tempering : float
+        lambda.
+    sd : numpy.ndarray
+        ``[M]`` the jackknife sd of l at the particles (N episodes each).
+    target_sd : float
+
+    Returns
+    -------
+    int
+    """
+    if n >= final:
+        return n
+    if tempering >= 1.0:
+        return min(final, 2 * n)
+    s = tempering * float(np.median(sd[np.isfinite(sd)])) if np.any(np.isfinite(sd)) else 0.0
+    return n if s <= target_sd else min(final, 2 * n)
+
+
+def smc(model, **hyper: Any) -> ModelAlgorithm:
+    """Adaptive tempered SMC from q0 to the model's target (module docstring, ``kernels.smc``).
+
+    Hyperparameters (defaults: ``model.defaults["smc"]``, then the model's ``MODEL_DEFAULTS``,
+    then ``SMC_DEFAULTS``): ``temperature`` T and ``num_episodes`` N of the target; ``utility``
+    (``"exp-mean"`` by default: the levels are temperatures; ``"mean-exp"``: powers of U_hat);
+    ``gamma``; ``prior``; ``num_particles`` M; ``initial_episodes`` (N at the start, default
+    max(2, N // 4)); ``target_ess`` (the share of the ESS a level keeps, in (0, 1));
+    ``num_moves`` (MH moves a level); ``final_moves`` (at the target, after the last level);
+    ``correlation`` rho in [0, 1) (the Crank-Nicolson step of the actions' normals);
+    ``resets`` (module docstring: ``"stratified"``, ``"fresh"`` or ``"common"``); ``noise_sd`` (the sd of lambda * l the episodes' growth keeps);
+    ``initial_scale`` (s of q0); ``max_levels``.
+
+    Returns
+    -------
+    ModelAlgorithm
+        ``kernel_name`` "smc"; its ``algorithm`` an ``SMCAlgorithm``.
+    """
+    defaults = {**SMC_DEFAULTS, **{k: v for k, v in model.defaults.items() if k in MODEL_DEFAULTS},
+                **model.defaults.get("smc", {})}
+    h = merge(defaults, hyper, SMC_HYPERPARAMETERS, "smc")
+    h["temperature"] = positive("temperature", h["temperature"])
+    h["num_episodes"] = count("num_episodes", h["num_episodes"])
+    h["gamma"] = number("gamma", h["gamma"])
+    h["utility"] = choice("utility", h["utility"], UTILITIES)
+    h["num_particles"] = count("num_particles", h["num_particles"])
+    if h["num_particles"] < 2:
+        raise ValueError(f"num_particles must be an integer >= 2 (a population), got {h['num_particles']!r}")
+    n0 = h["initial_episodes"] if h["initial_episodes"] is not None else max(2, h["num_episodes"] // 4)
+    h["initial_episodes"] = min(count("initial_episodes", n0), h["num_episodes"])
+    ess = number("target_ess", h["target_ess"], "a number in (0, 1)")
+    if not 0.0 < ess < 1.0:
+        raise ValueError(f"target_ess must be in (0, 1) (the share of the ESS a level keeps), got {h['target_ess']!r}")
+    h["target_ess"] = ess
+    h["num_moves"] = count("num_moves", h["num_moves"])
+    h["final_moves"] = 0 if h["final_moves"] == 0 else count("final_moves", h["final_moves"])
+    rho = unit_interval("correlation", 0.0 if h["correlation"] is None else h["correlation"])
+    if rho >= 1.0:
+        raise ValueError(f"correlation must be in [0, 1) (1 never moves the episodes' noise), got {rho!r}")
+    h["correlation"] = rho
+    h["resets"] = choice("resets", h["resets"], RESETS)
+    if h["resets"] == "stratified" and h["num_episodes"] % h["initial_episodes"]:
+        raise ValueError(f"num_episodes ({h['num_episodes']}) must be a multiple of initial_episodes "
+                         f"({h['initial_episodes']}) with resets='stratified' (the episodes grow in whole blocks)")
+    h["noise_sd"] = positive("noise_sd", h["noise_sd"])
+    h["max_levels"] = count("max_levels", h["max_levels"])
+    prior = h.pop("prior", None) or model.prior
+    s0 = initial_scale_of(model.policy, prior) if h["initial_scale"] is None else positive(
+        "initial_scale", h["initial_scale"])
+    h["initial_scale"] = s0
+    log_prior = as_log_prior(prior)
+    estimator = model_estimator(model, h["temperature"], h["gamma"], h["utility"], h["resets"],
+                                h["initial_episodes"])
+    d = int(model.policy.num_params)
+    log_q0 = _gaussian_log_density(s0, d)
+    m = h["num_particles"]
+    kernel = core.build_kernel(estimator, log_prior, log_q0, target_ess=ess, num_moves=h["num_moves"],
+                               correlation=rho)
+
+    def init(rng_key):
+        k_theta, k_state = jax.random.split(rng_key)
+        positions = s0 * jax.random.normal(k_theta, (m, d), jnp.float32)
+        return core.init(positions, k_state, estimator, log_prior, log_q0, h["initial_episodes"],
+                         core.initial_scale(d))
+
+    def extend(rng_key, state, num_new: int):
+        return core.extend(rng_key, state, num_new, estimator)
+
+    def noise_sd(state):
+        return jax.vmap(lambda v: core.jackknife_sd(estimator.log_estimate, v))(state.values)
+
+    algorithm = SMCAlgorithm(init, kernel, extend, noise_sd, estimator, m, h["num_episodes"],
+                             h["initial_episodes"], h["num_moves"], h["final_moves"], h["max_levels"],
+                             h["noise_sd"], h["temperature"])
+    return ModelAlgorithm(algorithm, model, "smc", {**h, "prior": prior_name(prior)})
+
+
+def _gaussian_log_density(scale: float, d: int) -> Callable:
+    const = -0.5 * d * math.log(2 * math.pi * scale ** 2)
+    return lambda theta: const - 0.5 * jnp.sum(theta ** 2) / scale ** 2
+
+
+def stratified_uniforms(rng_key, num_episodes: int, width: int, block: int):
+    """Fresh reset uniforms ``[num_episodes, width]``, a Latin hypercube in each block of
+    ``block`` episodes: in every column, each of the block's ``block`` strata holds one episode.
+    Each episode's resets are uniform (its law is the env's), the episodes of a block are not
+    independent, the blocks are."""
+    k_perm, k_jitter = jax.random.split(rng_key)
+    blocks = num_episodes // block
+    perm = jax.vmap(lambda k: jax.random.permutation(k, block))(jax.random.split(k_perm, blocks * width))
+    strata = perm.reshape(blocks, width, block).transpose(0, 2, 1).reshape(num_episodes, width)
+    u = (strata + jax.random.uniform(k_jitter, (num_episodes, width))) / block
+    return jnp.minimum(u, 1.0 - 2.0 ** -24)
+
+
+def model_estimator(model, temperature: float, gamma: float, utility: str, resets: str,
+                    block: int) -> core.NoisyEstimator:
+    """The model's episodes as ``kernels.smc``'s estimator: values the discounted returns, the
+    log-estimate ``log_utility`` at T, extras the undiscounted returns and lengths. ``resets``:
+    ``"stratified"`` (``stratified_uniforms`` in blocks of ``block`` episodes, drawn fresh at each
+    evaluation), ``"fresh"`` (independent, from the key) or ``"common"`` (driven by the noise u,
+    moved with it)."""
+    env, policy = model.env, model.policy
+    noise = UtilityEstimator(env, policy, 1, temperature, gamma, utility, resets == "common")
+    width = int(env.reset_uniforms)
+
+    def values(rng_key, theta, z):
+        n = z.shape[0]
+        actions, resets_u = noise.uniforms(z)
+        k_resets, k_roll = jax.random.split(rng_key)
+        if resets == "stratified" and width and n % block == 0:
+            resets_u = stratified_uniforms(k_resets, n, width, block)
+        traj = rollout(env, policy, theta, k_roll, n, action_uniforms=actions, reset_uniforms=resets_u)
+        return traj.returns(gamma), {"returns": traj.returns(1.0), "lengths": traj.lengths.astype(jnp.int32)}
+
+    def log_estimate(v):
+        return log_utility(v, temperature, utility)
+
+    return core.NoisyEstimator(values, log_estimate, int(noise.noise_shape[1]),
+                               lambda extras: jnp.sum(extras["lengths"]))
