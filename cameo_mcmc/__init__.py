@@ -22,9 +22,11 @@ from .kernels.langevin import langevin
 from .kernels.mcwm import mcwm
 from .kernels.priors import box_log_prior
 from .kernels.pseudo_marginal import as_top_level_api as pseudo_marginal
+from .kernels.smc_model import smc
 from .sampling.asynchronous import sample_async
 from .sampling.budget import sample_budget
 from .sampling.driver import sample
+from .sampling.smc_driver import SMCResult, sample_smc
 from .sampling.result import SampleResult
 
 __version__ = "0.1.0"
@@ -51,5 +53,5 @@ __all__ = [
     "UtilityEstimator", "box_log_prior", "cameo", "differential_evolution", "diagnostics", "envs", "langevin",
     "load_policy", "load_portfolio", "log_mean_exp_utility", "mcwm", "models", "portfolio", "pseudo_marginal",
     "pseudo_marginal_langevin", "rollout", "sample", "sample_async",
-    "sample_budget", "save_portfolio", "study", "tempering", "__version__",
+    "sample_budget", "sample_smc", "save_portfolio", "smc", "SMCResult", "study", "tempering", "__version__",
 ]

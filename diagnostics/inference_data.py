@@ -102,6 +102,8 @@ def to_inference_data(result, model=None, *, seed: int | None = None, first_draw
     -------
     arviz.InferenceData
     """
+    if hasattr(result, "levels") and hasattr(result, "log_evidence"):  # tempered SMC (sampling.smc_driver)
+        return smc_inference_data(result, model, seed=seed)
     meta = dict(result.metadata or {})
     info = result.infos
     tempering = info if hasattr(info, "swap_rate") else None  # NRPT: the beta = 1 level's info
@@ -198,6 +200,65 @@ def to_inference_data(result, model=None, *, seed: int | None = None, first_draw
         attrs["tempering_adaptation"] = json.dumps(jsonable(meta["tempering_adaptation"]), sort_keys=True)
         attrs["adaptation_env_steps"] = int(meta.get("adaptation_env_steps", 0))
     for group in ("warmup_posterior", "warmup_sample_stats") if all_warmup else ("posterior", "sample_stats"):
+        idata[group].attrs.update(attrs)
+    return idata
+
+
+def smc_inference_data(result, model=None, *, seed: int | None = None) -> az.InferenceData:
+    """A tempered SMC run (``sample_smc``) as InferenceData: the populations are the chains,
+    their final particles the draws (``posterior``: ``theta``, ``mean_return``, ``log_utility``,
+    ``mean_length`` over each particle's stored episodes; ``sample_stats``: each particle's
+    accepted share of the last moves as ``acceptance_rate``, ``is_accepted`` (it moved),
+    ``log_prior``, ``env_steps`` (a population's total spread over its particles)); the group
+    ``smc_levels`` holds per population and level ``sampling.smc_driver.LEVEL_FIELDS``; attrs
+    the log-evidence of each population and whether it reached the target."""
+    import xarray as xr
+
+    from cameo_mcmc.sampling.smc_driver import LEVEL_FIELDS
+
+    meta = dict(result.metadata or {})
+    theta = _np(result.positions)
+    C, M = theta.shape[:2]
+    steps = np.zeros((C, M), np.int64)
+    steps[:, 0] = _np(result.env_steps)  # a population's env steps, once (total_env_steps sums them)
+    acc = _np(result.particle_acceptance).astype(np.float64)
+    posterior = {"theta": theta, "mean_return": _np(result.mean_return), "log_utility": _np(result.log_estimate),
+                 "mean_length": _np(result.mean_length)}
+    stats = {"acceptance_rate": acc, "is_accepted": acc > 0, "is_nonfinite": np.zeros((C, M), bool),
+             "log_prior": _np(result.log_prior), "env_steps": steps}
+    coords = {"param": (model.policy.param_names() if model is not None
+                        else [f"theta_{j}" for j in range(theta.shape[-1])])}
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="More chains", category=UserWarning)
+        idata = az.from_dict(posterior=posterior, sample_stats=stats, coords=coords, dims={"theta": ["param"]})
+    width = np.shape(result.levels["tempering"])[1]
+    levels = xr.Dataset({f: (("chain", "level"), np.asarray(result.levels[f])) for f in LEVEL_FIELDS},
+                        coords={"chain": np.arange(C), "level": np.arange(width)})
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*smc_levels.*", category=UserWarning)
+        idata.add_groups({"smc_levels": levels})
+    hyper = meta.get("hyperparameters", {})
+    attrs = {
+        "model": getattr(model, "name", meta.get("model") or "custom"),
+        "model_options": json.dumps(jsonable(getattr(model, "options", {})), sort_keys=True),
+        "kernel": "smc",
+        "policy": str(getattr(getattr(model, "policy", None), "kind", "custom")),
+        "policy_description": str(model.policy.describe()) if model is not None else "",
+        "hyperparameters": json.dumps(jsonable(hyper), sort_keys=True),
+        "seed": -1 if seed is None else int(seed),
+        "num_chains": int(C),
+        "num_steps": int(M),
+        "num_particles": int(M),
+        "wall_time_s": float(meta.get("wall_time_s", float("nan"))),
+        "evaluation_episodes": 0,
+        "target_moves": 0,
+        "freeze_after": -1,
+        "solved_threshold": float(getattr(model, "solved_threshold", float("nan"))),
+        "log_evidence": json.dumps([float(x) for x in _np(result.log_evidence)]),
+        "reached_target": json.dumps([bool(x) for x in _np(result.reached_target)]),
+        "package_versions": json.dumps(package_versions(), sort_keys=True),
+    }
+    for group in ("posterior", "sample_stats"):
         idata[group].attrs.update(attrs)
     return idata
 

@@ -174,7 +174,9 @@ def gymnax_model(name: str, *, solved_threshold: float | None = None, prior: Any
 _CONTINUOUS = {
     "pendulum": dict(threshold=-200.0, prior="normal:1", init_scale=0.3,
                      defaults=dict(kernel="pm", utility="exp-mean", num_episodes=5, temperature=50.0,
-                                   correlation=0.9, sigma=0.1, num_steps=12000, gamma=1.0, mu=0.5)),
+                                   correlation=0.9, sigma=0.1, num_steps=12000, gamma=1.0, mu=0.5,
+                                   smc=dict(prior="normal:10", temperature=5.0, num_episodes=10,
+                                            initial_episodes=10))),
     "mountaincar-continuous": dict(threshold=90.0, prior="normal:1",
                                    defaults=dict(kernel="cameo", num_episodes=5, temperature=1.0, sigma=0.3,
                                                  num_steps=3000, gamma=1.0, mu=1.0, refresh_current=False,

@@ -69,6 +69,12 @@ def hyper_flags(p: argparse.ArgumentParser) -> None:
                         "too (default: the model's; fresh resets)")
     p.add_argument("--max-drift", dest="max_drift", type=float, default=None,
                    help="langevin: the largest norm of the whitened drift (default 1)")
+    p.add_argument("--particles", dest="num_particles", type=int, default=None,
+                   help="smc: particles per population (default 128; --chains is the number of populations)")
+    p.add_argument("--target-ess", dest="target_ess", type=float, default=None,
+                   help="smc: the share in (0, 1) of the ESS each level keeps (default 0.9)")
+    p.add_argument("--moves", dest="num_moves", type=int, default=None,
+                   help="smc: pseudo-marginal moves per level (default 10)")
     p.add_argument("--utility", choices=UTILITIES, default=None,
                    help="pm, mcwm, de, langevin: U_N = mean of exp(G_i / T) (mean-exp, the paper's) or exp of the mean "
                         "return over T (exp-mean, another target; default: the model's)")

@@ -6,6 +6,8 @@ import os
 import sys
 import tempfile
 
+import numpy as np
+
 import cameo_mcmc as cm
 from cameo_mcmc import models
 from cameo_mcmc.diagnostics import load, moving_target_note, summary_table, to_inference_data, validated_best
@@ -21,7 +23,8 @@ TEMPERING_FLAGS = ("num_levels", "reference", "rounds", "level_acceptance")
 
 HYPER_FLAGS = ("sigma", "temperature", "num_episodes", "gamma", "mu", "evaluation", "freeze_after",
                "curiosity_weight", "correlation", "utility", "common_resets", "max_drift", "curiosity",
-               "explore_steps", "anneal_steps", "shared", "curiosity_bins", "curiosity_bits")
+               "explore_steps", "anneal_steps", "shared", "curiosity_bins", "curiosity_bits", "num_particles",
+               "target_ess", "num_moves")
 
 
 COUNT_FLAGS = {"curiosity_bins": "bins", "curiosity_bits": "bits"}  # -> curiosity_options of counts
@@ -82,7 +85,8 @@ def get_model(name: str, preset: str = "default", prior: str | None = None, pit:
 
 
 def flag_of(name: str) -> str:
-    return "--" + {"num_levels": "levels", "rounds": "adapt-rounds"}.get(name, name).replace("_", "-")
+    return "--" + {"num_levels": "levels", "rounds": "adapt-rounds", "num_particles": "particles",
+                   "num_moves": "moves"}.get(name, name).replace("_", "-")
 
 
 # flags that set another hyperparameter than their name: the counts' grid and SimHash bits are
@@ -165,6 +169,8 @@ def print_summary(idata, model) -> None:
         print(f"round trips per chain: {round_trips(idata).tolist()}; ladder adapted in "
               f"{int(attrs.get('adaptation_env_steps', 0)):,} env steps (not in the draws)")
 
+    if "smc_levels" in idata.groups():
+        print_smc_levels(idata)
     seed = attrs.get("seed")
     finals = chain_finals(idata, model, seed=int(seed) if str(seed).lstrip("-").isdigit() else 0)
     temperature = json.loads(attrs.get("hyperparameters", "{}")).get("temperature")
@@ -188,6 +194,28 @@ def print_summary(idata, model) -> None:
             print(best.to_string(index=False))
 
 
+def print_smc_levels(idata) -> None:
+    """Per population: its levels, the last level's temperature, ESS, acceptance and distinct
+    particles, and the log-evidence (with its spread over the populations)."""
+    import json
+
+    levels = idata.smc_levels
+    evidence = json.loads(idata.posterior.attrs.get("log_evidence", "[]"))
+    print("tempered SMC: populations (chains) of particles (draws); per population the levels to the target")
+    for c in range(levels.sizes["chain"]):
+        kind = levels["kind"].values[c]
+        n = int(np.sum(kind >= 0))
+        tempering = levels["tempering"].values[c, :n]
+        print(f"  population {c}: {int(np.sum(kind == 0))} levels, {int(np.sum(kind == 1))} episode growths, "
+              f"{int(np.sum(kind == 2))} final move rounds; N {int(levels['num_episodes'].values[c, n - 1])}; "
+              f"T {float(levels['temperature'].values[c, n - 1]):.3g} (lambda {float(tempering[-1]):.3f}); "
+              f"last acceptance {float(levels['acceptance_rate'].values[c, n - 1]):.3f}; distinct "
+              f"{int(levels['distinct'].values[c, n - 1])}/{idata.posterior.sizes['draw']}; log-evidence "
+              f"{evidence[c]:.2f}")
+    if len(evidence) > 1:
+        print(f"  log-evidence over populations: mean {np.mean(evidence):.2f}, sd {np.std(evidence, ddof=1):.2f}")
+
+
 def sample_model(model, kernel: str, hyper: dict, chains: int, steps: int | None, seed: int,
             progress: bool, budget: int | None = None, checkpoint: str | None = None,
             checkpoint_every: int | None = None):
@@ -196,6 +224,8 @@ def sample_model(model, kernel: str, hyper: dict, chains: int, steps: int | None
 
     # Bad input is found while the algorithm is built (before any sampling): a one-line
     # error, exit 2. A ValueError raised while sampling is a bug of ours: a traceback.
+    if kernel == "smc":
+        return sample_smc_model(model, hyper, chains, seed, progress)
     if specs.get(kernel).tempers and budget is None:
         return sample_tempered_model(model, kernel, hyper, chains, steps, seed, progress,
                                 checkpoint, checkpoint_every)
@@ -244,6 +274,18 @@ def sample_tempered_model(model, kernel, hyper, chains, steps, seed, progress, c
     result = sample_tempered(model, jax.random.key(seed), kernel=specs.get(kernel).tempers, num_chains=chains,
                              num_steps=steps, progress=progress, checkpoint=checkpoint,
                              checkpoint_every=checkpoint_every, **{**opts, **hyper})
+    return to_inference_data(result, model, seed=seed)
+
+
+def sample_smc_model(model, hyper, chains, seed, progress):
+    """``chains`` independent SMC populations (``cm.sample_smc``) as InferenceData."""
+    import jax
+
+    try:
+        algorithm = build_algorithm(model, "smc", hyper)
+    except ValueError as e:
+        raise CLIError(str(e)) from None
+    result = cm.sample_smc(algorithm, jax.random.key(seed), num_populations=chains, progress=progress)
     return to_inference_data(result, model, seed=seed)
 
 

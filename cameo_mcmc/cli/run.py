@@ -132,12 +132,15 @@ def compare(idata, model, kernel: str, hyper: dict, args: argparse.Namespace, su
         baselines.insert(0, kernel[3:])
     if "exploration" in specs.get(kernel).phases and int(idata.posterior.attrs.get("exploration_steps", 0)):
         baselines.insert(0, "pm")  # the same exact chain without the exploration phase
+    own = kernel == "smc"  # against the model's default kernel (and MCwM) at their own defaults
+    if own and model.defaults.get("kernel", "pm") not in ("smc", "mcwm"):
+        baselines.insert(0, model.defaults.get("kernel", "pm"))
     for base in baselines:
-        label = {"mcwm": "MCwM", "pm": "exact PM", "cameo": "CAMEO"}[base]
+        label = {"mcwm": "MCwM", "pm": "exact PM", "cameo": "CAMEO"}.get(base, base)
         print(f"{label} with the same budget ({budget:,} env steps, adaptation and exploration included) "
               f"for the report's comparison table")
         takes = specs.get(base).hyperparameters  # the baseline's options of the run's
-        given = shared if base == "mcwm" else {
+        given = {} if own else shared if base == "mcwm" else {
             **{k: v for k, v in hyper.items() if FLAG_HYPER.get(k, k) in takes and k not in TEMPERING_FLAGS}, **shared}
         baseline = sample_model(model, base, given, args.chains, None, args.seed, False, budget=budget)
         comparison.append(comparison_row(baseline, model, seed=args.seed))

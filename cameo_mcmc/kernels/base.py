@@ -29,10 +29,11 @@ __all__ = ["CORE_FIELDS", "EpisodeMeans", "KERNELS", "KernelInfo", "MIN_POPULATI
 
 # The model kernels by name (``Model.algorithm``, ``cameo-mcmc run --kernel``; each has a spec in
 # ``kernels.specs``): the model's CAMEO and the two by their own names, MCwM and exact PM,
-# parallel tempering over three of them, differential evolution and pseudo-marginal Langevin.
+# parallel tempering over three of them, differential evolution, pseudo-marginal Langevin and
+# tempered SMC (a population annealed to the target, run by ``sample_smc``).
 TEMPERABLE = ("pm", "mcwm", "cameo")
 KERNELS = ("cameo", "cameo-paper", "cameo-novelty", "mcwm", "pm") + tuple(f"pt-{k}" for k in TEMPERABLE) + (
-    "de", "langevin")
+    "de", "langevin", "smc")
 MIN_POPULATION = 4  # differential evolution: two halves of at least two chains
 
 

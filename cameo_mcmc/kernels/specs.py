@@ -28,6 +28,8 @@ from .differential_evolution import DE_HYPERPARAMETERS, differential_evolution
 from .langevin import LANGEVIN_HYPERPARAMETERS, langevin
 from .mcwm import MCWM_HYPERPARAMETERS, mcwm
 from .parallel_tempering import LADDER_HYPERPARAMETERS, tempered
+from .smc_model import MODEL_DEFAULTS as SMC_MODEL_DEFAULTS
+from .smc_model import SMC_HYPERPARAMETERS, smc
 
 __all__ = ["SPECS", "KernelSpec", "build", "cameo", "cameo_variant", "check_registry", "get", "owners", "spec_of"]
 
@@ -176,6 +178,11 @@ SPECS: dict[str, KernelSpec] = {s.name: s for s in (
                differential_evolution, DE_HYPERPARAMETERS, SHARED_DEFAULTS + ("utility",), population=True),
     KernelSpec("langevin", "exact pseudo-marginal chains proposing along the episodes' likelihood-ratio gradient",
                langevin, LANGEVIN_HYPERPARAMETERS, SHARED_DEFAULTS + ("utility", "correlation", "common_resets")),
+    KernelSpec("smc", "adaptive tempered SMC: populations of particles (theta, the episodes' noise) annealed "
+               "from q0 to p(theta) E[U_hat] at the target's T and N (run by sample_smc; the populations are "
+               "the chains, their final particles the draws)", smc, SMC_HYPERPARAMETERS,
+               SMC_MODEL_DEFAULTS + ("prior", "smc"), population=True,
+               budget="levels until lambda = 1, then final_moves: the budget is what the run used"),
 )}
 
 

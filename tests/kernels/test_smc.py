@@ -1,0 +1,178 @@
+"""Tempered SMC for noisy targets (kernels.smc, kernels.smc_model, sampling.smc_driver).
+
+The known target: x ~ N(0, s0^2 I), a Gaussian likelihood N(y; x, I) estimated without bias by
+the mean of n log-normal pieces exp(log L(x) + sigma z_i - sigma^2 / 2), z_i the pieces' normals
+(the auxiliary variables). The final particles' moments and the log-evidence of independent
+populations are z-tested against the exact posterior and evidence.
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import cameo_mcmc as cm
+from cameo_mcmc import models
+from cameo_mcmc.kernels import smc
+from cameo_mcmc.kernels.smc_model import next_num_episodes, stratified_uniforms
+
+Y = jnp.array([1.0, -0.5])
+S0, SIGMA = 2.0, 1.0
+POST_MEAN = np.asarray(Y) * S0 ** 2 / (S0 ** 2 + 1)
+POST_VAR = S0 ** 2 / (S0 ** 2 + 1)
+LOG_Z = float(np.sum(-0.5 * np.asarray(Y) ** 2 / (S0 ** 2 + 1) - 0.5 * np.log(2 * np.pi * (S0 ** 2 + 1))))
+
+
+def _log_lik(x):
+    return jnp.sum(-0.5 * (Y - x) ** 2 - 0.5 * jnp.log(2 * jnp.pi))
+
+
+def _values(key, x, noise):
+    return _log_lik(x) + SIGMA * noise[:, 0] - SIGMA ** 2 / 2, {}
+
+
+ESTIMATOR = smc.NoisyEstimator(_values, lambda v: jax.nn.logsumexp(v) - jnp.log(v.shape[0]), 1)
+
+
+def _gaussian(scale):
+    return lambda x: jnp.sum(-0.5 * x ** 2 / scale ** 2 - 0.5 * jnp.log(2 * jnp.pi * scale ** 2))
+
+
+def _populations(num=40, particles=600, q0_scale=S0, grow=False, moves=15):
+    """Final particles' means, variances and log-evidence of ``num`` independent populations."""
+    log_prior, log_q0 = _gaussian(S0), _gaussian(q0_scale)
+    kernel = jax.jit(smc.build_kernel(ESTIMATOR, log_prior, log_q0, target_ess=0.5, num_moves=moves, correlation=0.5))
+    init = jax.jit(lambda x, k: smc.init(x, k, ESTIMATOR, log_prior, log_q0, 2, 1.0)[0])
+    extend = jax.jit(lambda k, s: smc.extend(k, s, 2, ESTIMATOR)[0])
+
+    @jax.jit
+    def run(key):
+        x0 = q0_scale * jax.random.normal(jax.random.fold_in(key, 0), (particles, 2))
+        state = init(x0, jax.random.fold_in(key, 1))
+        if grow:  # to lambda <= 0.5 with 2 pieces, 2 more there, then to the target
+            state, _ = jax.lax.scan(lambda s, k: (kernel(k, s, 0.5)[0], None), state,
+                                    jax.random.split(jax.random.fold_in(key, 2), 6))
+            state = extend(jax.random.fold_in(key, 3), state)
+        state, _ = jax.lax.scan(lambda s, k: (kernel(k, s)[0], None), state,
+                                jax.random.split(jax.random.fold_in(key, 4), 8))
+        return state.position.mean(0), state.position.var(0), state.log_evidence, state.tempering
+
+    means, variances, log_z, lam = jax.vmap(run)(jax.random.split(jax.random.key(7), num))
+    assert np.all(np.asarray(lam) == 1.0)
+    return np.asarray(means), np.asarray(variances), np.asarray(log_z)
+
+
+def _z(samples, exact):
+    samples = np.asarray(samples)
+    return (samples.mean(0) - exact) / (samples.std(0, ddof=1) / np.sqrt(len(samples)))
+
+
+def _assert_known_target(means, variances, log_z, bound=4.0):
+    assert np.all(np.abs(_z(means, POST_MEAN)) < bound), _z(means, POST_MEAN)
+    assert np.all(np.abs(_z(variances, POST_VAR)) < bound), _z(variances, POST_VAR)
+    assert abs(_z(log_z, LOG_Z)) < bound, _z(log_z, LOG_Z)
+
+
+def test_known_target_moments_and_evidence():
+    """The final particles' mean and variance and the log-evidence of 40 populations match the
+    exact posterior and evidence (MCSE z-tests): fails on wrong incremental weights, a move that
+    does not keep the level's target, or a log-evidence that forgets a level."""
+    _assert_known_target(*_populations())
+
+
+def test_known_target_from_another_initial_distribution_with_growing_pieces():
+    """From q0 = N(0, 1) under an N(0, 2^2) prior, with the pieces grown from 2 to 4 at
+    lambda = 0.5: the bridge's prior term and the extension's weight are exact (fails if either
+    is left out)."""
+    _assert_known_target(*_populations(q0_scale=1.0, grow=True))
+
+
+def test_one_move_a_level_still_has_the_target_moments():
+    """With one move a level the weights, not the moves, carry the particles to the posterior:
+    the moments still match (the control of the planted test below)."""
+    means, variances, _ = _populations(num=20, moves=1)
+    assert np.all(np.abs(_z(means, POST_MEAN)) < 4) and np.all(np.abs(_z(variances, POST_VAR)) < 4)
+
+
+def test_planted_resampling_without_weights_fails(monkeypatch):
+    """Resampling that ignores the weights, one move a level: the particles stay near the prior
+    and the moments fail (with many moves the moves alone would fix them; the evidence fails)."""
+    select = smc._select
+    monkeypatch.setattr(smc, "_select", lambda key, state, lw, r: select(key, state, jnp.zeros_like(lw), r))
+    means, variances, _ = _populations(num=20, moves=1)
+    assert np.any(np.abs(_z(means, POST_MEAN)) > 4) or np.any(np.abs(_z(variances, POST_VAR)) > 4)
+
+
+def test_planted_weights_from_the_proposals_estimate_fail(monkeypatch):
+    """Storing the last proposal's estimate whether or not it was accepted (the weights then read
+    an estimate the particle does not hold): the test above fails."""
+    mh = smc.metropolis_hastings
+
+    def leaky(key, new_est, new_prior, est, prior, current, proposed, *a):
+        kept, accepted, p, nonfinite = mh(key, new_est, new_prior, est, prior, current, proposed, *a)
+        return {**kept, "log_estimate": proposed["log_estimate"]}, accepted, p, nonfinite
+
+    monkeypatch.setattr(smc, "metropolis_hastings", leaky)
+    with pytest.raises(AssertionError):
+        _assert_known_target(*_populations(num=20))
+
+
+def test_stratified_resets_hold_one_episode_per_stratum():
+    """Each block's column has one episode in each of its strata, and the values are in [0, 1):
+    fails if the blocks or the columns share a permutation the wrong way."""
+    u = np.asarray(stratified_uniforms(jax.random.key(0), 12, 3, 4))
+    assert u.shape == (12, 3) and np.all((u >= 0) & (u < 1))
+    for b in range(3):
+        for j in range(3):
+            assert sorted(np.floor(u[4 * b:4 * b + 4, j] * 4).astype(int)) == [0, 1, 2, 3]
+
+
+def test_episodes_grow_by_doubling_to_the_target_count():
+    """N doubles while lambda * sd(l) exceeds the target sd, never past N, and reaches N at
+    lambda = 1."""
+    sd = np.full(8, 10.0)
+    assert next_num_episodes(5, 20, 0.05, sd, 1.0) == 5
+    assert next_num_episodes(5, 20, 0.5, sd, 1.0) == 10
+    assert next_num_episodes(10, 15, 0.5, sd, 1.0) == 15
+    assert next_num_episodes(10, 40, 1.0, np.zeros(8), 1.0) == 20
+
+
+@pytest.fixture(scope="module")
+def cartpole_runs():
+    model = models.get("cartpole")
+    algo = cm.smc(model, num_particles=8, num_episodes=2, initial_episodes=1, num_moves=2, final_moves=2,
+                  temperature=20.0)
+    both = cm.sample_smc(algo, jax.random.key(3), num_populations=2, progress=False)
+    one = cm.sample_smc(algo, jax.random.key(3), num_populations=1, progress=False)
+    return model, both, one
+
+
+def test_populations_are_independent_runs(cartpole_runs):
+    """Population 0 is the same bit for bit whether another population runs beside it: fails if a
+    population's path reads another's particles (R-hat across them would then be meaningless)."""
+    _, both, one = cartpole_runs
+    np.testing.assert_array_equal(np.asarray(both.positions[0]), np.asarray(one.positions[0]))
+    assert both.reached_target.all() and int(both.env_steps[0]) == int(one.env_steps[0]) > 0
+
+
+def test_inference_data_has_populations_as_chains(cartpole_runs):
+    """ArviZ sees populations as chains and particles as draws; the levels are in their group and
+    the env steps add up to the run's."""
+    from cameo_mcmc import diagnostics
+
+    model, both, _ = cartpole_runs
+    idata = diagnostics.to_inference_data(both, model, seed=3)
+    assert idata.posterior["theta"].shape[:2] == (2, 8)
+    assert int(idata.sample_stats["env_steps"].values.sum()) == int(both.env_steps.sum())
+    temps = idata.smc_levels["tempering"].values[0]
+    assert np.nanmax(temps) == 1.0 and np.all(np.diff(temps[np.isfinite(temps)]) >= 0)
+    assert idata.posterior.attrs["kernel"] == "smc"
+
+
+@pytest.mark.parametrize("hyper", [dict(num_particles=0), dict(target_ess=1.5), dict(correlation=1.0),
+                                   dict(num_episodes=10, initial_episodes=3)])
+def test_bad_hyperparameters_are_one_line(hyper):
+    """0 particles, an ESS share outside (0, 1), rho = 1, or episodes that cannot grow in whole
+    stratified blocks: a ValueError naming the parameter before anything is traced."""
+    with pytest.raises(ValueError, match=next(iter(hyper)) if "initial" not in str(hyper) else "multiple"):
+        cm.smc(models.get("pendulum"), **hyper)
