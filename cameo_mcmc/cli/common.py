@@ -224,8 +224,8 @@ def sample_model(model, kernel: str, hyper: dict, chains: int, steps: int | None
 
     # Bad input is found while the algorithm is built (before any sampling): a one-line
     # error, exit 2. A ValueError raised while sampling is a bug of ours: a traceback.
-    if kernel == "smc":
-        return sample_smc_model(model, hyper, chains, seed, progress)
+    if kernel == "smc":  # checkpoints at every level (--checkpoint-every: any K saves at each)
+        return sample_smc_model(model, hyper, chains, seed, progress, checkpoint)
     if specs.get(kernel).tempers and budget is None:
         return sample_tempered_model(model, kernel, hyper, chains, steps, seed, progress,
                                 checkpoint, checkpoint_every)
@@ -277,7 +277,7 @@ def sample_tempered_model(model, kernel, hyper, chains, steps, seed, progress, c
     return to_inference_data(result, model, seed=seed)
 
 
-def sample_smc_model(model, hyper, chains, seed, progress):
+def sample_smc_model(model, hyper, chains, seed, progress, checkpoint=None):
     """``chains`` independent SMC populations (``cm.sample_smc``) as InferenceData."""
     import jax
 
@@ -285,7 +285,13 @@ def sample_smc_model(model, hyper, chains, seed, progress):
         algorithm = build_algorithm(model, "smc", hyper)
     except ValueError as e:
         raise CLIError(str(e)) from None
-    result = cm.sample_smc(algorithm, jax.random.key(seed), num_populations=chains, progress=progress)
+    try:
+        result = cm.sample_smc(algorithm, jax.random.key(seed), num_populations=chains, progress=progress,
+                               checkpoint=checkpoint)
+    except ValueError as e:
+        if checkpoint is not None and "checkpoint" in str(e):
+            raise CLIError(str(e)) from None
+        raise
     return to_inference_data(result, model, seed=seed)
 
 

@@ -23,6 +23,7 @@ from ..kernels.base import is_smc, plain
 from ..kernels.hyperparameters import count
 from ..kernels.smc_model import SMCAlgorithm, next_num_episodes
 from ..keys import as_key
+from . import checkpoint as ckpt
 
 __all__ = ["LEVEL_FIELDS", "SMCResult", "sample_smc"]
 
@@ -90,58 +91,103 @@ def _distinct(position: jax.Array) -> int:
     return int(len(np.unique(np.asarray(position), axis=0)))
 
 
-def _population(algo: SMCAlgorithm, rng_key, bar) -> tuple:
-    """One population from q0 to the target; (final state, its last moves' info, the levels' rows,
-    reached, env steps)."""
+class _Progress(NamedTuple):
+    """Where a population is: what a checkpoint holds and a resume starts from."""
+
+    state: Any
+    rows: list
+    env_steps: int
+    index: int  # the steps' keys are fold_in(key, index)
+    accepted: Any  # [M]: the final moves' per-particle acceptance, summed
+    final_rounds: int
+
+
+def _population(algo: SMCAlgorithm, rng_key, bar, start: _Progress | None = None, save=None) -> _Progress:
+    """One population from q0 to the target, then ``final_moves`` moves there; ``save(progress)``
+    after every step (a level, a growth of the episodes, a round of final moves)."""
     init, step, extend, noise_sd = (_jitted(algo, n) for n in ("init", "step", "extend", "noise_sd"))
     k_init, k_run = jax.random.split(rng_key)
-    state, steps = init(k_init)
-    total = int(steps)
-    rows: list[dict] = []
-    temperature = float(algo.temperature)
+    if start is None:
+        state, steps = init(k_init)
+        start = _Progress(state, [], int(steps), 0, np.zeros(algo.num_particles), 0)
+    state, rows, total, i, accepted, finals = start
+    rounds = math.ceil(algo.final_moves / algo.num_moves)
 
     def record(info, kind: str):
-        nonlocal total
-        total += int(info.env_steps)
         lam = float(info.tempering)
-        rows.append(dict(tempering=lam, temperature=temperature / lam if lam > 0 else math.inf,
+        rows.append(dict(tempering=lam, temperature=algo.temperature / lam if lam > 0 else math.inf,
                          ess=float(info.ess), acceptance_rate=float(info.acceptance_rate),
                          log_evidence=float(state.log_evidence), num_episodes=int(state.values.shape[1]),
                          env_steps=int(info.env_steps), scale=float(info.scale), distinct=_distinct(state.position),
                          kind=KINDS[kind]))
+        return total + int(info.env_steps)
 
-    last = None
-    i = 0
-    while len(rows) < algo.max_levels:
+    while True:
         n = int(state.values.shape[1])
-        if float(state.tempering) >= 1.0 and n >= algo.num_episodes:
+        at_target = float(state.tempering) >= 1.0 and n >= algo.num_episodes
+        if (at_target and finals >= rounds) or (not at_target and len(rows) >= algo.max_levels):
             break
         state, info = step(jax.random.fold_in(k_run, i), state, 1.0)
         i += 1
-        record(info, "level")
-        last = info
+        total = record(info, "final" if at_target else "level")
+        if at_target:
+            accepted, finals = accepted + np.asarray(info.particle_acceptance), finals + 1
+        else:
+            grown = next_num_episodes(n, algo.num_episodes, float(state.tempering), np.asarray(noise_sd(state)),
+                                      algo.target_sd)
+            if grown > n:
+                state, info = extend(jax.random.fold_in(k_run, i), state, grown - n)
+                i += 1
+                total = record(info, "extend")
         if bar is not None:
             bar.update(int(1000 * float(state.tempering)) - bar.n)
-        grown = next_num_episodes(n, algo.num_episodes, float(state.tempering), np.asarray(noise_sd(state)),
-                                  algo.target_sd)
-        if grown > n:
-            state, info = extend(jax.random.fold_in(k_run, i), state, grown - n)
-            i += 1
-            record(info, "extend")
-    reached = bool(float(state.tempering) >= 1.0 and int(state.values.shape[1]) >= algo.num_episodes)
-    acc = np.zeros(algo.num_particles)
-    moves = 0
-    for _ in range(math.ceil(algo.final_moves / algo.num_moves)):
-        state, info = step(jax.random.fold_in(k_run, i), state, 1.0)
-        i += 1
-        record(info, "final")
-        acc, moves, last = acc + np.asarray(info.particle_acceptance), moves + 1, info
-    if moves == 0 and last is not None:
-        acc, moves = np.asarray(last.particle_acceptance), 1
-    return state, acc / max(moves, 1), rows, reached, total
+        if save is not None:
+            save(_Progress(state, rows, total, i, accepted, finals))
+    return _Progress(state, rows, total, i, accepted, finals)
 
 
-def sample_smc(algorithm, rng_key, *, num_populations: int = 4, progress: bool = True) -> SMCResult:
+def _identity(algorithm, rng_key, num_populations: int) -> dict:
+    from ..files import jsonable
+
+    return {"kernel": "smc", "hyperparameters": jsonable(dict(getattr(algorithm, "hyperparameters", {}))),
+            "num_populations": int(num_populations), "key": np.asarray(jax.random.key_data(rng_key)).tolist(),
+            "model": getattr(getattr(algorithm, "model", None), "name", None)}
+
+
+def _save(folder, identity: dict, done: list, current: _Progress | None) -> None:
+    trees, meta = {}, {"identity": identity, "done": len(done), "rows": [], "env_steps": [], "index": [],
+                       "final_rounds": []}
+    for p, progress in enumerate(done + ([current] if current is not None else [])):
+        trees[f"state_{p}"] = progress.state
+        trees[f"accepted_{p}"] = np.asarray(progress.accepted)
+        meta["rows"].append(progress.rows)
+        meta["env_steps"].append(progress.env_steps)
+        meta["index"].append(progress.index)
+        meta["final_rounds"].append(progress.final_rounds)
+    ckpt.save(folder, meta, trees)
+
+
+def _load(folder, algo: SMCAlgorithm, identity: dict) -> tuple[list, _Progress | None]:
+    meta, trees = ckpt.load(folder)
+    if meta.get("identity") != identity:
+        raise ValueError(f"the checkpoint in {folder} is another run's (kernel, hyperparameters, populations "
+                         f"or key differ): resume with the run's own arguments, or use another folder")
+    template = jax.eval_shape(algo.init, jax.random.key(0))[0]
+    treedef = jax.tree.structure(template)
+    out = []
+    for p in range(len(meta["rows"])):
+        leaves = trees[f"state_{p}"]
+        if len(leaves) != treedef.num_leaves:
+            raise ValueError(f"the checkpoint in {folder} does not hold this kernel's state")
+        state = jax.tree.unflatten(treedef, [jnp.asarray(x) for x in leaves])
+        out.append(_Progress(state, meta["rows"][p], int(meta["env_steps"][p]), int(meta["index"][p]),
+                             np.asarray(trees[f"accepted_{p}"][0]), int(meta["final_rounds"][p])))
+    done = int(meta["done"])
+    return out[:done], (out[done] if len(out) > done else None)
+
+
+def sample_smc(algorithm, rng_key, *, num_populations: int = 4, progress: bool = True,
+               checkpoint: str | None = None) -> SMCResult:
     """Run ``num_populations`` independent populations of a tempered SMC kernel (``cm.smc``).
 
     Parameters
@@ -154,6 +200,10 @@ def sample_smc(algorithm, rng_key, *, num_populations: int = 4, progress: bool =
         ArviZ's chains (>= 1; 4 or more for R-hat).
     progress : bool
         A bar per population over lambda (0 to 1000 per mille).
+    checkpoint : str, optional
+        A folder: the run is saved there after every level (atomically, ``sampling.checkpoint``'s
+        format: no pickle), and a run started with a checkpoint there resumes from it, the same
+        particles bit for bit as an uninterrupted run.
 
     Returns
     -------
@@ -165,33 +215,45 @@ def sample_smc(algorithm, rng_key, *, num_populations: int = 4, progress: bool =
     num_populations = count("num_populations", num_populations)
     algo = plain(algorithm)
     key = as_key(rng_key)
+    identity = _identity(algorithm, key, num_populations)
+    done, current = ([], None)
+    if checkpoint is not None and ckpt.exists(checkpoint):
+        done, current = _load(checkpoint, algo, identity)
     t0 = time.time()
-    finals, accs, all_rows, reached, steps = [], [], [], [], []
-    for p in range(num_populations):
+    for p in range(len(done), num_populations):
         bar = tqdm(total=1000, desc=f"smc population {p}", unit="‰", dynamic_ncols=True) if progress else None
-        state, acc, rows, ok, total = _population(algo, jax.random.fold_in(key, p), bar)
+        save = None if checkpoint is None else (lambda prog, done=done: _save(checkpoint, identity, done, prog))
+        result = _population(algo, jax.random.fold_in(key, p), bar, current, save)
+        current = None
         if bar is not None:
             bar.close()
-        finals.append(state), accs.append(acc), all_rows.append(rows), reached.append(ok), steps.append(total)
-    width = max(len(r) for r in all_rows)
+        done.append(result)
+        if checkpoint is not None:
+            _save(checkpoint, identity, done, None)
+    return _result(algorithm, algo, done, time.time() - t0)
+
+
+def _result(algorithm, algo: SMCAlgorithm, done: list, wall: float) -> SMCResult:
+    width = max(len(r.rows) for r in done)
     levels = {}
     for f in LEVEL_FIELDS:
         fill = -1 if f in ("num_episodes", "env_steps", "distinct", "kind") else np.nan
-        levels[f] = np.array([[r[f] for r in rows] + [fill] * (width - len(rows)) for rows in all_rows])
+        levels[f] = np.array([[row[f] for row in r.rows] + [fill] * (width - len(r.rows)) for r in done])
+    finals = [r.state for r in done]
     stack = lambda get: np.stack([np.asarray(get(s)) for s in finals])  # noqa: E731
+    reached = [bool(float(s.tempering) >= 1.0 and int(s.values.shape[1]) >= algo.num_episodes) for s in finals]
     hyper = dict(getattr(algorithm, "hyperparameters", {}))
-    meta = dict(kernel="smc", hyperparameters=hyper, num_populations=num_populations,
-                num_particles=algo.num_particles, wall_time_s=time.time() - t0,
-                model=getattr(getattr(algorithm, "model", None), "name", None))
+    meta = dict(kernel="smc", hyperparameters=hyper, num_populations=len(done), num_particles=algo.num_particles,
+                wall_time_s=wall, model=getattr(getattr(algorithm, "model", None), "name", None))
     return SMCResult(
         positions=jnp.asarray(stack(lambda s: s.position)),
         log_estimate=stack(lambda s: s.log_estimate),
         log_prior=stack(lambda s: s.log_prior),
         mean_return=stack(lambda s: s.extras["returns"].mean(axis=1)),
         mean_length=stack(lambda s: s.extras["lengths"].mean(axis=1)),
-        particle_acceptance=np.stack(accs),
+        particle_acceptance=np.stack([r.accepted / max(r.final_rounds, 1) for r in done]),
         log_evidence=stack(lambda s: s.log_evidence),
-        env_steps=np.asarray(steps, np.int64),
+        env_steps=np.asarray([r.env_steps for r in done], np.int64),
         levels=levels,
         reached_target=np.asarray(reached),
         metadata=meta,

@@ -155,6 +155,34 @@ def test_populations_are_independent_runs(cartpole_runs):
     assert both.reached_target.all() and int(both.env_steps[0]) == int(one.env_steps[0]) > 0
 
 
+def test_resume_from_a_level_checkpoint_is_bitwise(cartpole_runs, tmp_path, monkeypatch):
+    """A run stopped after its fifth saved level of the second population and resumed from the
+    folder gives the uninterrupted run's particles bit for bit (fails if a checkpoint loses the
+    step index, the episodes' count or a finished population)."""
+    from cameo_mcmc.sampling import smc_driver
+
+    model, both, _ = cartpole_runs
+    algo = cm.smc(model, num_particles=8, num_episodes=2, initial_episodes=1, num_moves=2, final_moves=2,
+                  temperature=20.0)
+    save, calls = smc_driver._save, []
+
+    def crash(folder, identity, done, current):
+        save(folder, identity, done, current)
+        calls.append(1)
+        if len(done) == 1 and current is not None and len(current.rows) == 5:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(smc_driver, "_save", crash)
+    with pytest.raises(KeyboardInterrupt):
+        cm.sample_smc(algo, jax.random.key(3), num_populations=2, progress=False, checkpoint=str(tmp_path))
+    monkeypatch.setattr(smc_driver, "_save", save)
+    resumed = cm.sample_smc(algo, jax.random.key(3), num_populations=2, progress=False, checkpoint=str(tmp_path))
+    np.testing.assert_array_equal(np.asarray(resumed.positions), np.asarray(both.positions))
+    np.testing.assert_array_equal(resumed.env_steps, both.env_steps)
+    with pytest.raises(ValueError, match="another run"):
+        cm.sample_smc(algo, jax.random.key(4), num_populations=2, progress=False, checkpoint=str(tmp_path))
+
+
 def test_inference_data_has_populations_as_chains(cartpole_runs):
     """ArviZ sees populations as chains and particles as draws; the levels are in their group and
     the env steps add up to the run's."""
