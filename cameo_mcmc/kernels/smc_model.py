@@ -8,11 +8,13 @@ not hinge on how many easy start states an evaluation drew; ``"fresh"``: indepen
 driven by the noise u and moved with it (``"common"``: correlated resets let the selection pick
 particles whose episodes started in easy states, docs/design.md). With stratified resets the
 exp-mean target is E[exp(mean_i G_i / T)] over the stratified law of the N starts: less
-risk-seeking than over independent ones. q0, where the population starts, is N(0, s^2 I): the prior itself where it is ``"normal:S"``,
-else s is the policy's ``init_scale`` (``initial_scale``), and the levels bridge q0 to the prior
-too (a q0 much narrower than the prior confines the early levels: on Pendulum, q0 = N(0, 0.3^2)
-under an N(0, 10^2) prior ended at a median -949 where starting from the prior gave -190,
-docs/smc.md). The population anneals from q0 to p(theta) q(u) U_hat(theta, u) at the
+risk-seeking than over independent ones.
+
+q0, where the population starts, is N(0, s^2 I): the prior itself where it is ``"normal:S"``,
+else s is the policy's ``init_scale`` (``initial_scale``), and the levels bridge q0 to the
+prior too (a q0 much narrower than the prior confines the early levels: on Pendulum,
+q0 = N(0, 0.3^2) under an N(0, 10^2) prior ended at a median -949 where starting from the
+prior gave -190, docs/smc.md). The population anneals from q0 to p(theta) q(u) U_hat(theta, u) at the
 target's T and N; N starts at ``initial_episodes`` and grows at a level (``smc.extend``) while
 the jackknife sd of lambda * l at the particles exceeds ``noise_sd`` (``next_num_episodes``), and
 is N by the last level.
@@ -134,8 +136,8 @@ def smc(model, **hyper: Any) -> ModelAlgorithm:
     max(2, N // 4)); ``target_ess`` (the share of the ESS a level keeps, in (0, 1));
     ``num_moves`` (MH moves a level); ``final_moves`` (at the target, after the last level);
     ``correlation`` rho in [0, 1) (the Crank-Nicolson step of the actions' normals);
-    ``resets`` (module docstring: ``"stratified"``, ``"fresh"`` or ``"common"``); ``noise_sd`` (the sd of lambda * l the episodes' growth keeps);
-    ``initial_scale`` (s of q0); ``max_levels``.
+    ``resets`` (module docstring: ``"stratified"``, ``"fresh"`` or ``"common"``); ``noise_sd``
+    (the sd of lambda * l the episodes' growth keeps); ``initial_scale`` (s of q0); ``max_levels``.
 
     Returns
     -------
