@@ -283,6 +283,19 @@ def _tempering(idata) -> list[str]:
     return parts
 
 
+def _smc(idata) -> list[str]:
+    if "smc_levels" not in idata.groups():
+        return []
+    from . import smc_levels
+
+    return ["<h2>Tempered SMC</h2>",
+            "<p>Each chain is an independent population annealed from q0 to the target; its draws are the "
+            "final particles. Per population: the levels, the growths of the episodes, the rounds of moves "
+            "at the target, the last temperature, acceptance and distinct particles, the log-evidence.</p>",
+            _table(smc_levels.levels_table(idata)),
+            _figure(lambda: smc_levels.levels_figure(idata), "Temperature path, acceptance and ESS by level")]
+
+
 def _finals(idata, model, seed: int) -> list[str]:
     hyper = json.loads(idata.posterior.attrs.get("hyperparameters", "{}"))
     finals = chain_finals(idata, model, seed=seed)
@@ -380,6 +393,7 @@ def report(idata, path: str | os.PathLike, *, comparison: list[dict] | None = No
     parts = _header(idata)
     parts += _guarded("Convergence (ArviZ)", lambda: _convergence(idata))
     parts += _guarded("Parallel tempering", lambda: _tempering(idata))
+    parts += _guarded("Tempered SMC", lambda: _smc(idata))
     if model is not None:
         parts += _guarded("Final policy of each chain", lambda: _finals(idata, model, seed))
     parts += _chains(idata)

@@ -6,8 +6,6 @@ import os
 import sys
 import tempfile
 
-import numpy as np
-
 import cameo_mcmc as cm
 from cameo_mcmc import models
 from cameo_mcmc.diagnostics import load, moving_target_note, summary_table, to_inference_data, validated_best
@@ -195,25 +193,19 @@ def print_summary(idata, model) -> None:
 
 
 def print_smc_levels(idata) -> None:
-    """Per population: its levels, the last level's temperature, ESS, acceptance and distinct
+    """Per population: its levels, the last level's temperature, acceptance and distinct
     particles, and the log-evidence (with its spread over the populations)."""
-    import json
+    import pandas as pd
 
-    levels = idata.smc_levels
-    evidence = json.loads(idata.posterior.attrs.get("log_evidence", "[]"))
-    print("tempered SMC: populations (chains) of particles (draws); per population the levels to the target")
-    for c in range(levels.sizes["chain"]):
-        kind = levels["kind"].values[c]
-        n = int(np.sum(kind >= 0))
-        tempering = levels["tempering"].values[c, :n]
-        print(f"  population {c}: {int(np.sum(kind == 0))} levels, {int(np.sum(kind == 1))} episode growths, "
-              f"{int(np.sum(kind == 2))} final move rounds; N {int(levels['num_episodes'].values[c, n - 1])}; "
-              f"T {float(levels['temperature'].values[c, n - 1]):.3g} (lambda {float(tempering[-1]):.3f}); "
-              f"last acceptance {float(levels['acceptance_rate'].values[c, n - 1]):.3f}; distinct "
-              f"{int(levels['distinct'].values[c, n - 1])}/{idata.posterior.sizes['draw']}; log-evidence "
-              f"{evidence[c]:.2f}")
-    if len(evidence) > 1:
-        print(f"  log-evidence over populations: mean {np.mean(evidence):.2f}, sd {np.std(evidence, ddof=1):.2f}")
+    from cameo_mcmc.diagnostics.smc_levels import levels_table
+
+    table = levels_table(idata)
+    print("tempered SMC: each chain a population annealed to the target, its draws the final particles")
+    with pd.option_context("display.width", 160, "display.precision", 3):
+        print(table.to_string())
+    if len(table) > 1:
+        print(f"log-evidence over populations: mean {table['log_evidence'].mean():.2f}, "
+              f"sd {table['log_evidence'].std(ddof=1):.2f}")
 
 
 def sample_model(model, kernel: str, hyper: dict, chains: int, steps: int | None, seed: int,
