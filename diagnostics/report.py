@@ -35,7 +35,10 @@ def model_from_idata(idata):
 
 def default_burn_in(idata) -> float:
     """The fraction of the posterior's draws discarded before the retained policies: none after
-    CAMEO's exploration phase (that phase was the burn-in), else the first half."""
+    CAMEO's exploration phase (that phase was the burn-in) or of a tempered SMC run (its draws
+    are the final particles), else the first half."""
+    if "smc_levels" in idata.groups():
+        return 0.0
     return 0.0 if int(idata.posterior.attrs.get("exploration_steps", 0)) else 0.5
 
 

@@ -9,7 +9,7 @@ import tempfile
 import cameo_mcmc as cm
 from cameo_mcmc import models
 from cameo_mcmc.diagnostics import load, moving_target_note, summary_table, to_inference_data, validated_best
-from cameo_mcmc.diagnostics.report import chain_finals, goal_paths_table
+from cameo_mcmc.diagnostics.report import chain_finals, default_burn_in, goal_paths_table
 from cameo_mcmc.diagnostics.summary import round_trips, tempering_table
 from cameo_mcmc.kernels.parallel_tempering import tempered
 from cameo_mcmc.sampling.ladder_adaptation import check_level_acceptance, sample_tempered
@@ -183,7 +183,8 @@ def print_summary(idata, model) -> None:
         print("goal paths of the final policies:" + ("" if len(paths) else " none"))
         if len(paths):
             print(paths.to_string(index=False))
-    best = validated_best(idata, model, seed=int(seed) if str(seed).lstrip("-").isdigit() else 0)
+    best = validated_best(idata, model, seed=int(seed) if str(seed).lstrip("-").isdigit() else 0,
+                          burn_in=default_burn_in(idata))
     what = "per goal path" if "path" in best else "of all"
     print(f"best retained policy {what}: chosen on 100 fresh episodes, scored on 100 others (the "
           f"selection mean is biased up; the validated one is not)" + ("" if len(best) else ": none"))
@@ -216,8 +217,8 @@ def sample_model(model, kernel: str, hyper: dict, chains: int, steps: int | None
 
     # Bad input is found while the algorithm is built (before any sampling): a one-line
     # error, exit 2. A ValueError raised while sampling is a bug of ours: a traceback.
-    if kernel == "smc":  # checkpoints at every level (--checkpoint-every: any K saves at each)
-        return sample_smc_model(model, hyper, chains, seed, progress, checkpoint)
+    if specs.get(kernel).driver == "sample_smc":  # checkpoints at every level (any --checkpoint-every)
+        return sample_smc_model(model, kernel, hyper, chains, seed, progress, checkpoint)
     if specs.get(kernel).tempers and budget is None:
         return sample_tempered_model(model, kernel, hyper, chains, steps, seed, progress,
                                 checkpoint, checkpoint_every)
@@ -269,12 +270,12 @@ def sample_tempered_model(model, kernel, hyper, chains, steps, seed, progress, c
     return to_inference_data(result, model, seed=seed)
 
 
-def sample_smc_model(model, hyper, chains, seed, progress, checkpoint=None):
+def sample_smc_model(model, kernel, hyper, chains, seed, progress, checkpoint=None):
     """``chains`` independent SMC populations (``cm.sample_smc``) as InferenceData."""
     import jax
 
     try:
-        algorithm = build_algorithm(model, "smc", hyper)
+        algorithm = build_algorithm(model, kernel, hyper)
     except ValueError as e:
         raise CLIError(str(e)) from None
     try:

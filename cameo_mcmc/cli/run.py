@@ -132,8 +132,8 @@ def compare(idata, model, kernel: str, hyper: dict, args: argparse.Namespace, su
         baselines.insert(0, kernel[3:])
     if "exploration" in specs.get(kernel).phases and int(idata.posterior.attrs.get("exploration_steps", 0)):
         baselines.insert(0, "pm")  # the same exact chain without the exploration phase
-    own = kernel == "smc"  # against the model's default kernel (and MCwM) at their own defaults
-    if own and model.defaults.get("kernel", "pm") not in ("smc", "mcwm"):
+    own = specs.get(kernel).driver == "sample_smc"  # against the model's default kernel (and MCwM), own defaults
+    if own and model.defaults.get("kernel", "pm") not in (kernel, "mcwm"):
         baselines.insert(0, model.defaults.get("kernel", "pm"))
     for base in baselines:
         label = {"mcwm": "MCwM", "pm": "exact PM", "cameo": "CAMEO"}.get(base, base)

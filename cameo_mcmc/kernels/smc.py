@@ -130,13 +130,13 @@ class SMCInfo(NamedTuple):
         The incremental weights' ESS over M, before resampling.
     log_evidence_increment : Array
         log of their mean.
-    acceptance_rate : Array
+    move_acceptance : Array
         Mean MH acceptance probability over the moves and particles.
     particle_acceptance : Array
         ``[M]`` each particle's accepted share of the moves.
-    is_nonfinite : Array
+    nonfinite_proposals : Array
         Proposals rejected for a non-finite estimate or prior, over the moves.
-    env_steps : Array
+    level_env_steps : Array
         int32: env steps of the step (moves and new episodes).
     ancestors : Array
         ``[M]`` the resampled indices.
@@ -147,10 +147,10 @@ class SMCInfo(NamedTuple):
     tempering: Array
     ess: Array
     log_evidence_increment: Array
-    acceptance_rate: Array
+    move_acceptance: Array
     particle_acceptance: Array
-    is_nonfinite: Array
-    env_steps: Array
+    nonfinite_proposals: Array
+    level_env_steps: Array
     ancestors: Array
     scale: Array
 
@@ -165,6 +165,20 @@ def _evaluate(estimator: NoisyEstimator, rng_key: Array, positions: Array, noise
 def init(positions: Array, rng_key: Array, estimator: NoisyEstimator, log_prior_fn: Callable,
          log_initial_fn: Callable, num_episodes: int, scale: float) -> tuple[SMCState, Array]:
     """Level 0: the particles (draws of q0) with fresh u ~ q and their episodes.
+
+    Parameters
+    ----------
+    positions : Array
+        ``[M, D]`` draws of q0.
+    rng_key : Array
+        The noise's and the episodes' key.
+    estimator : NoisyEstimator
+    log_prior_fn, log_initial_fn : callable
+        log p(theta) and log q0(theta).
+    num_episodes : int
+        n, the pieces of each particle's first estimate.
+    scale : float
+        s, the random walk's first factor.
 
     Returns
     -------
@@ -182,7 +196,20 @@ def init(positions: Array, rng_key: Array, estimator: NoisyEstimator, log_prior_
 
 
 def level_log_density(tempering: Array, log_estimate: Array, log_prior: Array, log_initial: Array) -> Array:
-    """log pi_lambda(theta, u) - log q(u), up to a constant (module docstring)."""
+    """log pi_lambda(theta, u) - log q(u), up to a constant (module docstring).
+
+    Parameters
+    ----------
+    tempering : Array
+        lambda.
+    log_estimate, log_prior, log_initial : Array
+        l, log p and log q0 at the particles.
+
+    Returns
+    -------
+    Array
+        (1 - lambda) log q0 + lambda (log p + l).
+    """
     return (1.0 - tempering) * log_initial + tempering * (log_prior + log_estimate)
 
 
@@ -212,6 +239,18 @@ def mutate(rng_key: Array, state: SMCState, num_moves: int, estimator: NoisyEsti
     theta' = theta + s L eps with L the Cholesky factor of the particles' covariance (fixed over
     the moves), u' = rho u + sqrt(1 - rho^2) eps'; the episodes of theta' run on u' with fresh
     keys. The current point keeps its stored estimate (exact pseudo-marginal).
+
+    Parameters
+    ----------
+    rng_key : Array
+    state : SMCState
+        The population at its level (``state.tempering``).
+    num_moves : int
+    estimator : NoisyEstimator
+    log_prior_fn, log_initial_fn : callable
+        log p and log q0.
+    correlation : float
+        rho of the Crank-Nicolson step of u.
 
     Returns
     -------
@@ -261,6 +300,20 @@ def build_kernel(estimator: NoisyEstimator, log_prior_fn: Callable, log_initial_
                  resample: Callable = resampling.systematic) -> Callable:
     """One level: the next lambda, the selection and the mutation.
 
+    Parameters
+    ----------
+    estimator : NoisyEstimator
+    log_prior_fn, log_initial_fn : callable
+        log p and log q0.
+    target_ess : float
+        The share of the ESS in (0, 1) the incremental weights keep.
+    num_moves : int
+        MH moves after the selection.
+    correlation : float
+        rho of the Crank-Nicolson step of u.
+    resample : callable
+        BlackJAX's ``resampling.systematic`` or another of its schemes.
+
     Returns
     -------
     callable
@@ -301,6 +354,20 @@ def extend(rng_key: Array, state: SMCState, num_new: int, estimator: NoisyEstima
 
     The new pieces' u are drawn from q; the weight is lambda (l_{N+k} - l_N); the population
     is resampled by it. No move: the level's kernel follows.
+
+    Parameters
+    ----------
+    rng_key : Array
+    state : SMCState
+    num_new : int
+        k, the pieces added to each particle.
+    estimator : NoisyEstimator
+    resample : callable
+
+    Returns
+    -------
+    tuple
+        ``(SMCState, SMCInfo)`` with N + k pieces a particle.
     """
     k_noise, k_values, k_select = jax.random.split(rng_key, 3)
     m = state.position.shape[0]
@@ -321,7 +388,20 @@ def extend(rng_key: Array, state: SMCState, num_new: int, estimator: NoisyEstima
 
 def jackknife_sd(log_estimate: Callable, values: Array) -> Array:
     """The jackknife's sd of the log-estimate of one particle's ``values [n]`` (n >= 2): the
-    noise of l at that particle, from its own pieces (what N's growth reads)."""
+    noise of l at that particle, from its own pieces (what N's growth reads).
+
+    Parameters
+    ----------
+    log_estimate : callable
+        ``values [m] -> l``.
+    values : Array
+        ``[n]``.
+
+    Returns
+    -------
+    Array
+        The sd (inf for n < 2).
+    """
     n = values.shape[-1]
     if n < 2:
         return jnp.float32(jnp.inf)

@@ -89,7 +89,18 @@ class SMCAlgorithm(NamedTuple):
 def initial_scale_of(policy: Any, prior: Any = None) -> float:
     """s of q0 = N(0, s^2 I): a ``"normal:S"`` prior's S (q0 is then the prior, and the levels
     temper the utility alone), else the policy's ``init_scale`` (a Gaussian policy's mean
-    network's)."""
+    network's).
+
+    Parameters
+    ----------
+    policy : Policy
+    prior : str, distribution or callable, optional
+        The target's prior.
+
+    Returns
+    -------
+    float
+    """
     if isinstance(prior, str) and prior.startswith("normal:"):
         return float(prior.split(":", 1)[1])
     for obj in (policy, getattr(policy, "mean_network", None)):
@@ -133,50 +144,28 @@ def smc(model, **hyper: Any) -> ModelAlgorithm:
     then ``SMC_DEFAULTS``): ``temperature`` T and ``num_episodes`` N of the target; ``utility``
     (``"exp-mean"`` by default: the levels are temperatures; ``"mean-exp"``: powers of U_hat);
     ``gamma``; ``prior``; ``num_particles`` M; ``initial_episodes`` (N at the start, default
-    max(2, N // 4)); ``target_ess`` (the share of the ESS a level keeps, in (0, 1));
+    N: no growth; starting Pendulum at 5 of 10 was worse, docs/smc.md); ``target_ess`` (the
+    share of the ESS a level keeps, in (0, 1));
     ``num_moves`` (MH moves a level); ``final_moves`` (at the target, after the last level);
     ``correlation`` rho in [0, 1) (the Crank-Nicolson step of the actions' normals);
     ``resets`` (module docstring: ``"stratified"``, ``"fresh"`` or ``"common"``); ``noise_sd``
     (the sd of lambda * l the episodes' growth keeps); ``initial_scale`` (s of q0); ``max_levels``.
+
+    Parameters
+    ----------
+    model : Model
+        Its ``defaults`` (and ``defaults["smc"]``) fill what is not given.
+    **hyper
+        ``SMC_HYPERPARAMETERS`` (``kernels.specs.SPECS["smc"]``), as above.
 
     Returns
     -------
     ModelAlgorithm
         ``kernel_name`` "smc"; its ``algorithm`` an ``SMCAlgorithm``.
     """
-    defaults = {**SMC_DEFAULTS, **{k: v for k, v in model.defaults.items() if k in MODEL_DEFAULTS},
-                **model.defaults.get("smc", {})}
-    h = merge(defaults, hyper, SMC_HYPERPARAMETERS, "smc")
-    h["temperature"] = positive("temperature", h["temperature"])
-    h["num_episodes"] = count("num_episodes", h["num_episodes"])
-    h["gamma"] = number("gamma", h["gamma"])
-    h["utility"] = choice("utility", h["utility"], UTILITIES)
-    h["num_particles"] = count("num_particles", h["num_particles"])
-    if h["num_particles"] < 2:
-        raise ValueError(f"num_particles must be an integer >= 2 (a population), got {h['num_particles']!r}")
-    n0 = h["initial_episodes"] if h["initial_episodes"] is not None else max(2, h["num_episodes"] // 4)
-    h["initial_episodes"] = min(count("initial_episodes", n0), h["num_episodes"])
-    ess = number("target_ess", h["target_ess"], "a number in (0, 1)")
-    if not 0.0 < ess < 1.0:
-        raise ValueError(f"target_ess must be in (0, 1) (the share of the ESS a level keeps), got {h['target_ess']!r}")
-    h["target_ess"] = ess
-    h["num_moves"] = count("num_moves", h["num_moves"])
-    h["final_moves"] = 0 if h["final_moves"] == 0 else count("final_moves", h["final_moves"])
-    rho = unit_interval("correlation", 0.0 if h["correlation"] is None else h["correlation"])
-    if rho >= 1.0:
-        raise ValueError(f"correlation must be in [0, 1) (1 never moves the episodes' noise), got {rho!r}")
-    h["correlation"] = rho
-    h["resets"] = choice("resets", h["resets"], RESETS)
-    if h["resets"] == "stratified" and h["num_episodes"] % h["initial_episodes"]:
-        raise ValueError(f"num_episodes ({h['num_episodes']}) must be a multiple of initial_episodes "
-                         f"({h['initial_episodes']}) with resets='stratified' (the episodes grow in whole blocks)")
-    h["noise_sd"] = positive("noise_sd", h["noise_sd"])
-    h["max_levels"] = count("max_levels", h["max_levels"])
-    prior = h.pop("prior", None) or model.prior
-    s0 = initial_scale_of(model.policy, prior) if h["initial_scale"] is None else positive(
-        "initial_scale", h["initial_scale"])
-    h["initial_scale"] = s0
+    h, prior = _resolve(model, hyper)
     log_prior = as_log_prior(prior)
+    ess, rho, s0 = h["target_ess"], h["correlation"], h["initial_scale"]
     estimator = model_estimator(model, h["temperature"], h["gamma"], h["utility"], h["resets"],
                                 h["initial_episodes"])
     d = int(model.policy.num_params)
@@ -201,6 +190,44 @@ def smc(model, **hyper: Any) -> ModelAlgorithm:
                              h["initial_episodes"], h["num_moves"], h["final_moves"], h["max_levels"],
                              h["noise_sd"], h["temperature"])
     return ModelAlgorithm(algorithm, model, "smc", {**h, "prior": prior_name(prior)})
+
+
+def _resolve(model, hyper: dict) -> tuple[dict, Any]:
+    """The hyperparameters (``smc``'s docstring) merged and checked, and the prior."""
+    defaults = {**SMC_DEFAULTS, **{k: v for k, v in model.defaults.items() if k in MODEL_DEFAULTS},
+                **model.defaults.get("smc", {})}
+    h = merge(defaults, hyper, SMC_HYPERPARAMETERS, "smc")
+    h["temperature"] = positive("temperature", h["temperature"])
+    h["num_episodes"] = count("num_episodes", h["num_episodes"])
+    h["gamma"] = number("gamma", h["gamma"])
+    h["utility"] = choice("utility", h["utility"], UTILITIES)
+    h["num_particles"] = count("num_particles", h["num_particles"])
+    if h["num_particles"] < 2:
+        raise ValueError(f"num_particles must be an integer >= 2 (a population), got {h['num_particles']!r}")
+    n0 = h["initial_episodes"] if h["initial_episodes"] is not None else h["num_episodes"]
+    h["initial_episodes"] = min(count("initial_episodes", n0), h["num_episodes"])
+    ess = number("target_ess", h["target_ess"], "a number in (0, 1)")
+    if not 0.0 < ess < 1.0:
+        raise ValueError(f"target_ess must be in (0, 1) (the share of the ESS a level keeps), got {h['target_ess']!r}")
+    h["target_ess"] = ess
+    h["num_moves"] = count("num_moves", h["num_moves"])
+    h["final_moves"] = 0 if h["final_moves"] == 0 else count("final_moves", h["final_moves"])
+    rho = unit_interval("correlation", 0.0 if h["correlation"] is None else h["correlation"])
+    if rho >= 1.0:
+        raise ValueError(f"correlation must be in [0, 1) (1 never moves the episodes' noise), got {rho!r}")
+    h["correlation"] = rho
+    h["resets"] = choice("resets", h["resets"], RESETS)
+    if h["resets"] == "stratified" and h["num_episodes"] % h["initial_episodes"]:
+        raise ValueError(f"num_episodes ({h['num_episodes']}) must be a multiple of initial_episodes "
+                         f"({h['initial_episodes']}) with resets='stratified' (the episodes grow in whole blocks)")
+    h["noise_sd"] = positive("noise_sd", h["noise_sd"])
+    h["max_levels"] = count("max_levels", h["max_levels"])
+    prior = h.pop("prior", None) or model.prior
+    s0 = initial_scale_of(model.policy, prior) if h["initial_scale"] is None else positive(
+        "initial_scale", h["initial_scale"])
+    h["initial_scale"] = s0
+    as_log_prior(prior)  # a bad prior is an error here, before anything is traced
+    return h, prior
 
 
 def _gaussian_log_density(scale: float, d: int) -> Callable:

@@ -66,6 +66,9 @@ class KernelSpec:
     tempers : str, optional
         Parallel tempering's specs: the kernel of every level (its ladder is adapted first by
         ``sampling.ladder_adaptation.sample_tempered``).
+    driver : str
+        What runs it: ``"sample"`` (chains of MH steps) or ``"sample_smc"`` (populations
+        annealed level by level; its ``algorithm`` is a ``kernels.smc_model.SMCAlgorithm``).
     """
 
     name: str
@@ -78,6 +81,7 @@ class KernelSpec:
     budget: str = "one phase: the chains run until the budget is spent"
     end_exploration: Callable[[Any, int], Any] | None = None
     tempers: str | None = None
+    driver: str = "sample"
 
 
 def _pm(model, **hyper):
@@ -181,8 +185,9 @@ SPECS: dict[str, KernelSpec] = {s.name: s for s in (
     KernelSpec("smc", "adaptive tempered SMC: populations of particles (theta, the episodes' noise) annealed "
                "from q0 to p(theta) E[U_hat] at the target's T and N (run by sample_smc; the populations are "
                "the chains, their final particles the draws)", smc, SMC_HYPERPARAMETERS,
-               SMC_MODEL_DEFAULTS + ("prior", "smc"), population=True,
-               budget="levels until lambda = 1, then final_moves: the budget is what the run used"),
+               SMC_MODEL_DEFAULTS + ("prior", "smc"),
+               budget="levels until lambda = 1, then final_moves: the budget is what the run used",
+               driver="sample_smc"),
 )}
 
 

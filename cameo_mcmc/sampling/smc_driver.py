@@ -116,11 +116,11 @@ def _population(algo: SMCAlgorithm, rng_key, bar, start: _Progress | None = None
     def record(info, kind: str):
         lam = float(info.tempering)
         rows.append(dict(tempering=lam, temperature=algo.temperature / lam if lam > 0 else math.inf,
-                         ess=float(info.ess), acceptance_rate=float(info.acceptance_rate),
+                         ess=float(info.ess), acceptance_rate=float(info.move_acceptance),
                          log_evidence=float(state.log_evidence), num_episodes=int(state.values.shape[1]),
-                         env_steps=int(info.env_steps), scale=float(info.scale), distinct=_distinct(state.position),
+                         env_steps=int(info.level_env_steps), scale=float(info.scale), distinct=_distinct(state.position),
                          kind=KINDS[kind]))
-        return total + int(info.env_steps)
+        return total + int(info.level_env_steps)
 
     while True:
         n = int(state.values.shape[1])

@@ -10,7 +10,8 @@ import cameo_mcmc as cm
 from cameo_mcmc import models
 from blackjax.base import SamplingAlgorithm
 
-from cameo_mcmc.kernels.base import CORE_FIELDS, KERNELS, ModelAlgorithm, PopulationAlgorithm, core
+from cameo_mcmc.kernels.base import CORE_FIELDS, KERNELS, ModelAlgorithm, PopulationAlgorithm, core, is_smc
+from cameo_mcmc.kernels.smc_model import SMCAlgorithm
 from cameo_mcmc.kernels import specs
 from cameo_mcmc.kernels.cameo import CAMEOInfo
 from cameo_mcmc.kernels.numpyro_kernel import NumpyroKernel
@@ -51,6 +52,9 @@ def test_registry_builds_every_name_and_refuses_others():
         assert isinstance(algo, ModelAlgorithm) and algo.kernel_name == family and algo.model is model
         assert specs.spec_of(algo).name == ("cameo-novelty" if name == "cameo" else name)
         assert specs.spec_of(algo).population == isinstance(algo.algorithm, PopulationAlgorithm)
+        if specs.spec_of(algo).driver == "sample_smc":  # a population annealed level by level
+            assert isinstance(algo.algorithm, SMCAlgorithm) and is_smc(algo)
+            continue
         assert type(algo.algorithm) in (SamplingAlgorithm, PopulationAlgorithm)  # a plain pair, no attributes
     with pytest.raises(ValueError, match="kernel must be one of"):
         build(model, "hmc")
@@ -87,7 +91,11 @@ def test_every_kernel_takes_blackjaxs_calling_convention(name):
     hyper = dict(num_episodes=2, num_levels=2) if name.startswith("pt-") else dict(num_episodes=2)
     algo = build(model, name, **hyper)
     theta = model.policy.init(jax.random.key(0))
-    if isinstance(algo.algorithm, PopulationAlgorithm):
+    if isinstance(algo.algorithm, SMCAlgorithm):  # BlackJAX's SMC convention: init, step(key, state)
+        state, _ = algo.init(jax.random.key(1))
+        new, info = algo.step(jax.random.key(2), state)
+        assert new.position.shape == state.position.shape and 0 < float(new.tempering) <= 1
+    elif isinstance(algo.algorithm, PopulationAlgorithm):
         keys = jax.random.split(jax.random.key(1), 4)
         states = jax.vmap(algo.init)(jax.numpy.stack([theta] * 4), keys)
         new, info = algo.step(jax.random.split(jax.random.key(2), 4), states)

@@ -1,0 +1,112 @@
+"""Tempered SMC (``cm.smc``) over seeds: the final particles' quality, diversity and cost.
+
+    python benchmarks/smc_study.py pendulum --seeds 31 32 33 34 35 36 37 38
+    python benchmarks/smc_study.py acrobot --populations 4 --set num_particles=64 --seeds 1 2
+
+For each seed: ``--populations`` independent populations (``cm.sample_smc``, the model's SMC
+defaults overridden by ``--set NAME=VALUE``), then every final particle on 100 fresh episodes
+(the mean action for a continuous task, as the ES peers are scored; the stochastic policy
+otherwise): per seed the particles' median and best mean return, the share at the task's
+threshold, the distinct share, the last level's acceptance, R-hat of the particles' stored
+mean return across the populations (ArviZ), env steps and wall time; with ``--validate`` the
+validated best (chosen on 100 fresh episodes, scored on 100 others). Then over seeds: the
+medians' mean with a t interval and the seeds that meet ``--median-target`` (default the
+threshold) with >= 50 % distinct particles.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+
+import arviz as az
+import jax
+import numpy as np
+from scipy import stats
+
+import cameo_mcmc as cm
+from cameo_mcmc import diagnostics, models
+
+EVALUATION = 8101  # fold_in tag of the evaluation episodes' stream
+
+
+def interval(x) -> str:
+    x = np.asarray(x, float)
+    if len(x) < 2:
+        return f"{x.mean():.1f}"
+    h = stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / np.sqrt(len(x))
+    return f"{x.mean():.1f} [{x.mean() - h:.1f}, {x.mean() + h:.1f}]"
+
+
+def scorer(model):
+    """thetas [P, D], key -> mean return of 100 fresh episodes each (mean action if continuous)."""
+    policy = model.policy
+    if getattr(model.env, "continuous", False) and hasattr(policy, "deterministic"):
+        policy = dataclasses.replace(policy, deterministic=True)
+    return jax.jit(jax.vmap(lambda th, k: cm.rollout(model.env, policy, th, k, 100).returns().mean()))
+
+
+def parse_set(items) -> dict:
+    out = {}
+    for item in items:
+        name, _, value = item.partition("=")
+        try:
+            out[name] = int(value) if value.lstrip("-").isdigit() else float(value)
+        except ValueError:
+            out[name] = value
+    return out
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("model")
+    ap.add_argument("--seeds", nargs="+", type=int, default=[31, 32, 33, 34, 35, 36, 37, 38])
+    ap.add_argument("--populations", type=int, default=4)
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    ap.add_argument("--median-target", type=float, default=None, help="default: the model's solved_threshold")
+    ap.add_argument("--validate", action="store_true", help="also the validated best particle")
+    args = ap.parse_args(argv)
+    model = models.get(args.model)
+    algo = cm.smc(model, **parse_set(args.set))
+    target = model.solved_threshold if args.median_target is None else args.median_target
+    score = scorer(model)
+    print(f"{model.name}: smc {dict(algo.hyperparameters)}; {args.populations} populations; target median >= "
+          f"{target:g}", flush=True)
+    print(f"{'seed':>5} {'env steps':>12} {'wall s':>7} {'median':>8} {'best':>8} {'share>=thr':>10} "
+          f"{'distinct':>8} {'last acc':>8} {'R-hat':>6}" + (f" {'validated':>22}" if args.validate else ""),
+          flush=True)
+    medians, distinct_ok, validated = [], [], []
+    for seed in args.seeds:
+        t0 = time.perf_counter()
+        r = cm.sample_smc(algo, jax.random.key(seed), num_populations=args.populations, progress=False)
+        wall = time.perf_counter() - t0
+        thetas = np.asarray(r.positions).reshape(-1, np.shape(r.positions)[-1])
+        key = jax.random.fold_in(jax.random.key(seed), EVALUATION)
+        means = np.asarray(score(thetas, jax.random.split(key, len(thetas))))
+        distinct = np.mean([len(np.unique(np.asarray(p), axis=0)) / p.shape[0] for p in r.positions])
+        kinds = r.levels["kind"]
+        last_acc = np.mean([r.levels["acceptance_rate"][c][np.sum(kinds[c] >= 0) - 1] for c in range(len(kinds))])
+        rhat = float(az.rhat(np.asarray(r.mean_return))) if args.populations > 1 else float("nan")
+        medians.append(np.median(means))
+        distinct_ok.append(distinct >= 0.5)
+        line = (f"{seed:5d} {int(r.env_steps.sum()):12,d} {wall:7.0f} {np.median(means):8.1f} {means.max():8.1f} "
+                f"{np.mean(means >= model.solved_threshold):10.2f} {distinct:8.2f} {last_acc:8.3f} {rhat:6.2f}")
+        if args.validate:
+            idata = diagnostics.to_inference_data(r, model, seed=seed)
+            best = diagnostics.validated_best(idata, model, seed=seed, burn_in=0.0)
+            if len(best):
+                row = best.iloc[0]
+                validated.append(row.validated_mean)
+                line += f" {row.validated_mean:8.1f} [{row.validated_low:.1f}, {row.validated_high:.1f}]"
+        print(line, flush=True)
+    hits = int(np.sum((np.asarray(medians) >= target) & np.asarray(distinct_ok)))
+    print(f"over {len(args.seeds)} seeds: particles' median {interval(medians)}; median >= {target:g} with >= 50 % "
+          f"distinct in {hits} of {len(args.seeds)}" + (f"; validated best {interval(validated)}, >= "
+                                                          f"{model.solved_threshold:g} in "
+                                                          f"{int(np.sum(np.asarray(validated) >= model.solved_threshold))}"
+                                                          if validated else ""), flush=True)
+
+
+if __name__ == "__main__":
+    main()
