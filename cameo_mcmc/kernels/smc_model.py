@@ -40,12 +40,12 @@ __all__ = ["SMC_HYPERPARAMETERS", "SMCAlgorithm", "initial_scale_of", "next_num_
 
 SMC_HYPERPARAMETERS = ("temperature", "num_episodes", "gamma", "prior", "utility", "num_particles",
                        "initial_episodes", "target_ess", "num_moves", "final_moves", "correlation",
-                       "resets", "noise_sd", "initial_scale", "max_levels")
+                       "resets", "noise_sd", "initial_scale", "max_levels", "max_env_steps")
 RESETS = ("stratified", "fresh", "common")
 MODEL_DEFAULTS = ("temperature", "num_episodes", "gamma", "utility")  # read from model.defaults
-SMC_DEFAULTS = dict(num_particles=128, initial_episodes=None, target_ess=0.9, num_moves=10, final_moves=20,
+SMC_DEFAULTS = dict(num_particles=128, initial_episodes=None, target_ess=0.9, num_moves=5, final_moves=40,
                     correlation=0.99, resets="stratified", noise_sd=1.2, initial_scale=None, max_levels=200,
-                    utility="exp-mean")
+                    max_env_steps=None, utility="exp-mean")
 
 
 class SMCAlgorithm(NamedTuple):
@@ -67,6 +67,8 @@ class SMCAlgorithm(NamedTuple):
         ``noise_sd``, the sd of lambda * l the episodes' growth keeps.
     temperature : float
         The target's T (level lambda's is T / lambda for ``exp-mean``).
+    max_env_steps : int, optional
+        A population's env-step budget.
     """
 
     anneals = True  # kernels.base.is_smc
@@ -84,6 +86,7 @@ class SMCAlgorithm(NamedTuple):
     max_levels: int
     target_sd: float
     temperature: float
+    max_env_steps: int | None = None
 
 
 def initial_scale_of(policy: Any, prior: Any = None) -> float:
@@ -149,7 +152,9 @@ def smc(model, **hyper: Any) -> ModelAlgorithm:
     ``num_moves`` (MH moves a level); ``final_moves`` (at the target, after the last level);
     ``correlation`` rho in [0, 1) (the Crank-Nicolson step of the actions' normals);
     ``resets`` (module docstring: ``"stratified"``, ``"fresh"`` or ``"common"``); ``noise_sd``
-    (the sd of lambda * l the episodes' growth keeps); ``initial_scale`` (s of q0); ``max_levels``.
+    (the sd of lambda * l the episodes' growth keeps); ``initial_scale`` (s of q0); ``max_levels``;
+    ``max_env_steps`` (a population's budget: its levels stop when it is spent, short of the
+    target if need be, and ``reached_target`` says so; default None).
 
     Parameters
     ----------
@@ -188,7 +193,7 @@ def smc(model, **hyper: Any) -> ModelAlgorithm:
 
     algorithm = SMCAlgorithm(init, kernel, extend, noise_sd, estimator, m, h["num_episodes"],
                              h["initial_episodes"], h["num_moves"], h["final_moves"], h["max_levels"],
-                             h["noise_sd"], h["temperature"])
+                             h["noise_sd"], h["temperature"], h["max_env_steps"])
     return ModelAlgorithm(algorithm, model, "smc", {**h, "prior": prior_name(prior)})
 
 
@@ -222,6 +227,8 @@ def _resolve(model, hyper: dict) -> tuple[dict, Any]:
                          f"({h['initial_episodes']}) with resets='stratified' (the episodes grow in whole blocks)")
     h["noise_sd"] = positive("noise_sd", h["noise_sd"])
     h["max_levels"] = count("max_levels", h["max_levels"])
+    if h["max_env_steps"] is not None:
+        h["max_env_steps"] = count("max_env_steps", h["max_env_steps"])
     prior = h.pop("prior", None) or model.prior
     s0 = initial_scale_of(model.policy, prior) if h["initial_scale"] is None else positive(
         "initial_scale", h["initial_scale"])

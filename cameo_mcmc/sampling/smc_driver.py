@@ -125,7 +125,8 @@ def _population(algo: SMCAlgorithm, rng_key, bar, start: _Progress | None = None
     while True:
         n = int(state.values.shape[1])
         at_target = float(state.tempering) >= 1.0 and n >= algo.num_episodes
-        if (at_target and finals >= rounds) or (not at_target and len(rows) >= algo.max_levels):
+        spent = algo.max_env_steps is not None and total >= algo.max_env_steps
+        if (at_target and finals >= rounds) or (not at_target and len(rows) >= algo.max_levels) or spent:
             break
         state, info = step(jax.random.fold_in(k_run, i), state, 1.0)
         i += 1

@@ -204,3 +204,18 @@ def test_bad_hyperparameters_are_one_line(hyper):
     stratified blocks: a ValueError naming the parameter before anything is traced."""
     with pytest.raises(ValueError, match=next(iter(hyper)) if "initial" not in str(hyper) else "multiple"):
         cm.smc(models.get("pendulum"), **hyper)
+
+
+def test_the_readme_smc_block_runs_as_written():
+    """The README's tempered SMC block, as written there (after the blocks that import jax, cm,
+    models and diagnostics): fails if it drifted from the API."""
+    import pathlib
+    import re
+
+    from cameo_mcmc import diagnostics
+
+    readme = (pathlib.Path(__file__).parents[2] / "README.md").read_text()
+    block = re.search(r"Tempered SMC \(`cm.smc`.*?```python\n(.*?)```", readme, re.S).group(1)
+    ns = {"jax": jax, "cm": cm, "models": models, "diagnostics": diagnostics}
+    exec(compile(block, "README.md", "exec"), ns)
+    assert ns["run"].positions.shape[:2] == (2, 64) and "smc_levels" in ns["idata"].groups()
