@@ -208,7 +208,8 @@ def smc_inference_data(result, model=None, *, seed: int | None = None) -> az.Inf
     """A tempered SMC run (``sample_smc``) as InferenceData: the populations are the chains,
     their final particles the draws (``posterior``: ``theta``, ``mean_return``, ``log_utility``,
     ``mean_length`` over each particle's stored episodes; ``sample_stats``: each particle's
-    accepted share of the last moves as ``acceptance_rate``, ``is_accepted`` (it moved),
+    accepted share of the last moves as ``acceptance_rate``, ``is_accepted`` (the first copy of
+    each distinct particle: the retained policies, as a chain's accepted states),
     ``log_prior``, ``env_steps`` (a population's total spread over its particles)); the group
     ``smc_levels`` holds per population and level ``sampling.smc_driver.LEVEL_FIELDS``; attrs
     the log-evidence of each population and whether it reached the target."""
@@ -224,7 +225,10 @@ def smc_inference_data(result, model=None, *, seed: int | None = None) -> az.Inf
     acc = _np(result.particle_acceptance).astype(np.float64)
     posterior = {"theta": theta, "mean_return": _np(result.mean_return), "log_utility": _np(result.log_estimate),
                  "mean_length": _np(result.mean_length)}
-    stats = {"acceptance_rate": acc, "is_accepted": acc > 0, "is_nonfinite": np.zeros((C, M), bool),
+    first = np.zeros((C, M), bool)  # a population's distinct particles: its retained policies
+    for c in range(C):
+        first[c, np.unique(theta[c].reshape(M, -1), axis=0, return_index=True)[1]] = True
+    stats = {"acceptance_rate": acc, "is_accepted": first, "is_nonfinite": np.zeros((C, M), bool),
              "log_prior": _np(result.log_prior), "env_steps": steps}
     coords = {"param": (model.policy.param_names() if model is not None
                         else [f"theta_{j}" for j in range(theta.shape[-1])])}

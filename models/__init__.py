@@ -167,13 +167,15 @@ def gymnax_model(name: str, *, solved_threshold: float | None = None, prior: Any
     return custom(env, name=GYMNAX_PREFIX + name, solved_threshold=threshold, prior=prior, options=options)
 
 
-# Continuous control (docs/continuous.md: how each default was measured). The policy: the paper's
+# Continuous control (docs/continuous.md: how each default was measured). Pendulum's default kernel
+# is tempered SMC on its own target (``defaults["smc"]``, docs/smc.md); the chains' kernels read
+# the rest (exact PM's, the default before). The policy: the paper's
 # 1 x 8 MLP as the mean of a clipped Gaussian over the action box, observations scaled to [-1, 1],
 # std 0.2 of the box's half-width, fixed (episodes.gaussian_policy); theta_0 ~ N(0, init_scale^2 I)
 # (default: sigma, the random walk's scale).
 _CONTINUOUS = {
     "pendulum": dict(threshold=-200.0, prior="normal:1", init_scale=0.3,
-                     defaults=dict(kernel="pm", utility="exp-mean", num_episodes=5, temperature=50.0,
+                     defaults=dict(kernel="smc", utility="exp-mean", num_episodes=5, temperature=50.0,
                                    correlation=0.9, sigma=0.1, num_steps=12000, gamma=1.0, mu=0.5,
                                    smc=dict(prior="normal:10", temperature=5.0, num_episodes=10,
                                             initial_episodes=10))),

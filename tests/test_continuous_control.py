@@ -15,7 +15,7 @@ from cameo_mcmc import diagnostics as dg
 @pytest.fixture(scope="module")
 def pendulum_run(tmp_path_factory):
     model = models.get("pendulum")
-    res = cm.sample(model.algorithm(), jax.random.key(4), num_chains=2, num_steps=40, progress=False)
+    res = cm.sample(model.algorithm("pm"), jax.random.key(4), num_chains=2, num_steps=40, progress=False)
     folder = tmp_path_factory.mktemp("run")
     dg.save(dg.to_inference_data(res, model, seed=4), folder / "samples.nc")
     return model, res, folder

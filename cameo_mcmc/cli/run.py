@@ -133,8 +133,9 @@ def compare(idata, model, kernel: str, hyper: dict, args: argparse.Namespace, su
     if "exploration" in specs.get(kernel).phases and int(idata.posterior.attrs.get("exploration_steps", 0)):
         baselines.insert(0, "pm")  # the same exact chain without the exploration phase
     own = specs.get(kernel).driver == "sample_smc"  # against the model's default kernel (and MCwM), own defaults
-    if own and model.defaults.get("kernel", "pm") not in (kernel, "mcwm"):
-        baselines.insert(0, model.defaults.get("kernel", "pm"))
+    if own:  # the model's chains' kernel: its default, or exact PM where the default is this one
+        default = model.defaults.get("kernel", "pm")
+        baselines.insert(0, "pm" if default in (kernel, "mcwm") else default)
     for base in baselines:
         label = {"mcwm": "MCwM", "pm": "exact PM", "cameo": "CAMEO"}.get(base, base)
         print(f"{label} with the same budget ({budget:,} env steps, adaptation and exploration included) "

@@ -369,6 +369,9 @@ def check_algorithm(algorithm: Any, population: bool = True) -> None:
     None
         Raises ``ValueError`` otherwise.
     """
+    if is_smc(algorithm):
+        raise ValueError("this is a tempered SMC kernel (kernel 'smc'): its populations anneal level by level; "
+                         "run it with cameo_mcmc.sample_smc(algo, key, num_populations=4)")
     if not population and is_population(algorithm):
         raise ValueError(f"{getattr(algorithm, 'kernel_name', 'this')} is a population kernel (its step moves all "
                          f"chains at once): it cannot be stepped one chain at a time; run it with cameo_mcmc.sample")

@@ -183,6 +183,13 @@ def test_resume_from_a_level_checkpoint_is_bitwise(cartpole_runs, tmp_path, monk
         cm.sample_smc(algo, jax.random.key(4), num_populations=2, progress=False, checkpoint=str(tmp_path))
 
 
+def test_sample_refuses_an_smc_kernel_in_one_line():
+    """``cm.sample`` given the SMC kernel (pendulum's default) says to use ``sample_smc``, not a
+    traceback from inside the chains' scan."""
+    with pytest.raises(ValueError, match="sample_smc"):
+        cm.sample(models.get("pendulum").algorithm(), jax.random.key(0), num_chains=2, num_steps=2)
+
+
 def test_inference_data_has_populations_as_chains(cartpole_runs):
     """ArviZ sees populations as chains and particles as draws; the levels are in their group and
     the env steps add up to the run's."""
