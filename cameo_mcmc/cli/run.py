@@ -102,7 +102,8 @@ def run_command(args: argparse.Namespace) -> int:
             return None
 
     after("the summary", lambda: print_summary(idata, model))
-    after("the estimator-noise check", lambda: print_noise(idata, model, args.seed))
+    if "smc_levels" not in idata.groups():  # SMC's stratified estimates: its levels' acceptance says it
+        after("the estimator-noise check", lambda: print_noise(idata, model, args.seed))
     comparison, summary = None, None
     if kernel != "mcwm" and not args.no_compare:
         summary = after("the behaviour summary", lambda: behaviour_summary(idata, model, seed=args.seed))
