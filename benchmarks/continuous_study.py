@@ -29,6 +29,7 @@ import jax
 import numpy as np
 
 import cameo_mcmc as cm
+from cameo_mcmc.kernels import specs
 from cameo_mcmc import models
 from cameo_mcmc.diagnostics.behaviour import continuous_behaviour, final_policies
 from cameo_mcmc.study.statistics import mean_interval, wilson
@@ -113,7 +114,8 @@ def main(argv=None) -> dict:
             model.defaults[outer] = {**model.defaults[outer], inner: v}
         else:
             model.defaults[k] = v
-    methods = args.methods or list(dict.fromkeys([model.defaults["kernel"], "pm", "mcwm"]))
+    chains_kernel = model.defaults["kernel"] if specs.get(model.defaults["kernel"]).driver == "sample" else "pm"
+    methods = args.methods or list(dict.fromkeys([chains_kernel, "pm", "mcwm"]))  # SMC: smc_study.py
     print(f"{model.name}: {args.chains} chains, K = {model.defaults['num_steps']}, defaults {model.defaults}, "
           f"policy {model.policy.describe()}, prior {model.prior}, seeds {args.seeds}")
     print(f"{'method':>8} {'seed':>5} {'env steps':>11} {'reached':>8} {'first goal':>11} {'solved':>6} "

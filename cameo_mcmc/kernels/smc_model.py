@@ -206,9 +206,10 @@ def _resolve(model, hyper: dict) -> tuple[dict, Any]:
     h["num_episodes"] = count("num_episodes", h["num_episodes"])
     h["gamma"] = number("gamma", h["gamma"])
     h["utility"] = choice("utility", h["utility"], UTILITIES)
-    h["num_particles"] = count("num_particles", h["num_particles"])
-    if h["num_particles"] < 2:
-        raise ValueError(f"num_particles must be an integer >= 2 (a population), got {h['num_particles']!r}")
+    m = h["num_particles"]
+    if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 2:
+        raise ValueError(f"num_particles must be an integer >= 2 (a population), got {m!r}")
+    h["num_particles"] = int(m)
     n0 = h["initial_episodes"] if h["initial_episodes"] is not None else h["num_episodes"]
     h["initial_episodes"] = min(count("initial_episodes", n0), h["num_episodes"])
     ess = number("target_ess", h["target_ess"], "a number in (0, 1)")

@@ -119,6 +119,10 @@ CLI = [
      "options of --curiosity counts"),
     ("curiosity-bins on pm", RUN + ["--kernel", "pm", "--curiosity-bins", "8"],
      "--curiosity-bins is not an option of --kernel pm (it is an option of --kernel cameo-novelty"),
+    ("smc 0 particles", ["run", "pendulum", "--kernel", "smc", "--particles", "0"], "num_particles must be"),
+    ("smc ESS share 1.5", ["run", "pendulum", "--target-ess", "1.5"], "target_ess must be in (0, 1)"),
+    ("particles on pm", RUN + ["--kernel", "pm", "--particles", "64"],
+     "--particles is not an option of --kernel pm (it is an option of --kernel smc"),
     ("curiosity-bins on a grid without bounds", RUN + ["--kernel", "cameo", "--curiosity-bins", "8"],
      "observation box"),
 ]
