@@ -49,7 +49,7 @@ from ..envs.base import Array
 from .acceptance import metropolis_hastings
 
 __all__ = ["NoisyEstimator", "SMCInfo", "SMCState", "build_kernel", "extend", "init", "jackknife_sd",
-           "level_log_density", "mutate"]
+           "estimator_refresh", "level_log_density", "mutate", "proposal_factor"]
 
 SCALE_UP, SCALE_DOWN = 1.3, 0.7  # the random walk's scale between levels, on the level's acceptance
 ACCEPT_HIGH, ACCEPT_LOW = 0.35, 0.15
@@ -72,12 +72,19 @@ class NoisyEstimator(NamedTuple):
     env_steps : callable
         ``env_steps(extras) -> int32``: the work of a batch of pieces (``extras`` leaves
         ``[M, n]``; 0 for a generic estimator).
+    draw : callable, optional
+        ``draw(rng_key, n) -> u [n, W]`` from q (default: standard normals).
+    refresh : callable, optional
+        ``refresh(rng_key, u [n, W], rho) -> u'``, a proposal that leaves q invariant and is
+        q-reversible (default: Crank-Nicolson with rho).
     """
 
     values: Callable
     log_estimate: Callable
     noise_width: int
     env_steps: Callable = lambda extras: jnp.int32(0)
+    draw: Callable | None = None
+    refresh: Callable | None = None
 
 
 class SMCState(NamedTuple):
@@ -162,6 +169,12 @@ def _evaluate(estimator: NoisyEstimator, rng_key: Array, positions: Array, noise
     return values, extras, steps
 
 
+def _draw(estimator: NoisyEstimator, rng_key: Array, m: int, n: int) -> Array:
+    if estimator.draw is None:
+        return jax.random.normal(rng_key, (m, n, estimator.noise_width))
+    return jax.vmap(lambda k: estimator.draw(k, n))(jax.random.split(rng_key, m))
+
+
 def init(positions: Array, rng_key: Array, estimator: NoisyEstimator, log_prior_fn: Callable,
          log_initial_fn: Callable, num_episodes: int, scale: float) -> tuple[SMCState, Array]:
     """Level 0: the particles (draws of q0) with fresh u ~ q and their episodes.
@@ -187,7 +200,7 @@ def init(positions: Array, rng_key: Array, estimator: NoisyEstimator, log_prior_
     """
     k_noise, k_values = jax.random.split(rng_key)
     m = positions.shape[0]
-    noise = jax.random.normal(k_noise, (m, num_episodes, estimator.noise_width))
+    noise = _draw(estimator, k_noise, m, num_episodes)
     values, extras, steps = _evaluate(estimator, k_values, positions, noise)
     state = SMCState(positions, noise, values, extras, jax.vmap(estimator.log_estimate)(values),
                      jax.vmap(log_prior_fn)(positions), jax.vmap(log_initial_fn)(positions),
@@ -232,8 +245,35 @@ def _select(rng_key: Array, state: SMCState, log_weights: Array, resample: Calla
     return moved, increment, ess, ancestors
 
 
+def proposal_factor(position: Array, scale: Array, weights: Array | None = None) -> Array:
+    """s L: L the Cholesky factor of the particles' (weighted) covariance, s the scale; s I where
+    it is not finite.
+
+    Parameters
+    ----------
+    position : Array
+        ``[M, D]``.
+    scale : Array
+        s.
+    weights : Array, optional
+        ``[M]`` normalised weights (default: equal).
+
+    Returns
+    -------
+    Array
+        ``[D, D]``.
+    """
+    m, d = position.shape
+    w = jnp.full(m, 1.0 / m) if weights is None else weights
+    centred = position - w @ position
+    cov = (centred * w[:, None]).T @ centred / jnp.maximum(1.0 - jnp.sum(w ** 2), 1e-12)
+    chol = jnp.linalg.cholesky(cov + JITTER * jnp.eye(d)) * scale
+    return jnp.where(jnp.all(jnp.isfinite(chol)), chol, scale * jnp.eye(d))
+
+
 def mutate(rng_key: Array, state: SMCState, num_moves: int, estimator: NoisyEstimator, log_prior_fn: Callable,
-           log_initial_fn: Callable, correlation: float) -> tuple[SMCState, tuple]:
+           log_initial_fn: Callable, correlation: float, chol: Array | None = None,
+           keep_path: bool = False, split: bool = False) -> tuple[SMCState, tuple]:
     """``num_moves`` pseudo-marginal MH moves of every particle at the state's level.
 
     theta' = theta + s L eps with L the Cholesky factor of the particles' covariance (fixed over
@@ -251,44 +291,86 @@ def mutate(rng_key: Array, state: SMCState, num_moves: int, estimator: NoisyEsti
         log p and log q0.
     correlation : float
         rho of the Crank-Nicolson step of u.
+    chol : Array, optional
+        s L (default: ``proposal_factor`` of the state's particles).
+    keep_path : bool
+        Return every move's states (waste-free SMC) instead of the last.
+    split : bool
+        Each move is two MH tests: theta' with u fixed (the estimates of theta and theta' share
+        all their random numbers), then u' (``estimator_refresh``) with theta fixed; each leaves
+        the level invariant. False: (theta', u') proposed together.
 
     Returns
     -------
     tuple
-        ``(state, (mean acceptance, per-particle accepted share, nonfinite count, env steps))``.
+        ``(state, (mean acceptance, per-particle accepted share, nonfinite count, env steps))``;
+        with ``keep_path`` the state's leaves are ``[num_moves, M, ...]``.
     """
-    m, d = state.position.shape
-    cov = jnp.atleast_2d(jnp.cov(state.position, rowvar=False)) + JITTER * jnp.eye(d)
-    chol = jnp.linalg.cholesky(cov) * state.scale
-    chol = jnp.where(jnp.all(jnp.isfinite(chol)), chol, state.scale * jnp.eye(d))
-    rho = jnp.float32(correlation)
+    m = state.position.shape[0]
+    chol = proposal_factor(state.position, state.scale) if chol is None else chol
     lam = state.tempering
+    fields = ("position", "noise", "values", "extras", "log_estimate", "log_prior", "log_initial")
 
-    def one(carry, key):
-        s = carry
-        k_theta, k_noise, k_values, k_accept = jax.random.split(key, 4)
-        position = s.position + jax.random.normal(k_theta, s.position.shape) @ chol.T
-        noise = rho * s.noise + jnp.sqrt(1.0 - rho ** 2) * jax.random.normal(k_noise, s.noise.shape)
+    def mh(s, key, position, noise):
+        """One MH test of (position, noise) against the particles' points at the level."""
+        k_values, k_accept = jax.random.split(key)
         values, extras, steps = _evaluate(estimator, k_values, position, noise)
         log_estimate = jax.vmap(estimator.log_estimate)(values)
         log_prior = jax.vmap(log_prior_fn)(position)
         log_initial = jax.vmap(log_initial_fn)(position)
-        proposed = s._replace(position=position, noise=noise, values=values, extras=extras,
-                              log_estimate=log_estimate, log_prior=log_prior, log_initial=log_initial)
-        fields = ("position", "noise", "values", "extras", "log_estimate", "log_prior", "log_initial")
+        new = dict(position=position, noise=noise, values=values, extras=extras, log_estimate=log_estimate,
+                   log_prior=log_prior, log_initial=log_initial)
         cur = {f: getattr(s, f) for f in fields}
-        new = {f: getattr(proposed, f) for f in fields}
-        # the level's density: lambda l is the estimate's part, the rest the prior's
+        # the level's density: lambda l is the estimate's part, the rest the prior's (at lambda = 0
+        # the estimate does not enter the level, but a non-finite one is still refused)
         kept, accepted, p_accept, nonfinite = jax.vmap(metropolis_hastings)(
             jax.random.split(k_accept, m), lam * log_estimate,
             level_log_density(lam, 0.0, log_prior, log_initial),
             lam * s.log_estimate, level_log_density(lam, 0.0, s.log_prior, s.log_initial), cur, new)
-        # at lambda = 0 the estimate does not enter the level, but a non-finite one is still refused
-        return s._replace(**kept), (p_accept, accepted, nonfinite, steps)
+        return s._replace(**kept), p_accept, accepted, nonfinite, steps
 
-    state, (p_accept, accepted, nonfinite, steps) = jax.lax.scan(one, state, jax.random.split(rng_key, num_moves))
-    return state, (jnp.mean(p_accept), jnp.mean(accepted.astype(jnp.float32), axis=0),
+    def one(s, key):
+        k_theta, k_noise, k_joint, k_split = jax.random.split(key, 4)
+        position = s.position + jax.random.normal(k_theta, s.position.shape) @ chol.T
+        if not split:  # theta and u together
+            noise = estimator_refresh(estimator, k_noise, s.noise, correlation)
+            s, p_accept, accepted, nonfinite, steps = mh(s, k_joint, position, noise)
+        else:  # theta with u fixed (common random numbers), then u with theta fixed
+            s, p_accept, accepted, nonfinite, steps = mh(s, k_joint, position, s.noise)
+            noise = estimator_refresh(estimator, k_noise, s.noise, correlation)
+            s, _, _, nonfinite_u, steps_u = mh(s, k_split, s.position, noise)
+            nonfinite, steps = nonfinite | nonfinite_u, steps + steps_u
+        return s, (s if keep_path else None, p_accept, accepted, nonfinite, steps)
+
+    state, (path, p_accept, accepted, nonfinite, steps) = jax.lax.scan(one, state,
+                                                                       jax.random.split(rng_key, num_moves))
+    return (path if keep_path else state), (jnp.mean(p_accept), jnp.mean(accepted.astype(jnp.float32), axis=0),
                    jnp.sum(nonfinite).astype(jnp.int32), jnp.sum(steps).astype(jnp.int32))
+
+
+def estimator_refresh(estimator: NoisyEstimator, rng_key: Array, noise: Array, correlation: float) -> Array:
+    """A q-reversible proposal of the particles' u ``[M, n, W]``: the estimator's own
+    (``NoisyEstimator.refresh``) or Crank-Nicolson, u' = rho u + sqrt(1 - rho^2) eps.
+
+    Parameters
+    ----------
+    estimator : NoisyEstimator
+    rng_key : Array
+    noise : Array
+        ``[M, n, W]``.
+    correlation : float
+        rho.
+
+    Returns
+    -------
+    Array
+        u', the shape of ``noise``.
+    """
+    if estimator.refresh is not None:
+        return jax.vmap(estimator.refresh, in_axes=(0, 0, None))(
+            jax.random.split(rng_key, noise.shape[0]), noise, correlation)
+    rho = jnp.float32(correlation)
+    return rho * noise + jnp.sqrt(1.0 - rho ** 2) * jax.random.normal(rng_key, noise.shape)
 
 
 def _adapt_scale(scale: Array, acceptance: Array) -> Array:
@@ -297,7 +379,8 @@ def _adapt_scale(scale: Array, acceptance: Array) -> Array:
 
 def build_kernel(estimator: NoisyEstimator, log_prior_fn: Callable, log_initial_fn: Callable, *,
                  target_ess: float, num_moves: int, correlation: float,
-                 resample: Callable = resampling.systematic) -> Callable:
+                 resample: Callable = resampling.systematic, waste_free: int | None = None,
+                 split: bool = False) -> Callable:
     """One level: the next lambda, the selection and the mutation.
 
     Parameters
@@ -313,6 +396,12 @@ def build_kernel(estimator: NoisyEstimator, log_prior_fn: Callable, log_initial_
         rho of the Crank-Nicolson step of u.
     resample : callable
         BlackJAX's ``resampling.systematic`` or another of its schemes.
+    waste_free : int, optional
+        P: waste-free SMC (Dau & Chopin 2022): M / P ancestors are resampled and each runs a
+        chain of P - 1 moves; all P states of every chain are the next particles (``num_moves``
+        is then unused). None: every particle resampled and moved ``num_moves`` times.
+    split : bool
+        ``mutate``'s: theta with u fixed, then u with theta fixed, in every move.
 
     Returns
     -------
@@ -337,13 +426,38 @@ def build_kernel(estimator: NoisyEstimator, log_prior_fn: Callable, log_initial_
         def keep(s):
             return s, jnp.float32(0.0), jnp.float32(1.0), jnp.arange(bridge.shape[0])
 
+        if waste_free is not None:
+            return _waste_free_level(k_select, k_move, state, delta, bridge)
         state, increment, ess, ancestors = jax.lax.cond(delta > 0, select, keep, state)
         state = state._replace(tempering=jnp.minimum(state.tempering + delta, 1.0))
         scale = state.scale
         state, (acc, per_particle, nonfinite, steps) = mutate(
-            k_move, state, num_moves, estimator, log_prior_fn, log_initial_fn, correlation)
+            k_move, state, num_moves, estimator, log_prior_fn, log_initial_fn, correlation, split=split)
         state = state._replace(scale=_adapt_scale(state.scale, acc))
         return state, SMCInfo(state.tempering, ess, increment, acc, per_particle, nonfinite, steps, ancestors, scale)
+
+    def _waste_free_level(k_select, k_move, state, delta, bridge):
+        m = bridge.shape[0]
+        chains = m // waste_free
+        log_weights = jnp.where(delta > 0, delta * bridge, 0.0)
+        log_weights = jnp.where(jnp.isnan(log_weights), -jnp.inf, log_weights)
+        weights = jax.nn.softmax(log_weights)
+        increment = jax.nn.logsumexp(log_weights) - jnp.log(jnp.float32(m))
+        ess = blackjax_ess(log_weights) / m
+        chol = proposal_factor(state.position, state.scale, weights)
+        ancestors = resample(k_select, weights, chains)
+        lam = jnp.minimum(state.tempering + delta, 1.0)
+        start = jax.tree.map(lambda x: x[ancestors], state._replace(tempering=None, log_evidence=None, scale=None))
+        start = start._replace(tempering=lam, log_evidence=state.log_evidence + increment, scale=state.scale)
+        path, (acc, per_chain, nonfinite, steps) = mutate(
+            k_move, start, waste_free - 1, estimator, log_prior_fn, log_initial_fn, correlation, chol, True, split)
+        fields = ("position", "noise", "values", "extras", "log_estimate", "log_prior", "log_initial")
+        moved = {f: jax.tree.map(lambda a, b: jnp.concatenate([a[None], b]).reshape((m,) + a.shape[1:]),
+                                 getattr(start, f), getattr(path, f)) for f in fields}
+        new = start._replace(**moved, scale=_adapt_scale(state.scale, acc))
+        info = SMCInfo(lam, ess, increment, acc, jnp.tile(per_chain, waste_free), nonfinite, steps,
+                       jnp.tile(ancestors, waste_free), state.scale)
+        return new, info
 
     return kernel
 
@@ -371,7 +485,7 @@ def extend(rng_key: Array, state: SMCState, num_new: int, estimator: NoisyEstima
     """
     k_noise, k_values, k_select = jax.random.split(rng_key, 3)
     m = state.position.shape[0]
-    noise_new = jax.random.normal(k_noise, (m, num_new, estimator.noise_width))
+    noise_new = _draw(estimator, k_noise, m, num_new)
     values_new, extras_new, steps = _evaluate(estimator, k_values, state.position, noise_new)
     values = jnp.concatenate([state.values, values_new], axis=1)
     extras = jax.tree.map(lambda a, b: jnp.concatenate([a, b], axis=1), state.extras, extras_new)

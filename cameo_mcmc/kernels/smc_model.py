@@ -28,6 +28,7 @@ from typing import Any, Callable, NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.scipy.special import ndtri
 
 from ..episodes.estimators import UTILITIES, UtilityEstimator, log_utility
 from ..episodes.rollout import rollout
@@ -40,12 +41,14 @@ __all__ = ["SMC_HYPERPARAMETERS", "SMCAlgorithm", "initial_scale_of", "next_num_
 
 SMC_HYPERPARAMETERS = ("temperature", "num_episodes", "gamma", "prior", "utility", "num_particles",
                        "initial_episodes", "target_ess", "num_moves", "final_moves", "correlation",
-                       "resets", "noise_sd", "initial_scale", "max_levels", "max_env_steps")
+                       "resets", "noise_sd", "initial_scale", "max_levels", "max_env_steps", "waste_free", "moves")
 RESETS = ("stratified", "fresh", "common")
+MOVES = ("joint", "split")  # (theta, u) together; theta with u fixed, then u (kernels.smc.mutate)
 MODEL_DEFAULTS = ("temperature", "num_episodes", "gamma", "utility")  # read from model.defaults
 SMC_DEFAULTS = dict(num_particles=128, initial_episodes=None, target_ess=0.9, num_moves=5, final_moves=40,
                     correlation=0.99, resets="stratified", noise_sd=1.2, initial_scale=None, max_levels=200,
-                    max_env_steps=None, utility="exp-mean")
+                    max_env_steps=None, waste_free=None, moves="joint",
+                    utility="exp-mean")
 
 
 class SMCAlgorithm(NamedTuple):
@@ -154,7 +157,11 @@ def smc(model, **hyper: Any) -> ModelAlgorithm:
     ``resets`` (module docstring: ``"stratified"``, ``"fresh"`` or ``"common"``); ``noise_sd``
     (the sd of lambda * l the episodes' growth keeps); ``initial_scale`` (s of q0); ``max_levels``;
     ``max_env_steps`` (a population's budget: its levels stop when it is spent, short of the
-    target if need be, and ``reached_target`` says so; default None).
+    target if need be, and ``reached_target`` says so; default None); ``waste_free`` (P: each
+    level resamples M / P ancestors and keeps all P states of their chains of P - 1 moves,
+    Dau & Chopin 2022; a final round is such a level at the target; default None); ``moves``
+    (``"joint"``: theta' and u' together, the resets drawn anew at each evaluation; ``"split"``:
+    theta' with u fixed, then u' with theta fixed, the resets stored in u).
 
     Parameters
     ----------
@@ -172,12 +179,12 @@ def smc(model, **hyper: Any) -> ModelAlgorithm:
     log_prior = as_log_prior(prior)
     ess, rho, s0 = h["target_ess"], h["correlation"], h["initial_scale"]
     estimator = model_estimator(model, h["temperature"], h["gamma"], h["utility"], h["resets"],
-                                h["initial_episodes"])
+                                h["initial_episodes"], stored=h["moves"] == "split")
     d = int(model.policy.num_params)
     log_q0 = _gaussian_log_density(s0, d)
     m = h["num_particles"]
     kernel = core.build_kernel(estimator, log_prior, log_q0, target_ess=ess, num_moves=h["num_moves"],
-                               correlation=rho)
+                               correlation=rho, waste_free=h["waste_free"], split=h["moves"] == "split")
 
     def init(rng_key):
         k_theta, k_state = jax.random.split(rng_key)
@@ -191,8 +198,9 @@ def smc(model, **hyper: Any) -> ModelAlgorithm:
     def noise_sd(state):
         return jax.vmap(lambda v: core.jackknife_sd(estimator.log_estimate, v))(state.values)
 
+    moves = h["waste_free"] - 1 if h["waste_free"] else h["num_moves"]  # a level's moves of a chain
     algorithm = SMCAlgorithm(init, kernel, extend, noise_sd, estimator, m, h["num_episodes"],
-                             h["initial_episodes"], h["num_moves"], h["final_moves"], h["max_levels"],
+                             h["initial_episodes"], moves, h["final_moves"], h["max_levels"],
                              h["noise_sd"], h["temperature"], h["max_env_steps"])
     return ModelAlgorithm(algorithm, model, "smc", {**h, "prior": prior_name(prior)})
 
@@ -223,6 +231,7 @@ def _resolve(model, hyper: dict) -> tuple[dict, Any]:
         raise ValueError(f"correlation must be in [0, 1) (1 never moves the episodes' noise), got {rho!r}")
     h["correlation"] = rho
     h["resets"] = choice("resets", h["resets"], RESETS)
+    h["moves"] = choice("moves", h["moves"], MOVES)
     if h["resets"] == "stratified" and h["num_episodes"] % h["initial_episodes"]:
         raise ValueError(f"num_episodes ({h['num_episodes']}) must be a multiple of initial_episodes "
                          f"({h['initial_episodes']}) with resets='stratified' (the episodes grow in whole blocks)")
@@ -230,6 +239,12 @@ def _resolve(model, hyper: dict) -> tuple[dict, Any]:
     h["max_levels"] = count("max_levels", h["max_levels"])
     if h["max_env_steps"] is not None:
         h["max_env_steps"] = count("max_env_steps", h["max_env_steps"])
+    if h["waste_free"] is not None:
+        p = count("waste_free", h["waste_free"])
+        if p < 2 or h["num_particles"] % p:
+            raise ValueError(f"waste_free (the states a chain keeps) must be an integer >= 2 dividing "
+                             f"num_particles ({h['num_particles']}), got {h['waste_free']!r}")
+        h["waste_free"] = p
     prior = h.pop("prior", None) or model.prior
     s0 = initial_scale_of(model.policy, prior) if h["initial_scale"] is None else positive(
         "initial_scale", h["initial_scale"])
@@ -257,21 +272,42 @@ def stratified_uniforms(rng_key, num_episodes: int, width: int, block: int):
 
 
 def model_estimator(model, temperature: float, gamma: float, utility: str, resets: str,
-                    block: int) -> core.NoisyEstimator:
+                    block: int, stored: bool = False) -> core.NoisyEstimator:
     """The model's episodes as ``kernels.smc``'s estimator: values the discounted returns, the
-    log-estimate ``log_utility`` at T, extras the undiscounted returns and lengths. ``resets``:
-    ``"stratified"`` (``stratified_uniforms`` in blocks of ``block`` episodes, drawn fresh at each
-    evaluation), ``"fresh"`` (independent, from the key) or ``"common"`` (driven by the noise u,
-    moved with it)."""
+    log-estimate ``log_utility`` at T, extras the undiscounted returns and lengths.
+
+    ``resets``: ``"stratified"`` (``stratified_uniforms`` in blocks of ``block`` episodes),
+    ``"fresh"`` (independent) or ``"common"`` (moved with u by Crank-Nicolson). Without
+    ``stored`` (and not common) the resets are drawn anew at each evaluation from its key; with
+    ``stored`` they are part of u (normal quantiles of the reset uniforms, after the actions'
+    normals): drawn from their law by ``draw``, and by ``refresh`` anew (stratified, fresh) or by
+    Crank-Nicolson (common), so a move with u fixed compares theta and theta' on the same starts.
+
+    Parameters
+    ----------
+    model : Model
+    temperature, gamma : float
+    utility : str
+    resets : str
+    block : int
+        The stratified blocks' size.
+    stored : bool
+
+    Returns
+    -------
+    NoisyEstimator
+    """
     env, policy = model.env, model.policy
-    noise = UtilityEstimator(env, policy, 1, temperature, gamma, utility, resets == "common")
     width = int(env.reset_uniforms)
+    keep = stored or resets == "common"
+    noise = UtilityEstimator(env, policy, 1, temperature, gamma, utility, keep and width > 0)
+    h = int(noise.noise_shape[1]) - (width if keep else 0)  # the actions' normals of an episode
 
     def values(rng_key, theta, z):
         n = z.shape[0]
         actions, resets_u = noise.uniforms(z)
         k_resets, k_roll = jax.random.split(rng_key)
-        if resets == "stratified" and width and n % block == 0:
+        if not keep and resets == "stratified" and width and n % block == 0:
             resets_u = stratified_uniforms(k_resets, n, width, block)
         traj = rollout(env, policy, theta, k_roll, n, action_uniforms=actions, reset_uniforms=resets_u)
         return traj.returns(gamma), {"returns": traj.returns(1.0), "lengths": traj.lengths.astype(jnp.int32)}
@@ -279,5 +315,21 @@ def model_estimator(model, temperature: float, gamma: float, utility: str, reset
     def log_estimate(v):
         return log_utility(v, temperature, utility)
 
+    def reset_normals(rng_key, n):
+        if resets == "stratified" and n % block == 0:
+            return ndtri(stratified_uniforms(rng_key, n, width, block))
+        return jax.random.normal(rng_key, (n, width))
+
+    def draw(rng_key, n):
+        k_actions, k_resets = jax.random.split(rng_key)
+        return jnp.concatenate([jax.random.normal(k_actions, (n, h)), reset_normals(k_resets, n)], axis=1)
+
+    def refresh(rng_key, z, rho):
+        k_actions, k_resets = jax.random.split(rng_key)
+        cn = lambda x, k: rho * x + jnp.sqrt(1.0 - rho ** 2) * jax.random.normal(k, x.shape)  # noqa: E731
+        resets_z = cn(z[:, h:], k_resets) if resets == "common" else reset_normals(k_resets, z.shape[0])
+        return jnp.concatenate([cn(z[:, :h], k_actions), resets_z], axis=1)
+
     return core.NoisyEstimator(values, log_estimate, int(noise.noise_shape[1]),
-                               lambda extras: jnp.sum(extras["lengths"]))
+                               lambda extras: jnp.sum(extras["lengths"]),
+                               draw if keep and width else None, refresh if keep and width else None)

@@ -38,10 +38,11 @@ def _gaussian(scale):
     return lambda x: jnp.sum(-0.5 * x ** 2 / scale ** 2 - 0.5 * jnp.log(2 * jnp.pi * scale ** 2))
 
 
-def _populations(num=40, particles=600, q0_scale=S0, grow=False, moves=15):
+def _populations(num=40, particles=600, q0_scale=S0, grow=False, moves=15, waste_free=None, split=False):
     """Final particles' means, variances and log-evidence of ``num`` independent populations."""
     log_prior, log_q0 = _gaussian(S0), _gaussian(q0_scale)
-    kernel = jax.jit(smc.build_kernel(ESTIMATOR, log_prior, log_q0, target_ess=0.5, num_moves=moves, correlation=0.5))
+    kernel = jax.jit(smc.build_kernel(ESTIMATOR, log_prior, log_q0, target_ess=0.5, num_moves=moves, correlation=0.5,
+                                        waste_free=waste_free, split=split))
     init = jax.jit(lambda x, k: smc.init(x, k, ESTIMATOR, log_prior, log_q0, 2, 1.0)[0])
     extend = jax.jit(lambda k, s: smc.extend(k, s, 2, ESTIMATOR)[0])
 
@@ -85,6 +86,19 @@ def test_known_target_from_another_initial_distribution_with_growing_pieces():
     lambda = 0.5: the bridge's prior term and the extension's weight are exact (fails if either
     is left out)."""
     _assert_known_target(*_populations(q0_scale=1.0, grow=True))
+
+
+def test_waste_free_levels_keep_the_known_target():
+    """Waste-free SMC (100 chains of 6 states a level, every state a particle): the moments and
+    the evidence still match (fails if the chains' states were combined in the wrong order, or
+    the weights were taken over the ancestors only)."""
+    _assert_known_target(*_populations(waste_free=6, q0_scale=1.0))
+
+
+def test_split_moves_keep_the_known_target():
+    """theta with u fixed, then u with theta fixed, in every move: both MH tests leave the level
+    invariant (fails if the u-move skipped its test, or the theta-move redrew u)."""
+    _assert_known_target(*_populations(split=True, moves=8))
 
 
 def test_one_move_a_level_still_has_the_target_moments():
