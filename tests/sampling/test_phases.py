@@ -53,9 +53,11 @@ def test_a_budget_gives_the_exploration_its_share():
 
 
 CLI_FLAGS = {"cameo": [], "cameo-paper": ["--mu", "0.5"], "cameo-novelty": ["--curiosity-weight", "3"],
-             "mcwm": [], "pm": ["--utility", "exp-mean"], "de": [], "langevin": []}
+             "mcwm": [], "pm": ["--utility", "exp-mean"], "de": [], "langevin": [],
+             "smc": ["--particles", "8", "--moves", "1"]}
 API_HYPER = {"cameo": {}, "cameo-paper": dict(mu=0.5), "cameo-novelty": dict(curiosity_weight=3.0),
-             "mcwm": {}, "pm": dict(utility="exp-mean"), "de": {}, "langevin": {}}
+             "mcwm": {}, "pm": dict(utility="exp-mean"), "de": {}, "langevin": {},
+             "smc": dict(num_particles=8, num_moves=1)}
 
 
 @pytest.mark.parametrize("name", sorted(CLI_FLAGS))
@@ -70,8 +72,11 @@ def test_the_cli_and_the_api_build_the_same_kernel(name):
                                       "--num-episodes", "2", "--seed", "3", *CLI_FLAGS[name]])
     model, kernel, hyper = run_setup(args)
     cli = sample_model(model, kernel, hyper, args.chains, args.steps, args.seed, False)
-    api = cm.sample(model.algorithm(name, num_episodes=2, **API_HYPER[name]), jax.random.key(3), num_chains=4,
-                    num_steps=8, progress=False)
+    algo = model.algorithm(name, num_episodes=2, **API_HYPER[name])
+    if specs.get(name).driver == "sample_smc":  # populations as the chains
+        api = cm.sample_smc(algo, jax.random.key(3), num_populations=4, progress=False)
+    else:
+        api = cm.sample(algo, jax.random.key(3), num_chains=4, num_steps=8, progress=False)
     api = diagnostics.to_inference_data(api, model, seed=3)
     for group in ("posterior", "warmup_posterior"):
         assert (group in cli.groups()) == (group in api.groups())
