@@ -42,18 +42,20 @@ import jax
 import jax.numpy as jnp
 from blackjax.smc import resampling
 from blackjax.smc.ess import ess as blackjax_ess
+from blackjax.smc.ess import log_ess as blackjax_log_ess
 from blackjax.smc.ess import ess_solver
 from blackjax.smc.solver import dichotomy
 
 from ..envs.base import Array
 from .acceptance import metropolis_hastings
 
-__all__ = ["NoisyEstimator", "SMCInfo", "SMCState", "build_kernel", "extend", "init", "jackknife_sd",
+__all__ = ["Exploration", "NoisyEstimator", "SMCInfo", "SMCState", "build_kernel", "extend", "init", "jackknife_sd",
            "estimator_refresh", "level_log_density", "mutate", "proposal_factor"]
 
 SCALE_UP, SCALE_DOWN = 1.3, 0.7  # the random walk's scale between levels, on the level's acceptance
 ACCEPT_HIGH, ACCEPT_LOW = 0.35, 0.15
 JITTER = 1e-8  # added to the particles' covariance's diagonal
+GRID = 96  # the exploring levels' candidate steps of lambda (geometric, 1e-6 to the room left)
 
 
 class NoisyEstimator(NamedTuple):
@@ -112,6 +114,9 @@ class SMCState(NamedTuple):
         log Z_hat_lambda: the running sum of the levels' log mean incremental weights.
     scale : Array
         s, the random walk's factor on the particles' Cholesky factor.
+    novelty : pytree
+        ``(estimator state, w)``: the shared novelty estimator's state (``Exploration``) and the
+        bonus's weight in the level the particles target (0 at q0); None without one.
     """
 
     position: Array
@@ -124,6 +129,30 @@ class SMCState(NamedTuple):
     tempering: Array
     log_evidence: Array
     scale: Array
+    novelty: Any = None
+
+
+class Exploration(NamedTuple):
+    """A novelty bonus shared by the population in the early levels: level lambda's target is
+    multiplied by exp(w(lambda) B(x)), B the bonus of a particle's episodes under the estimator
+    of that level, w(lambda) = 0 from some lambda on (the target's levels are then exact).
+
+    Attributes
+    ----------
+    init : callable
+        ``init(rng_key) -> novelty state``.
+    bonus : callable
+        ``bonus(state, extras) -> B``: one particle's (its episodes' ``extras``, leaves ``[n, ...]``).
+    update : callable
+        ``update(state, rng_key, extras) -> state`` from every particle's (leaves ``[M, n, ...]``).
+    weight : callable
+        ``weight(lambda) -> w >= 0``.
+    """
+
+    init: Callable
+    bonus: Callable
+    update: Callable
+    weight: Callable
 
 
 class SMCInfo(NamedTuple):
@@ -176,7 +205,8 @@ def _draw(estimator: NoisyEstimator, rng_key: Array, m: int, n: int) -> Array:
 
 
 def init(positions: Array, rng_key: Array, estimator: NoisyEstimator, log_prior_fn: Callable,
-         log_initial_fn: Callable, num_episodes: int, scale: float) -> tuple[SMCState, Array]:
+         log_initial_fn: Callable, num_episodes: int, scale: float,
+         exploration: Exploration | None = None) -> tuple[SMCState, Array]:
     """Level 0: the particles (draws of q0) with fresh u ~ q and their episodes.
 
     Parameters
@@ -192,19 +222,22 @@ def init(positions: Array, rng_key: Array, estimator: NoisyEstimator, log_prior_
         n, the pieces of each particle's first estimate.
     scale : float
         s, the random walk's first factor.
+    exploration : Exploration, optional
+        The shared novelty of the early levels (its state starts from ``init``).
 
     Returns
     -------
     tuple
         ``(SMCState, env_steps)``.
     """
-    k_noise, k_values = jax.random.split(rng_key)
+    k_noise, k_values, k_novelty = jax.random.split(rng_key, 3)
     m = positions.shape[0]
     noise = _draw(estimator, k_noise, m, num_episodes)
     values, extras, steps = _evaluate(estimator, k_values, positions, noise)
     state = SMCState(positions, noise, values, extras, jax.vmap(estimator.log_estimate)(values),
                      jax.vmap(log_prior_fn)(positions), jax.vmap(log_initial_fn)(positions),
-                     jnp.float32(0.0), jnp.float32(0.0), jnp.float32(scale))
+                     jnp.float32(0.0), jnp.float32(0.0), jnp.float32(scale),
+                     None if exploration is None else (exploration.init(k_novelty), jnp.float32(0.0)))
     return state, steps
 
 
@@ -239,9 +272,9 @@ def _select(rng_key: Array, state: SMCState, log_weights: Array, resample: Calla
     increment = jax.nn.logsumexp(log_weights) - jnp.log(jnp.float32(m))
     ess = blackjax_ess(log_weights) / m
     ancestors = resample(rng_key, jax.nn.softmax(log_weights), m)
-    moved = jax.tree.map(lambda x: x[ancestors], state._replace(tempering=None, log_evidence=None, scale=None))
+    moved = jax.tree.map(lambda x: x[ancestors], state._replace(tempering=None, log_evidence=None, scale=None, novelty=None))
     moved = moved._replace(tempering=state.tempering, log_evidence=state.log_evidence + increment,
-                           scale=state.scale)
+                           scale=state.scale, novelty=state.novelty)
     return moved, increment, ess, ancestors
 
 
@@ -273,7 +306,8 @@ def proposal_factor(position: Array, scale: Array, weights: Array | None = None)
 
 def mutate(rng_key: Array, state: SMCState, num_moves: int, estimator: NoisyEstimator, log_prior_fn: Callable,
            log_initial_fn: Callable, correlation: float, chol: Array | None = None,
-           keep_path: bool = False, split: bool = False) -> tuple[SMCState, tuple]:
+           keep_path: bool = False, split: bool = False,
+           bonus: Callable | None = None) -> tuple[SMCState, tuple]:
     """``num_moves`` pseudo-marginal MH moves of every particle at the state's level.
 
     theta' = theta + s L eps with L the Cholesky factor of the particles' covariance (fixed over
@@ -299,6 +333,9 @@ def mutate(rng_key: Array, state: SMCState, num_moves: int, estimator: NoisyEsti
         Each move is two MH tests: theta' with u fixed (the estimates of theta and theta' share
         all their random numbers), then u' (``estimator_refresh``) with theta fixed; each leaves
         the level invariant. False: (theta', u') proposed together.
+    bonus : callable, optional
+        ``bonus(extras [M, n, ...]) -> [M]``: w B of the level (``Exploration``), added to each
+        point's log-density (the current points' under the same estimator).
 
     Returns
     -------
@@ -323,10 +360,11 @@ def mutate(rng_key: Array, state: SMCState, num_moves: int, estimator: NoisyEsti
         cur = {f: getattr(s, f) for f in fields}
         # the level's density: lambda l is the estimate's part, the rest the prior's (at lambda = 0
         # the estimate does not enter the level, but a non-finite one is still refused)
+        extra_new, extra_cur = (0.0, 0.0) if bonus is None else (bonus(extras), bonus(s.extras))
         kept, accepted, p_accept, nonfinite = jax.vmap(metropolis_hastings)(
-            jax.random.split(k_accept, m), lam * log_estimate,
+            jax.random.split(k_accept, m), lam * log_estimate + extra_new,
             level_log_density(lam, 0.0, log_prior, log_initial),
-            lam * s.log_estimate, level_log_density(lam, 0.0, s.log_prior, s.log_initial), cur, new)
+            lam * s.log_estimate + extra_cur, level_log_density(lam, 0.0, s.log_prior, s.log_initial), cur, new)
         return s._replace(**kept), p_accept, accepted, nonfinite, steps
 
     def one(s, key):
@@ -380,7 +418,7 @@ def _adapt_scale(scale: Array, acceptance: Array) -> Array:
 def build_kernel(estimator: NoisyEstimator, log_prior_fn: Callable, log_initial_fn: Callable, *,
                  target_ess: float, num_moves: int, correlation: float,
                  resample: Callable = resampling.systematic, waste_free: int | None = None,
-                 split: bool = False) -> Callable:
+                 split: bool = False, exploration: Exploration | None = None) -> Callable:
     """One level: the next lambda, the selection and the mutation.
 
     Parameters
@@ -402,6 +440,11 @@ def build_kernel(estimator: NoisyEstimator, log_prior_fn: Callable, log_initial_
         is then unused). None: every particle resampled and moved ``num_moves`` times.
     split : bool
         ``mutate``'s: theta with u fixed, then u with theta fixed, in every move.
+    exploration : Exploration, optional
+        A shared novelty in the early levels: each level first updates the estimator from every
+        particle's episodes, and the step's log-weight is delta * bridge + w(lambda') B'(x) -
+        w(lambda) B(x) (B' under the updated estimator: no episode is run); the moves target the
+        level with w(lambda') B'. Not with ``waste_free``.
 
     Returns
     -------
@@ -413,9 +456,11 @@ def build_kernel(estimator: NoisyEstimator, log_prior_fn: Callable, log_initial_
     """
 
     def kernel(rng_key: Array, state: SMCState, max_tempering: Array = 1.0):
-        k_select, k_move = jax.random.split(rng_key)
+        k_select, k_move, k_novelty = jax.random.split(rng_key, 3)
         bridge = _bridge(state)
         room = jnp.maximum(jnp.float32(max_tempering) - state.tempering, 0.0)
+        if exploration is not None:
+            return _exploring_level(k_select, k_move, k_novelty, state, bridge, room)
         delta = ess_solver(lambda g: g, bridge, target_ess, room, dichotomy)
         delta = jnp.clip(jnp.nan_to_num(delta, nan=0.0), 0.0, room)
         delta = jnp.where(state.tempering + delta > 1.0 - 1e-6, 1.0 - state.tempering, delta)
@@ -430,11 +475,42 @@ def build_kernel(estimator: NoisyEstimator, log_prior_fn: Callable, log_initial_
             return _waste_free_level(k_select, k_move, state, delta, bridge)
         state, increment, ess, ancestors = jax.lax.cond(delta > 0, select, keep, state)
         state = state._replace(tempering=jnp.minimum(state.tempering + delta, 1.0))
+        return _moved(k_move, state, ess, increment, ancestors)
+
+    def _moved(k_move, state, ess, increment, ancestors, bonus=None):
         scale = state.scale
         state, (acc, per_particle, nonfinite, steps) = mutate(
-            k_move, state, num_moves, estimator, log_prior_fn, log_initial_fn, correlation, split=split)
+            k_move, state, num_moves, estimator, log_prior_fn, log_initial_fn, correlation, split=split, bonus=bonus)
         state = state._replace(scale=_adapt_scale(state.scale, acc))
         return state, SMCInfo(state.tempering, ess, increment, acc, per_particle, nonfinite, steps, ancestors, scale)
+
+    def _exploring_level(k_select, k_move, k_novelty, state, bridge, room):
+        held, w_now = state.novelty  # the particles target the level with w_now B(held)
+        b_now = jax.vmap(exploration.bonus, in_axes=(None, 0))(held, state.extras)
+        novelty = jax.lax.cond(exploration.weight(state.tempering) > 0,
+                               lambda: exploration.update(held, k_novelty, state.extras), lambda: held)
+        b_new = jax.vmap(exploration.bonus, in_axes=(None, 0))(novelty, state.extras)
+        lam = state.tempering
+
+        def log_weights(delta):
+            lw = delta * bridge + exploration.weight(lam + delta) * b_new - w_now * b_now
+            return jnp.where(jnp.isnan(lw), -jnp.inf, lw)
+
+        # the ESS need not fall with delta here (the bonus's weight falls as lambda grows): the
+        # largest delta of a geometric grid that keeps the target ESS, else the grid's best ESS
+        m = bridge.shape[0]
+        grid = jnp.concatenate([jnp.zeros(1), room * jnp.geomspace(1e-6, 1.0, GRID)])
+        log_ess = jax.vmap(lambda d: blackjax_log_ess(jnp.nan_to_num(log_weights(d))))(grid)
+        ok = log_ess >= jnp.log(m * target_ess)
+        delta = jnp.where(jnp.any(ok), jnp.max(jnp.where(ok, grid, 0.0)), grid[jnp.argmax(log_ess)])
+        delta = jnp.where(lam + delta > 1.0 - 1e-6, 1.0 - lam, delta)
+        lam_new = jnp.minimum(lam + delta, 1.0)
+        w = exploration.weight(lam_new)
+        state, increment, ess, ancestors = _select(k_select, state._replace(novelty=(novelty, w)),
+                                                   log_weights(delta), resample)
+        state = state._replace(tempering=lam_new)
+        bonus = lambda extras: w * jax.vmap(exploration.bonus, in_axes=(None, 0))(novelty, extras)  # noqa: E731
+        return _moved(k_move, state, ess, increment, ancestors, bonus)
 
     def _waste_free_level(k_select, k_move, state, delta, bridge):
         m = bridge.shape[0]
@@ -447,8 +523,9 @@ def build_kernel(estimator: NoisyEstimator, log_prior_fn: Callable, log_initial_
         chol = proposal_factor(state.position, state.scale, weights)
         ancestors = resample(k_select, weights, chains)
         lam = jnp.minimum(state.tempering + delta, 1.0)
-        start = jax.tree.map(lambda x: x[ancestors], state._replace(tempering=None, log_evidence=None, scale=None))
-        start = start._replace(tempering=lam, log_evidence=state.log_evidence + increment, scale=state.scale)
+        start = jax.tree.map(lambda x: x[ancestors], state._replace(tempering=None, log_evidence=None, scale=None, novelty=None))
+        start = start._replace(tempering=lam, log_evidence=state.log_evidence + increment, scale=state.scale,
+                               novelty=state.novelty)
         path, (acc, per_chain, nonfinite, steps) = mutate(
             k_move, start, waste_free - 1, estimator, log_prior_fn, log_initial_fn, correlation, chol, True, split)
         fields = ("position", "noise", "values", "extras", "log_estimate", "log_prior", "log_initial")

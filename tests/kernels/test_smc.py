@@ -38,12 +38,27 @@ def _gaussian(scale):
     return lambda x: jnp.sum(-0.5 * x ** 2 / scale ** 2 - 0.5 * jnp.log(2 * jnp.pi * scale ** 2))
 
 
-def _populations(num=40, particles=600, q0_scale=S0, grow=False, moves=15, waste_free=None, split=False):
+def _values_with_position(key, x, noise):
+    v, _ = _values(key, x, noise)
+    return v, {"x": jnp.broadcast_to(x, (noise.shape[0],) + x.shape)}
+
+
+# a novelty for the early levels: a bonus for distance from the estimator's running centre
+EXPLORATION = smc.Exploration(
+    init=lambda key: jnp.zeros(2),
+    bonus=lambda c, extras: jnp.sum((extras["x"][0] - c) ** 2),
+    update=lambda c, key, extras: 0.5 * c + 0.5 * jnp.mean(extras["x"][:, 0], axis=0),
+    weight=lambda lam: 1.0 * jnp.maximum(0.0, 1.0 - lam / 0.8))
+
+
+def _populations(num=40, particles=600, q0_scale=S0, grow=False, moves=15, waste_free=None, split=False,
+                 exploration=None):
     """Final particles' means, variances and log-evidence of ``num`` independent populations."""
     log_prior, log_q0 = _gaussian(S0), _gaussian(q0_scale)
-    kernel = jax.jit(smc.build_kernel(ESTIMATOR, log_prior, log_q0, target_ess=0.5, num_moves=moves, correlation=0.5,
-                                        waste_free=waste_free, split=split))
-    init = jax.jit(lambda x, k: smc.init(x, k, ESTIMATOR, log_prior, log_q0, 2, 1.0)[0])
+    est = ESTIMATOR if exploration is None else ESTIMATOR._replace(values=_values_with_position)
+    kernel = jax.jit(smc.build_kernel(est, log_prior, log_q0, target_ess=0.5, num_moves=moves, correlation=0.5,
+                                        waste_free=waste_free, split=split, exploration=exploration))
+    init = jax.jit(lambda x, k: smc.init(x, k, est, log_prior, log_q0, 2, 1.0, exploration)[0])
     extend = jax.jit(lambda k, s: smc.extend(k, s, 2, ESTIMATOR)[0])
 
     @jax.jit
@@ -99,6 +114,14 @@ def test_split_moves_keep_the_known_target():
     """theta with u fixed, then u with theta fixed, in every move: both MH tests leave the level
     invariant (fails if the u-move skipped its test, or the theta-move redrew u)."""
     _assert_known_target(*_populations(split=True, moves=8))
+
+
+def test_a_novelty_in_the_early_levels_leaves_the_target_exact():
+    """A bonus for moving away from the population's running centre, weighted on up to
+    lambda = 0.8, one move a level: the levels after it target the known posterior, whose
+    moments and evidence the final particles match (fails if the bonus's change between levels
+    is left out of the weights: z = 6 on the mean when planted, or its weight never reaches 0)."""
+    _assert_known_target(*_populations(exploration=EXPLORATION, moves=1))
 
 
 def test_one_move_a_level_still_has_the_target_moments():
