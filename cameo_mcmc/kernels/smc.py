@@ -147,12 +147,16 @@ class Exploration(NamedTuple):
         ``update(state, rng_key, extras) -> state`` from every particle's (leaves ``[M, n, ...]``).
     weight : callable
         ``weight(lambda) -> w >= 0``.
+    max_step : float
+        The largest step of lambda a level takes while w > 0 (the exploration's levels; the
+        weights' ESS alone would let a plateau of equal returns skip them in one step).
     """
 
     init: Callable
     bonus: Callable
     update: Callable
     weight: Callable
+    max_step: float = 1.0
 
 
 class SMCInfo(NamedTuple):
@@ -343,47 +347,58 @@ def mutate(rng_key: Array, state: SMCState, num_moves: int, estimator: NoisyEsti
         ``(state, (mean acceptance, per-particle accepted share, nonfinite count, env steps))``;
         with ``keep_path`` the state's leaves are ``[num_moves, M, ...]``.
     """
-    m = state.position.shape[0]
     chol = proposal_factor(state.position, state.scale) if chol is None else chol
-    lam = state.tempering
-    fields = ("position", "noise", "values", "extras", "log_estimate", "log_prior", "log_initial")
-
-    def mh(s, key, position, noise):
-        """One MH test of (position, noise) against the particles' points at the level."""
-        k_values, k_accept = jax.random.split(key)
-        values, extras, steps = _evaluate(estimator, k_values, position, noise)
-        log_estimate = jax.vmap(estimator.log_estimate)(values)
-        log_prior = jax.vmap(log_prior_fn)(position)
-        log_initial = jax.vmap(log_initial_fn)(position)
-        new = dict(position=position, noise=noise, values=values, extras=extras, log_estimate=log_estimate,
-                   log_prior=log_prior, log_initial=log_initial)
-        cur = {f: getattr(s, f) for f in fields}
-        # the level's density: lambda l is the estimate's part, the rest the prior's (at lambda = 0
-        # the estimate does not enter the level, but a non-finite one is still refused)
-        extra_new, extra_cur = (0.0, 0.0) if bonus is None else (bonus(extras), bonus(s.extras))
-        kept, accepted, p_accept, nonfinite = jax.vmap(metropolis_hastings)(
-            jax.random.split(k_accept, m), lam * log_estimate + extra_new,
-            level_log_density(lam, 0.0, log_prior, log_initial),
-            lam * s.log_estimate + extra_cur, level_log_density(lam, 0.0, s.log_prior, s.log_initial), cur, new)
-        return s._replace(**kept), p_accept, accepted, nonfinite, steps
+    test = _MHTest(estimator, log_prior_fn, log_initial_fn, state.tempering, bonus)
 
     def one(s, key):
         k_theta, k_noise, k_joint, k_split = jax.random.split(key, 4)
         position = s.position + jax.random.normal(k_theta, s.position.shape) @ chol.T
         if not split:  # theta and u together
             noise = estimator_refresh(estimator, k_noise, s.noise, correlation)
-            s, p_accept, accepted, nonfinite, steps = mh(s, k_joint, position, noise)
+            s, p_accept, accepted, nonfinite, steps = test(s, k_joint, position, noise)
         else:  # theta with u fixed (common random numbers), then u with theta fixed
-            s, p_accept, accepted, nonfinite, steps = mh(s, k_joint, position, s.noise)
+            s, p_accept, accepted, nonfinite, steps = test(s, k_joint, position, s.noise)
             noise = estimator_refresh(estimator, k_noise, s.noise, correlation)
-            s, _, _, nonfinite_u, steps_u = mh(s, k_split, s.position, noise)
+            s, _, _, nonfinite_u, steps_u = test(s, k_split, s.position, noise)
             nonfinite, steps = nonfinite | nonfinite_u, steps + steps_u
         return s, (s if keep_path else None, p_accept, accepted, nonfinite, steps)
 
     state, (path, p_accept, accepted, nonfinite, steps) = jax.lax.scan(one, state,
                                                                        jax.random.split(rng_key, num_moves))
     return (path if keep_path else state), (jnp.mean(p_accept), jnp.mean(accepted.astype(jnp.float32), axis=0),
-                   jnp.sum(nonfinite).astype(jnp.int32), jnp.sum(steps).astype(jnp.int32))
+                                            jnp.sum(nonfinite).astype(jnp.int32), jnp.sum(steps).astype(jnp.int32))
+
+
+_FIELDS = ("position", "noise", "values", "extras", "log_estimate", "log_prior", "log_initial")
+
+
+class _MHTest(NamedTuple):
+    """One MH test of proposed (position, noise) against the particles' points at level lambda."""
+
+    estimator: NoisyEstimator
+    log_prior_fn: Callable
+    log_initial_fn: Callable
+    tempering: Array
+    bonus: Callable | None
+
+    def __call__(self, s: SMCState, key: Array, position: Array, noise: Array):
+        k_values, k_accept = jax.random.split(key)
+        lam = self.tempering
+        values, extras, steps = _evaluate(self.estimator, k_values, position, noise)
+        log_estimate = jax.vmap(self.estimator.log_estimate)(values)
+        log_prior = jax.vmap(self.log_prior_fn)(position)
+        log_initial = jax.vmap(self.log_initial_fn)(position)
+        new = dict(position=position, noise=noise, values=values, extras=extras, log_estimate=log_estimate,
+                   log_prior=log_prior, log_initial=log_initial)
+        cur = {f: getattr(s, f) for f in _FIELDS}
+        # the level's density: lambda l (and w B) the estimate's part, the rest the prior's (at
+        # lambda = 0 the estimate does not enter the level, but a non-finite one is still refused)
+        extra_new, extra_cur = (0.0, 0.0) if self.bonus is None else (self.bonus(extras), self.bonus(s.extras))
+        kept, accepted, p_accept, nonfinite = jax.vmap(metropolis_hastings)(
+            jax.random.split(k_accept, s.position.shape[0]), lam * log_estimate + extra_new,
+            level_log_density(lam, 0.0, log_prior, log_initial),
+            lam * s.log_estimate + extra_cur, level_log_density(lam, 0.0, s.log_prior, s.log_initial), cur, new)
+        return s._replace(**kept), p_accept, accepted, nonfinite, steps
 
 
 def estimator_refresh(estimator: NoisyEstimator, rng_key: Array, noise: Array, correlation: float) -> Array:
@@ -455,88 +470,115 @@ def build_kernel(estimator: NoisyEstimator, log_prior_fn: Callable, log_initial_
         resampling).
     """
 
+    cfg = _Levels(estimator, log_prior_fn, log_initial_fn, target_ess, num_moves, correlation, resample,
+                  waste_free, split, exploration)
+
     def kernel(rng_key: Array, state: SMCState, max_tempering: Array = 1.0):
-        k_select, k_move, k_novelty = jax.random.split(rng_key, 3)
-        bridge = _bridge(state)
-        room = jnp.maximum(jnp.float32(max_tempering) - state.tempering, 0.0)
-        if exploration is not None:
-            return _exploring_level(k_select, k_move, k_novelty, state, bridge, room)
-        delta = ess_solver(lambda g: g, bridge, target_ess, room, dichotomy)
-        delta = jnp.clip(jnp.nan_to_num(delta, nan=0.0), 0.0, room)
-        delta = jnp.where(state.tempering + delta > 1.0 - 1e-6, 1.0 - state.tempering, delta)
-
-        def select(s):
-            return _select(k_select, s, jnp.where(delta > 0, delta * bridge, 0.0), resample)
-
-        def keep(s):
-            return s, jnp.float32(0.0), jnp.float32(1.0), jnp.arange(bridge.shape[0])
-
-        if waste_free is not None:
-            return _waste_free_level(k_select, k_move, state, delta, bridge)
-        state, increment, ess, ancestors = jax.lax.cond(delta > 0, select, keep, state)
-        state = state._replace(tempering=jnp.minimum(state.tempering + delta, 1.0))
-        return _moved(k_move, state, ess, increment, ancestors)
-
-    def _moved(k_move, state, ess, increment, ancestors, bonus=None):
-        scale = state.scale
-        state, (acc, per_particle, nonfinite, steps) = mutate(
-            k_move, state, num_moves, estimator, log_prior_fn, log_initial_fn, correlation, split=split, bonus=bonus)
-        state = state._replace(scale=_adapt_scale(state.scale, acc))
-        return state, SMCInfo(state.tempering, ess, increment, acc, per_particle, nonfinite, steps, ancestors, scale)
-
-    def _exploring_level(k_select, k_move, k_novelty, state, bridge, room):
-        held, w_now = state.novelty  # the particles target the level with w_now B(held)
-        b_now = jax.vmap(exploration.bonus, in_axes=(None, 0))(held, state.extras)
-        novelty = jax.lax.cond(exploration.weight(state.tempering) > 0,
-                               lambda: exploration.update(held, k_novelty, state.extras), lambda: held)
-        b_new = jax.vmap(exploration.bonus, in_axes=(None, 0))(novelty, state.extras)
-        lam = state.tempering
-
-        def log_weights(delta):
-            lw = delta * bridge + exploration.weight(lam + delta) * b_new - w_now * b_now
-            return jnp.where(jnp.isnan(lw), -jnp.inf, lw)
-
-        # the ESS need not fall with delta here (the bonus's weight falls as lambda grows): the
-        # largest delta of a geometric grid that keeps the target ESS, else the grid's best ESS
-        m = bridge.shape[0]
-        grid = jnp.concatenate([jnp.zeros(1), room * jnp.geomspace(1e-6, 1.0, GRID)])
-        log_ess = jax.vmap(lambda d: blackjax_log_ess(jnp.nan_to_num(log_weights(d))))(grid)
-        ok = log_ess >= jnp.log(m * target_ess)
-        delta = jnp.where(jnp.any(ok), jnp.max(jnp.where(ok, grid, 0.0)), grid[jnp.argmax(log_ess)])
-        delta = jnp.where(lam + delta > 1.0 - 1e-6, 1.0 - lam, delta)
-        lam_new = jnp.minimum(lam + delta, 1.0)
-        w = exploration.weight(lam_new)
-        state, increment, ess, ancestors = _select(k_select, state._replace(novelty=(novelty, w)),
-                                                   log_weights(delta), resample)
-        state = state._replace(tempering=lam_new)
-        bonus = lambda extras: w * jax.vmap(exploration.bonus, in_axes=(None, 0))(novelty, extras)  # noqa: E731
-        return _moved(k_move, state, ess, increment, ancestors, bonus)
-
-    def _waste_free_level(k_select, k_move, state, delta, bridge):
-        m = bridge.shape[0]
-        chains = m // waste_free
-        log_weights = jnp.where(delta > 0, delta * bridge, 0.0)
-        log_weights = jnp.where(jnp.isnan(log_weights), -jnp.inf, log_weights)
-        weights = jax.nn.softmax(log_weights)
-        increment = jax.nn.logsumexp(log_weights) - jnp.log(jnp.float32(m))
-        ess = blackjax_ess(log_weights) / m
-        chol = proposal_factor(state.position, state.scale, weights)
-        ancestors = resample(k_select, weights, chains)
-        lam = jnp.minimum(state.tempering + delta, 1.0)
-        start = jax.tree.map(lambda x: x[ancestors], state._replace(tempering=None, log_evidence=None, scale=None, novelty=None))
-        start = start._replace(tempering=lam, log_evidence=state.log_evidence + increment, scale=state.scale,
-                               novelty=state.novelty)
-        path, (acc, per_chain, nonfinite, steps) = mutate(
-            k_move, start, waste_free - 1, estimator, log_prior_fn, log_initial_fn, correlation, chol, True, split)
-        fields = ("position", "noise", "values", "extras", "log_estimate", "log_prior", "log_initial")
-        moved = {f: jax.tree.map(lambda a, b: jnp.concatenate([a[None], b]).reshape((m,) + a.shape[1:]),
-                                 getattr(start, f), getattr(path, f)) for f in fields}
-        new = start._replace(**moved, scale=_adapt_scale(state.scale, acc))
-        info = SMCInfo(lam, ess, increment, acc, jnp.tile(per_chain, waste_free), nonfinite, steps,
-                       jnp.tile(ancestors, waste_free), state.scale)
-        return new, info
+        return _level(cfg, rng_key, state, max_tempering)
 
     return kernel
+
+
+class _Levels(NamedTuple):
+    """``build_kernel``'s settings, read by the level functions below."""
+
+    estimator: NoisyEstimator
+    log_prior_fn: Callable
+    log_initial_fn: Callable
+    target_ess: float
+    num_moves: int
+    correlation: float
+    resample: Callable
+    waste_free: int | None
+    split: bool
+    exploration: Exploration | None
+
+
+def _level(cfg: _Levels, rng_key: Array, state: SMCState, max_tempering: Array):
+    k_select, k_move, k_novelty = jax.random.split(rng_key, 3)
+    bridge = _bridge(state)
+    room = jnp.maximum(jnp.float32(max_tempering) - state.tempering, 0.0)
+    if cfg.exploration is not None:
+        return _exploring_level(cfg, k_select, k_move, k_novelty, state, bridge, room)
+    delta = ess_solver(lambda g: g, bridge, cfg.target_ess, room, dichotomy)
+    delta = jnp.clip(jnp.nan_to_num(delta, nan=0.0), 0.0, room)
+    delta = jnp.where(state.tempering + delta > 1.0 - 1e-6, 1.0 - state.tempering, delta)
+    if cfg.waste_free is not None:
+        return _waste_free_level(cfg, k_select, k_move, state, delta, bridge)
+
+    def select(s):
+        return _select(k_select, s, jnp.where(delta > 0, delta * bridge, 0.0), cfg.resample)
+
+    def keep(s):
+        return s, jnp.float32(0.0), jnp.float32(1.0), jnp.arange(bridge.shape[0])
+
+    state, increment, ess, ancestors = jax.lax.cond(delta > 0, select, keep, state)
+    state = state._replace(tempering=jnp.minimum(state.tempering + delta, 1.0))
+    return _moved(cfg, k_move, state, ess, increment, ancestors)
+
+
+def _moved(cfg: _Levels, k_move, state, ess, increment, ancestors, bonus=None):
+    scale = state.scale
+    state, (acc, per_particle, nonfinite, steps) = mutate(
+        k_move, state, cfg.num_moves, cfg.estimator, cfg.log_prior_fn, cfg.log_initial_fn, cfg.correlation,
+        split=cfg.split, bonus=bonus)
+    state = state._replace(scale=_adapt_scale(state.scale, acc))
+    return state, SMCInfo(state.tempering, ess, increment, acc, per_particle, nonfinite, steps, ancestors, scale)
+
+
+def _exploring_level(cfg: _Levels, k_select, k_move, k_novelty, state, bridge, room):
+    exploration = cfg.exploration
+    held, w_now = state.novelty  # the particles target the level with w_now B(held)
+    b_now = jax.vmap(exploration.bonus, in_axes=(None, 0))(held, state.extras)
+    novelty = jax.lax.cond(exploration.weight(state.tempering) > 0,
+                           lambda: exploration.update(held, k_novelty, state.extras), lambda: held)
+    b_new = jax.vmap(exploration.bonus, in_axes=(None, 0))(novelty, state.extras)
+    lam = state.tempering
+
+    def log_weights(delta):
+        lw = delta * bridge + exploration.weight(lam + delta) * b_new - w_now * b_now
+        return jnp.where(jnp.isnan(lw), -jnp.inf, lw)
+
+    # the ESS need not fall with delta here (the bonus's weight falls as lambda grows): the
+    # largest delta of a geometric grid that keeps the target ESS, else the grid's best ESS
+    m = bridge.shape[0]
+    room = jnp.where(exploration.weight(lam) > 0, jnp.minimum(room, exploration.max_step), room)
+    grid = jnp.concatenate([jnp.zeros(1), room * jnp.geomspace(1e-6, 1.0, GRID)])
+    log_ess = jax.vmap(lambda d: blackjax_log_ess(jnp.nan_to_num(log_weights(d))))(grid)
+    ok = log_ess >= jnp.log(m * cfg.target_ess)
+    delta = jnp.where(jnp.any(ok), jnp.max(jnp.where(ok, grid, 0.0)), grid[jnp.argmax(log_ess)])
+    delta = jnp.where(lam + delta > 1.0 - 1e-6, 1.0 - lam, delta)
+    lam_new = jnp.minimum(lam + delta, 1.0)
+    w = exploration.weight(lam_new)
+    state, increment, ess, ancestors = _select(k_select, state._replace(novelty=(novelty, w)),
+                                               log_weights(delta), cfg.resample)
+    state = state._replace(tempering=lam_new)
+    bonus = lambda extras: w * jax.vmap(exploration.bonus, in_axes=(None, 0))(novelty, extras)  # noqa: E731
+    return _moved(cfg, k_move, state, ess, increment, ancestors, bonus)
+
+
+def _waste_free_level(cfg: _Levels, k_select, k_move, state, delta, bridge):
+    m, p = bridge.shape[0], cfg.waste_free
+    log_weights = jnp.where(delta > 0, delta * bridge, 0.0)
+    log_weights = jnp.where(jnp.isnan(log_weights), -jnp.inf, log_weights)
+    weights = jax.nn.softmax(log_weights)
+    increment = jax.nn.logsumexp(log_weights) - jnp.log(jnp.float32(m))
+    ess = blackjax_ess(log_weights) / m
+    chol = proposal_factor(state.position, state.scale, weights)
+    ancestors = cfg.resample(k_select, weights, m // p)
+    lam = jnp.minimum(state.tempering + delta, 1.0)
+    start = jax.tree.map(lambda x: x[ancestors], state._replace(tempering=None, log_evidence=None, scale=None,
+                                                                novelty=None))
+    start = start._replace(tempering=lam, log_evidence=state.log_evidence + increment, scale=state.scale,
+                           novelty=state.novelty)
+    path, (acc, per_chain, nonfinite, steps) = mutate(
+        k_move, start, p - 1, cfg.estimator, cfg.log_prior_fn, cfg.log_initial_fn, cfg.correlation, chol, True,
+        cfg.split)
+    moved = {f: jax.tree.map(lambda a, b: jnp.concatenate([a[None], b]).reshape((m,) + a.shape[1:]),
+                             getattr(start, f), getattr(path, f)) for f in _FIELDS}
+    new = start._replace(**moved, scale=_adapt_scale(state.scale, acc))
+    return new, SMCInfo(lam, ess, increment, acc, jnp.tile(per_chain, p), nonfinite, steps,
+                        jnp.tile(ancestors, p), state.scale)
 
 
 def extend(rng_key: Array, state: SMCState, num_new: int, estimator: NoisyEstimator,

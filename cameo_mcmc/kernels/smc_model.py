@@ -18,6 +18,26 @@ prior gave -190, docs/smc.md). The population anneals from q0 to p(theta) q(u) U
 target's T and N; N starts at ``initial_episodes`` and grows at a level (``smc.extend``) while
 the jackknife sd of lambda * l at the particles exceeds ``noise_sd`` (``next_num_episodes``), and
 is N by the last level.
+
+Hyperparameters of ``smc``: ``temperature`` T and ``num_episodes`` N of the target; ``utility``
+(``"exp-mean"`` by default: the levels are temperatures; ``"mean-exp"``: powers of U_hat);
+``gamma``; ``prior``; ``num_particles`` M; ``initial_episodes`` (N at the start, default
+N: no growth; starting Pendulum at 5 of 10 was worse, docs/smc.md); ``target_ess`` (the
+share of the ESS a level keeps, in (0, 1));
+``num_moves`` (MH moves a level); ``final_moves`` (at the target, after the last level);
+``correlation`` rho in [0, 1) (the Crank-Nicolson step of the actions' normals);
+``resets`` (module docstring: ``"stratified"``, ``"fresh"`` or ``"common"``); ``noise_sd``
+(the sd of lambda * l the episodes' growth keeps); ``initial_scale`` (s of q0); ``max_levels``;
+``max_env_steps`` (a population's budget: its levels stop when it is spent, short of the
+target if need be, and ``reached_target`` says so; default None); ``waste_free`` (P: each
+level resamples M / P ancestors and keeps all P states of their chains of P - 1 moves,
+Dau & Chopin 2022; a final round is such a level at the target; default None); ``moves``
+(``"joint"``: theta' and u' together, the resets drawn anew at each evaluation; ``"split"``:
+theta' with u fixed, then u' with theta fixed, the resets stored in u); ``curiosity``
+(None, or ``"counts"``: visit counts shared by the population in the early levels,
+``counts_exploration``; ``curiosity_options`` as ``episodes.novelty.make``'s),
+``curiosity_weight`` (w at lambda = 0), ``explore_until`` (the lambda where w reaches 0) and
+``explore_levels`` (the fewest levels it takes to get there).
 """
 
 from __future__ import annotations
@@ -30,6 +50,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.scipy.special import ndtri
 
+from ..episodes import novelty
 from ..episodes.estimators import UTILITIES, UtilityEstimator, log_utility
 from ..episodes.rollout import rollout
 from . import smc as core
@@ -37,17 +58,20 @@ from .base import ModelAlgorithm, prior_name
 from .hyperparameters import choice, count, merge, number, positive, unit_interval
 from .priors import as_log_prior
 
-__all__ = ["SMC_HYPERPARAMETERS", "SMCAlgorithm", "initial_scale_of", "next_num_episodes", "smc"]
+__all__ = ["SMC_HYPERPARAMETERS", "SMCAlgorithm", "counts_exploration", "initial_scale_of", "next_num_episodes",
+           "smc"]
 
 SMC_HYPERPARAMETERS = ("temperature", "num_episodes", "gamma", "prior", "utility", "num_particles",
-                       "initial_episodes", "target_ess", "num_moves", "final_moves", "correlation",
-                       "resets", "noise_sd", "initial_scale", "max_levels", "max_env_steps", "waste_free", "moves")
+                       "initial_episodes", "target_ess", "num_moves", "final_moves", "correlation", "resets",
+                       "noise_sd", "initial_scale", "max_levels", "max_env_steps", "waste_free", "moves",
+                       "curiosity", "curiosity_weight", "curiosity_options", "explore_until", "explore_levels")
 RESETS = ("stratified", "fresh", "common")
 MOVES = ("joint", "split")  # (theta, u) together; theta with u fixed, then u (kernels.smc.mutate)
 MODEL_DEFAULTS = ("temperature", "num_episodes", "gamma", "utility")  # read from model.defaults
 SMC_DEFAULTS = dict(num_particles=128, initial_episodes=None, target_ess=0.9, num_moves=5, final_moves=40,
                     correlation=0.99, resets="stratified", noise_sd=1.2, initial_scale=None, max_levels=200,
                     max_env_steps=None, waste_free=None, moves="joint",
+                    curiosity=None, curiosity_weight=10.0, curiosity_options=None, explore_until=0.5, explore_levels=20,
                     utility="exp-mean")
 
 
@@ -146,22 +170,8 @@ def next_num_episodes(n: int, final: int, tempering: float, sd: np.ndarray, targ
 def smc(model, **hyper: Any) -> ModelAlgorithm:
     """Adaptive tempered SMC from q0 to the model's target (module docstring, ``kernels.smc``).
 
-    Hyperparameters (defaults: ``model.defaults["smc"]``, then the model's ``MODEL_DEFAULTS``,
-    then ``SMC_DEFAULTS``): ``temperature`` T and ``num_episodes`` N of the target; ``utility``
-    (``"exp-mean"`` by default: the levels are temperatures; ``"mean-exp"``: powers of U_hat);
-    ``gamma``; ``prior``; ``num_particles`` M; ``initial_episodes`` (N at the start, default
-    N: no growth; starting Pendulum at 5 of 10 was worse, docs/smc.md); ``target_ess`` (the
-    share of the ESS a level keeps, in (0, 1));
-    ``num_moves`` (MH moves a level); ``final_moves`` (at the target, after the last level);
-    ``correlation`` rho in [0, 1) (the Crank-Nicolson step of the actions' normals);
-    ``resets`` (module docstring: ``"stratified"``, ``"fresh"`` or ``"common"``); ``noise_sd``
-    (the sd of lambda * l the episodes' growth keeps); ``initial_scale`` (s of q0); ``max_levels``;
-    ``max_env_steps`` (a population's budget: its levels stop when it is spent, short of the
-    target if need be, and ``reached_target`` says so; default None); ``waste_free`` (P: each
-    level resamples M / P ancestors and keeps all P states of their chains of P - 1 moves,
-    Dau & Chopin 2022; a final round is such a level at the target; default None); ``moves``
-    (``"joint"``: theta' and u' together, the resets drawn anew at each evaluation; ``"split"``:
-    theta' with u fixed, then u' with theta fixed, the resets stored in u).
+    Hyperparameters: the module docstring's list; defaults ``model.defaults["smc"]``, then the
+    model's ``MODEL_DEFAULTS``, then ``SMC_DEFAULTS``.
 
     Parameters
     ----------
@@ -178,25 +188,26 @@ def smc(model, **hyper: Any) -> ModelAlgorithm:
     h, prior = _resolve(model, hyper)
     log_prior = as_log_prior(prior)
     ess, rho, s0 = h["target_ess"], h["correlation"], h["initial_scale"]
+    counts = None if h["curiosity"] is None else novelty.make("counts", model.env, **(h["curiosity_options"] or {}))
     estimator = model_estimator(model, h["temperature"], h["gamma"], h["utility"], h["resets"],
-                                h["initial_episodes"], stored=h["moves"] == "split")
+                                h["initial_episodes"], stored=h["moves"] == "split", counts=counts)
+    exploration = None if counts is None else counts_exploration(counts, h["curiosity_weight"], h["explore_until"],
+                                                                 h["explore_levels"])
     d = int(model.policy.num_params)
     log_q0 = _gaussian_log_density(s0, d)
     m = h["num_particles"]
     kernel = core.build_kernel(estimator, log_prior, log_q0, target_ess=ess, num_moves=h["num_moves"],
-                               correlation=rho, waste_free=h["waste_free"], split=h["moves"] == "split")
+                               correlation=rho, waste_free=h["waste_free"], split=h["moves"] == "split",
+                               exploration=exploration)
 
     def init(rng_key):
         k_theta, k_state = jax.random.split(rng_key)
         positions = s0 * jax.random.normal(k_theta, (m, d), jnp.float32)
         return core.init(positions, k_state, estimator, log_prior, log_q0, h["initial_episodes"],
-                         core.initial_scale(d))
+                         core.initial_scale(d), exploration)
 
-    def extend(rng_key, state, num_new: int):
-        return core.extend(rng_key, state, num_new, estimator)
-
-    def noise_sd(state):
-        return jax.vmap(lambda v: core.jackknife_sd(estimator.log_estimate, v))(state.values)
+    extend = lambda rng_key, state, num_new: core.extend(rng_key, state, num_new, estimator)  # noqa: E731
+    noise_sd = lambda state: jax.vmap(lambda v: core.jackknife_sd(estimator.log_estimate, v))(state.values)  # noqa: E731
 
     moves = h["waste_free"] - 1 if h["waste_free"] else h["num_moves"]  # a level's moves of a chain
     algorithm = SMCAlgorithm(init, kernel, extend, noise_sd, estimator, m, h["num_episodes"],
@@ -249,6 +260,20 @@ def _resolve(model, hyper: dict) -> tuple[dict, Any]:
     s0 = initial_scale_of(model.policy, prior) if h["initial_scale"] is None else positive(
         "initial_scale", h["initial_scale"])
     h["initial_scale"] = s0
+    if h["curiosity"] is not None:
+        if h["curiosity"] != "counts":
+            raise ValueError(f"curiosity must be None or 'counts' for smc (visit counts shared by the population), "
+                             f"got {h['curiosity']!r}")
+        if h["initial_episodes"] != h["num_episodes"] or h["waste_free"] is not None:
+            raise ValueError("curiosity with smc takes a fixed number of episodes (initial_episodes = "
+                             "num_episodes) and no waste_free")
+        h["curiosity_weight"] = positive("curiosity_weight", h["curiosity_weight"])
+        until = number("explore_until", h["explore_until"], "a number in (0, 1)")
+        if not 0.0 < until < 1.0:
+            raise ValueError(f"explore_until (the lambda at which the curiosity weight reaches 0) must be in (0, 1), "
+                             f"got {h['explore_until']!r}")
+        h["explore_until"] = until
+        h["explore_levels"] = count("explore_levels", h["explore_levels"])
     as_log_prior(prior)  # a bad prior is an error here, before anything is traced
     return h, prior
 
@@ -271,27 +296,58 @@ def stratified_uniforms(rng_key, num_episodes: int, width: int, block: int):
     return jnp.minimum(u, 1.0 - 2.0 ** -24)
 
 
-def model_estimator(model, temperature: float, gamma: float, utility: str, resets: str,
-                    block: int, stored: bool = False) -> core.NoisyEstimator:
-    """The model's episodes as ``kernels.smc``'s estimator: values the discounted returns, the
-    log-estimate ``log_utility`` at T, extras the undiscounted returns and lengths.
+COUNTS_SEED = 0  # the counts' SimHash projection (fixed: the episodes' keys do not change with the counts)
 
-    ``resets``: ``"stratified"`` (``stratified_uniforms`` in blocks of ``block`` episodes),
-    ``"fresh"`` (independent) or ``"common"`` (moved with u by Crank-Nicolson). Without
-    ``stored`` (and not common) the resets are drawn anew at each evaluation from its key; with
-    ``stored`` they are part of u (normal quantiles of the reset uniforms, after the actions'
-    normals): drawn from their law by ``draw``, and by ``refresh`` anew (stratified, fresh) or by
-    Crank-Nicolson (common), so a move with u fixed compares theta and theta' on the same starts.
+
+def counts_exploration(counts, weight: float, until: float, levels: int = 20) -> core.Exploration:
+    """Visit counts shared by the population as ``kernels.smc.Exploration``: B = sum over the
+    keys a particle's episodes visited of 1 / sqrt(1 + n), n updated from every particle's
+    visits at each level; w(lambda) = weight * (1 - lambda / until) until ``until``, then 0,
+    over at least ``levels`` levels (lambda's step at most until / levels while w > 0).
+
+    Parameters
+    ----------
+    counts : episodes.novelty.Counts
+    weight : float
+    until : float
+    levels : int
+
+    Returns
+    -------
+    Exploration
+    """
+    start = counts.init(jax.random.key(COUNTS_SEED))
+
+    def visited(extras):
+        return jnp.max(extras["visited"].astype(jnp.float32), axis=-2)  # over the particle's episodes
+
+    return core.Exploration(
+        init=lambda rng_key: start,
+        bonus=lambda state, extras: counts.bonus(state, visited(extras)),
+        update=lambda state, rng_key, extras: counts.update(state, rng_key, visited(extras)),
+        weight=lambda lam: weight * jnp.maximum(0.0, 1.0 - lam / until), max_step=until / levels)
+
+
+def model_estimator(model, temperature: float, gamma: float, utility: str, resets: str,
+                    block: int, stored: bool = False, counts=None) -> core.NoisyEstimator:
+    """The model's episodes as ``kernels.smc``'s estimator: values the discounted returns, the
+    log-estimate ``log_utility`` at T, extras the undiscounted returns and lengths (and, with
+    ``counts``, each episode's visited keys, ``extras["visited"]``).
+
+    ``resets`` (module docstring): without ``stored`` (and not common) drawn anew at each
+    evaluation from its key; with ``stored`` part of u (normal quantiles of the reset uniforms,
+    after the actions' normals), drawn from their law by ``draw`` and anew by ``refresh``
+    (Crank-Nicolson where common), so a move with u fixed compares theta and theta' on the same
+    starts. ``block``: the stratified blocks' size.
 
     Parameters
     ----------
     model : Model
     temperature, gamma : float
-    utility : str
-    resets : str
+    utility, resets : str
     block : int
-        The stratified blocks' size.
     stored : bool
+    counts : episodes.novelty.Counts, optional
 
     Returns
     -------
@@ -310,26 +366,44 @@ def model_estimator(model, temperature: float, gamma: float, utility: str, reset
         if not keep and resets == "stratified" and width and n % block == 0:
             resets_u = stratified_uniforms(k_resets, n, width, block)
         traj = rollout(env, policy, theta, k_roll, n, action_uniforms=actions, reset_uniforms=resets_u)
-        return traj.returns(gamma), {"returns": traj.returns(1.0), "lengths": traj.lengths.astype(jnp.int32)}
+        extras = {"returns": traj.returns(1.0), "lengths": traj.lengths.astype(jnp.int32)}
+        if counts is not None:
+            start = counts.init(jax.random.key(COUNTS_SEED))
+            one = lambda t: counts.visited(start, jax.tree.map(lambda x: x[None], t)) > 0  # noqa: E731
+            extras["visited"] = jax.vmap(one)(traj)
+        return traj.returns(gamma), extras
 
     def log_estimate(v):
         return log_utility(v, temperature, utility)
 
-    def reset_normals(rng_key, n):
-        if resets == "stratified" and n % block == 0:
-            return ndtri(stratified_uniforms(rng_key, n, width, block))
-        return jax.random.normal(rng_key, (n, width))
-
-    def draw(rng_key, n):
-        k_actions, k_resets = jax.random.split(rng_key)
-        return jnp.concatenate([jax.random.normal(k_actions, (n, h)), reset_normals(k_resets, n)], axis=1)
-
-    def refresh(rng_key, z, rho):
-        k_actions, k_resets = jax.random.split(rng_key)
-        cn = lambda x, k: rho * x + jnp.sqrt(1.0 - rho ** 2) * jax.random.normal(k, x.shape)  # noqa: E731
-        resets_z = cn(z[:, h:], k_resets) if resets == "common" else reset_normals(k_resets, z.shape[0])
-        return jnp.concatenate([cn(z[:, :h], k_actions), resets_z], axis=1)
-
+    stored_u = _StoredResets(h, width, resets, block)
     return core.NoisyEstimator(values, log_estimate, int(noise.noise_shape[1]),
                                lambda extras: jnp.sum(extras["lengths"]),
-                               draw if keep and width else None, refresh if keep and width else None)
+                               stored_u.draw if keep and width else None,
+                               stored_u.refresh if keep and width else None)
+
+
+class _StoredResets(NamedTuple):
+    """u with the resets in it: ``h`` actions' normals, then ``width`` normal quantiles of the
+    reset uniforms (``model_estimator``)."""
+
+    h: int
+    width: int
+    resets: str
+    block: int
+
+    def reset_normals(self, rng_key, n):
+        if self.resets == "stratified" and n % self.block == 0:
+            return ndtri(stratified_uniforms(rng_key, n, self.width, self.block))
+        return jax.random.normal(rng_key, (n, self.width))
+
+    def draw(self, rng_key, n):
+        k_actions, k_resets = jax.random.split(rng_key)
+        return jnp.concatenate([jax.random.normal(k_actions, (n, self.h)), self.reset_normals(k_resets, n)], axis=1)
+
+    def refresh(self, rng_key, z, rho):
+        k_actions, k_resets = jax.random.split(rng_key)
+        cn = lambda x, k: rho * x + jnp.sqrt(1.0 - rho ** 2) * jax.random.normal(k, x.shape)  # noqa: E731
+        h = self.h
+        resets_z = cn(z[:, h:], k_resets) if self.resets == "common" else self.reset_normals(k_resets, z.shape[0])
+        return jnp.concatenate([cn(z[:, :h], k_actions), resets_z], axis=1)
