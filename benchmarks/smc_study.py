@@ -66,6 +66,8 @@ def main(argv=None) -> None:
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
     ap.add_argument("--median-target", type=float, default=None, help="default: the model's solved_threshold")
     ap.add_argument("--validate", action="store_true", help="also the validated best particle")
+    ap.add_argument("--paths", action="store_true",
+                    help="the cliff: each particle's greedy path, the edge / safe / no-goal shares (path_shares.py)")
     args = ap.parse_args(argv)
     model = models.get(args.model)
     algo = cm.smc(model, **parse_set(args.set))
@@ -92,8 +94,16 @@ def main(argv=None) -> None:
         distinct_ok.append(distinct >= 0.5)
         line = (f"{seed:5d} {int(r.env_steps.sum()):12,d} {wall:7.0f} {np.median(means):8.1f} {means.max():8.1f} "
                 f"{np.mean(means >= model.solved_threshold):10.2f} {distinct:8.2f} {last_acc:8.3f} {rhat:6.2f}")
+        idata = diagnostics.to_inference_data(r, model, seed=seed)
+        if args.paths:
+            from path_shares import shares
+
+            per_population = shares(model, idata, 1)  # [population, (edge, safe, none)]
+            edge, safe, none = per_population.mean(0)
+            line += (f" paths edge {edge:.2f} safe {safe:.2f} none {none:.2f}; every population at the goal: "
+                     f"{bool(np.all(per_population[:, 2] < 0.5))}, edge share per population "
+                     f"{np.round(per_population[:, 0], 2).tolist()}")
         if args.validate:
-            idata = diagnostics.to_inference_data(r, model, seed=seed)
             best = diagnostics.validated_best(idata, model, seed=seed, burn_in=0.0)
             if len(best):
                 row = best.iloc[0]
