@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import time
 
 import arviz as az
@@ -54,7 +55,7 @@ def parse_set(items) -> dict:
         try:
             out[name] = int(value) if value.lstrip("-").isdigit() else float(value)
         except ValueError:
-            out[name] = value
+            out[name] = json.loads(value) if value.startswith("{") else value
     return out
 
 
@@ -63,7 +64,8 @@ def main(argv=None) -> None:
     ap.add_argument("model")
     ap.add_argument("--seeds", nargs="+", type=int, default=[31, 32, 33, 34, 35, 36, 37, 38])
     ap.add_argument("--populations", type=int, default=4)
-    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="an smc hyperparameter: a number, a word, or a JSON object ({\"bins\": 16})")
     ap.add_argument("--median-target", type=float, default=None, help="default: the model's solved_threshold")
     ap.add_argument("--validate", action="store_true", help="also the validated best particle")
     ap.add_argument("--paths", action="store_true",
@@ -95,7 +97,14 @@ def main(argv=None) -> None:
         line = (f"{seed:5d} {int(r.env_steps.sum()):12,d} {wall:7.0f} {np.median(means):8.1f} {means.max():8.1f} "
                 f"{np.mean(means >= model.solved_threshold):10.2f} {distinct:8.2f} {last_acc:8.3f} {rhat:6.2f}")
         idata = diagnostics.to_inference_data(r, model, seed=seed)
-        if args.paths:
+        if args.paths and model.name == "gridworld":  # the distinct shortest paths among the particles
+            from cameo_mcmc.diagnostics import behaviour as bh
+
+            moves, total = bh.count_shortest_paths(model.env)
+            paths = bh.greedy_paths(model.env, model.policy, thetas)
+            shortest = {tuple(p) for p in paths if p and p[-1] == model.env.goal and len(p) - 1 == moves}
+            line += f" shortest paths {len(shortest)} of {total}"
+        elif args.paths:
             from path_shares import shares
 
             per_population = shares(model, idata, 1)  # [population, (edge, safe, none)]

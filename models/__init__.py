@@ -167,9 +167,10 @@ def gymnax_model(name: str, *, solved_threshold: float | None = None, prior: Any
     return custom(env, name=GYMNAX_PREFIX + name, solved_threshold=threshold, prior=prior, options=options)
 
 
-# Continuous control (docs/continuous.md: how each default was measured). Pendulum's default kernel
-# is tempered SMC on its own target (``defaults["smc"]``, docs/smc.md); the chains' kernels read
-# the rest (exact PM's, the default before). The policy: the paper's
+# Continuous control (docs/continuous.md: how each default was measured). The default kernel of
+# both is tempered SMC (docs/smc.md): Pendulum's on its own target (``defaults["smc"]``), the
+# mountain car's on the chains' (32 particles a population); the chains' kernels read the rest
+# (exact PM's and CAMEO's, the defaults before). The policy: the paper's
 # 1 x 8 MLP as the mean of a clipped Gaussian over the action box, observations scaled to [-1, 1],
 # std 0.2 of the box's half-width, fixed (episodes.gaussian_policy); theta_0 ~ N(0, init_scale^2 I)
 # (default: sigma, the random walk's scale).
@@ -180,8 +181,9 @@ _CONTINUOUS = {
                                    smc=dict(prior="normal:10", temperature=5.0, num_episodes=10,
                                             initial_episodes=10))),
     "mountaincar-continuous": dict(threshold=90.0, prior="normal:1",
-                                   defaults=dict(kernel="cameo", num_episodes=5, temperature=1.0, sigma=0.3,
+                                   defaults=dict(kernel="smc", num_episodes=5, temperature=1.0, sigma=0.3,
                                                  num_steps=3000, gamma=1.0, mu=1.0, refresh_current=False,
+                                                 smc=dict(num_particles=32),
                                                  novelty=dict(curiosity="counts", curiosity_weight=10.0,
                                                               explore_steps=1000, anneal_steps=0,
                                                               curiosity_options=dict(bins=16)))),

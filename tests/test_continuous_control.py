@@ -78,8 +78,8 @@ def test_portfolio_replays_in_gymnasium_with_the_same_actions(pendulum_run, tmp_
 
 def test_cli_runs_a_continuous_task_with_a_report(tmp_path, capsys):
     out = tmp_path / "run"
-    rc = cli.main(["run", "mountaincar-continuous", "--chains", "2", "--steps", "30", "--out", str(out),
-                   "--seed", "1"])
+    rc = cli.main(["run", "mountaincar-continuous", "--kernel", "cameo", "--chains", "2", "--steps", "30",
+                   "--out", str(out), "--seed", "1"])
     printed = capsys.readouterr().out
     assert rc == 0, printed
     assert (out / "samples.nc").exists() and (out / "report.html").exists()
