@@ -24,20 +24,12 @@ import time
 import arviz as az
 import jax
 import numpy as np
-from scipy import stats
+from best_policy import interval  # the mean with its t interval, as the other studies print it
 
 import cameo_mcmc as cm
 from cameo_mcmc import diagnostics, models
 
 EVALUATION = 8101  # fold_in tag of the evaluation episodes' stream
-
-
-def interval(x) -> str:
-    x = np.asarray(x, float)
-    if len(x) < 2:
-        return f"{x.mean():.1f}"
-    h = stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / np.sqrt(len(x))
-    return f"{x.mean():.1f} [{x.mean() - h:.1f}, {x.mean() + h:.1f}]"
 
 
 def scorer(model):

@@ -172,23 +172,12 @@ def to_inference_data(result, model=None, *, seed: int | None = None, first_draw
         moving = kernel in ("cameo", "pt-cameo") and hyper.get("curiosity") is not None
     else:  # a novelty weight that never reached 0 in the run
         moving = explore >= K
-    attrs = {
-        "model": getattr(model, "name", meta.get("model") or "custom"),
-        "model_options": json.dumps(jsonable(getattr(model, "options", {})), sort_keys=True),
-        "kernel": kernel,
-        "policy": str(getattr(getattr(model, "policy", None), "kind", "custom")),
-        "policy_description": str(model.policy.describe()) if model is not None else "",
-        "hyperparameters": json.dumps(jsonable(hyper), sort_keys=True),
-        "seed": -1 if seed is None else int(seed),
-        "num_chains": int(C),
-        "num_steps": int(K),
-        "wall_time_s": float(meta.get("wall_time_s", float("nan"))),
+    attrs = run_attrs(model, meta, kernel, hyper, seed, C, K)
+    attrs.update({
         "evaluation_episodes": int(meta.get("evaluation_episodes", 0)),
         "target_moves": int(bool(moving)),
         "freeze_after": -1 if hyper.get("freeze_after") is None else int(hyper["freeze_after"]),
-        "solved_threshold": float(getattr(model, "solved_threshold", float("nan"))),
-        "package_versions": json.dumps(package_versions(), sort_keys=True),
-    }
+    })
     if "warmup" in meta:  # what warmup adapted and its final values (sampling.warmup)
         attrs["warmup"] = json.dumps(jsonable(meta["warmup"]), sort_keys=True)
         attrs["adaptation_env_steps"] = int(meta.get("adaptation_env_steps", 0))
@@ -242,29 +231,38 @@ def smc_inference_data(result, model=None, *, seed: int | None = None) -> az.Inf
         warnings.filterwarnings("ignore", message=".*smc_levels.*", category=UserWarning)
         idata.add_groups({"smc_levels": levels})
     hyper = meta.get("hyperparameters", {})
-    attrs = {
+    attrs = run_attrs(model, meta, "smc", hyper, seed, C, M)
+    attrs.update({
+        "num_particles": int(M),
+        "evaluation_episodes": 0,
+        "target_moves": 0,
+        "freeze_after": -1,
+        "log_evidence": json.dumps([float(x) for x in _np(result.log_evidence)]),
+        "reached_target": json.dumps([bool(x) for x in _np(result.reached_target)]),
+    })
+    for group in ("posterior", "sample_stats"):
+        idata[group].attrs.update(attrs)
+    return idata
+
+
+def run_attrs(model, meta: dict, kernel: str, hyper: dict, seed: int | None, num_chains: int,
+              num_draws: int) -> dict:
+    """The attrs every run's groups carry: model, kernel, policy, hyperparameters (JSON), seed,
+    sizes, wall time, threshold and package versions."""
+    return {
         "model": getattr(model, "name", meta.get("model") or "custom"),
         "model_options": json.dumps(jsonable(getattr(model, "options", {})), sort_keys=True),
-        "kernel": "smc",
+        "kernel": kernel,
         "policy": str(getattr(getattr(model, "policy", None), "kind", "custom")),
         "policy_description": str(model.policy.describe()) if model is not None else "",
         "hyperparameters": json.dumps(jsonable(hyper), sort_keys=True),
         "seed": -1 if seed is None else int(seed),
-        "num_chains": int(C),
-        "num_steps": int(M),
-        "num_particles": int(M),
+        "num_chains": int(num_chains),
+        "num_steps": int(num_draws),
         "wall_time_s": float(meta.get("wall_time_s", float("nan"))),
-        "evaluation_episodes": 0,
-        "target_moves": 0,
-        "freeze_after": -1,
         "solved_threshold": float(getattr(model, "solved_threshold", float("nan"))),
-        "log_evidence": json.dumps([float(x) for x in _np(result.log_evidence)]),
-        "reached_target": json.dumps([bool(x) for x in _np(result.reached_target)]),
         "package_versions": json.dumps(package_versions(), sort_keys=True),
     }
-    for group in ("posterior", "sample_stats"):
-        idata[group].attrs.update(attrs)
-    return idata
 
 
 def exploration_steps(info, num_draws: int) -> int:
