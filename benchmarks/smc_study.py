@@ -2,6 +2,7 @@
 
     python benchmarks/smc_study.py pendulum --seeds 31 32 33 34 35 36 37 38
     python benchmarks/smc_study.py acrobot --populations 4 --set num_particles=64 --seeds 1 2
+    python benchmarks/smc_study.py deepsea --set num_particles=96   # examples/sparse_gymnax.py's DeepSea-20
 
 For each seed: ``--populations`` independent populations (``cm.sample_smc``, the model's SMC
 defaults overridden by ``--set NAME=VALUE``), then every final particle on 100 fresh episodes
@@ -63,7 +64,16 @@ def main(argv=None) -> None:
     ap.add_argument("--paths", action="store_true",
                     help="the cliff: each particle's greedy path, the edge / safe / no-goal shares (path_shares.py)")
     args = ap.parse_args(argv)
-    model = models.get(args.model)
+    if args.model == "deepsea":  # bsuite's DeepSea-20 as examples/sparse_gymnax.py builds it
+        import pathlib
+        import sys
+
+        sys.path.insert(0, str(pathlib.Path(__file__).parents[1] / "examples"))
+        from sparse_gymnax import problem
+
+        model = problem("deepsea", 20, None)[0]
+    else:
+        model = models.get(args.model)
     algo = cm.smc(model, **parse_set(args.set))
     target = model.solved_threshold if args.median_target is None else args.median_target
     score = scorer(model)
