@@ -263,3 +263,44 @@ def test_the_readme_smc_block_runs_as_written():
     ns = {"jax": jax, "cm": cm, "models": models, "diagnostics": diagnostics}
     exec(compile(block, "README.md", "exec"), ns)
     assert ns["run"].positions.shape[:2] == (2, 64) and "smc_levels" in ns["idata"].groups()
+
+
+def test_counts_in_the_early_levels_record_the_particles_visits():
+    """The cliff with counts: each episode's visited cells are kept with the particle, the shared
+    counts grow from every particle's visits while the weight is on, and the run ends at the
+    target with the weight 0 (fails if the visits were not recorded, the counts never updated, or
+    the exploration's weight were left on at the end)."""
+    model = models.get("cliff")
+    algo = cm.smc(model, num_particles=8, num_episodes=2, num_moves=1, final_moves=1, curiosity="counts",
+                  curiosity_weight=1.0, explore_levels=3)
+    state, _ = jax.jit(algo.algorithm.init)(jax.random.key(0))
+    assert state.extras["visited"].shape == (8, 2, model.env.num_cells) and bool(state.extras["visited"].any())
+    step = jax.jit(algo.algorithm.step)
+    new, _ = step(jax.random.key(1), state, 1.0)
+    counts, weight = new.novelty
+    assert float(counts.counts.sum()) > 0 and 0 < float(new.tempering) <= 0.5 / 3 + 1e-6
+    for i in range(60):
+        new, _ = step(jax.random.key(2 + i), new, 1.0)
+        if float(new.tempering) >= 1.0:
+            break
+    assert float(new.tempering) == 1.0 and float(new.novelty[1]) == 0.0
+
+
+def test_split_moves_store_stratified_resets_in_u():
+    """With split moves the resets are part of u: each block of the stored reset uniforms holds
+    one episode per stratum, and a u-move draws a new such design (fails if the stored resets
+    were independent, or the u-move kept them)."""
+    from jax.scipy.special import ndtr
+
+    model = models.get("pendulum")
+    algo = cm.smc(model, num_particles=4, num_episodes=8, initial_episodes=4, moves="split")
+    est = algo.algorithm.estimator
+    z = est.draw(jax.random.key(0), 8)
+    h = z.shape[1] - model.env.reset_uniforms
+    u = np.asarray(ndtr(z[:, h:]))
+    for block in (u[:4], u[4:]):
+        for j in range(u.shape[1]):
+            assert sorted(np.floor(block[:, j] * 4).astype(int)) == [0, 1, 2, 3]
+    z2 = est.refresh(jax.random.key(1), z, 0.99)
+    assert not np.allclose(np.asarray(z2[:, h:]), np.asarray(z[:, h:]))
+    assert np.corrcoef(np.asarray(z2[:, :h]).ravel(), np.asarray(z[:, :h]).ravel())[0, 1] > 0.95
