@@ -178,8 +178,9 @@ def comparison_row(idata, model, *, seed: int = 0, summary: dict | None = None) 
         ess = float(az.ess(idata.posterior[["mean_return"]], method="bulk")["mean_return"])
     # Env steps of the draws, plus a parallel-tempering run's ladder adaptation.
     steps = int(idata.sample_stats["env_steps"].values.sum()) + int(idata.posterior.attrs.get("adaptation_env_steps", 0))
-    half = idata.posterior.sizes["draw"] // 2
-    best = validated_best(idata, model, seed=seed, per_path=False)
+    smc = "smc_levels" in idata.groups()  # draws are a population's final particles: all of them count
+    half = 0 if smc else idata.posterior.sizes["draw"] // 2
+    best = validated_best(idata, model, seed=seed, per_path=False, burn_in=default_burn_in(idata))
     return {
         "model": model.name, "kernel": idata.posterior.attrs.get("kernel"), "env_steps": steps,
         "solved_fraction": s.get("solved_fraction", 0.0),
@@ -188,7 +189,7 @@ def comparison_row(idata, model, *, seed: int = 0, summary: dict | None = None) 
         "validated_best_return": float(best["validated_mean"].iloc[0]) if len(best) else float("nan"),
         "ess_per_1k_steps": ess / steps * 1000,
         "max_rhat": float(max(float(rhat[n]) for n in names)),
-        "acceptance": float(idata.sample_stats["is_accepted"].values.mean()),
+        "acceptance": float(acceptance(idata).mean()),
         "mean_cosine": s.get("mean_cosine", float("nan")),
         "distinct_optimal_paths": s.get("distinct_optimal_paths", float("nan")),
         "wall_s": float(idata.posterior.attrs.get("wall_time_s", float("nan"))),

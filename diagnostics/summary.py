@@ -165,5 +165,8 @@ def round_trips(idata: az.InferenceData) -> np.ndarray:
 
 
 def acceptance(idata: az.InferenceData) -> np.ndarray:
-    """Acceptance rate per chain."""
+    """Acceptance rate per chain (a tempered SMC population's: its particles' accepted share of
+    the moves at the target; their ``is_accepted`` marks the distinct particles)."""
+    if "smc_levels" in idata.groups():
+        return idata.sample_stats["acceptance_rate"].mean("draw").values
     return idata.sample_stats["is_accepted"].mean("draw").values

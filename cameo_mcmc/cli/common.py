@@ -10,7 +10,7 @@ import cameo_mcmc as cm
 from cameo_mcmc import models
 from cameo_mcmc.diagnostics import load, moving_target_note, summary_table, to_inference_data, validated_best
 from cameo_mcmc.diagnostics.report import chain_finals, default_burn_in, goal_paths_table
-from cameo_mcmc.diagnostics.summary import round_trips, tempering_table
+from cameo_mcmc.diagnostics.summary import acceptance, round_trips, tempering_table
 from cameo_mcmc.kernels.parallel_tempering import tempered
 from cameo_mcmc.sampling.ladder_adaptation import check_level_acceptance, sample_tempered
 from cameo_mcmc.kernels import specs
@@ -145,12 +145,13 @@ def print_summary(idata, model) -> None:
           f"{float(attrs['wall_time_s']):.1f} s (compilation included)")
     print(f"hyperparameters: {attrs['hyperparameters']}")
     acc = idata.sample_stats["is_accepted"].values
+    rates = acceptance(idata)
     ret = idata.posterior["mean_return"].values
     header = f"{'chain':>5} {'acceptance':>10} {'retained':>8} {'final return':>12} {'best return':>11}"
     print(header)
     print("-" * len(header))
     for c in range(acc.shape[0]):
-        print(f"{c:5d} {acc[c].mean():10.3f} {int(acc[c].sum()):8d} {ret[c, -1]:12.2f} {ret[c].max():11.2f}")
+        print(f"{c:5d} {rates[c]:10.3f} {int(acc[c].sum()):8d} {ret[c, -1]:12.2f} {ret[c].max():11.2f}")
     table = summary_table(idata)[["mean", "sd", "mcse_mean", "ess_bulk", "ess_tail", "r_hat", "flag"]]
     with pd.option_context("display.width", 120, "display.precision", 3):
         print(table.to_string())
