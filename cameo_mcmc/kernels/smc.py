@@ -269,17 +269,28 @@ def _bridge(state: SMCState) -> Array:
     return jnp.where(jnp.isnan(g), -jnp.inf, g)
 
 
-def _select(rng_key: Array, state: SMCState, log_weights: Array, resample: Callable):
-    """Resample by the weights; the log mean weight and the ESS share before it."""
+def _weigh(log_weights: Array) -> tuple[Array, Array, Array]:
+    """(normalised weights, log of the mean weight, ESS over M) of incremental log-weights (NaN: 0)."""
     m = log_weights.shape[0]
     log_weights = jnp.where(jnp.isnan(log_weights), -jnp.inf, log_weights)
-    increment = jax.nn.logsumexp(log_weights) - jnp.log(jnp.float32(m))
-    ess = blackjax_ess(log_weights) / m
-    ancestors = resample(rng_key, jax.nn.softmax(log_weights), m)
-    moved = jax.tree.map(lambda x: x[ancestors], state._replace(tempering=None, log_evidence=None, scale=None, novelty=None))
-    moved = moved._replace(tempering=state.tempering, log_evidence=state.log_evidence + increment,
-                           scale=state.scale, novelty=state.novelty)
-    return moved, increment, ess, ancestors
+    return (jax.nn.softmax(log_weights), jax.nn.logsumexp(log_weights) - jnp.log(jnp.float32(m)),
+            blackjax_ess(log_weights) / m)
+
+
+def _take(state: SMCState, ancestors: Array, increment: Array) -> SMCState:
+    """The particles ``ancestors`` (their points, noise and episodes), the population's fields kept,
+    ``increment`` added to the log-evidence."""
+    shared = dict(tempering=state.tempering, log_evidence=state.log_evidence + increment, scale=state.scale,
+                  novelty=state.novelty)
+    taken = jax.tree.map(lambda x: x[ancestors], state._replace(**{k: None for k in shared}))
+    return taken._replace(**shared)
+
+
+def _select(rng_key: Array, state: SMCState, log_weights: Array, resample: Callable):
+    """Resample by the weights; the log mean weight and the ESS share before it."""
+    weights, increment, ess = _weigh(log_weights)
+    ancestors = resample(rng_key, weights, log_weights.shape[0])
+    return _take(state, ancestors, increment), increment, ess, ancestors
 
 
 def proposal_factor(position: Array, scale: Array, weights: Array | None = None) -> Array:
@@ -559,18 +570,11 @@ def _exploring_level(cfg: _Levels, k_select, k_move, k_novelty, state, bridge, r
 
 def _waste_free_level(cfg: _Levels, k_select, k_move, state, delta, bridge):
     m, p = bridge.shape[0], cfg.waste_free
-    log_weights = jnp.where(delta > 0, delta * bridge, 0.0)
-    log_weights = jnp.where(jnp.isnan(log_weights), -jnp.inf, log_weights)
-    weights = jax.nn.softmax(log_weights)
-    increment = jax.nn.logsumexp(log_weights) - jnp.log(jnp.float32(m))
-    ess = blackjax_ess(log_weights) / m
+    weights, increment, ess = _weigh(jnp.where(delta > 0, delta * bridge, 0.0))
     chol = proposal_factor(state.position, state.scale, weights)
     ancestors = cfg.resample(k_select, weights, m // p)
     lam = jnp.minimum(state.tempering + delta, 1.0)
-    start = jax.tree.map(lambda x: x[ancestors], state._replace(tempering=None, log_evidence=None, scale=None,
-                                                                novelty=None))
-    start = start._replace(tempering=lam, log_evidence=state.log_evidence + increment, scale=state.scale,
-                           novelty=state.novelty)
+    start = _take(state, ancestors, increment)._replace(tempering=lam)
     path, (acc, per_chain, nonfinite, steps) = mutate(
         k_move, start, p - 1, cfg.estimator, cfg.log_prior_fn, cfg.log_initial_fn, cfg.correlation, chol, True,
         cfg.split)

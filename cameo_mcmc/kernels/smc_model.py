@@ -56,6 +56,7 @@ from ..episodes.rollout import rollout
 from . import smc as core
 from .base import ModelAlgorithm, prior_name
 from .hyperparameters import choice, count, merge, number, positive, unit_interval
+from .priors import _parameter as prior_parameter
 from .priors import as_log_prior
 
 __all__ = ["SMC_HYPERPARAMETERS", "SMCAlgorithm", "counts_exploration", "initial_scale_of", "next_num_episodes",
@@ -131,8 +132,9 @@ def initial_scale_of(policy: Any, prior: Any = None) -> float:
     -------
     float
     """
-    if isinstance(prior, str) and prior.startswith("normal:"):
-        return float(prior.split(":", 1)[1])
+    scale = prior_parameter(prior, "normal") if isinstance(prior, str) else None  # priors' own parser
+    if scale is not None:
+        return scale
     for obj in (policy, getattr(policy, "mean_network", None)):
         s = getattr(obj, "init_scale", None)
         if s is not None:
@@ -257,6 +259,7 @@ def _resolve(model, hyper: dict) -> tuple[dict, Any]:
                              f"num_particles ({h['num_particles']}), got {h['waste_free']!r}")
         h["waste_free"] = p
     prior = h.pop("prior", None) or model.prior
+    as_log_prior(prior)  # a bad prior is an error here, before anything is traced
     s0 = initial_scale_of(model.policy, prior) if h["initial_scale"] is None else positive(
         "initial_scale", h["initial_scale"])
     h["initial_scale"] = s0
@@ -274,7 +277,6 @@ def _resolve(model, hyper: dict) -> tuple[dict, Any]:
                              f"got {h['explore_until']!r}")
         h["explore_until"] = until
         h["explore_levels"] = count("explore_levels", h["explore_levels"])
-    as_log_prior(prior)  # a bad prior is an error here, before anything is traced
     return h, prior
 
 

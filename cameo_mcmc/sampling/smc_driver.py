@@ -133,7 +133,7 @@ def _population(algo: SMCAlgorithm, rng_key, bar, start: _Progress | None = None
         total = record(info, "final" if at_target else "level")
         if at_target:
             accepted, finals = accepted + np.asarray(info.particle_acceptance), finals + 1
-        else:
+        elif n < algo.num_episodes:  # the episodes may grow (the jackknife reads the particles' own)
             grown = next_num_episodes(n, algo.num_episodes, float(state.tempering), np.asarray(noise_sd(state)),
                                       algo.target_sd)
             if grown > n:
