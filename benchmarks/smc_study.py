@@ -12,7 +12,8 @@ threshold, the distinct share, the last level's acceptance, R-hat of the particl
 mean return across the populations (ArviZ), env steps and wall time; with ``--validate`` the
 validated best (chosen on 100 fresh episodes, scored on 100 others). Then over seeds: the
 medians' mean with a t interval and the seeds that meet ``--median-target`` (default the
-threshold) with >= 50 % distinct particles.
+threshold) with >= 50 % distinct particles. ``--baseline``: exact PM chains (one a population, at
+least 2) on SMC's own target at the seed's env steps: the comparison at one target and budget.
 """
 
 from __future__ import annotations
@@ -63,6 +64,9 @@ def main(argv=None) -> None:
     ap.add_argument("--validate", action="store_true", help="also the validated best particle")
     ap.add_argument("--paths", action="store_true",
                     help="the cliff: each particle's greedy path, the edge / safe / no-goal shares (path_shares.py)")
+    ap.add_argument("--baseline", action="store_true",
+                    help="also exact PM chains (the model's pm) on SMC's own target (T, N, utility, prior) at the "
+                         "seed's env steps, one chain a population: their final policies' median")
     args = ap.parse_args(argv)
     if args.model == "deepsea":  # bsuite's DeepSea-20 as examples/sparse_gymnax.py builds it
         import pathlib
@@ -82,7 +86,7 @@ def main(argv=None) -> None:
     print(f"{'seed':>5} {'env steps':>12} {'wall s':>7} {'median':>8} {'best':>8} {'share>=thr':>10} "
           f"{'distinct':>8} {'last acc':>8} {'R-hat':>6}" + (f" {'validated':>22}" if args.validate else ""),
           flush=True)
-    medians, distinct_ok, validated = [], [], []
+    medians, distinct_ok, validated, baseline = [], [], [], []
     for seed in args.seeds:
         t0 = time.perf_counter()
         r = cm.sample_smc(algo, jax.random.key(seed), num_populations=args.populations, progress=False)
@@ -120,13 +124,25 @@ def main(argv=None) -> None:
                 row = best.iloc[0]
                 validated.append(row.validated_mean)
                 line += f" {row.validated_mean:8.1f} [{row.validated_low:.1f}, {row.validated_high:.1f}]"
+        if args.baseline:
+            h = algo.hyperparameters
+            pm = model.algorithm("pm", temperature=h["temperature"], num_episodes=h["num_episodes"],
+                                 utility=h["utility"], prior=h["prior"])
+            chains = cm.sample_budget(pm, jax.random.key(seed), num_chains=max(args.populations, 2),
+                                      budget=int(r.env_steps.sum()))
+            finals = np.asarray(chains.final_state.position)
+            pm_means = np.asarray(score(finals, jax.random.split(jax.random.fold_in(key, 1), len(finals))))
+            line += f" | exact PM, same target and env steps: final median {np.median(pm_means):.1f}"
+            baseline.append(np.median(pm_means))
         print(line, flush=True)
     hits = int(np.sum((np.asarray(medians) >= target) & np.asarray(distinct_ok)))
     print(f"over {len(args.seeds)} seeds: particles' median {interval(medians)}; median >= {target:g} with >= 50 % "
           f"distinct in {hits} of {len(args.seeds)}" + (f"; validated best {interval(validated)}, >= "
                                                           f"{model.solved_threshold:g} in "
                                                           f"{int(np.sum(np.asarray(validated) >= model.solved_threshold))}"
-                                                          if validated else ""), flush=True)
+                                                          if validated else "")
+          + (f"; exact PM on the same target and env steps {interval(baseline)}, >= {target:g} in "
+             f"{int(np.sum(np.asarray(baseline) >= target))}" if baseline else ""), flush=True)
 
 
 if __name__ == "__main__":
