@@ -74,7 +74,7 @@ def hyper_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--target-ess", dest="target_ess", type=float, default=None,
                    help="smc: the share in (0, 1) of the ESS each level keeps (default 0.9)")
     p.add_argument("--moves", dest="num_moves", type=int, default=None,
-                   help="smc: pseudo-marginal moves per level (default 10)")
+                   help="smc: pseudo-marginal moves per level (default 5)")
     p.add_argument("--utility", choices=UTILITIES, default=None,
                    help="pm, mcwm, de, langevin: U_N = mean of exp(G_i / T) (mean-exp, the paper's) or exp of the mean "
                         "return over T (exp-mean, another target; default: the model's)")

@@ -219,6 +219,8 @@ def sample_model(model, kernel: str, hyper: dict, chains: int, steps: int | None
     # Bad input is found while the algorithm is built (before any sampling): a one-line
     # error, exit 2. A ValueError raised while sampling is a bug of ours: a traceback.
     if specs.get(kernel).driver == "sample_smc":  # checkpoints at every level (any --checkpoint-every)
+        if budget is not None:  # each population its share of the env steps
+            hyper = {**hyper, "max_env_steps": max(1, budget // chains)}
         return sample_smc_model(model, kernel, hyper, chains, seed, progress, checkpoint)
     if specs.get(kernel).tempers and budget is None:
         return sample_tempered_model(model, kernel, hyper, chains, steps, seed, progress,

@@ -304,3 +304,16 @@ def test_split_moves_store_stratified_resets_in_u():
     z2 = est.refresh(jax.random.key(1), z, 0.99)
     assert not np.allclose(np.asarray(z2[:, h:]), np.asarray(z[:, h:]))
     assert np.corrcoef(np.asarray(z2[:, :h]).ravel(), np.asarray(z[:, :h]).ravel())[0, 1] > 0.95
+
+
+def test_a_budget_ends_the_populations_at_their_share():
+    """The CLI's sampling at an env-step budget gives each population its share
+    (``max_env_steps``): fails if SMC ignored the budget and ran to the target."""
+    import json
+
+    from cameo_mcmc.cli.common import sample_model
+
+    idata = sample_model(models.get("cartpole"), "smc", {"num_particles": 8, "num_episodes": 2}, 2, None, 0,
+                         False, budget=100_000)
+    assert int(idata.sample_stats["env_steps"].values.sum()) <= 150_000
+    assert not all(json.loads(idata.posterior.attrs["reached_target"]))
