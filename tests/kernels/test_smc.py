@@ -314,6 +314,6 @@ def test_a_budget_ends_the_populations_at_their_share():
     from cameo_mcmc.cli.common import sample_model
 
     idata = sample_model(models.get("cartpole"), "smc", {"num_particles": 8, "num_episodes": 2}, 2, None, 0,
-                         False, budget=100_000)
-    assert int(idata.sample_stats["env_steps"].values.sum()) <= 150_000
+                         False, budget=20_000)
+    assert int(idata.sample_stats["env_steps"].values.sum()) <= 30_000
     assert not all(json.loads(idata.posterior.attrs["reached_target"]))
