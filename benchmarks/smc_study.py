@@ -9,8 +9,12 @@ defaults overridden by ``--set NAME=VALUE``), then every final particle on 100 f
 (the mean action for a continuous task, as the ES peers are scored; the stochastic policy
 otherwise): per seed the particles' median and best mean return, the share at the task's
 threshold, the distinct share, the last level's acceptance, R-hat of the particles' stored
-mean return across the populations (ArviZ), env steps and wall time; with ``--validate`` the
-validated best (chosen on 100 fresh episodes, scored on 100 others). Then over seeds: the
+mean return across the populations (ArviZ), the final T (``target`` where every population
+reached it, else each population's last level's: a budget may end the levels short), env
+steps and wall time; with ``--validate`` the
+validated best (chosen on 100 fresh episodes, scored on 100 others); with ``--first`` each
+population's env steps to its first particle and to its particles' median at the target (the
+particles scored after every step, not counted). Then over seeds: the
 medians' mean with a t interval and the seeds that meet ``--median-target`` (default the
 threshold) with >= 50 % distinct particles. ``--baseline``: exact PM chains (one a population, at
 least 2) on SMC's own target at the seed's env steps: the comparison at one target and budget.
@@ -64,6 +68,9 @@ def main(argv=None) -> None:
     ap.add_argument("--validate", action="store_true", help="also the validated best particle")
     ap.add_argument("--paths", action="store_true",
                     help="the cliff: each particle's greedy path, the edge / safe / no-goal shares (path_shares.py)")
+    ap.add_argument("--first", action="store_true",
+                    help="score every population's particles after each step (100 fresh episodes each, not counted): "
+                         "the population's env steps to its first particle at the threshold and to a median there")
     ap.add_argument("--baseline", action="store_true",
                     help="also exact PM chains (the model's pm) on SMC's own target (T, N, utility, prior) at the "
                          "seed's env steps, one chain a population: their final policies' median")
@@ -84,12 +91,24 @@ def main(argv=None) -> None:
     print(f"{model.name}: smc {dict(algo.hyperparameters)}; {args.populations} populations; target median >= "
           f"{target:g}", flush=True)
     print(f"{'seed':>5} {'env steps':>12} {'wall s':>7} {'median':>8} {'best':>8} {'share>=thr':>10} "
-          f"{'distinct':>8} {'last acc':>8} {'R-hat':>6}" + (f" {'validated':>22}" if args.validate else ""),
+          f"{'distinct':>8} {'last acc':>8} {'R-hat':>6} {'final T':>9}" + (f" {'validated':>22}" if args.validate else ""),
           flush=True)
     medians, distinct_ok, validated, baseline = [], [], [], []
     for seed in args.seeds:
         t0 = time.perf_counter()
-        r = cm.sample_smc(algo, jax.random.key(seed), num_populations=args.populations, progress=False)
+        firsts: dict = {}
+
+        def first(p, state, row, env_steps, seed=seed):
+            if (p, "median") in firsts:
+                return
+            k = jax.random.fold_in(jax.random.fold_in(jax.random.key(seed), EVALUATION + 1), env_steps)
+            means = np.asarray(score(state.position, jax.random.split(k, state.position.shape[0])))
+            for what, value in (("best", means.max()), ("median", np.median(means))):
+                if value >= target and (p, what) not in firsts:
+                    firsts[p, what] = env_steps
+
+        r = cm.sample_smc(algo, jax.random.key(seed), num_populations=args.populations, progress=False,
+                          callback=first if args.first else None)
         wall = time.perf_counter() - t0
         thetas = np.asarray(r.positions).reshape(-1, np.shape(r.positions)[-1])
         key = jax.random.fold_in(jax.random.key(seed), EVALUATION)
@@ -98,10 +117,14 @@ def main(argv=None) -> None:
         kinds = r.levels["kind"]
         last_acc = np.mean([r.levels["acceptance_rate"][c][np.sum(kinds[c] >= 0) - 1] for c in range(len(kinds))])
         rhat = float(az.rhat(np.asarray(r.mean_return))) if args.populations > 1 else float("nan")
+        # the last level's T of each population (its target's where it got there: reached_target)
+        ends = [r.levels["temperature"][c][np.sum(kinds[c] >= 0) - 1] for c in range(len(kinds))]
+        final_t = "/".join(f"{t:.3g}" for t in ends) if not np.all(r.reached_target) else "target"
         medians.append(np.median(means))
         distinct_ok.append(distinct >= 0.5)
         line = (f"{seed:5d} {int(r.env_steps.sum()):12,d} {wall:7.0f} {np.median(means):8.1f} {means.max():8.1f} "
-                f"{np.mean(means >= model.solved_threshold):10.2f} {distinct:8.2f} {last_acc:8.3f} {rhat:6.2f}")
+                f"{np.mean(means >= model.solved_threshold):10.2f} {distinct:8.2f} {last_acc:8.3f} {rhat:6.2f} "
+                f"{final_t:>9}")
         idata = diagnostics.to_inference_data(r, model, seed=seed)
         if args.paths and model.name == "gridworld":  # the distinct shortest paths among the particles
             from cameo_mcmc.diagnostics import behaviour as bh
@@ -118,6 +141,10 @@ def main(argv=None) -> None:
             line += (f" paths edge {edge:.2f} safe {safe:.2f} none {none:.2f}; every population at the goal: "
                      f"{bool(np.all(per_population[:, 2] < 0.5))}, edge share per population "
                      f"{np.round(per_population[:, 0], 2).tolist()}")
+        if args.first:
+            got = {w: [firsts.get((p, w)) for p in range(args.populations)] for w in ("best", "median")}
+            line += "".join(f" first {w} >= {target:g} at " + ", ".join("never" if x is None else f"{x / 1e6:.1f}M"
+                                                                      for x in got[w]) for w in ("best", "median"))
         if args.validate:
             best = diagnostics.validated_best(idata, model, seed=seed, burn_in=0.0)
             if len(best):

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any, NamedTuple
+from typing import Any, Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -102,9 +102,11 @@ class _Progress(NamedTuple):
     final_rounds: int
 
 
-def _population(algo: SMCAlgorithm, rng_key, bar, start: _Progress | None = None, save=None) -> _Progress:
+def _population(algo: SMCAlgorithm, rng_key, bar, start: _Progress | None = None, save=None,
+                watch=None) -> _Progress:
     """One population from q0 to the target, then ``final_moves`` moves there; ``save(progress)``
-    after every step (a level, a growth of the episodes, a round of final moves)."""
+    after every pass of the loop (a level or a round of final moves, and a growth of the episodes
+    after it), ``watch(state, row, env_steps)`` after every step."""
     init, step, extend, noise_sd = (_jitted(algo, n) for n in ("init", "step", "extend", "noise_sd"))
     k_init, k_run = jax.random.split(rng_key)
     if start is None:
@@ -120,6 +122,8 @@ def _population(algo: SMCAlgorithm, rng_key, bar, start: _Progress | None = None
                          log_evidence=float(state.log_evidence), num_episodes=int(state.values.shape[1]),
                          env_steps=int(info.level_env_steps), scale=float(info.scale), distinct=_distinct(state.position),
                          kind=KINDS[kind]))
+        if watch is not None:
+            watch(state, rows[-1], total + int(info.level_env_steps))
         return total + int(info.level_env_steps)
 
     while True:
@@ -188,7 +192,7 @@ def _load(folder, algo: SMCAlgorithm, identity: dict) -> tuple[list, _Progress |
 
 
 def sample_smc(algorithm, rng_key, *, num_populations: int = 4, progress: bool = True,
-               checkpoint: str | None = None) -> SMCResult:
+               checkpoint: str | None = None, callback: Callable | None = None) -> SMCResult:
     """Run ``num_populations`` independent populations of a tempered SMC kernel (``cm.smc``).
 
     Parameters
@@ -205,6 +209,11 @@ def sample_smc(algorithm, rng_key, *, num_populations: int = 4, progress: bool =
         A folder: the run is saved there after every level (atomically, ``sampling.checkpoint``'s
         format: no pickle), and a run started with a checkpoint there resumes from it, the same
         particles bit for bit as an uninterrupted run.
+    callback : callable, optional
+        ``callback(population, state, row, env_steps)`` after every step (a level, a growth of
+        the episodes, a round of final moves): the population's index, its ``SMCState``, the
+        step's ``LEVEL_FIELDS`` row and the population's env steps so far (e.g. to score the
+        particles along the way: ``benchmarks/smc_study.py --first``). It does not change the run.
 
     Returns
     -------
@@ -224,7 +233,8 @@ def sample_smc(algorithm, rng_key, *, num_populations: int = 4, progress: bool =
     for p in range(len(done), num_populations):
         bar = tqdm(total=1000, desc=f"smc population {p}", unit="‰", dynamic_ncols=True) if progress else None
         save = None if checkpoint is None else (lambda prog, done=done: _save(checkpoint, identity, done, prog))
-        result = _population(algo, jax.random.fold_in(key, p), bar, current, save)
+        watch = None if callback is None else (lambda state, row, steps, p=p: callback(p, state, row, steps))
+        result = _population(algo, jax.random.fold_in(key, p), bar, current, save, watch)
         current = None
         if bar is not None:
             bar.close()

@@ -77,8 +77,8 @@ def variants(grids: tuple[str, ...] = ("cliff", "gridworld"),
             same = {k: paper.defaults[k] for k in ("num_episodes", "temperature")}
             out.append(Variant(MCWM_DEFAULT, f"{c}: MCwM (default preset)", c, "mcwm", group="default",
                                hyper={**same, "utility": "mean-exp"}))
-        if "kernel" in default.defaults:  # the model's default kernel at the paper's env-step budget
-            out.append(Variant(default_id(c), default_label(c), c, default.defaults["kernel"], group="default",
+        if "kernel" in default.defaults:  # the model's default chain kernel at the paper's env-step budget
+            out.append(Variant(default_id(c), default_label(c), c, chain_kernel(c), group="default",
                                budget_of=MCWM_PAPER))
     for g in grids:
         out += [
@@ -136,14 +136,24 @@ DEFAULT_CAMEO = "CAMEO, default preset (shared counts, annealed off; the main jo
 PT_LABEL = "pt-pm: NRPT over exact PM (12 levels, N(0, 1) reference, T = 0.5)"
 
 
+def chain_kernel(name: str) -> str:
+    """A control model's default kernel where it runs chains (``cm.sample``), else exact PM: a
+    tempered SMC default (acrobot's) is measured by ``benchmarks/smc_study.py`` (docs/smc.md),
+    and the study's chains keep the model's chain defaults."""
+    from cameo_mcmc.kernels.specs import SPECS
+
+    kernel = models.get(name).defaults["kernel"]
+    return kernel if SPECS[kernel].driver == "sample" else "pm"
+
+
 def default_id(name: str) -> str:
     """The id of a control model's default-kernel row."""
-    return f"default-{models.get(name).defaults['kernel']}"
+    return f"default-{chain_kernel(name)}"
 
 
 def default_label(name: str) -> str:
-    """The study's row of a control model's default kernel, named with its settings."""
+    """The study's row of a control model's default chain kernel, named with its settings."""
     d = models.get(name).defaults
     rho = f", correlation {d['correlation']:g}" if d.get("correlation") is not None else ""
-    return (f"{name}: default ({d['kernel']}, {d.get('utility', 'mean-exp')} utility, N = {d['num_episodes']}, "
-            f"T = {d['temperature']:g}{rho}; the paper's MCwM budget)")
+    return (f"{name}: default ({chain_kernel(name)}, {d.get('utility', 'mean-exp')} utility, "
+            f"N = {d['num_episodes']}, T = {d['temperature']:g}{rho}; the paper's MCwM budget)")

@@ -220,6 +220,25 @@ def test_resume_from_a_level_checkpoint_is_bitwise(cartpole_runs, tmp_path, monk
         cm.sample_smc(algo, jax.random.key(4), num_populations=2, progress=False, checkpoint=str(tmp_path))
 
 
+def test_a_callback_sees_every_step_and_changes_nothing(cartpole_runs):
+    """The callback gets each step's row, state and running env steps, population by population,
+    and the particles are the same bit for bit as without it (fails if the hook consumed a key,
+    skipped the growth or final steps, or reported another population's env steps)."""
+    model, both, _ = cartpole_runs
+    algo = cm.smc(model, num_particles=8, num_episodes=2, initial_episodes=1, num_moves=2, final_moves=2,
+                  temperature=20.0)
+    seen = []
+    watched = cm.sample_smc(algo, jax.random.key(3), num_populations=2, progress=False,
+                            callback=lambda p, state, row, steps: seen.append((p, row["kind"], steps,
+                                                                               state.position.shape)))
+    np.testing.assert_array_equal(np.asarray(watched.positions), np.asarray(both.positions))
+    for p in (0, 1):
+        rows = [r for r in seen if r[0] == p]
+        assert len(rows) == int(np.sum(both.levels["kind"][p] >= 0)) and rows[-1][2] == int(both.env_steps[p])
+        assert {r[1] for r in rows} == {0, 1, 2} and all(r[3] == (8, model.policy.num_params) for r in rows)
+        assert all(a[2] < b[2] for a, b in zip(rows, rows[1:]))
+
+
 def test_sample_refuses_an_smc_kernel_in_one_line():
     """``cm.sample`` given the SMC kernel (pendulum's default) says to use ``sample_smc``, not a
     traceback from inside the chains' scan."""
