@@ -46,6 +46,34 @@ def scorer(model):
     return jax.jit(jax.vmap(lambda th, k: cm.rollout(model.env, policy, th, k, 100).returns().mean()))
 
 
+def start_variance(model, thetas, key, episodes: int = 200) -> tuple[float, float]:
+    """Pendulum's final particles on ``episodes`` fresh episodes with recorded starts: the median
+    over particles of the returns' sd, and the share of the return variance a pooled least-squares
+    fit on the start (1, w, cos k a, sin k a, w cos k a, w sin k a for k <= 4; a the angle, w the
+    angular velocity) explains on held-out episodes (what a control variate on the starts could
+    remove)."""
+    import jax.numpy as jnp
+
+    env, policy = model.env, model.policy
+
+    def run(theta, k):
+        k_u, k_a, k_roll = jax.random.split(k, 3)
+        u = jax.random.uniform(k_u, (episodes, env.reset_uniforms))
+        a = jax.random.uniform(k_a, (episodes, env.max_steps, *policy.noise_shape))
+        return cm.rollout(env, policy, theta, k_roll, episodes, action_uniforms=a, reset_uniforms=u).returns(), u
+
+    g, u = jax.jit(jax.vmap(run))(jnp.asarray(thetas), jax.random.split(key, len(thetas)))
+    g, u = np.asarray(g), np.asarray(u)
+    angle, w = -np.pi + 2 * np.pi * u[..., 0], -1.0 + 2.0 * u[..., 1]
+    cols = [np.ones_like(angle), w] + [f(k * angle) * c for k in range(1, 5) for f in (np.cos, np.sin)
+                                        for c in (1.0, w)]
+    x = np.stack(cols, -1)
+    half = episodes // 2
+    b, *_ = np.linalg.lstsq(x[:, :half].reshape(-1, x.shape[-1]), g[:, :half].reshape(-1), rcond=None)
+    resid = g[:, half:] - x[:, half:] @ b
+    return float(np.median(g.std(axis=1))), float(1.0 - resid.var(axis=1).mean() / g[:, half:].var(axis=1).mean())
+
+
 def parse_set(items) -> dict:
     out = {}
     for item in items:
@@ -71,6 +99,9 @@ def main(argv=None) -> None:
     ap.add_argument("--first", action="store_true",
                     help="score every population's particles after each step (100 fresh episodes each, not counted): "
                          "the population's env steps to its first particle at the threshold and to a median there")
+    ap.add_argument("--start-variance", action="store_true",
+                    help="pendulum: the final particles' return sd over 200 fresh starts and the share of it the "
+                         "start state explains (start_variance)")
     ap.add_argument("--baseline", action="store_true",
                     help="also exact PM chains (the model's pm) on SMC's own target (T, N, utility, prior) at the "
                          "seed's env steps, one chain a population: their final policies' median")
@@ -145,6 +176,9 @@ def main(argv=None) -> None:
             got = {w: [firsts.get((p, w)) for p in range(args.populations)] for w in ("best", "median")}
             line += "".join(f" first {w} >= {target:g} at " + ", ".join("never" if x is None else f"{x / 1e6:.1f}M"
                                                                       for x in got[w]) for w in ("best", "median"))
+        if args.start_variance:
+            sd, r2 = start_variance(model, thetas, jax.random.fold_in(key, 2))
+            line += f" return sd over starts {sd:.1f}, explained by the start {r2:.2f}"
         if args.validate:
             best = diagnostics.validated_best(idata, model, seed=seed, burn_in=0.0)
             if len(best):
