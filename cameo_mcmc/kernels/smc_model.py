@@ -6,7 +6,9 @@ episodes' resets. The resets are drawn fresh at every evaluation (``resets="stra
 default: a Latin hypercube over each block of ``initial_episodes`` episodes, so the estimate does
 not hinge on how many easy start states an evaluation drew; ``"fresh"``: independent) or are
 driven by the noise u and moved with it (``"common"``: correlated resets let the selection pick
-particles whose episodes started in easy states, docs/design.md). With stratified resets the
+particles whose episodes started in easy states, docs/design.md; ``"common-stratified"``: the
+stratified law, its Latin hypercube driven by u, ``latin_uniforms``, so the moves correlate the
+starts and every state of u keeps one start in every stratum: the target is the stratified one). With stratified resets the
 exp-mean target is E[exp(mean_i G_i / T)] over the stratified law of the N starts: less
 risk-seeking than over independent ones.
 
@@ -48,8 +50,9 @@ from typing import Any, Callable, NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.scipy.special import ndtri
+from jax.scipy.special import ndtr, ndtri
 
+from ..envs.base import Array
 from ..episodes import novelty
 from ..episodes.estimators import UTILITIES, UtilityEstimator, log_utility
 from ..episodes.rollout import rollout
@@ -59,14 +62,14 @@ from .hyperparameters import choice, count, merge, number, positive, unit_interv
 from .priors import _parameter as prior_parameter
 from .priors import as_log_prior
 
-__all__ = ["SMC_HYPERPARAMETERS", "SMCAlgorithm", "counts_exploration", "initial_scale_of", "next_num_episodes",
+__all__ = ["SMC_HYPERPARAMETERS", "SMCAlgorithm", "counts_exploration", "initial_scale_of", "latin_uniforms", "next_num_episodes",
            "smc"]
 
 SMC_HYPERPARAMETERS = ("temperature", "num_episodes", "gamma", "prior", "utility", "num_particles",
                        "initial_episodes", "target_ess", "num_moves", "final_moves", "correlation", "resets",
                        "noise_sd", "initial_scale", "max_levels", "max_env_steps", "waste_free", "moves",
                        "curiosity", "curiosity_weight", "curiosity_options", "explore_until", "explore_levels")
-RESETS = ("stratified", "fresh", "common")
+RESETS = ("stratified", "fresh", "common", "common-stratified")
 MOVES = ("joint", "split")  # (theta, u) together; theta with u fixed, then u (kernels.smc.mutate)
 MODEL_DEFAULTS = ("temperature", "num_episodes", "gamma", "utility")  # read from model.defaults
 SMC_DEFAULTS = dict(num_particles=128, initial_episodes=None, target_ess=0.9, num_moves=5, final_moves=40,
@@ -245,9 +248,9 @@ def _resolve(model, hyper: dict) -> tuple[dict, Any]:
     h["correlation"] = rho
     h["resets"] = choice("resets", h["resets"], RESETS)
     h["moves"] = choice("moves", h["moves"], MOVES)
-    if h["resets"] == "stratified" and h["num_episodes"] % h["initial_episodes"]:
+    if h["resets"] in ("stratified", "common-stratified") and h["num_episodes"] % h["initial_episodes"]:
         raise ValueError(f"num_episodes ({h['num_episodes']}) must be a multiple of initial_episodes "
-                         f"({h['initial_episodes']}) with resets='stratified' (the episodes grow in whole blocks)")
+                         f"({h['initial_episodes']}) with resets={h['resets']!r} (the episodes grow in whole blocks)")
     h["noise_sd"] = positive("noise_sd", h["noise_sd"])
     h["max_levels"] = count("max_levels", h["max_levels"])
     if h["max_env_steps"] is not None:
@@ -295,6 +298,20 @@ def stratified_uniforms(rng_key, num_episodes: int, width: int, block: int):
     perm = jax.vmap(lambda k: jax.random.permutation(k, block))(jax.random.split(k_perm, blocks * width))
     strata = perm.reshape(blocks, width, block).transpose(0, 2, 1).reshape(num_episodes, width)
     u = (strata + jax.random.uniform(k_jitter, (num_episodes, width))) / block
+    return jnp.minimum(u, 1.0 - 2.0 ** -24)
+
+
+def latin_uniforms(z: Array, block: int) -> Array:
+    """Reset uniforms ``[n, W]`` as a function of normals ``z`` ``[n, 2W]``: in each block of
+    ``block`` episodes and each column, the ranks of the first W normals are the strata (a uniform
+    random permutation: the normals are iid) and Phi of the other W the positions within them.
+    The law is ``stratified_uniforms``'s; a Crank-Nicolson move of z moves the starts a little,
+    keeps one episode in every stratum, and swaps strata when two ranks cross."""
+    n, w2 = z.shape
+    w = w2 // 2
+    z1 = z[:, :w].reshape(n // block, block, w)
+    ranks = jnp.argsort(jnp.argsort(z1, axis=1), axis=1).reshape(n, w)
+    u = (ranks + ndtr(z[:, w:])) / block
     return jnp.minimum(u, 1.0 - 2.0 ** -24)
 
 
@@ -357,9 +374,10 @@ def model_estimator(model, temperature: float, gamma: float, utility: str, reset
     """
     env, policy = model.env, model.policy
     width = int(env.reset_uniforms)
-    keep = stored or resets == "common"
-    noise = UtilityEstimator(env, policy, 1, temperature, gamma, utility, keep and width > 0)
-    h = int(noise.noise_shape[1]) - (width if keep else 0)  # the actions' normals of an episode
+    keep = stored or resets in ("common", "common-stratified")
+    latin = resets == "common-stratified" and width > 0  # u drives a Latin hypercube of the starts
+    noise = UtilityEstimator(env, policy, 1, temperature, gamma, utility, keep and width > 0 and not latin)
+    h = int(noise.noise_shape[1]) - (width if keep and not latin else 0)  # the actions' normals of an episode
 
     def values(rng_key, theta, z):
         n = z.shape[0]
@@ -367,6 +385,8 @@ def model_estimator(model, temperature: float, gamma: float, utility: str, reset
         k_resets, k_roll = jax.random.split(rng_key)
         if not keep and resets == "stratified" and width and n % block == 0:
             resets_u = stratified_uniforms(k_resets, n, width, block)
+        if latin:
+            resets_u = latin_uniforms(z[:, h:], block)
         traj = rollout(env, policy, theta, k_roll, n, action_uniforms=actions, reset_uniforms=resets_u)
         extras = {"returns": traj.returns(1.0), "lengths": traj.lengths.astype(jnp.int32)}
         if counts is not None:
@@ -378,8 +398,8 @@ def model_estimator(model, temperature: float, gamma: float, utility: str, reset
     def log_estimate(v):
         return log_utility(v, temperature, utility)
 
-    stored_u = _StoredResets(h, width, resets, block)
-    return core.NoisyEstimator(values, log_estimate, int(noise.noise_shape[1]),
+    stored_u = _StoredResets(h, 2 * width, "common", block) if latin else _StoredResets(h, width, resets, block)
+    return core.NoisyEstimator(values, log_estimate, h + stored_u.width if keep and width else int(noise.noise_shape[1]),
                                lambda extras: jnp.sum(extras["lengths"]),
                                stored_u.draw if keep and width else None,
                                stored_u.refresh if keep and width else None)

@@ -325,6 +325,34 @@ def test_split_moves_store_stratified_resets_in_u():
     assert np.corrcoef(np.asarray(z2[:, :h]).ravel(), np.asarray(z[:, :h]).ravel())[0, 1] > 0.95
 
 
+def test_common_stratified_resets_are_a_latin_hypercube_driven_by_u():
+    """``resets="common-stratified"``: the starts are a function of u alone (the same u gives the
+    same returns under any key; fails if the resets were drawn from the key), each block keeps
+    one start per stratum (fails if the ranks were taken over all episodes instead of each
+    block), and a Crank-Nicolson move of u with rho = 0.99 moves the starts a little (fails if
+    the move redrew them)."""
+    from cameo_mcmc.kernels.smc_model import latin_uniforms
+
+    z = jax.random.normal(jax.random.key(0), (8, 6))
+    u = np.asarray(latin_uniforms(z, 4))
+    assert u.shape == (8, 3) and np.all((u >= 0) & (u < 1))
+    for block in (u[:4], u[4:]):
+        for j in range(3):
+            assert sorted(np.floor(block[:, j] * 4).astype(int)) == [0, 1, 2, 3]
+    model = models.get("pendulum")
+    algo = cm.smc(model, num_particles=4, num_episodes=8, initial_episodes=4, resets="common-stratified")
+    est = algo.algorithm.estimator
+    noise = est.draw(jax.random.key(1), 8)
+    theta = 0.3 * jax.random.normal(jax.random.key(2), (model.policy.num_params,))
+    a, _ = est.values(jax.random.key(3), theta, noise)
+    b, _ = est.values(jax.random.key(4), theta, noise)
+    np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    h = noise.shape[1] - 2 * model.env.reset_uniforms
+    moved = est.refresh(jax.random.key(5), noise, 0.99)
+    before, after = np.asarray(latin_uniforms(noise[:, h:], 4)), np.asarray(latin_uniforms(moved[:, h:], 4))
+    assert 0 < np.abs(after - before).mean() < 0.1
+
+
 def test_a_budget_ends_the_populations_at_their_share():
     """The CLI's sampling at an env-step budget gives each population its share
     (``max_env_steps``): fails if SMC ignored the budget and ran to the target."""
