@@ -172,7 +172,8 @@ def gymnax_model(name: str, *, solved_threshold: float | None = None, prior: Any
 
 
 # Continuous control (docs/continuous.md: how each default was measured). The default kernel of
-# both is tempered SMC (docs/smc.md): Pendulum's on its own target (``defaults["smc"]``), the
+# both is tempered SMC (docs/smc.md): Pendulum's on its own target (``defaults["smc"]``: T = 5,
+# N = 20 grown from 5, the stratified starts moved with u, one population within 96M env steps), the
 # mountain car's on the chains' (32 particles a population); the chains' kernels read the rest
 # (exact PM's and CAMEO's, the defaults before). The policy: the paper's
 # 1 x 8 MLP as the mean of a clipped Gaussian over the action box, observations scaled to [-1, 1],
@@ -182,8 +183,9 @@ _CONTINUOUS = {
     "pendulum": dict(threshold=-200.0, prior="normal:1", init_scale=0.3,
                      defaults=dict(kernel="smc", utility="exp-mean", num_episodes=5, temperature=50.0,
                                    correlation=0.9, sigma=0.1, num_steps=12000, gamma=1.0, mu=0.5,
-                                   smc=dict(prior="normal:10", temperature=5.0, num_episodes=10,
-                                            initial_episodes=10))),
+                                   smc=dict(prior="normal:10", temperature=5.0, num_episodes=20,
+                                            initial_episodes=5, noise_sd=0.6, final_moves=20,
+                                            resets="common-stratified"))),
     "mountaincar-continuous": dict(threshold=90.0, prior="normal:1",
                                    defaults=dict(kernel="smc", num_episodes=5, temperature=1.0, sigma=0.3,
                                                  num_steps=3000, gamma=1.0, mu=1.0, refresh_current=False,

@@ -281,7 +281,7 @@ def test_the_readme_smc_block_runs_as_written():
     block = re.search(r"Tempered SMC \(`cm.smc`.*?```python\n(.*?)```", readme, re.S).group(1)
     ns = {"jax": jax, "cm": cm, "models": models, "diagnostics": diagnostics}
     exec(compile(block, "README.md", "exec"), ns)
-    assert ns["run"].positions.shape[:2] == (2, 64) and "smc_levels" in ns["idata"].groups()
+    assert ns["run"].positions.shape[:2] == (2, 32) and "smc_levels" in ns["idata"].groups()
 
 
 def test_counts_in_the_early_levels_record_the_particles_visits():
@@ -312,7 +312,7 @@ def test_split_moves_store_stratified_resets_in_u():
     from jax.scipy.special import ndtr
 
     model = models.get("pendulum")
-    algo = cm.smc(model, num_particles=4, num_episodes=8, initial_episodes=4, moves="split")
+    algo = cm.smc(model, num_particles=4, num_episodes=8, initial_episodes=4, moves="split", resets="stratified")
     est = algo.algorithm.estimator
     z = est.draw(jax.random.key(0), 8)
     h = z.shape[1] - model.env.reset_uniforms
