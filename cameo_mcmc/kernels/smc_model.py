@@ -306,7 +306,20 @@ def latin_uniforms(z: Array, block: int) -> Array:
     ``block`` episodes and each column, the ranks of the first W normals are the strata (a uniform
     random permutation: the normals are iid) and Phi of the other W the positions within them.
     The law is ``stratified_uniforms``'s; a Crank-Nicolson move of z moves the starts a little,
-    keeps one episode in every stratum, and swaps strata when two ranks cross."""
+    keeps one episode in every stratum, and swaps strata when two ranks cross.
+
+    Parameters
+    ----------
+    z : Array
+        ``[n, 2W]`` standard normals, n a multiple of ``block``.
+    block : int
+        The episodes of one hypercube.
+
+    Returns
+    -------
+    Array
+        ``[n, W]`` uniforms in [0, 1).
+    """
     n, w2 = z.shape
     w = w2 // 2
     z1 = z[:, :w].reshape(n // block, block, w)
