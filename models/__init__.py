@@ -102,14 +102,15 @@ _GRID_PRIOR = {"cliff": "normal:10", "gridworld": "normal:10"}
 # drops the correlation (it has no stored noise). How each was chosen, and on which seeds:
 # docs/tuning.md, "Where the control tasks' defaults come from". Acrobot's default kernel is
 # tempered SMC (docs/smc.md): T = 2 with N = 10 episodes grown from 1, an N(0, 10^2) prior (q0),
-# 32 particles a population (the CLI's 4 populations: about 8M env steps, within the paper's 12M).
+# 32 particles a population (the CLI's 4 populations: about 8M env steps, within the paper's 12M),
+# the starts' Latin hypercube moved with u (resets="common-stratified").
 _CONTROL_DEFAULT = {
     "cartpole": dict(prior="flat", defaults=dict(kernel="pm", utility="exp-mean", num_episodes=5,
                                                  temperature=2.0, correlation=0.9, num_steps=1000)),
     "acrobot": dict(defaults=dict(kernel="smc", utility="exp-mean", num_episodes=5, temperature=2.0,
                                   correlation=0.9, num_steps=4000,
                                   smc=dict(prior="normal:10", initial_episodes=1, num_episodes=10,
-                                           num_particles=32))),
+                                           num_particles=32, resets="common-stratified"))),
 }
 
 _THRESHOLDS = {"cartpole": 475.0, "acrobot": -100.0}
