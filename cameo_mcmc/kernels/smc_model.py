@@ -8,8 +8,8 @@ not hinge on how many easy start states an evaluation drew; ``"fresh"``: indepen
 driven by the noise u and moved with it (``"common"``: correlated resets let the selection pick
 particles whose episodes started in easy states, docs/design.md; ``"common-stratified"``: the
 stratified law, its Latin hypercube driven by u, ``latin_uniforms``, so the moves correlate the
-starts and every state of u keeps one start in every stratum: the target is the stratified one). With stratified resets the
-exp-mean target is E[exp(mean_i G_i / T)] over the stratified law of the N starts: less
+starts and every state of u keeps one start in every stratum: the target is the stratified
+one). With stratified resets the exp-mean target is E[exp(mean_i G_i / T)] over the stratified law of the N starts: less
 risk-seeking than over independent ones.
 
 q0, where the population starts, is N(0, s^2 I): the prior itself where it is ``"normal:S"``,
@@ -387,19 +387,20 @@ def model_estimator(model, temperature: float, gamma: float, utility: str, reset
     """
     env, policy = model.env, model.policy
     width = int(env.reset_uniforms)
-    keep = stored or resets in ("common", "common-stratified")
-    latin = resets == "common-stratified" and width > 0  # u drives a Latin hypercube of the starts
-    noise = UtilityEstimator(env, policy, 1, temperature, gamma, utility, keep and width > 0 and not latin)
-    h = int(noise.noise_shape[1]) - (width if keep and not latin else 0)  # the actions' normals of an episode
+    keep = (stored or resets in ("common", "common-stratified")) and width > 0  # the resets stored in u
+    latin = keep and resets == "common-stratified"  # u drives a Latin hypercube of the starts
+    noise = UtilityEstimator(env, policy, 1, temperature, gamma, utility)
+    h = int(noise.noise_shape[1])  # the actions' normals of an episode; the stored resets after them
+    stored_u = _StoredResets(h, 2 * width, "common", block) if latin else _StoredResets(h, width, resets, block)
 
     def values(rng_key, theta, z):
         n = z.shape[0]
         actions, resets_u = noise.uniforms(z)
         k_resets, k_roll = jax.random.split(rng_key)
-        if not keep and resets == "stratified" and width and n % block == 0:
+        if keep:
+            resets_u = latin_uniforms(z[:, h:], block) if latin else ndtr(z[:, h:])
+        elif resets == "stratified" and width and n % block == 0:
             resets_u = stratified_uniforms(k_resets, n, width, block)
-        if latin:
-            resets_u = latin_uniforms(z[:, h:], block)
         traj = rollout(env, policy, theta, k_roll, n, action_uniforms=actions, reset_uniforms=resets_u)
         extras = {"returns": traj.returns(1.0), "lengths": traj.lengths.astype(jnp.int32)}
         if counts is not None:
@@ -411,11 +412,9 @@ def model_estimator(model, temperature: float, gamma: float, utility: str, reset
     def log_estimate(v):
         return log_utility(v, temperature, utility)
 
-    stored_u = _StoredResets(h, 2 * width, "common", block) if latin else _StoredResets(h, width, resets, block)
-    return core.NoisyEstimator(values, log_estimate, h + stored_u.width if keep and width else int(noise.noise_shape[1]),
+    return core.NoisyEstimator(values, log_estimate, h + stored_u.width if keep else h,
                                lambda extras: jnp.sum(extras["lengths"]),
-                               stored_u.draw if keep and width else None,
-                               stored_u.refresh if keep and width else None)
+                               stored_u.draw if keep else None, stored_u.refresh if keep else None)
 
 
 class _StoredResets(NamedTuple):
