@@ -35,6 +35,18 @@ def test_variant_ids_are_unique_and_budgets_refer_to_them():
         seen[v.model].add(v.id)
 
 
+def test_a_default_sampled_by_populations_gives_the_study_chains():
+    """Acrobot's default kernel is tempered SMC, which ``cm.sample`` refuses: the study's default
+    row runs the chains' kernel (exact PM) under its own id (fails if the row passed the SMC kernel
+    to the chains' driver, or the claims looked it up under another id)."""
+    from cameo_mcmc.kernels.specs import SPECS
+
+    rows = {(v.model, v.id): v for v in variants.variants(grids=())}
+    row = rows[("acrobot", variants.default_id("acrobot"))]
+    assert row.kernel == "pm" and SPECS[row.kernel].driver == "sample"
+    assert rows[("cartpole", variants.default_id("cartpole"))].kernel == "pm"
+
+
 def test_mean_interval_is_student_t():
     m, lo, hi = rp.mean_interval([1.0, 2.0, 3.0, 4.0])
     assert m == 2.5 and (hi - lo) / 2 == pytest.approx(2.3534 * np.std([1, 2, 3, 4], ddof=1) / 2, rel=1e-3)
