@@ -146,7 +146,8 @@ def main(argv=None) -> None:
         means = np.asarray(score(thetas, jax.random.split(key, len(thetas))))
         distinct = np.mean([len(np.unique(np.asarray(p), axis=0)) / p.shape[0] for p in r.positions])
         kinds = r.levels["kind"]
-        last_acc = np.mean([r.levels["acceptance_rate"][c][np.sum(kinds[c] >= 0) - 1] for c in range(len(kinds))])
+        moved = [np.flatnonzero((kinds[c] >= 0) & (kinds[c] != 1)) for c in range(len(kinds))]  # not a growth
+        last_acc = np.mean([r.levels["acceptance_rate"][c][m[-1]] for c, m in enumerate(moved)])
         rhat = float(az.rhat(np.asarray(r.mean_return))) if args.populations > 1 else float("nan")
         # the last level's T of each population (its target's where it got there: reached_target)
         ends = [r.levels["temperature"][c][np.sum(kinds[c] >= 0) - 1] for c in range(len(kinds))]

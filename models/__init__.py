@@ -103,10 +103,15 @@ _GRID_PRIOR = {"cliff": "normal:10", "gridworld": "normal:10"}
 # docs/tuning.md, "Where the control tasks' defaults come from". Acrobot's default kernel is
 # tempered SMC (docs/smc.md): T = 2 with N = 10 episodes grown from 1, an N(0, 10^2) prior (q0),
 # 32 particles a population (the CLI's 4 populations: about 8M env steps, within the paper's 12M),
-# the starts' Latin hypercube moved with u (resets="common-stratified").
+# the starts' Latin hypercube moved with u (resets="common-stratified"). Cartpole's SMC option
+# (not its default: one population of 128 fits the paper's env steps, the CLI's 4 do not): the
+# same with N = 10, 128 particles and the paper's 5.6M env steps (4 chains') as a population's cap.
 _CONTROL_DEFAULT = {
     "cartpole": dict(prior="flat", defaults=dict(kernel="pm", utility="exp-mean", num_episodes=5,
-                                                 temperature=2.0, correlation=0.9, num_steps=1000)),
+                                                 temperature=2.0, correlation=0.9, num_steps=1000,
+                                                 smc=dict(prior="normal:10", initial_episodes=1, num_episodes=10,
+                                                          num_particles=128, resets="common-stratified",
+                                                          max_env_steps=5_600_000))),
     "acrobot": dict(defaults=dict(kernel="smc", utility="exp-mean", num_episodes=5, temperature=2.0,
                                   correlation=0.9, num_steps=4000,
                                   smc=dict(prior="normal:10", initial_episodes=1, num_episodes=10,

@@ -31,7 +31,8 @@ share of the ESS a level keeps, in (0, 1));
 ``resets`` (module docstring: ``"stratified"``, ``"fresh"`` or ``"common"``); ``noise_sd``
 (the sd of lambda * l the episodes' growth keeps); ``initial_scale`` (s of q0); ``max_levels``;
 ``max_env_steps`` (a population's budget: its levels stop when it is spent, short of the
-target if need be, and ``reached_target`` says so; default None); ``waste_free`` (P: each
+target if need be, and ``reached_target`` says so; at the target a round of final moves starts
+only if the last round's env steps fit in what is left; default None); ``waste_free`` (P: each
 level resamples M / P ancestors and keeps all P states of their chains of P - 1 moves,
 Dau & Chopin 2022; a final round is such a level at the target; default None); ``moves``
 (``"joint"``: theta' and u' together, the resets drawn anew at each evaluation; ``"split"``:

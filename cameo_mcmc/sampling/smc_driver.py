@@ -91,6 +91,13 @@ def _distinct(position: jax.Array) -> int:
     return int(len(np.unique(np.asarray(position), axis=0)))
 
 
+def _round_cost(rows: list, n: int) -> float:
+    """A round of moves' env steps with n episodes, from the last round of moves (a level or a
+    final round) scaled by n over its episodes."""
+    moved = [r for r in rows if r["kind"] != KINDS["extend"]]
+    return moved[-1]["env_steps"] * n / moved[-1]["num_episodes"] if moved else 0.0
+
+
 class _Progress(NamedTuple):
     """Where a population is: what a checkpoint holds and a resume starts from."""
 
@@ -130,6 +137,8 @@ def _population(algo: SMCAlgorithm, rng_key, bar, start: _Progress | None = None
         n = int(state.values.shape[1])
         at_target = float(state.tempering) >= 1.0 and n >= algo.num_episodes
         spent = algo.max_env_steps is not None and total >= algo.max_env_steps
+        if at_target and algo.max_env_steps is not None:  # the next round would pass the budget
+            spent = spent or total + _round_cost(rows, n) > algo.max_env_steps
         if (at_target and finals >= rounds) or (not at_target and len(rows) >= algo.max_levels) or spent:
             break
         state, info = step(jax.random.fold_in(k_run, i), state, 1.0)

@@ -174,11 +174,15 @@ def test_episodes_grow_by_doubling_to_the_target_count():
     assert next_num_episodes(10, 40, 1.0, np.zeros(8), 1.0) == 20
 
 
+# cartpole's runs here: the flat prior and fresh stratified starts, uncapped (not the tuned option's)
+TINY = dict(prior="flat", resets="stratified", max_env_steps=None)
+
+
 @pytest.fixture(scope="module")
 def cartpole_runs():
     model = models.get("cartpole")
     algo = cm.smc(model, num_particles=8, num_episodes=2, initial_episodes=1, num_moves=2, final_moves=2,
-                  temperature=20.0)
+                  temperature=20.0, **TINY)
     both = cm.sample_smc(algo, jax.random.key(3), num_populations=2, progress=False)
     one = cm.sample_smc(algo, jax.random.key(3), num_populations=1, progress=False)
     return model, both, one
@@ -200,7 +204,7 @@ def test_resume_from_a_level_checkpoint_is_bitwise(cartpole_runs, tmp_path, monk
 
     model, both, _ = cartpole_runs
     algo = cm.smc(model, num_particles=8, num_episodes=2, initial_episodes=1, num_moves=2, final_moves=2,
-                  temperature=20.0)
+                  temperature=20.0, **TINY)
     save, calls = smc_driver._save, []
 
     def crash(folder, identity, done, current):
@@ -226,7 +230,7 @@ def test_a_callback_sees_every_step_and_changes_nothing(cartpole_runs):
     skipped the growth or final steps, or reported another population's env steps)."""
     model, both, _ = cartpole_runs
     algo = cm.smc(model, num_particles=8, num_episodes=2, initial_episodes=1, num_moves=2, final_moves=2,
-                  temperature=20.0)
+                  temperature=20.0, **TINY)
     seen = []
     watched = cm.sample_smc(algo, jax.random.key(3), num_populations=2, progress=False,
                             callback=lambda p, state, row, steps: seen.append((p, row["kind"], steps,
@@ -364,3 +368,25 @@ def test_a_budget_ends_the_populations_at_their_share():
                          False, budget=20_000)
     assert int(idata.sample_stats["env_steps"].values.sum()) <= 30_000
     assert not all(json.loads(idata.posterior.attrs["reached_target"]))
+
+
+def test_a_cap_stops_the_final_moves_before_it_is_passed():
+    """At the target a round of final moves starts only if the last round's env steps fit in
+    ``max_env_steps``: fails if the cap were checked only after the round that passes it (the
+    population overshooting by a round), or if the cap changed the steps it lets run."""
+    model = models.get("cartpole")
+    kw = dict(num_particles=8, num_episodes=2, initial_episodes=2, num_moves=5, final_moves=40, prior="normal:1",
+              max_env_steps=None)
+    free = cm.sample_smc(cm.smc(model, **kw), jax.random.key(3), num_populations=1, progress=False)
+    kinds, steps = np.asarray(free.levels["kind"][0]), np.asarray(free.levels["env_steps"][0])
+    finals = np.flatnonzero(kinds == 2)
+    assert len(finals) == 8
+    after_two = int(steps[: finals[1] + 1].sum())  # the env steps once two final rounds ran (init aside)
+    cap = int(free.env_steps[0]) - int(steps[kinds >= 0].sum()) + after_two + int(steps[finals[2]]) // 2
+    capped = cm.sample_smc(cm.smc(model, **{**kw, "max_env_steps": cap}), jax.random.key(3), num_populations=1,
+                           progress=False)
+    assert int(np.sum(np.asarray(capped.levels["kind"][0]) == 2)) == 2
+    assert int(capped.env_steps[0]) <= cap
+    np.testing.assert_array_equal(np.asarray(capped.positions), np.asarray(
+        cm.sample_smc(cm.smc(model, **{**kw, "final_moves": 10}), jax.random.key(3), num_populations=1,
+                      progress=False).positions))
