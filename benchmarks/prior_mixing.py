@@ -37,13 +37,14 @@ def main(argv=None) -> None:
     ap.add_argument("--seeds", nargs="+", type=int, default=[31, 32, 33, 34, 35, 36, 37, 38])
     ap.add_argument("--model", default="cliff")
     ap.add_argument("--chains", type=int, default=4)
+    ap.add_argument("--steps", type=int, default=None, help="K a chain (default: the model's num_steps)")
     args = ap.parse_args(argv)
     print(f"{'prior':>10} {'seed':>4} {'norm at K/4, K/2, K':>22} {'R-hat':>6} {'solved':>6} {'goal':>5} {'wall s':>6}",
           f"{'late solved':>11} {'shortest':>8}", flush=True)
     grid = args.model == "gridworld"
     for prior in args.priors:
         model = models.get(args.model, prior=prior)
-        K = model.defaults["num_steps"]
+        K = args.steps or model.defaults["num_steps"]
         rows = []
         for seed in args.seeds:
             t0 = time.perf_counter()
