@@ -30,8 +30,7 @@ def shares(model, idata, thin: int) -> np.ndarray:
     theta = np.asarray(idata.posterior["theta"].values, np.float32)[:, ::thin]
     C, K, D = theta.shape
     paths = bh.greedy_paths(model.env, model.policy, theta.reshape(C * K, D))
-    kind = np.array([("none" if not p or p[-1] != model.env.goal else bh.path_risk(model.env, tuple(p)))
-                     for p in paths]).reshape(C, K)
+    kind = np.array(bh.path_kinds(model.env, paths)).reshape(C, K)
     return np.stack([(kind == k).mean(1) for k in ("edge", "safe", "none")], axis=1)
 
 

@@ -234,6 +234,12 @@ def path_risk(env: GridWorld, path: tuple[int, ...]) -> str:
     return "edge" if near > 2 else "safe"  # start and goal cells touch the cliff anyway
 
 
+def path_kinds(env: GridWorld, paths) -> list[str]:
+    """Each greedy path's kind: ``"edge"`` or ``"safe"`` (``path_risk``) if it ends on the goal,
+    else ``"none"``."""
+    return ["none" if not p or p[-1] != env.goal else path_risk(env, tuple(p)) for p in paths]
+
+
 def goal_reached(env, traj) -> np.ndarray:
     """``[..., E]`` bool: the episode ended on the goal cell (grids), at the flag (tasks whose only
     termination is the goal: ``env.goal_on_termination``); all False elsewhere."""

@@ -10,7 +10,6 @@ import html
 import io
 import json
 import os
-from typing import Any
 
 import jax
 import matplotlib.pyplot as plt
@@ -25,79 +24,14 @@ from . import behaviour as bh
 from . import behaviour_views as bv
 from . import plots
 from .best_policies import validated_best
-from .summary import acceptance, moving_target_note, round_trips, summary_table, tempering_table, theta_spread, undefined_is_nan
+from .comparison import comparison_row, comparison_table  # noqa: F401  (re-exported)
+from .retained import behaviour_summary, chain_finals, default_burn_in, goal_paths_table  # noqa: F401  (re-exported)
+from .summary import acceptance, moving_target_note, round_trips, summary_table, tempering_table, theta_spread
 
 
 def model_from_idata(idata):
     """Rebuild the model a run sampled from its attrs (``models.rebuild``; None for one's own)."""
     return models.rebuild(idata.posterior.attrs)
-
-
-def default_burn_in(idata) -> float:
-    """The fraction of the posterior's draws discarded before the retained policies: none after
-    CAMEO's exploration phase (that phase was the burn-in) or of a tempered SMC run (its draws
-    are the final particles), else the first half."""
-    if "smc_levels" in idata.groups():
-        return 0.0
-    return 0.0 if int(idata.posterior.attrs.get("exploration_steps", 0)) else 0.5
-
-
-def behaviour_summary(idata, model, *, num_episodes: int = 100, max_policies: int = 100,
-                      burn_in: float | None = None, seed: int = 0) -> dict[str, Any]:
-    """Numbers on the retained policies (accepted points after ``burn_in``, default
-    ``default_burn_in``): how many, the solved fraction, mean return, cosine similarity,
-    behavioural diversity, risk, paths."""
-    burn_in = default_burn_in(idata) if burn_in is None else burn_in
-    positions = idata.posterior["theta"].values
-    accepted = idata.sample_stats["is_accepted"].values
-    kept = bh.retained(positions, accepted, burn_in, max_policies)
-    out: dict[str, Any] = {"retained": int(len(kept)),
-                           "retained_total": int(accepted[:, int(burn_in * accepted.shape[1]):].sum())}
-    if len(kept) == 0:
-        return out
-    b = bh.evaluate_policies(model, kept, jax.random.key(seed), num_episodes)
-    solved = np.asarray(model.solved(b.returns))
-    sim = bh.cosine_similarity(kept)
-    prof = bh.risk_profile(b)
-    out.update(
-        thetas=kept, behaviour=b, solved=solved, similarity=sim, profile=prof,
-        solved_fraction=float(solved.mean()), mean_return=float(b.returns.mean()),
-        mean_cosine=bh.mean_offdiagonal(sim), js_distance=bh.mean_pairwise_js(b.visits),
-        behaviour_logdet=bh.behaviour_logdet(b.visits), cvar10=float(prof["cvar10"].mean()),
-        failure_prob=float(prof["failure_prob"].mean()), path_length=float(prof["path_length"].mean()),
-    )
-    if isinstance(model.env, GridWorld):
-        paths = bh.greedy_paths(model.env, model.policy, kept)
-        moves, n_shortest = bh.count_shortest_paths(model.env)
-        at_goal = [p for p in paths if p[-1] == model.env.goal]
-        optimal = {p for p in at_goal if len(p) - 1 <= moves + 1}
-        shortest = {p for p in at_goal if len(p) - 1 == moves}
-        out.update(
-            paths=paths, shortest_moves=moves, shortest_paths=n_shortest,
-            distinct_goal_paths=len(set(at_goal)), distinct_optimal_paths=len(optimal),
-            distinct_shortest_paths=len(shortest),
-            path_risk={"edge": sum(bh.path_risk(model.env, p) == "edge" for p in set(at_goal)),
-                       "safe": sum(bh.path_risk(model.env, p) == "safe" for p in set(at_goal))},
-        )
-    return out
-
-
-def chain_finals(idata, model, *, num_episodes: int = 100, seed: int = 0) -> pd.DataFrame:
-    """Each chain's final policy on ``num_episodes`` fresh episodes
-    (``behaviour.final_policies``): solved in mean and in its best episode, goal rate, path."""
-    final = idata.posterior["theta"].values[:, -1]
-    df = bh.final_policies(model, final, jax.random.fold_in(jax.random.key(seed), 99), num_episodes)
-    df.index.name = "chain"
-    return df
-
-
-def goal_paths_table(env, paths) -> pd.DataFrame:
-    """Distinct greedy paths that end on the goal: moves, edge/safe, how many policies take
-    each, and the cells (gymnasium numbering)."""
-    at_goal = [tuple(p) for p in paths if p and p[-1] == env.goal]
-    rows = [{"moves": len(p) - 1, "kind": bh.path_risk(env, p), "policies": at_goal.count(p),
-             "cells": " ".join(map(str, p))} for p in sorted(set(at_goal), key=lambda p: (len(p), p))]
-    return pd.DataFrame(rows, columns=["moves", "kind", "policies", "cells"])
 
 
 def behaviour_section(model, s: dict, seed: int = 0) -> str:
@@ -162,44 +96,6 @@ def _img(fig, alt: str) -> str:
 def _table(df: pd.DataFrame, fmt="{:.4g}") -> str:
     body = df.to_html(float_format=lambda v: fmt.format(v), border=0, classes="t", na_rep="–")
     return f'<div style="overflow-x:auto">{body}</div>'
-
-
-def comparison_row(idata, model, *, seed: int = 0, summary: dict | None = None) -> dict:
-    """One row of the CAMEO-vs-MCwM table for a run: solved fraction of retained policies,
-    mean return (second half), bulk ESS of the return per 1,000 env steps, max R-hat of the
-    scalars, acceptance, mean cosine similarity, distinct optimal greedy paths, wall time, and
-    the validated best retained policy's mean return (``validated_best``)."""
-    import arviz as az
-
-    s = summary if summary is not None else behaviour_summary(idata, model, seed=seed)
-    names = [n for n in ("mean_return", "log_utility") if n in idata.posterior]
-    with undefined_is_nan():
-        rhat = az.rhat(idata.posterior[names])
-        ess = float(az.ess(idata.posterior[["mean_return"]], method="bulk")["mean_return"])
-    # Env steps of the draws, plus a parallel-tempering run's ladder adaptation.
-    steps = int(idata.sample_stats["env_steps"].values.sum()) + int(idata.posterior.attrs.get("adaptation_env_steps", 0))
-    smc = "smc_levels" in idata.groups()  # draws are a population's final particles: all of them count
-    half = 0 if smc else idata.posterior.sizes["draw"] // 2
-    best = validated_best(idata, model, seed=seed, per_path=False, burn_in=default_burn_in(idata))
-    return {
-        "model": model.name, "kernel": idata.posterior.attrs.get("kernel"), "env_steps": steps,
-        "solved_fraction": s.get("solved_fraction", 0.0),
-        "mean_return": float(idata.posterior["mean_return"].values[:, half:].mean()),
-        # the best retained draw, chosen on fresh episodes and scored on others (best_policies)
-        "validated_best_return": float(best["validated_mean"].iloc[0]) if len(best) else float("nan"),
-        "ess_per_1k_steps": ess / steps * 1000,
-        "max_rhat": float(max(float(rhat[n]) for n in names)),
-        "acceptance": float(acceptance(idata).mean()),
-        "mean_cosine": s.get("mean_cosine", float("nan")),
-        "distinct_optimal_paths": s.get("distinct_optimal_paths", float("nan")),
-        "wall_s": float(idata.posterior.attrs.get("wall_time_s", float("nan"))),
-    }
-
-
-def comparison_table(rows: list[dict]) -> pd.DataFrame:
-    cols = ["model", "kernel", "env_steps", "solved_fraction", "mean_return", "validated_best_return", "ess_per_1k_steps",
-            "max_rhat", "acceptance", "mean_cosine", "distinct_optimal_paths", "wall_s"]
-    return pd.DataFrame(rows)[[c for c in cols if c in rows[0]]]
 
 
 CSS = """body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}

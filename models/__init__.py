@@ -96,6 +96,12 @@ _GRID_DEFAULT = dict(
 # against 6 (chosen on seeds 1-4 among flat, 5, 10; reported on 31-38: docs/tuning.md).
 _GRID_PRIOR = {"cliff": "normal:10", "gridworld": "normal:10"}
 
+# The cliff's main job runs K = 16000 a chain, the first quarter exploring (4000 steps, then 12000
+# exact): at the grids' 8000 R-hat <= 1.1 with every chain at the goal in 5 of 8 tuning seeds
+# (1-8), at 16000 and 24000 (the same quarter) in 8 of 8; 16000 keeps `cameo-mcmc run cliff` with
+# its comparison near a minute (24000: 89 s). Reported on seeds 31-38 and 41-48: docs/runs/status.md.
+_GRID_STEPS = {"cliff": 16000}
+
 # preset="default" on cartpole: the flat prior and the correlated exact pseudo-marginal chain
 # (rho = 0.9) on the exp-mean utility, N = 5, T = 2, K = 1000 (about the paper's env steps a
 # chain); on acrobot the same chain on the box prior with K = 4000. MCwM built on these models
@@ -297,6 +303,11 @@ def get(name: str, *, preset: str = "default", prior: Any = None,
         prior = _GRID_PRIOR.get(name, spec.get("prior", "box")) if spec is _GRID_DEFAULT else spec.get("prior", "box")
     env = envs.make(name, **env_kwargs)
     defaults = {**_COMMON, **_DEFAULTS[name], **spec.get("defaults", {})}
+    if spec is _GRID_DEFAULT and name in _GRID_STEPS:  # the exploration keeps its share of the run
+        scale = _GRID_STEPS[name] / defaults["num_steps"]
+        novelty = defaults["novelty"]
+        defaults.update(num_steps=_GRID_STEPS[name],
+                        novelty={**novelty, "explore_steps": int(novelty["explore_steps"] * scale)})
     policy = MLPPolicy.for_env(env, hidden=hidden, init_scale=defaults["sigma"])
     if name in _THRESHOLDS:
         threshold = _THRESHOLDS[name]

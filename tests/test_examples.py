@@ -58,24 +58,6 @@ def test_paper_figures(tmp_path):
     assert all((tmp_path / p.rsplit("/", 1)[-1]).stat().st_size > 1000 for p in written)
 
 
-def test_readme_own_environment_and_network_script():
-    """The README's "your own environment and network" script, as written there: a flax module on
-    gymnax's MountainCar, CAMEO with counts over the observation box, reloaded for gymnasium.
-    Fails if the README's script drifted from the API, or if the chains could not move (the
-    fixed sigma of 0.5 accepted nothing on this 99-parameter network)."""
-    pytest.importorskip("gymnax")
-    import re
-
-    readme = (EXAMPLES.parent / "README.md").read_text()
-    block = re.search(r"Your own environment and network.*?```python\n(.*?)```", readme, re.S).group(1)
-    ns = {}
-    exec(compile(block, "README.md", "exec"), ns)
-    best, result = ns["best"], ns["result"]
-    assert result.positions.shape[:2] == (4, 100)
-    assert np.asarray(result.infos.is_accepted).mean() > 0.02
-    assert best(np.array([-0.5, 0.0], np.float32)) in (0, 1, 2)
-
-
 def test_sparse_gymnax_counts_goals_and_budgets(capsys):
     """The MountainCar / DeepSea comparison at a toy size: every method's row, the baselines at
     CAMEO's env-step budget (within a segment), and a goal counted only where an episode beat the

@@ -18,8 +18,8 @@ def test_readme_main_job_runs_and_reports_final_policies(tmp_path, capsys):
     in the output and report; the exploration phase said next to the diagnostics."""
     assert main(["run", "cliff", "--no-progress", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert out.startswith("wrote ") and "cameo on cliff: 4 chains x 8000 steps" in out
-    assert "explored with its curiosity term for the first 2000 steps" in out
+    assert out.startswith("wrote ") and "cameo on cliff: 4 chains x 16000 steps" in out
+    assert "explored with its curiosity term for the first 4000 steps" in out
     assert "final policy of each chain on 100 fresh episodes" in out and "goal paths" in out
     assert "exact PM with the same budget" in out and "MCwM with the same budget" in out
     assert "Final policy of each chain" in (tmp_path / "report.html").read_text()

@@ -9,7 +9,7 @@ import tempfile
 import cameo_mcmc as cm
 from cameo_mcmc.files import atomic_write
 from cameo_mcmc.diagnostics import model_from_idata, report, save
-from cameo_mcmc.diagnostics.report import comparison_row, comparison_table
+from cameo_mcmc.diagnostics.comparison import comparison_row, comparison_table
 
 from .common import CLIError, get_model, load_run, print_summary, sample_model
 

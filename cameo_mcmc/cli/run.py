@@ -13,7 +13,8 @@ import numpy as np
 import pandas as pd
 
 from cameo_mcmc.diagnostics import report, save
-from cameo_mcmc.diagnostics.report import behaviour_summary, comparison_row, comparison_table
+from cameo_mcmc.diagnostics.comparison import comparison_row, comparison_table
+from cameo_mcmc.diagnostics.retained import behaviour_summary
 from cameo_mcmc.episodes.tuning import EFFICIENT_SD, log_estimate_sd_model
 from cameo_mcmc.files import atomic_write
 from cameo_mcmc.kernels import specs

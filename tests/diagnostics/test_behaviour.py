@@ -129,3 +129,27 @@ def test_mountain_car_behaviours_of_hand_built_policies():
     assert label[0] in "LR" and label != "stuck"
     (label,) = bh.continuous_behaviour(type(model)(**{**model.__dict__, "policy": damp}), theta_damp[None])
     assert label == "stuck"
+
+
+def test_path_kinds_and_the_comparison_rows_path_shares(cliff_mcwm_run):
+    """The cliff's edge path, a safe path and a path that stops short are "edge", "safe" and
+    "none"; the comparison row's shares are those of the retained policies' greedy paths and its
+    chains at the goal those of the final policies (fails if a path that misses the goal were
+    counted as safe, or the shares were taken over the chains instead of the retained draws)."""
+    from cameo_mcmc import diagnostics
+    from cameo_mcmc.diagnostics.comparison import comparison_row
+    from cameo_mcmc.diagnostics.retained import behaviour_summary
+
+    model, result = cliff_mcwm_run
+    env = model.env
+    edge = (36, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 47)
+    safe = (36, 24, 12, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 23, 35, 47)
+    assert bh.path_kinds(env, [edge, safe, edge[:5], ()]) == ["edge", "safe", "none", "none"]
+    idata = diagnostics.to_inference_data(result, model)
+    s = behaviour_summary(idata, model)
+    row = comparison_row(idata, model, summary=s)
+    kinds = bh.path_kinds(env, s["paths"])
+    assert row["edge_share"] == kinds.count("edge") / len(kinds)
+    assert row["safe_share"] == kinds.count("safe") / len(kinds)
+    finals = bh.greedy_paths(env, model.policy, np.asarray(idata.posterior["theta"].values[:, -1]))
+    assert row["chains_at_goal"] == f"{sum(p[-1] == env.goal for p in finals)}/2"

@@ -15,8 +15,8 @@ def test_models_have_what_the_kernels_need(name):
     assert d["num_episodes"] == (5 if name in ("cartpole", "acrobot") else 20) and d["sigma"] > 0 and d["temperature"] > 0
     assert 0 < d["gamma"] <= 1
     # The default K: the control tasks' exact chains at N = 5 get about the paper's env steps in
-    # 1000 (cartpole) and 4000 (acrobot) steps; the grids' K = 8000 (models/__init__.py).
-    assert d["num_steps"] == {"cartpole": 1000, "acrobot": 4000, "cliff": 8000, "gridworld": 8000}[name]
+    # 1000 (cartpole) and 4000 (acrobot) steps; the cliff K = 16000, the gridworld 8000 (models/__init__.py).
+    assert d["num_steps"] == {"cartpole": 1000, "acrobot": 4000, "cliff": 16000, "gridworld": 8000}[name]
     paper = models.get(name, preset="paper").defaults
     # the paper preset stays the paper's: K, N = 20, T = 1, its utility and Algorithm 1's kernel
     assert paper["num_steps"] == {"cartpole": 200, "acrobot": 500, "cliff": 500, "gridworld": 500}[name]

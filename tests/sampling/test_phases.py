@@ -17,12 +17,12 @@ CLIFF = models.get("cliff")
 
 
 def test_the_models_exploration_is_fitted_to_a_shorter_run():
-    """``sample(cameo(cliff), num_steps=40)``: the model's 2000-of-8000 exploration becomes 10
+    """``sample(cameo(cliff), num_steps=40)``: the model's 4000-of-16000 exploration becomes 10
     of 40, the result says so and its draws from step 10 on are the exact chain's (w = 0).
     Fails if the run explored for all its steps and returned them as draws."""
     r = cm.sample(cm.cameo(CLIFF, num_episodes=2), jax.random.key(0), num_chains=4, num_steps=40, progress=False)
     assert r.metadata["phases"] == {"exploration": [0, 10], "exact": [10, 40]}
-    assert r.metadata["exploration_fitted"]["fitted_from"]["explore_steps"] == 2000
+    assert r.metadata["exploration_fitted"]["fitted_from"]["explore_steps"] == 4000
     w = np.asarray(r.infos.curiosity_weight)
     assert (w[:, :10] > 0).all() and (w[:, 10:] == 0).all()
     idata = diagnostics.to_inference_data(r, CLIFF)
