@@ -1,8 +1,6 @@
 """The slot pool against the lock-step rollout: utilization and wall time of one evaluation.
 
     python benchmarks/pool.py --models cliff acrobot --chains 4 64 --slots 8 16 32 64 128 [--summary FILE]
-    python benchmarks/pool.py --mh --models cliff acrobot cartpole --chains 4 64 --slots 32 --steps 40
-    python benchmarks/pool.py --mh --models acrobot cartpole cliff --chains 64 --slots 256 512 [--chunk 32]
 
 For each model and chain count: C policies (a short default run's final points plus N(0, 0.5^2)
 proposals, as a step evaluates them), each with the model's N episodes, run by
@@ -10,12 +8,8 @@ proposals, as a step evaluates them), each with the model's N episodes, run by
 count, on the same keys: the episodes are checked equal, and printed are the utilization
 (valid env steps / slot-steps computed: the lock-step batch computes every episode's slot up to
 the chunk where the longest ends) and the median wall time of 5 evaluations (other keys, after
-a compiling one), both engines side by side in one run. ``--mh``: the exact pseudo-marginal chain
-(``mcwm(refresh_current=False)``) for ``--steps`` steps on three engines: lock-step, the pool
-inside each step (``num_slots``) and the asynchronous chains (``sample_async``), the second of
-two runs timed, and the share of chain-steps whose draws agree with the lock-step run's (the
-same MH decision, the position within 1e-5 relative: the proposal's rounding can differ in
-its last bit).
+a compiling one), both engines side by side in one run. MH chains on the engines:
+``benchmarks/engines.py``.
 """
 
 from __future__ import annotations
@@ -31,7 +25,6 @@ import cameo_mcmc as cm
 from cameo_mcmc import models
 from cameo_mcmc.episodes.pool import pool_rollout_batch
 from cameo_mcmc.episodes.rollout import default_chunk_size, rollout
-from cameo_mcmc.sampling.asynchronous import sample_async
 from summary import record
 
 
@@ -53,50 +46,17 @@ def timed(fn, *args, repeats=5):
     return out, float(np.median(walls[1:]))
 
 
-def mh(name: str, chains: int, slots: int, steps: int, chunk: int = 8) -> None:
-    model = models.get(name)
-    out = {}
-    for engine in ("lock-step", "pool", "async"):
-        algo = cm.mcwm(model, refresh_current=False, num_slots=slots if engine == "pool" else None)
-        for _ in range(2):  # the first run compiles
-            t0 = time.perf_counter()
-            if engine == "async":
-                r = sample_async(algo, jax.random.key(3), num_chains=chains, num_steps=steps, num_slots=slots,
-                                 chunk=chunk)
-            else:
-                r = cm.sample(algo, jax.random.key(3), num_chains=chains, num_steps=steps, progress=False)
-            jax.block_until_ready(r.positions)
-        out[engine] = (np.asarray(r.positions), np.asarray(r.infos.is_accepted), time.perf_counter() - t0, r.metadata)
-    base = out["lock-step"]
-    line = f"{name:>10} {chains:>6} MH steps/s: lock-step {steps / base[2]:8.1f}"
-    for engine in ("pool", "async"):
-        pos, acc, wall, meta = out[engine]
-        agree = np.mean((acc == base[1]) & np.all(np.abs(pos - base[0]) <= 1e-5 * (1 + np.abs(base[0])), axis=-1))
-        line += f", {engine} {slots}: {steps / wall:8.1f} ({base[2] / wall:.2f}x, agree {agree:.4f})"
-    meta = out["async"][3]
-    print(line + f"; async utilization {meta['valid_steps'] / meta['slot_steps']:.2f}", flush=True)
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--models", nargs="+", default=["cliff", "acrobot"])
     ap.add_argument("--chains", nargs="+", type=int, default=[4, 64])
     ap.add_argument("--slots", nargs="+", type=int, default=[8, 16, 32, 64, 128])
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--mh", action="store_true", help="time exact PM chains on both engines instead")
-    ap.add_argument("--steps", type=int, default=40)
-    ap.add_argument("--chunk", type=int, default=8, help="sample_async: env steps between the chains' decisions")
     ap.add_argument("--quick", action="store_true", help="slot counts 16 and 32 only")
     ap.add_argument("--summary", help="append the headline figures to this file (cameo-mcmc bench)")
     args = ap.parse_args(argv)
     if args.quick:
         args.slots = [16, 32]
-    if args.mh:
-        for name in args.models:
-            for chains in args.chains:
-                for slots in args.slots:
-                    mh(name, chains, slots, args.steps, args.chunk)
-        return
     print(f"{'model':>10} {'chains':>6} {'engine':>12} {'utilization':>11} {'ms':>8} {'speed-up':>8} equal")
     for name in args.models:
         model = models.get(name)

@@ -23,7 +23,6 @@ from .kernels.mcwm import mcwm
 from .kernels.priors import box_log_prior
 from .kernels.pseudo_marginal import as_top_level_api as pseudo_marginal
 from .kernels.smc_model import smc
-from .sampling.asynchronous import sample_async
 from .sampling.budget import sample_budget
 from .sampling.driver import sample
 from .sampling.smc_driver import SMCResult, sample_smc
@@ -52,6 +51,6 @@ __all__ = [
     "PopulationAlgorithm", "NetworkPolicy", "Policy", "SampleResult", "Trajectories",
     "UtilityEstimator", "box_log_prior", "cameo", "differential_evolution", "diagnostics", "envs", "langevin",
     "load_policy", "load_portfolio", "log_mean_exp_utility", "mcwm", "models", "portfolio", "pseudo_marginal",
-    "pseudo_marginal_langevin", "rollout", "sample", "sample_async",
+    "pseudo_marginal_langevin", "rollout", "sample",
     "sample_budget", "sample_smc", "save_portfolio", "smc", "SMCResult", "study", "tempering", "__version__",
 ]

@@ -169,7 +169,7 @@ def to_inference_data(result, model=None, *, seed: int | None = None, first_draw
         idata = az.InferenceData(warmup_posterior=idata.posterior, warmup_sample_stats=idata.sample_stats)
         groups = {"all": True}
     if getattr(info, "curiosity_weight", None) is None:  # the paper's Phi: the target moves while it trains
-        moving = kernel in ("cameo", "pt-cameo") and hyper.get("curiosity") is not None
+        moving = kernel in ("cameo-paper", "pt-cameo", "cameo") and hyper.get("curiosity") is not None  # "cameo": saved before
     else:  # a novelty weight that never reached 0 in the run
         moving = explore >= K
     attrs = run_attrs(model, meta, kernel, hyper, seed, C, K)

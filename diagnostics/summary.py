@@ -113,7 +113,7 @@ def theta_spread(idata: az.InferenceData, max_draws: int | None = THETA_DRAWS) -
 def moving_target_note(idata: az.InferenceData) -> str:
     """The caveat next to CAMEO's R-hat: its target moves while Phi trains."""
     attrs = idata.posterior.attrs
-    if attrs.get("kernel") not in ("cameo", "pt-cameo"):
+    if attrs.get("kernel") not in ("cameo", "cameo-paper", "cameo-novelty", "pt-cameo"):  # "cameo": runs saved before
         return ""
     explore = int(attrs.get("exploration_steps", 0))
     if explore:

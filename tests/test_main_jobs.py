@@ -18,7 +18,7 @@ def test_readme_main_job_runs_and_reports_final_policies(tmp_path, capsys):
     in the output and report; the exploration phase said next to the diagnostics."""
     assert main(["run", "cliff", "--no-progress", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert out.startswith("wrote ") and "cameo on cliff: 4 chains x 16000 steps" in out
+    assert out.startswith("wrote ") and "cameo-novelty on cliff: 4 chains x 16000 steps" in out
     assert "explored with its curiosity term for the first 4000 steps" in out
     assert "final policy of each chain on 100 fresh episodes" in out and "goal paths" in out
     assert "exact PM with the same budget" in out and "MCwM with the same budget" in out
@@ -32,7 +32,7 @@ def test_default_kernel_solves_the_gridworld():
     paper's box prior (4/32 there)."""
     m = models.get("gridworld")
     algo = m.algorithm()  # the default kernel, CAMEO with the shared counts
-    assert algo.kernel_name == "cameo"
+    assert algo.kernel_name == "cameo-novelty"
     res = cm.sample(algo, jax.random.key(77), num_chains=8, num_steps=m.defaults["num_steps"], progress=False)
     final = final_policies(m, np.asarray(res.final_state.position), jax.random.key(5), 100)
     assert int(final["solved_in_mean"].sum()) >= 6, final

@@ -61,6 +61,9 @@ def hyper_flags(p: argparse.ArgumentParser) -> None:
                         "last this many steps (default: the model's; 0 is a step down)")
     p.add_argument("--per-chain-curiosity", dest="shared", action="store_const", const=False, default=None,
                    help="CAMEO with --curiosity: one estimator per chain (default: one shared by the chains)")
+    p.add_argument("--engine", default=None, metavar="{auto,lockstep,pool,pool:SLOTS}",
+                   help="what runs the episodes (the same episodes from each): auto (the default: the slot pool "
+                        "where episodes end at different times and a step is not a table lookup), lockstep, pool")
     p.add_argument("--correlation", type=float, default=None,
                    help="pm, langevin: rho in [0, 1) of the correlated pseudo-marginal kernel (episodes' action "
                         "uniforms moved by Crank-Nicolson; default: uncorrelated)")

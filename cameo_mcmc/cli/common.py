@@ -22,7 +22,7 @@ TEMPERING_FLAGS = ("num_levels", "reference", "rounds", "level_acceptance")
 HYPER_FLAGS = ("sigma", "temperature", "num_episodes", "gamma", "mu", "evaluation", "freeze_after",
                "curiosity_weight", "correlation", "utility", "common_resets", "max_drift", "curiosity",
                "explore_steps", "anneal_steps", "shared", "curiosity_bins", "curiosity_bits", "num_particles",
-               "target_ess", "num_moves")
+               "target_ess", "num_moves", "engine")
 
 
 COUNT_FLAGS = {"curiosity_bins": "bins", "curiosity_bits": "bits"}  # -> curiosity_options of counts

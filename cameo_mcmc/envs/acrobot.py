@@ -68,6 +68,7 @@ class Acrobot(Environment):
         return self.observe(state), state
 
     reset_uniforms: ClassVar[int] = 4
+    ends_early: ClassVar[bool] = True  # the tip rises: 60 to 500 steps
 
     def reset_from_uniforms(self, u: Array) -> tuple[Array, AcrobotState]:
         """The reset with U(-b, b) state from ``u [4]`` in [0, 1), as ``jax.random.uniform`` maps them."""

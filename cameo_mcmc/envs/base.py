@@ -48,6 +48,12 @@ class Environment:
     # as a function of them: what common random numbers need (``rollout(reset_uniforms=)``).
     reset_uniforms: ClassVar[int] = 0
 
+    # What ``engine="auto"`` reads (``episodes.engines.pool_pays``): whether episodes can end
+    # before ``max_steps`` (so a lock-step batch pads), and whether a step is a table lookup
+    # (so the slot pool's bookkeeping costs more than the padding it saves).
+    ends_early: ClassVar[bool] = False
+    tabular: ClassVar[bool] = False
+
     # A box action space's finite bounds, one per action component; () for a discrete space.
     action_low: tuple = ()
     action_high: tuple = ()

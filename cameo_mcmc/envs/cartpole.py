@@ -54,6 +54,7 @@ class CartPole(Environment):
         return physics, state
 
     reset_uniforms: ClassVar[int] = 4
+    ends_early: ClassVar[bool] = True  # the pole falls: 9 to 500 steps
 
     def reset_from_uniforms(self, u: Array) -> tuple[Array, CartPoleState]:
         """The reset with U(-b, b) state from ``u [4]`` in [0, 1), as ``jax.random.uniform`` maps them."""

@@ -46,6 +46,8 @@ class GridState(NamedTuple):
 class GridWorld(Environment):
     name: str = "grid"
     kind: ClassVar[str] = "grid"
+    ends_early: ClassVar[bool] = True  # the goal (or the pit) ends an episode
+    tabular: ClassVar[bool] = True  # a step is a table lookup: the slot pool does not pay (0.50x)
     nrows: int = 4
     ncols: int = 4
     start: int = 0

@@ -56,6 +56,7 @@ class ContinuousMountainCar(Environment):
         return state.physics
 
     reset_uniforms: ClassVar[int] = 1
+    ends_early: ClassVar[bool] = True  # the flag: 70 to 999 steps
 
     def reset_from_uniforms(self, u: Array) -> tuple[Array, MountainCarState]:
         """x ~ U(-0.6, -0.4) from ``u [1]`` in [0, 1), v = 0."""

@@ -24,7 +24,8 @@ from jax.scipy.special import ndtr
 
 from ..envs.base import Array, Environment
 from .policy import MLPPolicy
-from .pool import EpisodeResults, pool_rollout
+from .engines import episodes
+from .pool import EpisodeResults
 from .rollout import Trajectories, rollout
 
 
@@ -138,8 +139,9 @@ class UtilityEstimator(NamedTuple):
         ``"mean-exp"`` (the paper's, an unbiased estimate of E[exp(G / T)]) or ``"exp-mean"``.
     common_resets : bool
         The correlated kernel's noise drives the resets too.
-    num_slots : int, optional
-        The estimate's episodes from a slot pool of this size (``episodes.pool``).
+    engine : str
+        The episode engine of ``summary_estimate`` (``episodes.engines``: ``"lockstep"``,
+        ``"pool"`` or ``"pool:S"``, resolved): the same episodes whichever runs them.
     """
 
     env: Environment
@@ -149,7 +151,7 @@ class UtilityEstimator(NamedTuple):
     gamma: float
     utility: str = "mean-exp"
     common_resets: bool = False  # the correlated kernel's noise drives the resets too
-    num_slots: int | None = None  # the estimate's episodes from a slot pool of this size (episodes.pool)
+    engine: str = "lockstep"  # summary_estimate's episode engine (episodes.engines), resolved
 
     def estimate(self, rng_key: Array, theta: Array, action_uniforms: Array | None = None,
                  reset_uniforms: Array | None = None) -> tuple[Array, Trajectories]:
@@ -165,21 +167,16 @@ class UtilityEstimator(NamedTuple):
         the episodes' summary: what a tempered level (``cameo_mcmc.tempering``) stores."""
         if self.utility != "mean-exp":
             raise ValueError("tempered levels use the paper's utility (mean-exp) only")
-        traj = rollout(self.env, self.policy, theta, rng_key, self.num_episodes)
+        traj = episodes(self.engine, self.env, self.policy, theta, rng_key, self.num_episodes)
         return traj.returns(self.gamma) / self.temperature, summarize(traj, self.gamma)
 
     def summary_estimate(self, rng_key: Array, theta: Array, action_uniforms: Array | None = None,
                          reset_uniforms: Array | None = None) -> tuple[Array, EpisodeSummary]:
-        """The log-estimate and its episodes' summary, from ``rollout`` or, with ``num_slots``,
-        from the slot pool (``episodes.pool``: the same episodes, every chain's in one pool
-        under vmap; no trajectories are kept)."""
-        if self.num_slots is None:
-            traj = rollout(self.env, self.policy, theta, rng_key, self.num_episodes,
-                           action_uniforms=action_uniforms, reset_uniforms=reset_uniforms)
-        else:
-            traj = pool_rollout(self.env, self.policy, theta, rng_key, self.num_episodes, num_slots=self.num_slots,
-                                action_uniforms=action_uniforms, reset_uniforms=reset_uniforms)
-        return self.from_episodes(traj)
+        """The log-estimate and its episodes' summary, from the estimator's ``engine``
+        (``episodes.engines``: the same episodes from either; under vmap a pool runs every
+        chain's in one pool, and keeps no trajectories)."""
+        return self.from_episodes(episodes(self.engine, self.env, self.policy, theta, rng_key, self.num_episodes,
+                                           action_uniforms=action_uniforms, reset_uniforms=reset_uniforms))
 
     def from_episodes(self, episodes: Trajectories | EpisodeResults) -> tuple[Array, EpisodeSummary]:
         """log U_N and the summary of N finished episodes (``Trajectories`` or the pool's

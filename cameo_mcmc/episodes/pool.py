@@ -40,7 +40,7 @@ from jax.extend.random import threefry2x32_p
 from ..envs.base import Array, Environment
 from ..keys import as_key
 from .policy import MLPPolicy
-from .rollout import _check_inputs, _rows_computable, _uniforms, check_uniforms, default_chunk_size
+from .rollout import _check_inputs, _rollout_chains, _rows_computable, _uniforms, check_uniforms, default_chunk_size
 
 
 class EpisodeResults(NamedTuple):
@@ -86,19 +86,32 @@ def uniform_at(key: Array, index: Array) -> Array:
     return jnp.maximum(0.0, jax.lax.bitcast_convert_type(mantissa, jnp.float32) - 1.0)
 
 
-def check_num_slots(num_slots) -> int:
+def check_num_slots(num_slots) -> int | None:
+    """``num_slots`` as an int >= 1, or None (``auto_slots`` picks them from the batch)."""
+    if num_slots is None:
+        return None
     if isinstance(num_slots, bool) or not isinstance(num_slots, (int, np.integer)) or num_slots < 1:
         raise ValueError(f"num_slots must be an integer >= 1 (episodes stepped at once), got {num_slots!r}")
     return int(num_slots)
 
 
+def auto_slots(num_jobs: int) -> int:
+    """The slots for a batch of ``num_jobs`` episodes when none are given: about one slot for
+    every 8 jobs, a power of two from 8 to 64 (at 64 chains x 5 acrobot episodes 32 slots were
+    the fastest of 8-128, docs/benchmarks.md); 0, the lock-step rollout, under 64 jobs, where the
+    pool's bookkeeping costs more than the padding it saves."""
+    if num_jobs < 64:
+        return 0
+    return int(min(64, 2 ** int(np.log2(num_jobs // 8))))
+
+
 def pool_rollout(env: Environment, policy: MLPPolicy, theta: Array, key: Array, num_episodes: int, *,
-                 num_slots: int = 16, action_uniforms: Array | None = None,
+                 num_slots: int | None = None, action_uniforms: Array | None = None,
                  reset_uniforms: Array | None = None) -> EpisodeResults:
     """``rollout(env, policy, theta, key, num_episodes, action_uniforms=, reset_uniforms=)``'s
     rewards, lengths and end flags, simulated by a pool of ``num_slots`` slots (module
     docstring). Vmapped over (theta, key, uniforms), every chain's episodes share one pool of
-    ``num_slots`` slots."""
+    ``num_slots`` slots (None: ``auto_slots`` of the pooled batch)."""
     _check_inputs(env, policy, theta, num_episodes)
     if getattr(env, "host", False):
         raise ValueError("the pool runs JAX environments; a host-side (gymnasium) env uses rollout")
@@ -110,7 +123,7 @@ def pool_rollout(env: Environment, policy: MLPPolicy, theta: Array, key: Array, 
 
 
 def pool_rollout_batch(env: Environment, policy: MLPPolicy, thetas: Array, keys: Array, num_episodes: int, *,
-                       num_slots: int = 16) -> tuple[EpisodeResults, PoolStats]:
+                       num_slots: int | None = None) -> tuple[EpisodeResults, PoolStats]:
     """``vmap(pool_rollout)`` over ``thetas [B, D]`` and ``keys [B]``, with the pool's work
     (``PoolStats``, what ``benchmarks/pool.py`` reports)."""
     for th in np.asarray(thetas)[:1]:
@@ -169,7 +182,10 @@ def _pool(env, policy, thetas, keys, num_episodes, num_slots, given_uniforms=Non
     """The pool over B policies: ``thetas [B, D]``, ``keys [B]`` (optionally rollout's given
     ``[B, E, H, *noise]`` action and ``[B, E, R]`` reset uniforms) -> (EpisodeResults [B, E, ...], PoolStats)."""
     B, E, H = thetas.shape[0], num_episodes, env.max_steps
-    J, S = B * E, min(num_slots, B * E)
+    J = B * E
+    S = min(auto_slots(J) if num_slots is None else num_slots, J)
+    if S == 0:
+        return _lockstep(env, policy, thetas, keys, num_episodes, given_uniforms, given_resets)
     noise = tuple(policy.noise_shape)
     K = int(np.prod(noise, dtype=int))
     split3 = jax.vmap(lambda k: jax.random.split(k, 3))(keys)
@@ -240,4 +256,15 @@ def _pool(env, policy, thetas, keys, num_episodes, num_slots, given_uniforms=Non
     return out, stats
 
 
-__all__ = ["EpisodeResults", "PoolStats", "check_num_slots", "pool_rollout", "pool_rollout_batch", "uniform_at"]
+def _lockstep(env, policy, thetas, keys, num_episodes, given_uniforms, given_resets):
+    """A batch too small for the pool (``auto_slots`` 0): ``rollout``'s program, its results."""
+    active = jnp.ones(thetas.shape[0], bool)
+    traj = _rollout_chains(env, policy, thetas, keys, active, num_episodes, default_chunk_size(env),
+                           given_uniforms, given_resets)
+    lengths = traj.lengths.astype(jnp.int32)
+    out = EpisodeResults(traj.rewards, lengths, traj.terminated, traj.truncated)
+    longest = jnp.max(lengths).astype(jnp.int32)
+    return out, PoolStats(longest, longest * lengths.size, jnp.sum(lengths))
+
+
+__all__ = ["EpisodeResults", "PoolStats", "auto_slots", "check_num_slots", "pool_rollout", "pool_rollout_batch", "uniform_at"]

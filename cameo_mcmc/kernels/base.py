@@ -246,8 +246,6 @@ class ModelAlgorithm:
         As used, read-only.
     replica : Replica
         Parallel tempering's level kernel (None otherwise).
-    split_step : SplitStep
-        Per-chain kernels of episodes: the step as propose / episodes / conclude.
     """
 
     algorithm: Algorithm
@@ -255,7 +253,6 @@ class ModelAlgorithm:
     kernel_name: str = "custom"
     hyperparameters: Mapping[str, Any] = field(default_factory=dict)
     replica: Any = None
-    split_step: Any = None  # per-chain kernels of episodes: the step as propose / episodes / conclude
 
     def __post_init__(self):
         if not isinstance(self.algorithm, (SamplingAlgorithm, PopulationAlgorithm)) and not is_smc(self.algorithm):

@@ -52,6 +52,7 @@ from blackjax.mcmc.random_walk import normal as normal_step
 
 from ..envs.base import Array, Environment
 from ..episodes import curiosity as curiosity_net
+from ..episodes import engines
 from ..episodes.policy import Policy
 from ..episodes.rollout import Trajectories, rollout
 from ..keys import as_key, stream
@@ -70,7 +71,7 @@ EVALUATIONS = ("rollout", "bootstrap", "td")
 CAMEO_HYPERPARAMETERS = (
     "sigma", "temperature", "num_episodes", "gamma", "mu", "refresh_current", "prior",
     "evaluation", "curiosity", "freeze_after", "ess_threshold", "self_normalised",
-    "curiosity_weight",
+    "curiosity_weight", "engine",
 )
 
 
@@ -320,6 +321,7 @@ def configure(model, **hyper: Any) -> tuple[CAMEOConfig, Any, dict]:
                 tuple(k for k in CAMEO_HYPERPARAMETERS if k != "curiosity"), "cameo-paper")
     h["curiosity"] = hyper["curiosity"]
     weight = _check(h)
+    h["engine"] = engines.resolve(h.get("engine", "auto"), model.env, "cameo-paper (Phi, the bootstrap)")
     if weight == 0.0:  # L cannot change the target: no Phi is built, trained or evaluated
         h["curiosity"] = None
     prior = h.pop("prior", None) or model.prior
@@ -363,7 +365,7 @@ def paper_cameo(model, **hyper: Any) -> ModelAlgorithm:
         A per-chain kernel; its target moves while Phi learns.
     """
     config, prior, record = configure(model, **hyper)
-    return ModelAlgorithm(as_top_level_api(config, as_log_prior(prior)), model, "cameo", record)
+    return ModelAlgorithm(as_top_level_api(config, as_log_prior(prior)), model, "cameo-paper", record)
 
 
 def as_top_level_api(config: CAMEOConfig, logprior_fn: Callable[[Array], Array]) -> SamplingAlgorithm:

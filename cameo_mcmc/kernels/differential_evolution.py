@@ -35,6 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..envs.base import Array
+from ..episodes import engines
 from ..episodes.estimators import UTILITIES, UtilityEstimator
 from ..keys import stream
 from .base import ModelAlgorithm, PopulationAlgorithm, check_population_batch, prior_name
@@ -46,7 +47,7 @@ from .pseudo_marginal import init as pm_init
 __all__ = ["DE_HYPERPARAMETERS", "as_top_level_api", "build_kernel", "default_scale", "differential_evolution",
            "differential_proposal", "init", "settings"]
 
-DE_HYPERPARAMETERS = ("temperature", "num_episodes", "gamma", "prior", "utility", "de_scale", "jitter",
+DE_HYPERPARAMETERS = ("temperature", "num_episodes", "gamma", "prior", "utility", "engine", "de_scale", "jitter",
                       "jump_probability")
 
 
@@ -276,12 +277,13 @@ def differential_evolution(model, **hyper: Any) -> ModelAlgorithm:
     defaults = {k: model.defaults[k] for k in ("de_scale", "jitter", "jump_probability") if k in model.defaults}
     own = {**defaults, **{k: v for k, v in own.items() if v is not None}}
     h = resolve(model.defaults, {**hyper, "sigma": None},
-                ("sigma", "temperature", "num_episodes", "gamma", "prior", "utility"), "de")
+                ("sigma", "temperature", "num_episodes", "gamma", "prior", "utility", "engine"), "de")
     h.pop("sigma", None)
     h["utility"] = choice("utility", h.get("utility", "mean-exp"), UTILITIES)
     prior = h.pop("prior", None) or model.prior
+    h["engine"] = engines.resolve(h.get("engine", "auto"), model.env)
     estimator = UtilityEstimator(model.env, model.policy, h["num_episodes"], h["temperature"], h["gamma"],
-                                 h["utility"])
+                                 h["utility"], engine=h["engine"])
     base = as_top_level_api(estimator, model.policy.num_params, logprior_fn=as_log_prior(prior), has_aux=True,
                             **own)
     init, step = base.init, base.step

@@ -37,6 +37,7 @@ import jax.numpy as jnp
 from blackjax.base import SamplingAlgorithm
 
 from ..envs.base import Array
+from ..episodes import engines
 from ..episodes.estimators import UTILITIES, UtilityEstimator
 from ..keys import as_key, stream
 from .base import ModelAlgorithm, prior_name
@@ -48,7 +49,7 @@ __all__ = ["LANGEVIN_HYPERPARAMETERS", "LangevinState", "as_top_level_api", "bui
            "init", "langevin", "whitened_drift"]
 
 LANGEVIN_HYPERPARAMETERS = ("sigma", "temperature", "num_episodes", "gamma", "prior", "correlation", "utility",
-                            "max_drift", "common_resets")
+                            "max_drift", "common_resets", "engine")
 
 
 class LangevinState(NamedTuple):
@@ -286,6 +287,7 @@ def langevin(model, **hyper: Any):
     prior = h.pop("prior", None) or model.prior
     h["utility"] = choice("utility", h.get("utility", "mean-exp"), UTILITIES)
     h["max_drift"] = check_max_drift(h.get("max_drift", 1.0))
+    h["engine"] = engines.resolve(h.get("engine", "auto"), model.env, "langevin's gradient")
     rho = h.get("correlation")
     h["common_resets"] = common_resets(h.get("common_resets", False), rho)
     estimator = UtilityEstimator(model.env, model.policy, h["num_episodes"], h["temperature"], h["gamma"],

@@ -9,23 +9,20 @@ estimate: the exact pseudo-marginal chain on f(theta) ∝ p(theta) E[exp(G / T)]
 
 from __future__ import annotations
 
-from typing import Any, Callable, NamedTuple
+from typing import Any
 
-import jax
-import jax.numpy as jnp
 
 from ..episodes.estimators import UTILITIES, UtilityEstimator
-from ..episodes.pool import check_num_slots
+from ..episodes import engines
 from .base import ModelAlgorithm, prior_name
 from .hyperparameters import choice, common_resets, resolve
 from .priors import as_log_prior
 from .pseudo_marginal import as_top_level_api as pseudo_marginal
-from .pseudo_marginal import check_sigma, conclude, propose
 
-__all__ = ["MCWM_HYPERPARAMETERS", "SplitStep", "mcwm", "split_step"]
+__all__ = ["MCWM_HYPERPARAMETERS", "mcwm"]
 
 MCWM_HYPERPARAMETERS = ("sigma", "temperature", "num_episodes", "gamma", "refresh_current", "prior",
-                        "correlation", "utility", "common_resets", "num_slots")
+                        "correlation", "utility", "common_resets", "engine")
 
 
 def mcwm(model, **hyper: Any) -> ModelAlgorithm:
@@ -41,10 +38,10 @@ def mcwm(model, **hyper: Any) -> ModelAlgorithm:
     ``common_resets`` (with ``correlation``): the episodes' resets are driven by the noise too,
     so on cartpole and acrobot the estimate is a function of theta and the noise alone.
     ``utility``: ``"mean-exp"`` (the paper's U_N, default) or ``"exp-mean"`` (exp of the mean
-    return over T: another target, ``episodes.estimators``). ``num_slots`` (an integer) runs
-    the episodes in a slot pool of that many slots shared by all chains (``episodes.pool``):
-    the same episodes, the same target and estimator, only the engine changes (default None:
-    the lock-step ``rollout``).
+    return over T: another target, ``episodes.estimators``). ``engine`` (``episodes.engines``:
+    ``"auto"``, the default, ``"lockstep"``, ``"pool"`` or ``"pool:S"``) runs the episodes in
+    lock-step or in a slot pool shared by all chains: the same episodes, the same target and
+    estimator, only the cost changes.
 
     Parameters
     ----------
@@ -56,8 +53,7 @@ def mcwm(model, **hyper: Any) -> ModelAlgorithm:
     Returns
     -------
     ModelAlgorithm
-        A per-chain kernel (``kernel_name`` "mcwm", or "pm" with ``refresh_current=False``);
-        its ``split_step`` is the step in parts, for ``sample_async``.
+        A per-chain kernel (``kernel_name`` "mcwm", or "pm" with ``refresh_current=False``).
     """
     hyper.setdefault("refresh_current", True)
     h = resolve(model.defaults, hyper, MCWM_HYPERPARAMETERS, "mcwm")
@@ -70,10 +66,9 @@ def mcwm(model, **hyper: Any) -> ModelAlgorithm:
             h.pop("common_resets", None)
     rho = h.get("correlation")
     h["common_resets"] = common_resets(h.get("common_resets", False), rho)
-    if h.get("num_slots") is not None:
-        h["num_slots"] = check_num_slots(h["num_slots"])
+    h["engine"] = engines.resolve(h.get("engine", "auto"), model.env)
     estimator = UtilityEstimator(model.env, model.policy, h["num_episodes"], h["temperature"], h["gamma"],
-                                 h["utility"], h["common_resets"], h.get("num_slots"))
+                                 h["utility"], h["common_resets"], h["engine"])
     if rho is not None and h["refresh_current"]:
         raise ValueError("correlation is for the exact kernel (pm, refresh_current=False), not MCwM")
     algorithm = pseudo_marginal(
@@ -82,75 +77,4 @@ def mcwm(model, **hyper: Any) -> ModelAlgorithm:
         correlation=rho, noise_shape=None if rho is None else estimator.noise_shape,
     )
     name = "mcwm" if h["refresh_current"] else "pm"
-    split = split_step(estimator, check_sigma(h["sigma"]), rho, bool(h["refresh_current"]), log_prior)
-    return ModelAlgorithm(algorithm, model, name, {**h, "prior": prior_name(prior)}).replace(split_step=split)
-
-
-class SplitStep(NamedTuple):
-    """A per-chain step of episodes as three parts, for an engine that runs the episodes of many
-    chains' steps itself (``sampling.asynchronous``). Composed with ``rollout`` they are the
-    kernel's step.
-
-    Attributes
-    ----------
-    propose : callable
-        ``propose(rng_key, state) -> Move``.
-    evaluations : callable
-        ``evaluations(state, move) -> (thetas [P, D], keys [P], action_uniforms,
-        reset_uniforms)``: the P estimates' policies and rollout keys, and the correlated
-        kernel's uniforms of the proposal or None.
-    conclude : callable
-        ``conclude(state, move, episodes) -> (state, info)`` from the P evaluations' finished
-        ``EpisodeResults [P, N, ...]``.
-    estimator : UtilityEstimator
-    num_evaluations : int
-        P: 1 exact, 2 MCwM.
-    """
-
-    propose: Callable
-    evaluations: Callable
-    conclude: Callable
-    estimator: UtilityEstimator
-    num_evaluations: int
-
-
-def split_step(estimator: UtilityEstimator, sigma, correlation: float | None, refresh_current: bool,
-               log_prior: Callable | None) -> SplitStep:
-    """The (exact, correlated or MCwM) pseudo-marginal step on ``estimator``, in parts.
-
-    Parameters
-    ----------
-    estimator : UtilityEstimator
-        The episodes' estimator of log U_N.
-    sigma : float or Array
-        sigma_p of the random-walk proposal.
-    correlation : float or None
-        rho of the correlated kernel, or None.
-    refresh_current : bool
-        MCwM (fresh current estimates, P = 2 evaluations) or exact (P = 1).
-    log_prior : callable or None
-        ``log_prior(theta)``.
-
-    Returns
-    -------
-    SplitStep
-    """
-    P = 2 if refresh_current else 1
-
-    def propose_fn(rng_key, state):
-        return propose(rng_key, state, sigma, correlation)
-
-    def evaluations(state, move):
-        if refresh_current:
-            return (jnp.stack([move.position, state.position]), jnp.stack([move.key_estimate, move.key_refresh]),
-                    None, None)
-        uniforms = (None, None) if correlation is None else estimator.uniforms(move.noise)
-        return move.position[None], move.key_estimate[None], *uniforms
-
-    def conclude_fn(state, move, episodes):
-        estimates = ()
-        for i in range(P):
-            estimates += estimator.from_episodes(jax.tree.map(lambda x, i=i: x[i], episodes))
-        return conclude(state, move, estimates, log_prior)
-
-    return SplitStep(propose_fn, evaluations, conclude_fn, estimator, P)
+    return ModelAlgorithm(algorithm, model, name, {**h, "prior": prior_name(prior)})

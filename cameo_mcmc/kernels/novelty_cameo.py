@@ -36,6 +36,7 @@ import jax.numpy as jnp
 from blackjax.mcmc.random_walk import normal as normal_step
 
 from ..envs.base import Array, Environment
+from ..episodes import engines
 from ..episodes import novelty as nv
 from ..episodes.estimators import UTILITIES, log_utility
 from ..episodes.policy import Policy
@@ -54,7 +55,7 @@ __all__ = ["NoveltyCAMEOConfig", "NoveltyCAMEOInfo", "NoveltyCAMEOState", "as_to
 
 NOVELTY_HYPERPARAMETERS = ("sigma", "temperature", "num_episodes", "gamma", "prior", "utility", "curiosity",
                            "curiosity_options", "curiosity_weight", "explore_steps", "anneal_steps", "shared",
-                           "refresh_current", "novelty_seed")
+                           "refresh_current", "novelty_seed", "engine")
 
 
 class NoveltyCAMEOState(NamedTuple):
@@ -373,7 +374,7 @@ def configure(model, **hyper: Any) -> tuple[NoveltyCAMEOConfig, Any, dict]:
                          f"per-chain Phi (cameo-paper)")
     own = model.defaults.get("novelty", {})  # the novelty kernel's defaults (the grids' default preset)
     h = resolve(model.defaults, {k: hyper.get(k) for k in ("sigma", "temperature", "num_episodes", "gamma", "prior")},
-                ("sigma", "temperature", "num_episodes", "gamma", "prior"), "cameo")
+                ("sigma", "temperature", "num_episodes", "gamma", "prior"), "cameo-novelty")
     get = lambda k, default: hyper[k] if hyper.get(k) is not None else own.get(k, default)  # noqa: E731
     h["utility"] = choice("utility", hyper.get("utility") or model.defaults.get("utility", "mean-exp"), UTILITIES)
     h["curiosity"] = hyper["curiosity"] if is_estimator(hyper.get("curiosity")) else own.get("curiosity", "counts")
@@ -389,6 +390,7 @@ def configure(model, **hyper: Any) -> tuple[NoveltyCAMEOConfig, Any, dict]:
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"novelty_seed must be an integer >= 0, got {seed!r}")
     h["novelty_seed"] = seed
+    h["engine"] = engines.resolve(hyper.get("engine") or "auto", model.env, "cameo-novelty's novelty (its visits)")
     prior = h.pop("prior", None) or model.prior
     config = NoveltyCAMEOConfig(model.env, model.policy, check_sigma(h["sigma"]), h["temperature"],
                                 h["num_episodes"], h["gamma"], h["utility"], estimator, schedule, h["shared"],
@@ -424,7 +426,7 @@ def novelty_cameo(model, **hyper: Any) -> ModelAlgorithm:
         states[chain], axis_name=None)``; exact from ``explore_steps`` on.
     """
     config, prior, record = configure(model, **hyper)
-    return ModelAlgorithm(as_top_level_api(config, as_log_prior(prior)), model, "cameo", record)
+    return ModelAlgorithm(as_top_level_api(config, as_log_prior(prior)), model, "cameo-novelty", record)
 
 
 def as_top_level_api(config: NoveltyCAMEOConfig, logprior_fn: Callable[[Array], Array]) -> PopulationAlgorithm:

@@ -46,6 +46,7 @@ import numpy as np
 from blackjax.base import SamplingAlgorithm
 
 from ..envs.base import Array
+from ..episodes import engines
 from ..episodes.estimators import UtilityEstimator
 from ..keys import as_key, stream
 from .base import TEMPERABLE, ModelAlgorithm, core, kernel_info, prior_name
@@ -288,7 +289,9 @@ def _level(model, kernel: str, hyper: dict, reference_fn, reference_power: float
     allowed = tuple(k for k in MCWM_HYPERPARAMETERS if k not in ("correlation", "utility", "common_resets"))
     h = resolve(model.defaults, {**hyper, "refresh_current": kernel == "mcwm"}, allowed, f"pt-{kernel}")
     prior = h.pop("prior", None) or model.prior
-    estimator = UtilityEstimator(model.env, model.policy, h["num_episodes"], h["temperature"], h["gamma"])
+    h["engine"] = engines.resolve(h.get("engine", "auto"), model.env)
+    estimator = UtilityEstimator(model.env, model.policy, h["num_episodes"], h["temperature"], h["gamma"],
+                                 engine=h["engine"])
     replica = pseudo_marginal_replica(
         estimator.log_terms, h["sigma"], refresh_current=kernel == "mcwm",
         logprior_fn=as_log_prior(prior), reference_fn=reference_fn, has_aux=True,

@@ -272,8 +272,7 @@ class Move(NamedTuple):
 def propose(rng_key: Array, state: PseudoMarginalState, sigma: Array, correlation: float | None = None) -> Move:
     """The first half of a step: x' = x + sigma z, the Crank-Nicolson move of the noise, the keys.
 
-    An engine that runs the estimates elsewhere (``sampling.asynchronous``) calls ``propose``,
-    estimates, then ``conclude``; composed they are ``build_kernel``'s step, key for key.
+    ``build_kernel``'s step is ``propose``, the estimates, then ``conclude``, key for key.
 
     Parameters
     ----------

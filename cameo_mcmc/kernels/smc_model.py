@@ -54,9 +54,9 @@ import numpy as np
 from jax.scipy.special import ndtr, ndtri
 
 from ..envs.base import Array
-from ..episodes import novelty
+from ..episodes import engines, novelty
 from ..episodes.estimators import UTILITIES, UtilityEstimator, log_utility
-from ..episodes.rollout import rollout
+from ..episodes.engines import episodes
 from . import smc as core
 from .base import ModelAlgorithm, prior_name
 from .hyperparameters import choice, count, merge, number, positive, unit_interval
@@ -69,7 +69,8 @@ __all__ = ["SMC_HYPERPARAMETERS", "SMCAlgorithm", "counts_exploration", "initial
 SMC_HYPERPARAMETERS = ("temperature", "num_episodes", "gamma", "prior", "utility", "num_particles",
                        "initial_episodes", "target_ess", "num_moves", "final_moves", "correlation", "resets",
                        "noise_sd", "initial_scale", "max_levels", "max_env_steps", "waste_free", "moves",
-                       "curiosity", "curiosity_weight", "curiosity_options", "explore_until", "explore_levels")
+                       "curiosity", "curiosity_weight", "curiosity_options", "explore_until", "explore_levels",
+                       "engine")
 RESETS = ("stratified", "fresh", "common", "common-stratified")
 MOVES = ("joint", "split")  # (theta, u) together; theta with u fixed, then u (kernels.smc.mutate)
 MODEL_DEFAULTS = ("temperature", "num_episodes", "gamma", "utility")  # read from model.defaults
@@ -77,7 +78,7 @@ SMC_DEFAULTS = dict(num_particles=128, initial_episodes=None, target_ess=0.9, nu
                     correlation=0.99, resets="stratified", noise_sd=1.2, initial_scale=None, max_levels=200,
                     max_env_steps=None, waste_free=None, moves="joint",
                     curiosity=None, curiosity_weight=10.0, curiosity_options=None, explore_until=0.5, explore_levels=20,
-                    utility="exp-mean")
+                    utility="exp-mean", engine="auto")
 
 
 class SMCAlgorithm(NamedTuple):
@@ -192,11 +193,13 @@ def smc(model, **hyper: Any) -> ModelAlgorithm:
         ``kernel_name`` "smc"; its ``algorithm`` an ``SMCAlgorithm``.
     """
     h, prior = _resolve(model, hyper)
+    h["engine"] = engines.resolve(h["engine"], model.env, None if h["curiosity"] is None else "the novelty counts")
     log_prior = as_log_prior(prior)
     ess, rho, s0 = h["target_ess"], h["correlation"], h["initial_scale"]
     counts = None if h["curiosity"] is None else novelty.make("counts", model.env, **(h["curiosity_options"] or {}))
     estimator = model_estimator(model, h["temperature"], h["gamma"], h["utility"], h["resets"],
-                                h["initial_episodes"], stored=h["moves"] == "split", counts=counts)
+                                h["initial_episodes"], stored=h["moves"] == "split", counts=counts,
+                                engine=h["engine"])
     exploration = None if counts is None else counts_exploration(counts, h["curiosity_weight"], h["explore_until"],
                                                                  h["explore_levels"])
     d = int(model.policy.num_params)
@@ -362,7 +365,7 @@ def counts_exploration(counts, weight: float, until: float, levels: int = 20) ->
 
 
 def model_estimator(model, temperature: float, gamma: float, utility: str, resets: str,
-                    block: int, stored: bool = False, counts=None) -> core.NoisyEstimator:
+                    block: int, stored: bool = False, counts=None, engine: str = "lockstep") -> core.NoisyEstimator:
     """The model's episodes as ``kernels.smc``'s estimator: values the discounted returns, the
     log-estimate ``log_utility`` at T, extras the undiscounted returns and lengths (and, with
     ``counts``, each episode's visited keys, ``extras["visited"]``).
@@ -371,7 +374,8 @@ def model_estimator(model, temperature: float, gamma: float, utility: str, reset
     evaluation from its key; with ``stored`` part of u (normal quantiles of the reset uniforms,
     after the actions' normals), drawn from their law by ``draw`` and anew by ``refresh``
     (Crank-Nicolson where common), so a move with u fixed compares theta and theta' on the same
-    starts. ``block``: the stratified blocks' size.
+    starts. ``block``: the stratified blocks' size. ``engine`` (resolved, ``episodes.engines``):
+    what runs the episodes; the counts read trajectories (lock-step).
 
     Parameters
     ----------
@@ -381,6 +385,7 @@ def model_estimator(model, temperature: float, gamma: float, utility: str, reset
     block : int
     stored : bool
     counts : episodes.novelty.Counts, optional
+    engine : str
 
     Returns
     -------
@@ -402,7 +407,7 @@ def model_estimator(model, temperature: float, gamma: float, utility: str, reset
             resets_u = latin_uniforms(z[:, h:], block) if latin else ndtr(z[:, h:])
         elif resets == "stratified" and width and n % block == 0:
             resets_u = stratified_uniforms(k_resets, n, width, block)
-        traj = rollout(env, policy, theta, k_roll, n, action_uniforms=actions, reset_uniforms=resets_u)
+        traj = episodes(engine, env, policy, theta, k_roll, n, action_uniforms=actions, reset_uniforms=resets_u)
         extras = {"returns": traj.returns(1.0), "lengths": traj.lengths.astype(jnp.int32)}
         if counts is not None:
             start = counts.init(jax.random.key(COUNTS_SEED))

@@ -97,7 +97,7 @@ def _pt(base: str):
 
 
 _PM = tuple(k for k in MCWM_HYPERPARAMETERS if k != "refresh_current")
-_TEMPERED_PM = tuple(k for k in _PM if k not in ("correlation", "utility", "common_resets", "num_slots"))
+_TEMPERED_PM = tuple(k for k in _PM if k not in ("correlation", "utility", "common_resets"))
 _PAPER = paper.CAMEO_HYPERPARAMETERS
 _NOVELTY = novelty.NOVELTY_HYPERPARAMETERS
 
@@ -287,10 +287,7 @@ def spec_of(algorithm: Any) -> KernelSpec | None:
     KernelSpec or None
         None for a kernel built without a model.
     """
-    name = getattr(algorithm, "kernel_name", None)
-    if name == "cameo":
-        from .base import is_population
-        return SPECS["cameo-novelty" if is_population(algorithm) else "cameo-paper"]
+    name = getattr(algorithm, "kernel_name", None)  # each kernel is recorded under its own name
     return SPECS.get(name) if isinstance(name, str) else None
 
 

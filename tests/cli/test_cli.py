@@ -40,6 +40,10 @@ def test_bad_input_is_one_line_and_status_2(capsys):
     assert "prior" in capsys.readouterr().err
     assert main(["run", "cliff", "--kernel", "pm", "--mu", "0.5", "--no-progress"]) == 2
     assert "is not an option of --kernel" in capsys.readouterr().err
+    assert main(["run", "cartpole", "--kernel", "pm", "--engine", "async", "--no-progress"]) == 2
+    assert "engine must be one of auto, lockstep, pool" in capsys.readouterr().err
+    assert main(["run", "cartpole", "--kernel", "cameo-paper", "--engine", "pool", "--no-progress"]) == 2
+    assert "keeps no trajectories" in capsys.readouterr().err
 
 
 def test_help_on_every_command(capsys):
@@ -63,7 +67,7 @@ def test_run_writes_samples_and_report_then_report_rebuilds(tmp_path, capsys):
     assert "r_hat" in text and "note: CAMEO explored with its curiosity term for the first 8 steps" in text
     html = (out / "report.html").read_text()
     assert "exact PM with the same budget" in text and "MCwM with the same budget" in text
-    assert "cameo vs MCwM" in html
+    assert "cameo-novelty vs MCwM" in html
     assert "Final policy of each chain" in html
     (out / "report.html").unlink()
     assert main(["report", str(out)]) == 0

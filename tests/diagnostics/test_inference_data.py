@@ -23,7 +23,7 @@ def test_groups_variables_and_round_trip(grid_run, tmp_path):
     prop = stats["proposal_mean_return"].values
     np.testing.assert_array_equal(post["mean_return"].values[acc], prop[acc])
     attrs = post.attrs
-    assert attrs["model"] == "gridworld" and attrs["kernel"] == "cameo" and attrs["seed"] == 0
+    assert attrs["model"] == "gridworld" and attrs["kernel"] == "cameo-paper" and attrs["seed"] == 0
     hyper = json.loads(attrs["hyperparameters"])
     assert hyper["mu"] == 1.0 and hyper["curiosity_weight"] == 1.0  # the default preset, recorded
     assert "jax" in json.loads(attrs["package_versions"])

@@ -114,13 +114,13 @@ def test_pseudo_marginal_chains_equal_with_the_pool():
     """The exact PM chain on the pool takes the same MH decisions from the same episodes: its
     draws equal the lock-step engine's (a pool that reordered chains' estimates would not)."""
     model = models.get("cliff")
-    runs = [cm.sample(cm.mcwm(model, refresh_current=False, num_slots=s), jax.random.key(2), num_chains=3,
-                      num_steps=40, progress=False) for s in (None, 6)]
+    runs = [cm.sample(cm.mcwm(model, refresh_current=False, engine=e), jax.random.key(2), num_chains=3,
+                      num_steps=40, progress=False) for e in ("lockstep", "pool:6")]
     np.testing.assert_array_equal(np.asarray(runs[0].positions), np.asarray(runs[1].positions))
     np.testing.assert_array_equal(np.asarray(runs[0].infos.env_steps), np.asarray(runs[1].infos.env_steps))
 
 
-@pytest.mark.parametrize("bad", [0, -2, 2.5, True, None])
+@pytest.mark.parametrize("bad", [0, -2, 2.5, True, "8"])
 def test_bad_num_slots_is_one_line(bad):
     model = models.get("cartpole")
     with pytest.raises(ValueError, match="num_slots must be an integer >= 1"):

@@ -43,14 +43,15 @@ def test_env_steps_are_the_episodes_simulated(kernel, episodes_per_level):
 
 
 def test_registry_builds_every_name_and_refuses_others():
-    """Every registered name builds its own spec's kernel (the two CAMEOs keep the family's
-    result name, ``cameo``); an unknown name is one line with the nearest."""
+    """Every registered name builds its own spec's kernel, recorded under that spec's name (the
+    alias ``cameo`` under the CAMEO it builds), so nothing guesses which ran; an unknown name is
+    one line with the nearest."""
     model = models.get("gridworld")
     for name in KERNELS:
         algo = build(model, name, num_episodes=2)
-        family = "cameo" if name.startswith("cameo") else name
-        assert isinstance(algo, ModelAlgorithm) and algo.kernel_name == family and algo.model is model
-        assert specs.spec_of(algo).name == ("cameo-novelty" if name == "cameo" else name)
+        own = "cameo-novelty" if name == "cameo" else name  # the gridworld's CAMEO
+        assert isinstance(algo, ModelAlgorithm) and algo.kernel_name == own and algo.model is model
+        assert specs.spec_of(algo).name == own
         assert specs.spec_of(algo).population == isinstance(algo.algorithm, PopulationAlgorithm)
         if specs.spec_of(algo).driver == "sample_smc":  # a population annealed level by level
             assert isinstance(algo.algorithm, SMCAlgorithm) and is_smc(algo)

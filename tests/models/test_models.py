@@ -62,7 +62,7 @@ def test_presets():
     assert models.get("gridworld").prior == "normal:10"
     algo = cm.cameo(d)  # the default preset's CAMEO: the shared novelty, annealed off
     assert algo.hyperparameters["curiosity"] == "counts" and algo.hyperparameters["explore_steps"] > 0
-    assert not algo.hyperparameters["refresh_current"] and d.algorithm().kernel_name == "cameo"
+    assert not algo.hyperparameters["refresh_current"] and d.algorithm().kernel_name == "cameo-novelty"
     with pytest.raises(ValueError, match="cameo-paper"):  # an option of the paper's Phi: an error naming it,
         cm.cameo(d, mu=1.0)  # not a quiet switch of kernels
     phi = d.algorithm("cameo-paper", mu=1.0)
@@ -77,7 +77,7 @@ def test_presets():
     assert "correlation" not in cm.mcwm(cp).hyperparameters
     with pytest.raises(ValueError, match="correlation is for the exact kernel"):
         cm.mcwm(cp, correlation=0.5)
-    assert cp_paper.algorithm().kernel_name == "cameo" and cp_paper.prior == "box"
+    assert cp_paper.algorithm().kernel_name == "cameo-paper" and cp_paper.prior == "box"
     assert cm.mcwm(cp_paper).hyperparameters["utility"] == "mean-exp"
     assert models.get("cliff", preset="paper", pit="restart").env.pit == "restart"  # override
     with pytest.raises(ValueError, match="preset"):
@@ -87,7 +87,7 @@ def test_presets():
     with pytest.raises(ValueError, match="restarts"):
         models.get("cliff", rewards="gymnasium", pit="terminal")
     # model.algorithm(): the preset's kernel by default, any of the three by name.
-    assert d.algorithm().kernel_name == "cameo" and paper.algorithm().kernel_name == "cameo"
+    assert d.algorithm().kernel_name == "cameo-novelty" and paper.algorithm().kernel_name == "cameo-paper"
     assert d.algorithm("mcwm").kernel_name == "mcwm"
     with pytest.raises(ValueError, match="kernel must be one of"):
         d.algorithm("hmc")
@@ -100,7 +100,7 @@ class _FirstRollout(Exception):
 def _files_the_model_passes(model, kernel):
     """The project files whose functions hold ``model`` in their frame, in call order, from
     ``model.algorithm(kernel)`` through ``sample`` to the first ``episodes/rollout.py:rollout``
-    (the trace stops there, before anything compiles)."""
+    or ``episodes/pool.py:pool_rollout`` (the trace stops there, before anything compiles)."""
     import os
     import sys
 
@@ -111,7 +111,9 @@ def _files_the_model_passes(model, kernel):
         if event != "call" or not frame.f_code.co_filename.startswith(root):
             return None
         path = os.path.relpath(frame.f_code.co_filename, root)
-        if path.endswith(os.path.join("episodes", "rollout.py")) and frame.f_code.co_name == "rollout":
+        first = (path.endswith(os.path.join("episodes", "rollout.py")) and frame.f_code.co_name == "rollout") or (
+            path.endswith(os.path.join("episodes", "pool.py")) and frame.f_code.co_name == "pool_rollout")
+        if first:  # the first episodes, from either engine (episodes.engines)
             seen.append(path)
             raise _FirstRollout
         if any(v is model for v in frame.f_locals.values()) and (not seen or seen[-1] != path):
@@ -136,5 +138,5 @@ def test_a_model_reaches_its_first_rollout_through_few_files(name, kernel):
     the glue that turns a model into a kernel spreads out again (a registry hop, defaults read
     in a helper module, a kernel module calling another kernel's builder)."""
     files = _files_the_model_passes(models.get(name), kernel)
-    assert files[-1].endswith("rollout.py"), files
+    assert files[-1].endswith(("rollout.py", "pool.py")), files
     assert len(files) <= 6 and len(set(files)) == len(files), files

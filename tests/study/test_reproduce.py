@@ -88,7 +88,7 @@ def test_reproduce_quick_end_to_end(tmp_path, capsys):
     printed = capsys.readouterr().out
     md = (out / "reproduction.md").read_text()
     assert "## The paper's claims" in md and "## The project's targets" in md
-    assert "cameo-mcmc reproduce --quick" in md and "`cameo-mcmc run cliff` (cameo, 4 chains" in md
+    assert "cameo-mcmc reproduce --quick" in md and "`cameo-mcmc run cliff` (cameo-novelty, 4 chains" in md
     html = (out / "reproduction.html").read_text()
     assert html.startswith("<!doctype html>") and "<table>" in html
     data = json.loads((out / "reproduction.json").read_text())
@@ -109,7 +109,7 @@ def test_reproduce_quick_end_to_end(tmp_path, capsys):
         line = next(line for line in printed.splitlines() if c["claim"] in line)
         assert f"| {c['verdict']} |" in line, (c, line)
     job = data["main_job"]
-    assert job["kernel"] == "cameo" and len(job["solved_per_run"]) == rp.QUICK.main_job_runs
+    assert job["kernel"] == "cameo-novelty" and len(job["solved_per_run"]) == rp.QUICK.main_job_runs
     assert {t["verdict"] for t in data["targets"]} <= {"met", "not met"}
     # Re-rendering from the JSON gives the same page (the JSON holds everything it shows).
     rp.rewrite(str(out))
