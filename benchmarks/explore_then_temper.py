@@ -32,7 +32,7 @@ from cameo_mcmc import diagnostics, models
 from cameo_mcmc.diagnostics.report import chain_finals
 from cameo_mcmc.kernels.ladder import ladder
 from cameo_mcmc.kernels.novelty_cameo import end_exploration
-from cameo_mcmc.kernels.parallel_tempering import tempered
+from cameo_mcmc.kernels.tempered_model import tempered
 from cameo_mcmc.sampling.driver import initial_states
 
 

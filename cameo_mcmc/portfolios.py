@@ -55,6 +55,51 @@ def default_distinct(model) -> str:
     return "path" if isinstance(model.env, GridWorld) else "visits"
 
 
+def _checked(idata, model, distinct, burn_in, num_episodes, max_candidates, max_policies, min_distance):
+    """``portfolio``'s arguments validated (one-line errors) and its model rebuilt where not given."""
+    if model is None:
+        model = model_from_idata(idata)
+        if model is None:
+            raise ValueError("the run's model is not one of cameo_mcmc.models: pass model=")
+    distinct = distinct or default_distinct(model)
+    if distinct not in DISTINCT:
+        raise ValueError(f"distinct must be one of {DISTINCT}, got {distinct!r}")
+    grid = isinstance(model.env, GridWorld)
+    if distinct == "path" and not grid:
+        raise ValueError(f"distinct='path' needs a grid (cliff, gridworld); {model.name} has no "
+                         f"greedy path: use 'visits'")
+    if not 0.0 <= hp.number("burn_in", burn_in, "a fraction in [0, 1)") < 1.0:
+        raise ValueError(f"burn_in must be in [0, 1), got {burn_in!r}")
+    num_episodes = hp.count("num_episodes", num_episodes)
+    max_candidates = hp.count("max_candidates", max_candidates)
+    if max_policies is not None:
+        max_policies = hp.count("max_policies", max_policies)
+    hp.unit_interval("min_distance (a Jensen-Shannon distance)", min_distance)
+    return model, distinct, num_episodes, max_candidates, max_policies
+
+
+def _attrs(idata, model, **selection) -> dict:
+    """The portfolio's attrs: the run's kernel and hyperparameters, the policy class, the selection."""
+    attrs_in = idata.posterior.attrs
+    hyper = json.loads(attrs_in.get("hyperparameters", "{}"))
+    attrs = {
+        "format": FORMAT,
+        "model": model.name,
+        "model_options": json.dumps(getattr(model, "options", {}), sort_keys=True),
+        "kernel": str(attrs_in.get("kernel", "custom")),
+        "hyperparameters": attrs_in.get("hyperparameters", "{}"),
+        "temperature": float(hyper.get("temperature", float("nan"))),
+        "run_seed": int(attrs_in.get("seed", -1)),
+        "obs_size": int(model.policy.obs_size), "num_actions": int(model.policy.num_actions),
+        "action_size": int(getattr(model.policy, "action_size", 0)),
+        "hidden": json.dumps(list(getattr(model.policy, "hidden", ()))),
+        "policy": str(getattr(model.policy, "kind", "custom")), "policy_description": model.policy.describe(),
+        **selection,
+        "solved_threshold": float(model.solved_threshold),
+    }
+    return attrs
+
+
 def portfolio(idata, model=None, *, solved: bool = False, distinct: str | None = None,
               min_distance: float = 0.2, num_episodes: int = 100, burn_in: float = 0.5,
               max_candidates: int = 400, max_policies: int | None = None, seed: int = 0):
@@ -92,24 +137,9 @@ def portfolio(idata, model=None, *, solved: bool = False, distinct: str | None =
     xarray.Dataset
         One row per kept policy (module docstring), best mean return first.
     """
-    if model is None:
-        model = model_from_idata(idata)
-        if model is None:
-            raise ValueError("the run's model is not one of cameo_mcmc.models: pass model=")
-    distinct = distinct or default_distinct(model)
-    if distinct not in DISTINCT:
-        raise ValueError(f"distinct must be one of {DISTINCT}, got {distinct!r}")
+    model, distinct, num_episodes, max_candidates, max_policies = _checked(
+        idata, model, distinct, burn_in, num_episodes, max_candidates, max_policies, min_distance)
     grid = isinstance(model.env, GridWorld)
-    if distinct == "path" and not grid:
-        raise ValueError(f"distinct='path' needs a grid (cliff, gridworld); {model.name} has no "
-                         f"greedy path: use 'visits'")
-    if not 0.0 <= hp.number("burn_in", burn_in, "a fraction in [0, 1)") < 1.0:
-        raise ValueError(f"burn_in must be in [0, 1), got {burn_in!r}")
-    num_episodes = hp.count("num_episodes", num_episodes)
-    max_candidates = hp.count("max_candidates", max_candidates)
-    if max_policies is not None:
-        max_policies = hp.count("max_policies", max_policies)
-    hp.unit_interval("min_distance (a Jensen-Shannon distance)", min_distance)
 
     chain, draw = bh.retained_index(idata.sample_stats["is_accepted"].values, burn_in, max_candidates)
     positions = np.asarray(idata.posterior["theta"].values, np.float32)
@@ -126,8 +156,7 @@ def portfolio(idata, model=None, *, solved: bool = False, distinct: str | None =
     if max_policies is not None:
         kept = kept[:max_policies]
     k = np.asarray(kept, int)
-    # the kept policies scored again on other fresh episodes: their selection means are maxima
-    # (biased up), these are not (``diagnostics.best_policies``)
+    # scored again on other fresh episodes: the selection's means are maxima (biased up)
     validated = (bh.evaluate_policies(model, thetas[k], jax.random.fold_in(jax.random.key(seed), VALIDATION),
                                       num_episodes).returns if len(k) else np.zeros((0, num_episodes)))
 
@@ -145,25 +174,9 @@ def portfolio(idata, model=None, *, solved: bool = False, distinct: str | None =
         data["mean_return" if name == "mean" else name] = (("policy",), np.asarray(prof[name], np.float64)[k])
     if grid:
         data["path"] = (("policy",), np.asarray([paths[i] for i in k], dtype=object).astype(str))
-    attrs_in = idata.posterior.attrs
-    hyper = json.loads(attrs_in.get("hyperparameters", "{}"))
-    attrs = {
-        "format": FORMAT,
-        "model": model.name,
-        "model_options": json.dumps(getattr(model, "options", {}), sort_keys=True),
-        "kernel": str(attrs_in.get("kernel", "custom")),
-        "hyperparameters": attrs_in.get("hyperparameters", "{}"),
-        "temperature": float(hyper.get("temperature", float("nan"))),
-        "run_seed": int(attrs_in.get("seed", -1)),
-        "obs_size": int(model.policy.obs_size), "num_actions": int(model.policy.num_actions),
-        "action_size": int(getattr(model.policy, "action_size", 0)),
-        "hidden": json.dumps(list(getattr(model.policy, "hidden", ()))),
-        "policy": str(getattr(model.policy, "kind", "custom")), "policy_description": model.policy.describe(),
-        "distinct": distinct, "min_distance": float(min_distance), "solved_only": int(bool(solved)),
-        "num_episodes": int(num_episodes), "evaluation_seed": int(seed), "burn_in": float(burn_in),
-        "candidates": int(len(thetas)), "candidates_solved": int(is_solved.sum()),
-        "solved_threshold": float(model.solved_threshold),
-    }
+    attrs = _attrs(idata, model, distinct=distinct, min_distance=float(min_distance), solved_only=int(bool(solved)),
+                   num_episodes=int(num_episodes), evaluation_seed=int(seed), burn_in=float(burn_in),
+                   candidates=int(len(thetas)), candidates_solved=int(is_solved.sum()))
     coords = {"policy": np.arange(len(k)), "param": model.policy.param_names(),
               "episode": np.arange(num_episodes)}
     return xr.Dataset(data, coords=coords, attrs=attrs)

@@ -16,8 +16,8 @@ from .kernels.parallel_tempering import (
                                 pseudo_marginal_replica,
                                 rescale,
                                 retemper,
-                                tempered,
 )
+from .kernels.tempered_model import tempered
 from .sampling.ladder_adaptation import Adaptation, adapt, sample_tempered
 
 __all__ = [

@@ -79,6 +79,71 @@ def _tempering_stats(tempering, hyper: dict, stats: dict, dims: dict, coords: di
     coords["pair"] = [f"{i}-{i + 1}" for i in range(len(betas) - 1)]
 
 
+def _draws(result, info, tempering, hyper):
+    """The posterior and sample-stats arrays ``[chain, draw, ...]`` of a run, their dims and coords."""
+    theta = _np(result.positions)
+    posterior: dict[str, np.ndarray] = {"theta": theta}
+    c = core(info)
+    stats: dict[str, np.ndarray] = {
+        "acceptance_rate": _np(c.acceptance_rate),
+        "is_accepted": _np(c.is_accepted).astype(bool),
+        "is_nonfinite": _np(c.is_nonfinite).astype(bool),
+        "log_prior": kept(c, c.proposal_log_prior, c.current_log_prior),
+    }
+    cur, prop = getattr(info, "current_aux", ()), getattr(info, "proposal_aux", ())
+    episodes = "mean_return" in getattr(cur, "_fields", ())  # our model kernels' estimates
+    # the log-estimate of the chain's point: log U_N from episodes, or a generic estimator's
+    posterior["log_utility" if episodes else "log_estimate"] = kept(
+        c, c.proposal_log_estimate, c.current_log_estimate)
+    if episodes:
+        stats["env_steps"] = env_steps(info)
+    for name in EPISODE_SCALARS:  # what the kernel's episodes report, at the chain's point
+        if name in getattr(cur, "_fields", ()):
+            posterior[name] = kept(c, getattr(prop, name), getattr(cur, name))
+            if name in ("mean_return", "curiosity_error"):
+                stats[f"proposal_{name}"] = _np(getattr(prop, name))
+    for name in KERNEL_STATS:  # the kernel's own per-step flags and figures
+        if name in getattr(info, "_fields", ()):
+            value = _np(getattr(info, name))
+            stats[name] = value.astype(bool) if value.dtype == np.bool_ else value
+    dims = {"theta": ["param"]}
+    coords = {}
+    if tempering is not None:
+        _tempering_stats(tempering, hyper, stats, dims, coords)
+    if result.evaluations is not None:
+        ev = result.evaluations
+        posterior["eval_mean_return"] = _np(ev.mean_return)
+        posterior["eval_solved"] = _np(ev.solved).astype(bool)
+        posterior["eval_mean_length"] = _np(ev.mean_length)
+
+    return theta, posterior, stats, dims, coords
+
+
+def _attrs(model, meta, kernel, hyper, seed, C, K, info, explore, groups, idata) -> dict:
+    """The groups' attrs: the run's record, whether its target moved, what adaptation spent."""
+    if getattr(info, "curiosity_weight", None) is None:  # the paper's Phi: the target moves while it trains
+        moving = kernel in ("cameo-paper", "pt-cameo", "cameo") and hyper.get("curiosity") is not None  # "cameo": saved before
+    else:  # a novelty weight that never reached 0 in the run
+        moving = explore >= K
+    attrs = run_attrs(model, meta, kernel, hyper, seed, C, K)
+    attrs.update({
+        "evaluation_episodes": int(meta.get("evaluation_episodes", 0)),
+        "target_moves": int(bool(moving)),
+        "freeze_after": -1 if hyper.get("freeze_after") is None else int(hyper["freeze_after"]),
+    })
+    if "warmup" in meta:  # what warmup adapted and its final values (sampling.warmup)
+        attrs["warmup"] = json.dumps(jsonable(meta["warmup"]), sort_keys=True)
+        attrs["adaptation_env_steps"] = int(meta.get("adaptation_env_steps", 0))
+    if groups:  # the exploration phase: its draws and env steps are not the retained ones
+        attrs["exploration_steps"] = int(explore)
+        attrs["adaptation_env_steps"] = int(attrs.get("adaptation_env_steps", 0)) + int(
+            idata.warmup_sample_stats["env_steps"].values.sum())
+    if "tempering_adaptation" in meta:
+        attrs["tempering_adaptation"] = json.dumps(jsonable(meta["tempering_adaptation"]), sort_keys=True)
+        attrs["adaptation_env_steps"] = int(meta.get("adaptation_env_steps", 0))
+    return attrs
+
+
 def to_inference_data(result, model=None, *, seed: int | None = None, first_draw: int = 0,
                       segment: bool = False) -> az.InferenceData:
     """Convert a ``cameo_mcmc.sample`` result to InferenceData (see the module docstring).
@@ -109,43 +174,9 @@ def to_inference_data(result, model=None, *, seed: int | None = None, first_draw
     tempering = info if hasattr(info, "swap_rate") else None  # NRPT: the beta = 1 level's info
     if tempering is not None:
         info = tempering.cold
-    theta = _np(result.positions)
+    kernel, hyper = meta.get("kernel", "custom"), meta.get("hyperparameters", {})
+    theta, posterior, stats, dims, coords = _draws(result, info, tempering, hyper)
     C, K = theta.shape[:2]
-    posterior: dict[str, np.ndarray] = {"theta": theta}
-    c = core(info)
-    stats: dict[str, np.ndarray] = {
-        "acceptance_rate": _np(c.acceptance_rate),
-        "is_accepted": _np(c.is_accepted).astype(bool),
-        "is_nonfinite": _np(c.is_nonfinite).astype(bool),
-        "log_prior": kept(c, c.proposal_log_prior, c.current_log_prior),
-    }
-    kernel = meta.get("kernel", "custom")
-    cur, prop = getattr(info, "current_aux", ()), getattr(info, "proposal_aux", ())
-    episodes = "mean_return" in getattr(cur, "_fields", ())  # our model kernels' estimates
-    # the log-estimate of the chain's point: log U_N from episodes, or a generic estimator's
-    posterior["log_utility" if episodes else "log_estimate"] = kept(
-        c, c.proposal_log_estimate, c.current_log_estimate)
-    if episodes:
-        stats["env_steps"] = env_steps(info)
-    for name in EPISODE_SCALARS:  # what the kernel's episodes report, at the chain's point
-        if name in getattr(cur, "_fields", ()):
-            posterior[name] = kept(c, getattr(prop, name), getattr(cur, name))
-            if name in ("mean_return", "curiosity_error"):
-                stats[f"proposal_{name}"] = _np(getattr(prop, name))
-    for name in KERNEL_STATS:  # the kernel's own per-step flags and figures
-        if name in getattr(info, "_fields", ()):
-            value = _np(getattr(info, name))
-            stats[name] = value.astype(bool) if value.dtype == np.bool_ else value
-    dims = {"theta": ["param"]}
-    coords = {}
-    hyper = meta.get("hyperparameters", {})
-    if tempering is not None:
-        _tempering_stats(tempering, hyper, stats, dims, coords)
-    if result.evaluations is not None:
-        ev = result.evaluations
-        posterior["eval_mean_return"] = _np(ev.mean_return)
-        posterior["eval_solved"] = _np(ev.solved).astype(bool)
-        posterior["eval_mean_length"] = _np(ev.mean_length)
 
     coords["param"] = (model.policy.param_names() if model is not None
                        else [f"theta_{j}" for j in range(theta.shape[-1])])
@@ -168,26 +199,7 @@ def to_inference_data(result, model=None, *, seed: int | None = None, first_draw
     if all_warmup:  # a segment of the exploration phase: warmup whole
         idata = az.InferenceData(warmup_posterior=idata.posterior, warmup_sample_stats=idata.sample_stats)
         groups = {"all": True}
-    if getattr(info, "curiosity_weight", None) is None:  # the paper's Phi: the target moves while it trains
-        moving = kernel in ("cameo-paper", "pt-cameo", "cameo") and hyper.get("curiosity") is not None  # "cameo": saved before
-    else:  # a novelty weight that never reached 0 in the run
-        moving = explore >= K
-    attrs = run_attrs(model, meta, kernel, hyper, seed, C, K)
-    attrs.update({
-        "evaluation_episodes": int(meta.get("evaluation_episodes", 0)),
-        "target_moves": int(bool(moving)),
-        "freeze_after": -1 if hyper.get("freeze_after") is None else int(hyper["freeze_after"]),
-    })
-    if "warmup" in meta:  # what warmup adapted and its final values (sampling.warmup)
-        attrs["warmup"] = json.dumps(jsonable(meta["warmup"]), sort_keys=True)
-        attrs["adaptation_env_steps"] = int(meta.get("adaptation_env_steps", 0))
-    if groups:  # the exploration phase: its draws and env steps are not the retained ones
-        attrs["exploration_steps"] = int(explore)
-        attrs["adaptation_env_steps"] = int(attrs.get("adaptation_env_steps", 0)) + int(
-            idata.warmup_sample_stats["env_steps"].values.sum())
-    if "tempering_adaptation" in meta:
-        attrs["tempering_adaptation"] = json.dumps(jsonable(meta["tempering_adaptation"]), sort_keys=True)
-        attrs["adaptation_env_steps"] = int(meta.get("adaptation_env_steps", 0))
+    attrs = _attrs(model, meta, kernel, hyper, seed, C, K, info, explore, groups, idata)
     for group in ("warmup_posterior", "warmup_sample_stats") if all_warmup else ("posterior", "sample_stats"):
         idata[group].attrs.update(attrs)
     return idata

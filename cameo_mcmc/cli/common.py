@@ -11,7 +11,7 @@ from cameo_mcmc import models
 from cameo_mcmc.diagnostics import load, moving_target_note, summary_table, to_inference_data, validated_best
 from cameo_mcmc.diagnostics.retained import chain_finals, default_burn_in, goal_paths_table
 from cameo_mcmc.diagnostics.summary import acceptance, round_trips, tempering_table
-from cameo_mcmc.kernels.parallel_tempering import tempered
+from cameo_mcmc.kernels.tempered_model import tempered
 from cameo_mcmc.sampling.ladder_adaptation import check_level_acceptance, sample_tempered
 from cameo_mcmc.kernels import specs
 from cameo_mcmc.sampling import phases

@@ -20,7 +20,7 @@ import jax
 import numpy as np
 from blackjax.base import SamplingAlgorithm
 
-from ..envs.base import Array
+from .info import CORE_FIELDS, EpisodeMeans, KernelInfo, core, kept, kernel_info
 
 __all__ = ["CORE_FIELDS", "EpisodeMeans", "KERNELS", "KernelInfo", "MIN_POPULATION", "ModelAlgorithm",
            "PopulationAlgorithm", "TEMPERABLE", "chain_multiple", "check_algorithm", "check_population_batch", "core",
@@ -35,124 +35,6 @@ TEMPERABLE = ("pm", "mcwm", "cameo")
 KERNELS = ("cameo", "cameo-paper", "cameo-novelty", "mcwm", "pm") + tuple(f"pt-{k}" for k in TEMPERABLE) + (
     "de", "langevin", "smc")
 MIN_POPULATION = 4  # differential evolution: two halves of at least two chains
-
-
-class KernelInfo(NamedTuple):
-    """The core of every kernel's info: one MH step of one chain.
-
-    Attributes
-    ----------
-    acceptance_rate : Array
-        min(1, exp(log MH ratio)); 0 for a non-finite proposal.
-    is_accepted : Array
-        bool.
-    is_nonfinite : Array
-        The proposal's estimate or prior was NaN or +-inf: rejected, counted.
-    env_steps : Array
-        int32, env steps simulated this step (0 for estimators without episodes).
-    current_log_estimate, proposal_log_estimate : Array
-        The log-estimates the MH test used.
-    current_log_prior, proposal_log_prior : Array
-        The log-priors it used.
-    """
-
-    acceptance_rate: Array
-    is_accepted: Array
-    is_nonfinite: Array
-    env_steps: Array
-    current_log_estimate: Array
-    proposal_log_estimate: Array
-    current_log_prior: Array
-    proposal_log_prior: Array
-
-
-CORE_FIELDS = KernelInfo._fields
-
-
-def _type_name(t: Any) -> str:
-    return "pytree" if t is Any else str(getattr(t, "__name__", t)).rsplit(".", 1)[-1]
-
-
-def kernel_info(name: str, module: str, summary: str, **fields: tuple[Any, str]) -> type:
-    """A kernel's Info type: ``KernelInfo``'s fields first, then the kernel's own.
-
-    The core is what the driver, tempering and the InferenceData conversion read (``core``):
-    one core composed, not retyped in every kernel.
-
-    Parameters
-    ----------
-    name, module : str
-        The type's name and the module it belongs to.
-    summary : str
-        The docstring's first paragraph.
-    **fields
-        The kernel's own fields in order, each ``(type, description)``; the docstring's
-        numpydoc Attributes section is made from them.
-
-    Returns
-    -------
-    type
-        A NamedTuple whose ``_fields`` are ``CORE_FIELDS + tuple(fields)``.
-    """
-    cls = NamedTuple(name, [(f, KernelInfo.__annotations__[f]) for f in CORE_FIELDS]
-                     + [(f, t) for f, (t, _) in fields.items()])
-    rows = [f"{', '.join(CORE_FIELDS)}\n    ``KernelInfo``'s (``kernels.base``)."]
-    rows += [f"{f} : {_type_name(t)}\n    {d}" for f, (t, d) in fields.items()]
-    cls.__module__ = module
-    cls.__doc__ = f"{summary}\n\nAttributes\n----------\n" + "\n".join(rows) + "\n"
-    return cls
-
-
-class EpisodeMeans(NamedTuple):
-    """What a point's episodes report (CAMEO's info's ``current_aux`` / ``proposal_aux``).
-
-    Attributes
-    ----------
-    mean_return : Array
-        Undiscounted, over the episodes scored (an IS estimate for a proposal under
-        "bootstrap"/"td" without fallback).
-    curiosity_error : Array
-        The curiosity term: mean L over the episodes scored, or the novelty bonus B.
-    mean_length : Array
-        Mean episode length.
-    """
-
-    mean_return: Array
-    curiosity_error: Array
-    mean_length: Array
-
-
-def core(info: Any) -> KernelInfo:
-    """The ``KernelInfo`` part of any of our kernels' infos (a view, no copy).
-
-    Parameters
-    ----------
-    info : NamedTuple
-        A kernel's info (its first fields are ``CORE_FIELDS``).
-
-    Returns
-    -------
-    KernelInfo
-    """
-    return KernelInfo(*(getattr(info, f) for f in CORE_FIELDS))
-
-
-def kept(info: Any, proposal: Any, current: Any) -> Any:
-    """The value at the point the chain holds after the step (numpy, host side).
-
-    Parameters
-    ----------
-    info : NamedTuple
-        Its ``is_accepted`` chooses.
-    proposal, current : array_like
-        Values at the proposal and the current point (any shapes that broadcast).
-
-    Returns
-    -------
-    numpy.ndarray
-        ``proposal`` where accepted, ``current`` elsewhere.
-    """
-    return np.where(np.asarray(info.is_accepted), np.asarray(proposal), np.asarray(current))
 
 
 class PopulationAlgorithm(NamedTuple):

@@ -5,11 +5,12 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import jax.numpy as jnp
 import numpy as np
 
-from ..envs.base import is_concrete
+from ..envs.base import Array, is_concrete
 
-__all__ = ["OWNERS", "check_known", "choice", "common_resets",
+__all__ = ["OWNERS", "check_correlation", "check_known", "check_sigma", "choice", "common_resets",
            "count", "discount", "flag", "merge", "number", "positive", "resolve", "scale",
            "unit_interval"]
 
@@ -298,3 +299,53 @@ def resolve(defaults: dict, hyper: dict, allowed: tuple[str, ...], kernel: str) 
     h["num_episodes"] = count("num_episodes", h["num_episodes"])
     h["gamma"] = discount("gamma", h["gamma"])
     return h
+
+
+def check_sigma(sigma: Any) -> Array:
+    """sigma as the kernel uses it.
+
+    Parameters
+    ----------
+    sigma : float, array or matrix
+        A scale, per-component scales or a scale matrix (a traced value passes unchecked).
+
+    Returns
+    -------
+    Array
+        float32, validated by ``hyperparameters.scale`` (one-line error otherwise).
+    """
+    if not is_concrete(sigma):
+        return sigma
+    return jnp.asarray(scale("sigma", sigma), jnp.float32)
+
+
+def check_correlation(correlation: Any, noise_shape: Any) -> tuple[float | None, tuple[int, ...] | None]:
+    """The correlated kernel's rho and noise shape, validated.
+
+    Parameters
+    ----------
+    correlation : float or None
+        rho in [0, 1); None is the uncorrelated kernel.
+    noise_shape : tuple of int or None
+        Required with ``correlation``, refused without it.
+
+    Returns
+    -------
+    tuple
+        ``(rho, shape)`` or ``(None, None)``.
+    """
+    if correlation is None:
+        if noise_shape is not None:
+            raise ValueError("noise_shape is the correlated kernel's: pass correlation= too")
+        return None, None
+    if isinstance(correlation, bool) or not isinstance(correlation, (int, float, np.floating)) \
+            or not 0.0 <= float(correlation) < 1.0:
+        raise ValueError(f"correlation must be a number in [0, 1) (rho of the Crank-Nicolson move), got {correlation!r}")
+    try:
+        shape = tuple(int(d) for d in noise_shape)
+    except TypeError:
+        raise ValueError(f"correlation needs noise_shape, the shape of the estimator's N(0, I) "
+                         f"noise (a tuple of ints), got {noise_shape!r}") from None
+    if any(d < 1 for d in shape):
+        raise ValueError(f"noise_shape must have positive sizes, got {shape}")
+    return float(correlation), shape

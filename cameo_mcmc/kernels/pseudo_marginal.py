@@ -40,15 +40,15 @@ from typing import Any, Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from blackjax.base import SamplingAlgorithm
 from blackjax.mcmc.random_walk import normal as normal_step
 
-from ..envs.base import Array, is_concrete
+from ..envs.base import Array
 from ..keys import as_key, stream
 from .acceptance import metropolis_hastings
 from .base import kernel_info
-from .hyperparameters import scale
+from .estimator_calls import call_estimator, check_initial_estimate, estimate_env_steps
+from .hyperparameters import check_correlation, check_sigma
 
 __all__ = ["Move", "PseudoMarginalInfo", "PseudoMarginalState", "accept", "as_top_level_api", "build_kernel",
            "call_estimator", "check_correlation", "check_initial_estimate", "check_sigma", "conclude",
@@ -91,53 +91,6 @@ PseudoMarginalInfo = kernel_info(
     num_estimates=(Array, "Estimator calls this step: 1 exact, 2 MCwM."))
 
 
-def estimate_env_steps(aux: Any) -> Array:
-    """An estimate's cost in env steps.
-
-    Parameters
-    ----------
-    aux : pytree
-        An estimator's auxiliary output.
-
-    Returns
-    -------
-    Array
-        int32 ``aux.env_steps`` (our episode summaries), else 0.
-    """
-    return jnp.asarray(getattr(aux, "env_steps", 0), jnp.int32)
-
-
-def call_estimator(log_estimate_fn: Callable, has_aux: bool, key: Array, position: ArrayTree,
-                   noise: Any = None) -> tuple[Array, Any]:
-    """One estimator call, with or without aux and noise.
-
-    Parameters
-    ----------
-    log_estimate_fn : callable
-        ``(key, position) -> log_est`` or ``(key, position, noise) -> log_est``, with
-        ``(log_est, aux)`` returned under ``has_aux``.
-    has_aux : bool
-        Whether it returns an aux.
-    key : Array
-        The estimate's key.
-    position : pytree
-        The point.
-    noise : Array, optional
-        The correlated kernel's noise (None: not passed).
-
-    Returns
-    -------
-    tuple
-        ``(log_est, aux)``: a float32 scalar and the aux (``()`` without one).
-    """
-    out = log_estimate_fn(key, position) if noise is None else log_estimate_fn(key, position, noise)
-    if has_aux:
-        log_est, aux = out
-    else:
-        log_est, aux = out, ()
-    return jnp.asarray(log_est, jnp.float32).reshape(()), aux
-
-
 def init(
     position: ArrayTree,
     rng_key: Array,
@@ -174,32 +127,6 @@ def init(
     log_prior = jnp.asarray(logprior_fn(position) if logprior_fn else 0.0, jnp.float32)
     check_initial_estimate(log_est, log_prior)
     return PseudoMarginalState(position, log_est, log_prior, aux, () if noise is None else noise)
-
-
-def check_initial_estimate(log_estimate: Array, log_prior: Array) -> None:
-    """Refuse a start the exact chain could never leave.
-
-    At a concrete init (not inside jit/vmap) a NaN or -inf initial estimate or prior would
-    freeze the chain forever (every ratio NaN or rejected).
-
-    Parameters
-    ----------
-    log_estimate : Array
-        The initial log-estimate(s).
-    log_prior : Array
-        The initial log-prior(s).
-
-    Returns
-    -------
-    None
-        Raises ``ValueError`` naming the fix.
-    """
-    if is_concrete(log_estimate) and is_concrete(log_prior):
-        e, p = np.asarray(log_estimate), np.asarray(log_prior)
-        if not (np.all(np.isfinite(e)) and np.all(np.isfinite(p))):
-            raise ValueError(
-                f"the initial position's log-estimate is {e} and log-prior {p}: a chain started "
-                f"there never moves; start inside the prior's support where the estimator is finite")
 
 
 def accept(key_accept: Array, current: PseudoMarginalState, proposed: PseudoMarginalState,
@@ -375,56 +302,6 @@ def build_kernel(refresh_current: bool = False, has_aux: bool = False,
         return conclude(state, move, estimates, logprior_fn)
 
     return kernel
-
-
-def check_sigma(sigma: Any) -> Array:
-    """sigma as the kernel uses it.
-
-    Parameters
-    ----------
-    sigma : float, array or matrix
-        A scale, per-component scales or a scale matrix (a traced value passes unchecked).
-
-    Returns
-    -------
-    Array
-        float32, validated by ``hyperparameters.scale`` (one-line error otherwise).
-    """
-    if not is_concrete(sigma):
-        return sigma
-    return jnp.asarray(scale("sigma", sigma), jnp.float32)
-
-
-def check_correlation(correlation: Any, noise_shape: Any) -> tuple[float | None, tuple[int, ...] | None]:
-    """The correlated kernel's rho and noise shape, validated.
-
-    Parameters
-    ----------
-    correlation : float or None
-        rho in [0, 1); None is the uncorrelated kernel.
-    noise_shape : tuple of int or None
-        Required with ``correlation``, refused without it.
-
-    Returns
-    -------
-    tuple
-        ``(rho, shape)`` or ``(None, None)``.
-    """
-    if correlation is None:
-        if noise_shape is not None:
-            raise ValueError("noise_shape is the correlated kernel's: pass correlation= too")
-        return None, None
-    if isinstance(correlation, bool) or not isinstance(correlation, (int, float, np.floating)) \
-            or not 0.0 <= float(correlation) < 1.0:
-        raise ValueError(f"correlation must be a number in [0, 1) (rho of the Crank-Nicolson move), got {correlation!r}")
-    try:
-        shape = tuple(int(d) for d in noise_shape)
-    except TypeError:
-        raise ValueError(f"correlation needs noise_shape, the shape of the estimator's N(0, I) "
-                         f"noise (a tuple of ints), got {noise_shape!r}") from None
-    if any(d < 1 for d in shape):
-        raise ValueError(f"noise_shape must have positive sizes, got {shape}")
-    return float(correlation), shape
 
 
 def as_top_level_api(

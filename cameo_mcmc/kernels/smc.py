@@ -36,7 +36,7 @@ the range where pseudo-marginal moves still accept. With ``exp-mean`` the target
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, NamedTuple
+from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -47,165 +47,15 @@ from blackjax.smc.ess import ess_solver
 from blackjax.smc.solver import dichotomy
 
 from ..envs.base import Array
-from .acceptance import metropolis_hastings
+from .smc_moves import _FIELDS, estimator_refresh, mutate, proposal_factor
+from .smc_state import Exploration, NoisyEstimator, SMCInfo, SMCState, _draw, _evaluate, level_log_density
 
 __all__ = ["Exploration", "NoisyEstimator", "SMCInfo", "SMCState", "build_kernel", "extend", "init", "jackknife_sd",
            "estimator_refresh", "level_log_density", "mutate", "proposal_factor"]
 
 SCALE_UP, SCALE_DOWN = 1.3, 0.7  # the random walk's scale between levels, on the level's acceptance
 ACCEPT_HIGH, ACCEPT_LOW = 0.35, 0.15
-JITTER = 1e-8  # added to the particles' covariance's diagonal
 GRID = 96  # the exploring levels' candidate steps of lambda (geometric, 1e-6 to the room left)
-
-
-class NoisyEstimator(NamedTuple):
-    """An unbiased estimator of a likelihood from N independent pieces (episodes).
-
-    Attributes
-    ----------
-    values : callable
-        ``values(rng_key, position, noise [n, W]) -> (values [n], extras)``: one value per piece
-        (an episode's discounted return) and per-piece pytree ``extras`` (leaves ``[n]``);
-        ``noise`` is the pieces' standard normals (u), the key their other randomness.
-    log_estimate : callable
-        ``log_estimate(values [n]) -> l``: the log of the unbiased estimate from n pieces.
-    noise_width : int
-        W, the standard normals per piece (0: none).
-    env_steps : callable
-        ``env_steps(extras) -> int32``: the work of a batch of pieces (``extras`` leaves
-        ``[M, n]``; 0 for a generic estimator).
-    draw : callable, optional
-        ``draw(rng_key, n) -> u [n, W]`` from q (default: standard normals).
-    refresh : callable, optional
-        ``refresh(rng_key, u [n, W], rho) -> u'``, a proposal that leaves q invariant and is
-        q-reversible (default: Crank-Nicolson with rho).
-    """
-
-    values: Callable
-    log_estimate: Callable
-    noise_width: int
-    env_steps: Callable = lambda extras: jnp.int32(0)
-    draw: Callable | None = None
-    refresh: Callable | None = None
-
-
-class SMCState(NamedTuple):
-    """A population at one level.
-
-    Attributes
-    ----------
-    position : Array
-        ``[M, D]`` the particles' theta.
-    noise : Array
-        ``[M, N, W]`` their auxiliary normals u.
-    values : Array
-        ``[M, N]`` the pieces' values (discounted returns) the estimates combine.
-    extras : pytree
-        Leaves ``[M, N]``: per-episode undiscounted returns and lengths.
-    log_estimate : Array
-        ``[M]`` l(theta, u), the log-estimate at the target's temperature.
-    log_prior : Array
-        ``[M]`` log p(theta).
-    log_initial : Array
-        ``[M]`` log q0(theta).
-    tempering : Array
-        lambda.
-    log_evidence : Array
-        log Z_hat_lambda: the running sum of the levels' log mean incremental weights.
-    scale : Array
-        s, the random walk's factor on the particles' Cholesky factor.
-    novelty : pytree
-        ``(estimator state, w)``: the shared novelty estimator's state (``Exploration``) and the
-        bonus's weight in the level the particles target (0 at q0); None without one.
-    """
-
-    position: Array
-    noise: Array
-    values: Array
-    extras: Any
-    log_estimate: Array
-    log_prior: Array
-    log_initial: Array
-    tempering: Array
-    log_evidence: Array
-    scale: Array
-    novelty: Any = None
-
-
-class Exploration(NamedTuple):
-    """A novelty bonus shared by the population in the early levels: level lambda's target is
-    multiplied by exp(w(lambda) B(x)), B the bonus of a particle's episodes under the estimator
-    of that level, w(lambda) = 0 from some lambda on (the target's levels are then exact).
-
-    Attributes
-    ----------
-    init : callable
-        ``init(rng_key) -> novelty state``.
-    bonus : callable
-        ``bonus(state, extras) -> B``: one particle's (its episodes' ``extras``, leaves ``[n, ...]``).
-    update : callable
-        ``update(state, rng_key, extras) -> state`` from every particle's (leaves ``[M, n, ...]``).
-    weight : callable
-        ``weight(lambda) -> w >= 0``.
-    max_step : float
-        The largest step of lambda a level takes while w > 0 (the exploration's levels; the
-        weights' ESS alone would let a plateau of equal returns skip them in one step).
-    """
-
-    init: Callable
-    bonus: Callable
-    update: Callable
-    weight: Callable
-    max_step: float = 1.0
-
-
-class SMCInfo(NamedTuple):
-    """One level (or one extension of the episodes at a level).
-
-    Attributes
-    ----------
-    tempering : Array
-        lambda after the step.
-    ess : Array
-        The incremental weights' ESS over M, before resampling.
-    log_evidence_increment : Array
-        log of their mean.
-    move_acceptance : Array
-        Mean MH acceptance probability over the moves and particles.
-    particle_acceptance : Array
-        ``[M]`` each particle's accepted share of the moves.
-    nonfinite_proposals : Array
-        Proposals rejected for a non-finite estimate or prior, over the moves.
-    level_env_steps : Array
-        int32: env steps of the step (moves and new episodes).
-    ancestors : Array
-        ``[M]`` the resampled indices.
-    scale : Array
-        The random walk's scale the moves used.
-    """
-
-    tempering: Array
-    ess: Array
-    log_evidence_increment: Array
-    move_acceptance: Array
-    particle_acceptance: Array
-    nonfinite_proposals: Array
-    level_env_steps: Array
-    ancestors: Array
-    scale: Array
-
-
-def _evaluate(estimator: NoisyEstimator, rng_key: Array, positions: Array, noise: Array):
-    keys = jax.random.split(rng_key, positions.shape[0])
-    values, extras = jax.vmap(estimator.values)(keys, positions, noise)
-    steps = jnp.asarray(estimator.env_steps(extras), jnp.int32)
-    return values, extras, steps
-
-
-def _draw(estimator: NoisyEstimator, rng_key: Array, m: int, n: int) -> Array:
-    if estimator.draw is None:
-        return jax.random.normal(rng_key, (m, n, estimator.noise_width))
-    return jax.vmap(lambda k: estimator.draw(k, n))(jax.random.split(rng_key, m))
 
 
 def init(positions: Array, rng_key: Array, estimator: NoisyEstimator, log_prior_fn: Callable,
@@ -245,24 +95,6 @@ def init(positions: Array, rng_key: Array, estimator: NoisyEstimator, log_prior_
     return state, steps
 
 
-def level_log_density(tempering: Array, log_estimate: Array, log_prior: Array, log_initial: Array) -> Array:
-    """log pi_lambda(theta, u) - log q(u), up to a constant (module docstring).
-
-    Parameters
-    ----------
-    tempering : Array
-        lambda.
-    log_estimate, log_prior, log_initial : Array
-        l, log p and log q0 at the particles.
-
-    Returns
-    -------
-    Array
-        (1 - lambda) log q0 + lambda (log p + l).
-    """
-    return (1.0 - tempering) * log_initial + tempering * (log_prior + log_estimate)
-
-
 def _bridge(state: SMCState) -> Array:
     """log p + l - log q0 per particle: delta times it is a step's incremental log-weight."""
     g = state.log_prior + state.log_estimate - state.log_initial
@@ -291,150 +123,6 @@ def _select(rng_key: Array, state: SMCState, log_weights: Array, resample: Calla
     weights, increment, ess = _weigh(log_weights)
     ancestors = resample(rng_key, weights, log_weights.shape[0])
     return _take(state, ancestors, increment), increment, ess, ancestors
-
-
-def proposal_factor(position: Array, scale: Array, weights: Array | None = None) -> Array:
-    """s L: L the Cholesky factor of the particles' (weighted) covariance, s the scale; s I where
-    it is not finite.
-
-    Parameters
-    ----------
-    position : Array
-        ``[M, D]``.
-    scale : Array
-        s.
-    weights : Array, optional
-        ``[M]`` normalised weights (default: equal).
-
-    Returns
-    -------
-    Array
-        ``[D, D]``.
-    """
-    m, d = position.shape
-    w = jnp.full(m, 1.0 / m) if weights is None else weights
-    centred = position - w @ position
-    cov = (centred * w[:, None]).T @ centred / jnp.maximum(1.0 - jnp.sum(w ** 2), 1e-12)
-    chol = jnp.linalg.cholesky(cov + JITTER * jnp.eye(d)) * scale
-    return jnp.where(jnp.all(jnp.isfinite(chol)), chol, scale * jnp.eye(d))
-
-
-def mutate(rng_key: Array, state: SMCState, num_moves: int, estimator: NoisyEstimator, log_prior_fn: Callable,
-           log_initial_fn: Callable, correlation: float, chol: Array | None = None,
-           keep_path: bool = False, split: bool = False,
-           bonus: Callable | None = None) -> tuple[SMCState, tuple]:
-    """``num_moves`` pseudo-marginal MH moves of every particle at the state's level.
-
-    theta' = theta + s L eps with L the Cholesky factor of the particles' covariance (fixed over
-    the moves), u' = rho u + sqrt(1 - rho^2) eps'; the episodes of theta' run on u' with fresh
-    keys. The current point keeps its stored estimate (exact pseudo-marginal).
-
-    Parameters
-    ----------
-    rng_key : Array
-    state : SMCState
-        The population at its level (``state.tempering``).
-    num_moves : int
-    estimator : NoisyEstimator
-    log_prior_fn, log_initial_fn : callable
-        log p and log q0.
-    correlation : float
-        rho of the Crank-Nicolson step of u.
-    chol : Array, optional
-        s L (default: ``proposal_factor`` of the state's particles).
-    keep_path : bool
-        Return every move's states (waste-free SMC) instead of the last.
-    split : bool
-        Each move is two MH tests: theta' with u fixed (the estimates of theta and theta' share
-        all their random numbers), then u' (``estimator_refresh``) with theta fixed; each leaves
-        the level invariant. False: (theta', u') proposed together.
-    bonus : callable, optional
-        ``bonus(extras [M, n, ...]) -> [M]``: w B of the level (``Exploration``), added to each
-        point's log-density (the current points' under the same estimator).
-
-    Returns
-    -------
-    tuple
-        ``(state, (mean acceptance, per-particle accepted share, nonfinite count, env steps))``;
-        with ``keep_path`` the state's leaves are ``[num_moves, M, ...]``.
-    """
-    chol = proposal_factor(state.position, state.scale) if chol is None else chol
-    test = _MHTest(estimator, log_prior_fn, log_initial_fn, state.tempering, bonus)
-
-    def one(s, key):
-        k_theta, k_noise, k_joint, k_split = jax.random.split(key, 4)
-        position = s.position + jax.random.normal(k_theta, s.position.shape) @ chol.T
-        if not split:  # theta and u together
-            noise = estimator_refresh(estimator, k_noise, s.noise, correlation)
-            s, p_accept, accepted, nonfinite, steps = test(s, k_joint, position, noise)
-        else:  # theta with u fixed (common random numbers), then u with theta fixed
-            s, p_accept, accepted, nonfinite, steps = test(s, k_joint, position, s.noise)
-            noise = estimator_refresh(estimator, k_noise, s.noise, correlation)
-            s, _, _, nonfinite_u, steps_u = test(s, k_split, s.position, noise)
-            nonfinite, steps = nonfinite | nonfinite_u, steps + steps_u
-        return s, (s if keep_path else None, p_accept, accepted, nonfinite, steps)
-
-    state, (path, p_accept, accepted, nonfinite, steps) = jax.lax.scan(one, state,
-                                                                       jax.random.split(rng_key, num_moves))
-    return (path if keep_path else state), (jnp.mean(p_accept), jnp.mean(accepted.astype(jnp.float32), axis=0),
-                                            jnp.sum(nonfinite).astype(jnp.int32), jnp.sum(steps).astype(jnp.int32))
-
-
-_FIELDS = ("position", "noise", "values", "extras", "log_estimate", "log_prior", "log_initial")
-
-
-class _MHTest(NamedTuple):
-    """One MH test of proposed (position, noise) against the particles' points at level lambda."""
-
-    estimator: NoisyEstimator
-    log_prior_fn: Callable
-    log_initial_fn: Callable
-    tempering: Array
-    bonus: Callable | None
-
-    def __call__(self, s: SMCState, key: Array, position: Array, noise: Array):
-        k_values, k_accept = jax.random.split(key)
-        lam = self.tempering
-        values, extras, steps = _evaluate(self.estimator, k_values, position, noise)
-        log_estimate = jax.vmap(self.estimator.log_estimate)(values)
-        log_prior = jax.vmap(self.log_prior_fn)(position)
-        log_initial = jax.vmap(self.log_initial_fn)(position)
-        new = dict(position=position, noise=noise, values=values, extras=extras, log_estimate=log_estimate,
-                   log_prior=log_prior, log_initial=log_initial)
-        cur = {f: getattr(s, f) for f in _FIELDS}
-        # the level's density: lambda l (and w B) the estimate's part, the rest the prior's (at
-        # lambda = 0 the estimate does not enter the level, but a non-finite one is still refused)
-        extra_new, extra_cur = (0.0, 0.0) if self.bonus is None else (self.bonus(extras), self.bonus(s.extras))
-        kept, accepted, p_accept, nonfinite = jax.vmap(metropolis_hastings)(
-            jax.random.split(k_accept, s.position.shape[0]), lam * log_estimate + extra_new,
-            level_log_density(lam, 0.0, log_prior, log_initial),
-            lam * s.log_estimate + extra_cur, level_log_density(lam, 0.0, s.log_prior, s.log_initial), cur, new)
-        return s._replace(**kept), p_accept, accepted, nonfinite, steps
-
-
-def estimator_refresh(estimator: NoisyEstimator, rng_key: Array, noise: Array, correlation: float) -> Array:
-    """A q-reversible proposal of the particles' u ``[M, n, W]``: the estimator's own
-    (``NoisyEstimator.refresh``) or Crank-Nicolson, u' = rho u + sqrt(1 - rho^2) eps.
-
-    Parameters
-    ----------
-    estimator : NoisyEstimator
-    rng_key : Array
-    noise : Array
-        ``[M, n, W]``.
-    correlation : float
-        rho.
-
-    Returns
-    -------
-    Array
-        u', the shape of ``noise``.
-    """
-    if estimator.refresh is not None:
-        return jax.vmap(estimator.refresh, in_axes=(0, 0, None))(
-            jax.random.split(rng_key, noise.shape[0]), noise, correlation)
-    rho = jnp.float32(correlation)
-    return rho * noise + jnp.sqrt(1.0 - rho ** 2) * jax.random.normal(rng_key, noise.shape)
 
 
 def _adapt_scale(scale: Array, acceptance: Array) -> Array:

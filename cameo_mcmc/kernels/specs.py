@@ -21,13 +21,13 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from . import cameo as paper
-from . import novelty_cameo as novelty
+from . import novelty_model as novelty
 from . import hyperparameters
 from .base import KERNELS, ModelAlgorithm
 from .differential_evolution import DE_HYPERPARAMETERS, differential_evolution
 from .langevin import LANGEVIN_HYPERPARAMETERS, langevin
 from .mcwm import MCWM_HYPERPARAMETERS, mcwm
-from .parallel_tempering import LADDER_HYPERPARAMETERS, tempered
+from .tempered_model import LADDER_HYPERPARAMETERS, tempered
 from .smc_model import MODEL_DEFAULTS as SMC_MODEL_DEFAULTS
 from .smc_model import SMC_HYPERPARAMETERS, smc
 

@@ -54,12 +54,10 @@ def sample_budget(
     segment : int
         MH steps per compiled segment (the budget is checked between segments).
     max_steps : int, optional
-        A cap on the MH steps.
+        A cap on the MH steps. (``initial_state``: chains to continue.)
     progress : bool
         The env steps spent, on stderr: one line kept up to date on a terminal, else a line
         each tenth of the budget.
-    initial_state : pytree, optional
-        Chains to continue.
 
     Returns
     -------
@@ -98,6 +96,11 @@ def sample_budget(
                   f"{spent:,}/{budget:,} env steps", end="" if live else "\n", file=sys.stderr, flush=True)
     if live:
         print(file=sys.stderr)
+    return _segments_joined(results, state, segment, budget, spent)
+
+
+def _segments_joined(results: list, state, segment: int, budget: int, spent: int) -> SampleResult:
+    """The segments' results as one run's: draws joined, the last state, the budget spent."""
     return results[0]._replace(
         positions=join_draws(*[r.positions for r in results]),
         infos=join_draws(*[r.infos for r in results]),

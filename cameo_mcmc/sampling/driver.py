@@ -1,5 +1,44 @@
 """The multi-chain driver: chains in ``vmap``, steps in one ``lax.scan``, a live progress bar,
-segments with checkpoints, the chain axis sharded over devices."""
+segments with checkpoints, the chain axis sharded over devices.
+
+``sample``'s options:
+
+``evaluation_episodes = E > 0`` (model kernels only) also runs E fresh episodes of every
+draw's policy inside the scan and keeps their mean return, ``model.solved`` flag and
+mean length (``result.evaluations``), at the cost of E more episodes per step and chain.
+``initial_state`` (e.g. a previous result's ``final_state``) continues those chains,
+curiosity network included, instead of initialising new ones.
+
+``checkpoint="DIR"`` with ``checkpoint_every=K``: the chains run in compiled segments of
+K steps and after each the full kernel state (Phi's weights, optimiser state,
+normalisers, stored episodes), the step index, the key and the draws so far are written
+to ``DIR/checkpoint.npz`` atomically (``sampling.checkpoint``). A call whose DIR already
+holds a checkpoint of the same run (same kernel, sizes and ``rng_key``) resumes from it:
+the result is bitwise the uninterrupted run's (step k always uses the keys of step k).
+A checkpoint of another run, or a truncated file, is a ``ValueError`` and is left as is.
+
+``devices`` (default ``jax.devices()``: all of them) shards the chain axis over a 1-D
+mesh with ``jax.shard_map``: each device runs its share of the chains as its own program
+(its own early exit), chain c uses the same keys on any number of devices, so the draws
+are the one-device draws. The chains go to the largest number of the devices that
+divides ``num_chains``. Under ``jax.distributed.initialize`` (one process per host) every
+process calls ``sample`` with the same arguments; the devices are all processes' and
+every process gets the whole result.
+
+Phases (``sampling.phases``): a kernel with an exploration phase (``cameo-novelty``)
+explores for the model's fraction of a fresh run (its default schedule scaled to
+``num_steps``; ``metadata["exploration_fitted"]`` says so), a schedule given is kept and
+refused in one line if it leaves no retained draw; ``metadata["phases"]`` gives the draws
+of each phase (``{"exploration": [0, E], "exact": [E, K]}``).
+
+``draws_to`` (a draw sink, e.g. ``cameo_mcmc.diagnostics.DrawFolder(path, model)``): the
+chains run in segments (``checkpoint_every`` steps, else the sink's ``segment_steps``) and
+each segment's draws go to the sink as it ends, before the segment's checkpoint; the host
+keeps none of them, so memory stays flat however long the run (the result's
+``positions``, ``infos`` and ``evaluations`` are None and ``metadata["draws_to"]`` names the
+sink; ``diagnostics.load_draws`` reads them back). Resumed from a checkpoint, the sink
+drops what it holds beyond the checkpoint's step.
+"""
 
 from __future__ import annotations
 
@@ -128,7 +167,7 @@ def initial_states(algorithm: SamplingAlgorithm, rng_key: Array, *, num_chains: 
 
 def _warn_resets(infos) -> None:
     """One host-side warning when CAMEO's curiosity network blew up and was reset."""
-    reset = getattr(getattr(infos, "cold", infos), "curiosity_reset", None)
+    reset = None if infos is None else getattr(getattr(infos, "cold", infos), "curiosity_reset", None)
     if reset is not None:
         n = int(np.asarray(reset).sum())
         if n:
@@ -247,6 +286,30 @@ def _run_segments(algorithm, program: dict, keys, initial_positions, initial_sta
     return states, parts, initial_positions
 
 
+def _mesh(algorithm, devices, num_chains: int, checkpoint):
+    """The devices the chains go to and their 1-D mesh (None on one device)."""
+    devs = chain_devices(devices, num_chains, chain_multiple(algorithm))
+    sharded = len(devs) > 1
+    if sharded and checkpoint is not None and jax.process_count() > 1:
+        raise ValueError("checkpoints are written by one process: with several processes "
+                         "(jax.distributed) run without checkpoint=, or on one process")
+    return devs, (jax.sharding.Mesh(np.asarray(devs), (CHAINS,)) if sharded else None)
+
+
+def _metadata(algorithm, model, num_chains: int, num_steps: int, evaluation_episodes: int, fitted: dict) -> dict:
+    """The run's record: kernel, hyperparameters (the resolved engine among them), sizes, phases."""
+    return {
+        "kernel": getattr(algorithm, "kernel_name", "custom"),
+        "hyperparameters": dict(getattr(algorithm, "hyperparameters", {})),
+        "model": getattr(model, "name", None),
+        "num_chains": num_chains,
+        "num_steps": num_steps,
+        "evaluation_episodes": evaluation_episodes,
+        "phases": phases.phases_of(algorithm, num_steps),
+        **fitted,
+    }
+
+
 def sample(
     algorithm: SamplingAlgorithm,
     rng_key: Array,
@@ -268,43 +331,9 @@ def sample(
     (``policy.init``, theta_0 ~ N(0, sigma_p^2 I)) for ``mcwm``/``cameo``; it is required for
     a generic ``pseudo_marginal`` kernel. Keys: ``rng_key`` splits into (positions, init,
     steps); step k uses ``split(fold_in(steps, k), num_chains)``. The output holds the
-    positions after every step and the kernel's info, nothing per step bigger than that.
-
-    ``evaluation_episodes = E > 0`` (model kernels only) also runs E fresh episodes of every
-    draw's policy inside the scan and keeps their mean return, ``model.solved`` flag and
-    mean length (``result.evaluations``), at the cost of E more episodes per step and chain.
-    ``initial_state`` (e.g. a previous result's ``final_state``) continues those chains,
-    curiosity network included, instead of initialising new ones.
-
-    ``checkpoint="DIR"`` with ``checkpoint_every=K``: the chains run in compiled segments of
-    K steps and after each the full kernel state (Phi's weights, optimiser state,
-    normalisers, stored episodes), the step index, the key and the draws so far are written
-    to ``DIR/checkpoint.npz`` atomically (``sampling.checkpoint``). A call whose DIR already
-    holds a checkpoint of the same run (same kernel, sizes and ``rng_key``) resumes from it:
-    the result is bitwise the uninterrupted run's (step k always uses the keys of step k).
-    A checkpoint of another run, or a truncated file, is a ``ValueError`` and is left as is.
-
-    ``devices`` (default ``jax.devices()``: all of them) shards the chain axis over a 1-D
-    mesh with ``jax.shard_map``: each device runs its share of the chains as its own program
-    (its own early exit), chain c uses the same keys on any number of devices, so the draws
-    are the one-device draws. The chains go to the largest number of the devices that
-    divides ``num_chains``. Under ``jax.distributed.initialize`` (one process per host) every
-    process calls ``sample`` with the same arguments; the devices are all processes' and
-    every process gets the whole result.
-
-    Phases (``sampling.phases``): a kernel with an exploration phase (``cameo-novelty``)
-    explores for the model's fraction of a fresh run (its default schedule scaled to
-    ``num_steps``; ``metadata["exploration_fitted"]`` says so), a schedule given is kept and
-    refused in one line if it leaves no retained draw; ``metadata["phases"]`` gives the draws
-    of each phase (``{"exploration": [0, E], "exact": [E, K]}``).
-
-    ``draws_to`` (a draw sink, e.g. ``cameo_mcmc.diagnostics.DrawFolder(path, model)``): the
-    chains run in segments (``checkpoint_every`` steps, else the sink's ``segment_steps``) and
-    each segment's draws go to the sink as it ends, before the segment's checkpoint; the host
-    keeps none of them, so memory stays flat however long the run (the result's
-    ``positions``, ``infos`` and ``evaluations`` are None and ``metadata["draws_to"]`` names the
-    sink; ``diagnostics.load_draws`` reads them back). Resumed from a checkpoint, the sink
-    drops what it holds beyond the checkpoint's step.
+    positions after every step and the kernel's info, nothing per step bigger than that. The
+    options (evaluation, continued chains, checkpoints, devices, phases, draws on disk): the
+    module docstring.
 
     Parameters
     ----------
@@ -318,16 +347,10 @@ def sample(
         ``[chain, *shape]``; default: the model's policy draws.
     progress : bool
         A live progress bar.
-    evaluation_episodes : int
-        Fresh episodes of every draw's policy, kept in ``result.evaluations``.
-    initial_state : pytree, optional
-        Chains to continue (a previous ``final_state``); their phase clock goes on.
-    checkpoint, checkpoint_every : str, int, optional
-        A folder and the steps between its atomic checkpoints; a second call resumes.
-    devices : sequence of jax.Device, optional
-        The chain axis sharded over them (default: all).
-    draws_to : draw sink, optional
-        Each segment's draws written out and not kept (``diagnostics.DrawFolder``).
+    evaluation_episodes, initial_state, checkpoint, checkpoint_every, devices, draws_to
+        Fresh episodes of every draw (``result.evaluations``); chains to continue (a previous
+        ``final_state``); a folder of atomic checkpoints and the steps between them (a second
+        call resumes); the chain axis's devices (default: all); a sink for each segment's draws.
 
     Returns
     -------
@@ -348,37 +371,21 @@ def sample(
     k_eval = stream(rng_key, "evaluation")
     initial_positions = _initial_positions(model, initial_positions, initial_state, k_pos, num_chains)
 
-    devs = chain_devices(devices, num_chains, chain_multiple(algorithm))
-    sharded = len(devs) > 1
-    if sharded and checkpoint is not None and jax.process_count() > 1:
-        raise ValueError("checkpoints are written by one process: with several processes "
-                         "(jax.distributed) run without checkpoint=, or on one process")
-    mesh = jax.sharding.Mesh(np.asarray(devs), (CHAINS,)) if sharded else None
+    devs, mesh = _mesh(algorithm, devices, num_chains, checkpoint)
     bar = Progress(num_steps, getattr(algorithm, "kernel_name", "sampling"), progress)
     program = dict(num_chains=num_chains, num_steps=num_steps, evaluation_episodes=evaluation_episodes,
                    every=bar.every, progress=progress, devs=devs, mesh=mesh, impl=jax.random.key_impl(rng_key))
 
     keys = (k_init, k_steps, k_eval)
     identity = ckpt.run_identity(algorithm, rng_key, num_chains, num_steps, evaluation_episodes)
-    if draws_to is not None:  # a checkpoint without draws is not resumed by a run that keeps them
-        identity["draws_to_sink"] = True
-    metadata = {
-        "kernel": getattr(algorithm, "kernel_name", "custom"),
-        "hyperparameters": dict(getattr(algorithm, "hyperparameters", {})),
-        "model": getattr(model, "name", None),
-        "num_chains": num_chains,
-        "num_steps": num_steps,
-        "evaluation_episodes": evaluation_episodes,
-        "phases": phases.phases_of(algorithm, num_steps),
-        **fitted,
-    }
+    identity.update({"draws_to_sink": True} if draws_to is not None else {})  # a run keeping draws resumes no sink's
+    metadata = _metadata(algorithm, model, num_chains, num_steps, evaluation_episodes, fitted)
     states, parts, initial_positions = _run_segments(
         algorithm, program, keys, initial_positions, initial_state, bar, identity,
         num_steps=num_steps, checkpoint=checkpoint, checkpoint_every=checkpoint_every, draws_to=draws_to,
         metadata=metadata)
     positions, infos, evals = _concatenate(parts)
-    if infos is not None:
-        _warn_resets(infos)
+    _warn_resets(infos)
     metadata["wall_time_s"] = time.perf_counter() - t_start
     if draws_to is not None:
         metadata["draws_to"] = str(getattr(draws_to, "path", type(draws_to).__name__))

@@ -11,7 +11,8 @@ import numpy as np
 from ..envs.base import Array
 from ..kernels.base import core
 from ..kernels.parallel_tempering import (TemperingState, check_betas, communication_barrier, equalise, ladder,
-                                         rescale, retemper, tempered)
+                                         rescale, retemper)
+from ..kernels.tempered_model import tempered
 from .driver import sample
 
 

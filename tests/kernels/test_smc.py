@@ -14,7 +14,8 @@ import pytest
 import cameo_mcmc as cm
 from cameo_mcmc import models
 from cameo_mcmc.kernels import smc
-from cameo_mcmc.kernels.smc_model import next_num_episodes, stratified_uniforms
+from cameo_mcmc.kernels.smc_estimator import stratified_uniforms
+from cameo_mcmc.kernels.smc_model import next_num_episodes
 
 Y = jnp.array([1.0, -0.5])
 S0, SIGMA = 2.0, 1.0
@@ -143,13 +144,15 @@ def test_planted_resampling_without_weights_fails(monkeypatch):
 def test_planted_weights_from_the_proposals_estimate_fail(monkeypatch):
     """Storing the last proposal's estimate whether or not it was accepted (the weights then read
     an estimate the particle does not hold): the test above fails."""
-    mh = smc.metropolis_hastings
+    from cameo_mcmc.kernels import smc_moves
+
+    mh = smc_moves.metropolis_hastings
 
     def leaky(key, new_est, new_prior, est, prior, current, proposed, *a):
         kept, accepted, p, nonfinite = mh(key, new_est, new_prior, est, prior, current, proposed, *a)
         return {**kept, "log_estimate": proposed["log_estimate"]}, accepted, p, nonfinite
 
-    monkeypatch.setattr(smc, "metropolis_hastings", leaky)
+    monkeypatch.setattr(smc_moves, "metropolis_hastings", leaky)
     with pytest.raises(AssertionError):
         _assert_known_target(*_populations(num=20))
 

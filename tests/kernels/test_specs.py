@@ -88,7 +88,7 @@ def test_specs_say_what_the_built_kernels_are():
 
 def test_kernel_functions_are_short_and_the_info_core_is_composed():
     """No function in ``kernels/`` over 60 lines, and the eight ``KernelInfo`` fields typed in
-    one place (``base.kernel_info`` composes the rest). Fails on a kernel that retypes the core
+    one place (``info.kernel_info`` composes the rest). Fails on a kernel that retypes the core
     (its order could drift from what ``core`` reads) or a function grown past a screen."""
     import pathlib
 
@@ -99,7 +99,7 @@ def test_kernel_functions_are_short_and_the_info_core_is_composed():
         for node in ast.walk(ast.parse(src)):
             if isinstance(node, ast.FunctionDef):
                 assert node.end_lineno - node.lineno + 1 <= 60, f"{path.name}:{node.name}"
-        if path.name != "base.py":
+        if path.name != "info.py":
             assert "    acceptance_rate: Array" not in src, f"{path.name} retypes KernelInfo's fields"
     from cameo_mcmc.kernels import cameo, novelty_cameo, parallel_tempering, pseudo_marginal
 
