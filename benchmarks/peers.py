@@ -35,11 +35,13 @@ from evosax.algorithms import ARS, CMA_ES, Open_ES, SimpleGA
 from cameo_mcmc import models
 from cameo_mcmc.episodes.rollout import batched_rollout
 from cameo_mcmc.study.statistics import wilson
+from diversity import Discoveries, final_sample, print_rows
 
-PEERS = {"CMA-ES": CMA_ES, "OpenES": Open_ES, "SimpleGA": SimpleGA, "ARS": ARS}
+PEERS = {"CMA-ES": CMA_ES, "OpenES": Open_ES, "SimpleGA": SimpleGA, "ARS": ARS, "MAP-Elites": None}
 
 
-def run(model, name: str, seed: int, budget: int, episodes: int, check_every: int, init_std: float):
+def run(model, name: str, seed: int, budget: int, episodes: int, check_every: int, init_std: float,
+        tracks: bool = False):
     D = model.policy.num_params
     popsize = 4 + int(3 * np.log(D))
     if name in ("OpenES", "ARS"):
@@ -76,7 +78,7 @@ def run(model, name: str, seed: int, budget: int, episodes: int, check_every: in
         traj = score(pop, jax.random.split(k_eval, popsize))
         ret = traj.returns(1.0).mean(-1)
         state, _ = es.tell(k_tell, pop, -ret, state, params)
-        return state, jnp.sum(traj.lengths), jnp.any(traj.terminated) & goal
+        return state, jnp.sum(traj.lengths), jnp.any(traj.terminated) & goal, pop, traj.returns(1.0)
 
     def mean_policy(state):
         return es.get_mean(state) if name != "SimpleGA" else state.population[jnp.argmin(state.fitness)]
@@ -86,11 +88,14 @@ def run(model, name: str, seed: int, budget: int, episodes: int, check_every: in
         return bool(model.solved(ret)), float(ret.mean())
 
     gen, first, first_goal = 0, None, None
+    found = Discoveries(model) if tracks else None
     t0 = time.perf_counter()
     while spent < budget:
-        state, steps, reached = generation(state, jax.random.fold_in(key, 2 + gen))
+        state, steps, reached, pop, returns = generation(state, jax.random.fold_in(key, 2 + gen))
         spent += int(steps)
         gen += 1
+        if found is not None:
+            found.add(np.asarray(pop), np.asarray(returns), spent)
         if first_goal is None and bool(reached):
             first_goal = spent
         if first is None and gen % check_every == 0 and solved(state, jax.random.fold_in(key, 10**6 + gen))[0]:
@@ -98,6 +103,9 @@ def run(model, name: str, seed: int, budget: int, episodes: int, check_every: in
     ok, final = solved(state, jax.random.fold_in(key, 10**7))
     out = dict(gens=gen, env=spent, solved=ok, ret=final, first=first, first_goal=first_goal, wall=time.perf_counter() - t0,
                theta=np.asarray(mean_policy(state)))
+    if found is not None:  # the final sample: the ES's mean policy
+        final_row = final_sample(model, out["theta"][None], jax.random.fold_in(key, 10**7), mean_action=True)
+        out.update({**found.summary(), **{f"final_{k}": v for k, v in final_row.items()}})
     if model.env.continuous:  # the same final theta as the stochastic policy the sampler samples
         stochastic = batched_rollout(model.env, model.policy, 100)
         out["ret_stochastic"] = float(stochastic(mean_policy(state)[None], jax.random.fold_in(key, 10**7)[None])
@@ -113,7 +121,10 @@ def main(argv=None):
     ap.add_argument("--episodes", type=int, default=5)
     ap.add_argument("--check-every", type=int, default=5)
     ap.add_argument("--init-std", type=float, default=0.35)
-    ap.add_argument("--peers", nargs="+", default=list(PEERS), choices=list(PEERS))
+    ap.add_argument("--peers", nargs="+", default=[p for p in PEERS if p != "MAP-Elites"], choices=list(PEERS))
+    ap.add_argument("--diversity", action="store_true",
+                    help="also track the distinct optimal behaviours found (benchmarks/diversity.py); always on for "
+                         "MAP-Elites")
     args = ap.parse_args(argv)
     model = models.get(args.model)
     print(f"{args.model}: {args.budget:,} env steps a run, {args.episodes} episodes per candidate, seeds {args.seeds}")
@@ -121,7 +132,13 @@ def main(argv=None):
     rows = {}
     for name in args.peers:
         for seed in args.seeds:
-            r = run(model, name, seed, args.budget, args.episodes, args.check_every, args.init_std)
+            if name == "MAP-Elites":
+                from map_elites import run_map_elites  # the qd extra (qdax)
+
+                r = run_map_elites(model, seed, args.budget, args.episodes, args.check_every, args.init_std)
+            else:
+                r = run(model, name, seed, args.budget, args.episodes, args.check_every, args.init_std,
+                        tracks=args.diversity)
             rows.setdefault(name, []).append(r)
             first = f"{r['first']:,}" if r["first"] is not None else "never"
             print(f"{name:>9} {seed:>5} {r['gens']:>6} {r['ret']:>12.1f} {str(r['solved']):>6} {first:>24} "
@@ -133,6 +150,11 @@ def main(argv=None):
         firsts = [r["first"] for r in rs if r["first"] is not None]
         med = f"{np.median(firsts) / 1e6:.2f}M ({len(firsts)} of {n} solved at a check)" if firsts else "none solved"
         print(f"  {name:>9}: {k}/{n} = {k / n:.0%} [{lo:.0%}, {hi:.0%}]; {med}")
+    tracked = {name: rs for name, rs in rows.items() if "found" in rs[0]}
+    if tracked:
+        print("\nper peer: distinct optimal behaviours (benchmarks/diversity.py)")
+        for name, rs in tracked.items():
+            print_rows(name, rs)
 
 
 if __name__ == "__main__":

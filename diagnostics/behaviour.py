@@ -333,12 +333,7 @@ def continuous_behaviour(model, thetas: np.ndarray) -> list[str]:
     start = _BEHAVIOUR_START.get(env.name)
     if start is None or len(thetas) == 0:
         return []
-    policy = model.policy.mean_action()
-    H = env.max_steps
-    run = jax.jit(jax.vmap(lambda th: rollout(env, policy, th, jax.random.key(0), 1,
-                                              action_uniforms=jnp.full((1, H, *policy.noise_shape), 0.5),
-                                              reset_uniforms=jnp.asarray([start], jnp.float32))))
-    traj = run(jnp.asarray(thetas))
+    traj = _standard_episode(env, model.policy.mean_action(), tuple(start))(jnp.asarray(thetas))
     mask = np.asarray(traj.mask[:, 0])
     nxt = np.asarray(traj.next_obs()[:, 0])
     labels = []
@@ -356,6 +351,16 @@ def continuous_behaviour(model, thetas: np.ndarray) -> list[str]:
         first, reversals = _reversals(coord[: goal[0] + 1], band)
         labels.append("stuck" if first == 0 else f"{signs[int(first > 0)]}{reversals}")
     return labels
+
+
+@lru_cache(maxsize=16)
+def _standard_episode(env, policy, start: tuple):
+    """The jitted mean-action episode of many thetas from the standard start (cached: one
+    compilation per env and policy)."""
+    H = env.max_steps
+    return jax.jit(jax.vmap(lambda th: rollout(env, policy, th, jax.random.key(0), 1,
+                                               action_uniforms=jnp.full((1, H, *policy.noise_shape), 0.5),
+                                               reset_uniforms=jnp.asarray([start], jnp.float32))))
 
 
 def _reversals(x: np.ndarray, band: float) -> tuple[int, int]:
