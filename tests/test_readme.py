@@ -86,3 +86,17 @@ def test_the_readme_runs_in_order_as_written(tmp_path, monkeypatch):
     pytest.importorskip("flax")
     monkeypatch.chdir(tmp_path)
     _check(run_blocks(README.read_text()))
+
+
+def test_the_readme_stays_short():
+    """At most 200 lines and no prose line over 120 characters (code and table rows aside): fails
+    when a results row or a paragraph grows into the wall of text a newcomer skips."""
+    text = README.read_text().splitlines()
+    assert len(text) <= 200, len(text)
+    code, long = False, []
+    for i, line in enumerate(text, 1):
+        if line.startswith("```"):
+            code = not code
+        elif not code and not line.startswith("|") and len(line) > 120:
+            long.append(i)
+    assert not long, long
