@@ -28,12 +28,13 @@ from cameo_mcmc.kernels.priors import as_log_prior
 from timing import interleaved
 
 from cameo_mcmc.kernels import cameo as kernel_module  # the module, not the function
+from cameo_mcmc.kernels import cameo_model
 from cameo_mcmc.kernels.cameo_step import score as step_score
 
 
 def main(chains: int = 8, reps: int = 11):
     model = models.get("cartpole")
-    config, prior, _ = kernel_module.configure(model)
+    config, prior, _ = cameo_model.configure(model)
     cfg, N = config.curiosity, config.num_episodes
     lp = as_log_prior(prior)
     base = cartpole_balancer(model.policy, 2.0)

@@ -20,11 +20,11 @@ import jax
 import numpy as np
 from blackjax.base import SamplingAlgorithm
 
-from .info import CORE_FIELDS, EpisodeMeans, KernelInfo, core, kept, kernel_info
+from .info import CORE_FIELDS, EpisodeMeans, KernelInfo, core, kept
 
 __all__ = ["CORE_FIELDS", "EpisodeMeans", "KERNELS", "KernelInfo", "MIN_POPULATION", "ModelAlgorithm",
            "PopulationAlgorithm", "TEMPERABLE", "chain_multiple", "check_algorithm", "check_population_batch", "core",
-           "is_population", "is_smc", "kept", "kernel_info", "min_chains", "plain", "prior_name", "shared_state_algorithm",
+           "is_population", "is_smc", "kept", "min_chains", "plain", "prior_name", "shared_state_algorithm",
            "step_all"]
 
 # The model kernels by name (``Model.algorithm``, ``cameo-mcmc run --kernel``; each has a spec in

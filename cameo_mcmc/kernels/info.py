@@ -1,10 +1,10 @@
-"""The info record every kernel's step returns: the shared core (``KernelInfo``), how a kernel's
-own record composes it (``kernel_info``), the episodes' per-point means, and the readers
-``core`` and ``kept`` (``kernels.base`` re-exports them).
+"""The info record every kernel's step returns: the shared core (``KernelInfo``), the episodes'
+per-point means, and the readers ``core`` and ``kept`` (``kernels.base`` re-exports them).
 
 Every kernel's info record (``PseudoMarginalInfo``, ``CAMEOInfo``, ``TemperingInfo``) begins
-with the fields of ``KernelInfo``, in that order and under those names, so the drivers, the
-tempering wrapper and the InferenceData conversion read one shape: ``core(info)``."""
+with the fields of ``KernelInfo``, in that order, under those names and types (written in each
+kernel's source; tests/kernels/test_specs.py checks them), so the drivers, the tempering wrapper
+and the InferenceData conversion read one shape: ``core(info)``."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import numpy as np
 
 from ..envs.base import Array
 
-__all__ = ["CORE_FIELDS", "EpisodeMeans", "KernelInfo", "core", "kept", "kernel_info"]
+__all__ = ["CORE_FIELDS", "EpisodeMeans", "KernelInfo", "core", "kept"]
 
 
 class KernelInfo(NamedTuple):
@@ -47,40 +47,6 @@ class KernelInfo(NamedTuple):
 
 
 CORE_FIELDS = KernelInfo._fields
-
-
-def _type_name(t: Any) -> str:
-    return "pytree" if t is Any else str(getattr(t, "__name__", t)).rsplit(".", 1)[-1]
-
-
-def kernel_info(name: str, module: str, summary: str, **fields: tuple[Any, str]) -> type:
-    """A kernel's Info type: ``KernelInfo``'s fields first, then the kernel's own.
-
-    The core is what the driver, tempering and the InferenceData conversion read (``core``):
-    one core composed, not retyped in every kernel.
-
-    Parameters
-    ----------
-    name, module : str
-        The type's name and the module it belongs to.
-    summary : str
-        The docstring's first paragraph.
-    **fields
-        The kernel's own fields in order, each ``(type, description)``; the docstring's
-        numpydoc Attributes section is made from them.
-
-    Returns
-    -------
-    type
-        A NamedTuple whose ``_fields`` are ``CORE_FIELDS + tuple(fields)``.
-    """
-    cls = NamedTuple(name, [(f, KernelInfo.__annotations__[f]) for f in CORE_FIELDS]
-                     + [(f, t) for f, (t, _) in fields.items()])
-    rows = [f"{', '.join(CORE_FIELDS)}\n    ``KernelInfo``'s (``kernels.base``)."]
-    rows += [f"{f} : {_type_name(t)}\n    {d}" for f, (t, d) in fields.items()]
-    cls.__module__ = module
-    cls.__doc__ = f"{summary}\n\nAttributes\n----------\n" + "\n".join(rows) + "\n"
-    return cls
 
 
 class EpisodeMeans(NamedTuple):

@@ -42,7 +42,7 @@ from ..episodes.policy import Policy
 from ..episodes.rollout import Trajectories, rollout
 from ..keys import as_key, stream
 from .acceptance import metropolis_hastings
-from .base import (EpisodeMeans, PopulationAlgorithm, check_population_batch, kernel_info,
+from .base import (EpisodeMeans, PopulationAlgorithm, check_population_batch,
                    shared_state_algorithm)
 from .pseudo_marginal import check_initial_estimate
 from .schedule import CuriositySchedule
@@ -86,13 +86,34 @@ class NoveltyCAMEOState(NamedTuple):
     step: Array
 
 
-NoveltyCAMEOInfo = kernel_info(
-    "NoveltyCAMEOInfo", __name__,
-    "One step of one chain: ``KernelInfo``'s fields first (the log-estimates are the tilted ones the "
-    "test used, log U_N + w B; log U_N once w = 0), then the kernel's own.",
-    current_aux=(EpisodeMeans, "The current point's episodes; ``curiosity_error`` is its bonus B (0 once w = 0)."),
-    proposal_aux=(EpisodeMeans, "The proposal's, likewise."),
-    curiosity_weight=(Array, "w_k this step."))
+class NoveltyCAMEOInfo(NamedTuple):
+    """One step of one chain: ``KernelInfo``'s fields first (the log-estimates are the tilted ones
+    the test used, log U_N + w B; log U_N once w = 0), then the kernel's own.
+
+    Attributes
+    ----------
+    acceptance_rate, is_accepted, is_nonfinite, env_steps, current_log_estimate,
+    proposal_log_estimate, current_log_prior, proposal_log_prior
+        ``KernelInfo``'s, in its order (``kernels.info``; tests/kernels/test_specs.py checks it).
+    current_aux : EpisodeMeans
+        The current point's episodes; ``curiosity_error`` is its bonus B (0 once w = 0).
+    proposal_aux : EpisodeMeans
+        The proposal's, likewise.
+    curiosity_weight : Array
+        w_k this step.
+    """
+
+    acceptance_rate: Array
+    is_accepted: Array
+    is_nonfinite: Array
+    env_steps: Array
+    current_log_estimate: Array
+    proposal_log_estimate: Array
+    current_log_prior: Array
+    proposal_log_prior: Array
+    current_aux: EpisodeMeans
+    proposal_aux: EpisodeMeans
+    curiosity_weight: Array
 
 
 @dataclass(frozen=True)

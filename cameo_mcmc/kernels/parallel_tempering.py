@@ -47,7 +47,7 @@ from blackjax.base import SamplingAlgorithm
 
 from ..envs.base import Array
 from ..keys import as_key, stream
-from .base import core, kernel_info
+from .base import core
 from .ladder import check_betas, communication_barrier, equalise, ladder
 from .replicas import Replica, cameo_replica, pseudo_marginal_replica
 
@@ -92,18 +92,49 @@ class TemperingState(NamedTuple):
     scales: Array
 
 
-TemperingInfo = kernel_info(
-    "TemperingInfo", __name__,
-    "One NRPT step of one chain: ``KernelInfo``'s fields first (the beta = 1 level's; ``env_steps`` of "
-    "all levels), then the ladder's.",
-    cold=(Any, "The wrapped kernel's info at beta = 1."),
-    level_acceptance_rate=(Array, "[K] local-move acceptance per level."),
-    swap_rate=(Array, "[K-1] min(1, swap ratio) of each adjacent pair, proposed or not."),
-    swap_proposed=(Array, "[K-1] this step's pairs (even or odd)."),
-    swap_accepted=(Array, "[K-1] the pairs that swapped."),
-    index=(Array, "[K] the replica at each level after the swaps."),
-    level_mean_return=(Array, "[K] each level's stored mean return."),
-    round_trips=(Array, "Round trips so far, all replicas."))
+class TemperingInfo(NamedTuple):
+    """One NRPT step of one chain: ``KernelInfo``'s fields first (the beta = 1 level's;
+    ``env_steps`` of all levels), then the ladder's.
+
+    Attributes
+    ----------
+    acceptance_rate, is_accepted, is_nonfinite, env_steps, current_log_estimate,
+    proposal_log_estimate, current_log_prior, proposal_log_prior
+        ``KernelInfo``'s, in its order (``kernels.info``; tests/kernels/test_specs.py checks it).
+    cold : Any
+        The wrapped kernel's info at beta = 1.
+    level_acceptance_rate : Array
+        [K] local-move acceptance per level.
+    swap_rate : Array
+        [K-1] min(1, swap ratio) of each adjacent pair, proposed or not.
+    swap_proposed : Array
+        [K-1] this step's pairs (even or odd).
+    swap_accepted : Array
+        [K-1] the pairs that swapped.
+    index : Array
+        [K] the replica at each level after the swaps.
+    level_mean_return : Array
+        [K] each level's stored mean return.
+    round_trips : Array
+        Round trips so far, all replicas.
+    """
+
+    acceptance_rate: Array
+    is_accepted: Array
+    is_nonfinite: Array
+    env_steps: Array
+    current_log_estimate: Array
+    proposal_log_estimate: Array
+    current_log_prior: Array
+    proposal_log_prior: Array
+    cold: Any
+    level_acceptance_rate: Array
+    swap_rate: Array
+    swap_proposed: Array
+    swap_accepted: Array
+    index: Array
+    level_mean_return: Array
+    round_trips: Array
 
 
 def _level_keys(rng_key: Array, num_levels: int) -> tuple[Array, Array]:

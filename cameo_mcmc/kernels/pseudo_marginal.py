@@ -46,7 +46,6 @@ from blackjax.mcmc.random_walk import normal as normal_step
 from ..envs.base import Array
 from ..keys import as_key, stream
 from .acceptance import metropolis_hastings
-from .base import kernel_info
 from .estimator_calls import call_estimator, check_initial_estimate, estimate_env_steps
 from .hyperparameters import check_correlation, check_sigma
 
@@ -81,14 +80,37 @@ class PseudoMarginalState(NamedTuple):
     noise: Any = ()
 
 
-PseudoMarginalInfo = kernel_info(
-    "PseudoMarginalInfo", __name__,
-    "One pseudo-marginal step of one chain: ``KernelInfo``'s fields first (``env_steps``: the estimator "
-    "calls' ``aux.env_steps`` where the aux has one, else 0), then the kernel's own.",
-    current_nonfinite=(Array, "The current point's estimate, refreshed or stored, was not finite."),
-    current_aux=(Any, "The aux of the current point's estimate the test used."),
-    proposal_aux=(Any, "The aux of the proposal's."),
-    num_estimates=(Array, "Estimator calls this step: 1 exact, 2 MCwM."))
+class PseudoMarginalInfo(NamedTuple):
+    """One pseudo-marginal step of one chain: ``KernelInfo``'s fields first (``env_steps``: the
+    estimator calls' ``aux.env_steps`` where the aux has one, else 0), then the kernel's own.
+
+    Attributes
+    ----------
+    acceptance_rate, is_accepted, is_nonfinite, env_steps, current_log_estimate,
+    proposal_log_estimate, current_log_prior, proposal_log_prior
+        ``KernelInfo``'s, in its order (``kernels.info``; tests/kernels/test_specs.py checks it).
+    current_nonfinite : Array
+        The current point's estimate, refreshed or stored, was not finite.
+    current_aux : Any
+        The aux of the current point's estimate the test used.
+    proposal_aux : Any
+        The aux of the proposal's.
+    num_estimates : Array
+        Estimator calls this step: 1 exact, 2 MCwM.
+    """
+
+    acceptance_rate: Array
+    is_accepted: Array
+    is_nonfinite: Array
+    env_steps: Array
+    current_log_estimate: Array
+    proposal_log_estimate: Array
+    current_log_prior: Array
+    proposal_log_prior: Array
+    current_nonfinite: Array
+    current_aux: Any
+    proposal_aux: Any
+    num_estimates: Array
 
 
 def init(

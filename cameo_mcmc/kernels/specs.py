@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from . import cameo as paper
+from .cameo_model import paper_cameo
 from . import novelty_model as novelty
 from . import hyperparameters
 from .base import KERNELS, ModelAlgorithm
@@ -157,7 +158,7 @@ SPECS: dict[str, KernelSpec] = {s.name: s for s in (
                budget="as the CAMEO it resolves to"),
     KernelSpec("cameo-paper", "the paper's Algorithm 2: R = mu G + lambda L with one curiosity network Phi "
                "per chain; the target moves while Phi learns (freeze_after fixes it)",
-               paper.paper_cameo, _PAPER, SHARED_DEFAULTS + ("curiosity", "refresh_current"),
+               paper_cameo, _PAPER, SHARED_DEFAULTS + ("curiosity", "refresh_current"),
                phases=("moving",)),
     KernelSpec("cameo-novelty", "CAMEO with a novelty bonus shared by the chains, annealed to 0 by explore_steps; "
                "from then on the exact pseudo-marginal chain of p(theta) E[exp(G / T)]",

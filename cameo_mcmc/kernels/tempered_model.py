@@ -15,7 +15,7 @@ from ..episodes import engines
 from ..episodes.estimators import UtilityEstimator
 from ..keys import as_key, stream
 from .base import TEMPERABLE, ModelAlgorithm, prior_name
-from .cameo import configure as _cameo_configure
+from .cameo_model import configure as _cameo_configure
 from .hyperparameters import resolve
 from .ladder import check_betas, ladder
 from .mcwm import MCWM_HYPERPARAMETERS

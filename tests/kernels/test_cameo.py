@@ -114,7 +114,8 @@ def test_fused_evaluation_scores_each_point_on_its_own_episodes():
     chain stores (theta's before the step; theta''s after an accepted one). Fails if the halves
     of the fused batch were swapped (theta scored on theta''s episodes) or the fused pass
     changed L."""
-    from cameo_mcmc.kernels.cameo import build_kernel, configure, init
+    from cameo_mcmc.kernels.cameo import build_kernel, init
+    from cameo_mcmc.kernels.cameo_model import configure
     m = models.get("cartpole", preset="paper")
     config, prior, _ = configure(m, num_episodes=6, refresh_current=False, curiosity=dict(aggregation="standardised"))
     lp = m.log_prior

@@ -87,9 +87,10 @@ def test_specs_say_what_the_built_kernels_are():
 
 
 def test_kernel_functions_are_short_and_the_info_core_is_composed():
-    """No function in ``kernels/`` over 60 lines, and the eight ``KernelInfo`` fields typed in
-    one place (``info.kernel_info`` composes the rest). Fails on a kernel that retypes the core
-    (its order could drift from what ``core`` reads) or a function grown past a screen."""
+    """No function in ``kernels/`` over 60 lines, and every kernel's Info type, written in its
+    module's source where a reader and a type checker see it, begins with ``KernelInfo``'s eight
+    fields in their order and types. Fails on an Info whose core drifts (a field renamed, moved or
+    retyped: ``core`` would read another field) or a function grown past a screen."""
     import pathlib
 
     from cameo_mcmc.kernels import base
@@ -99,13 +100,15 @@ def test_kernel_functions_are_short_and_the_info_core_is_composed():
         for node in ast.walk(ast.parse(src)):
             if isinstance(node, ast.FunctionDef):
                 assert node.end_lineno - node.lineno + 1 <= 60, f"{path.name}:{node.name}"
-        if path.name != "info.py":
-            assert "    acceptance_rate: Array" not in src, f"{path.name} retypes KernelInfo's fields"
     from cameo_mcmc.kernels import cameo, novelty_cameo, parallel_tempering, pseudo_marginal
 
     for info in (cameo.CAMEOInfo, novelty_cameo.NoveltyCAMEOInfo, parallel_tempering.TemperingInfo,
                  pseudo_marginal.PseudoMarginalInfo):
-        assert info._fields[:len(base.CORE_FIELDS)] == base.CORE_FIELDS
+        assert info._fields[:len(base.CORE_FIELDS)] == base.CORE_FIELDS, info.__name__
+        assert [info.__annotations__[f] for f in base.CORE_FIELDS] == \
+            [base.KernelInfo.__annotations__[f] for f in base.CORE_FIELDS], info.__name__
+        doc = inspect.getdoc(info)
+        assert "Attributes\n----------" in doc and all(f in doc for f in info._fields), info.__name__
 
 
 def test_the_cli_common_module_names_no_kernel():
