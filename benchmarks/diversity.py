@@ -57,12 +57,15 @@ class Discoveries:
         self.model = model
         self.first: dict[str, int] = {}
 
-    def add(self, thetas: np.ndarray, returns: np.ndarray, spent: int) -> None:
-        """``thetas [B, D]`` scored with ``returns [B, E]`` by env step ``spent``."""
+    def add(self, thetas: np.ndarray, returns: np.ndarray, spent) -> None:
+        """``thetas [B, D]`` scored with ``returns [B, E]`` by env step ``spent`` (one for all, or
+        ``[B]``: a whole run's candidates at once, their behaviours in one batch)."""
         solved = np.asarray(self.model.solved(np.asarray(returns)), bool)
-        for key in behaviour(self.model, np.asarray(thetas)[solved]):
+        spent = np.broadcast_to(np.asarray(spent, np.int64), solved.shape)[solved]
+        order = np.argsort(spent, kind="stable")
+        for key, s in zip(behaviour(self.model, np.asarray(thetas)[solved][order]), spent[order]):
             if key is not None and key not in self.first:
-                self.first[key] = int(spent)
+                self.first[key] = int(s)
 
     def summary(self) -> dict:
         steps = sorted(self.first.values())
@@ -106,21 +109,25 @@ def ours(model, kernel: str | None, seed: int, budget: int | None, chains: int =
     idata = to_inference_data(r, model, seed=seed)
     post = idata.posterior
     theta = np.asarray(post["theta"].values)  # [C, K, D] (the retained draws; exploration in warmup)
-    mean_return = np.asarray(post["mean_return"].values)
     steps = np.asarray(idata.sample_stats["env_steps"].values).sum(0).cumsum()
     spent0 = int(idata.posterior.attrs.get("adaptation_env_steps", 0))
     found = Discoveries(model)
     if hasattr(idata, "warmup_posterior"):  # the exploration phase's draws are evaluated too
-        wt = np.asarray(idata.warmup_posterior["theta"].values)
-        wr = np.asarray(idata.warmup_posterior["mean_return"].values)
         ws = np.asarray(idata.warmup_sample_stats["env_steps"].values).sum(0).cumsum()
-        for k in range(0, wt.shape[1], 10):
-            found.add(wt[:, k], wr[:, k, None], ws[k])
-    for k in range(0, theta.shape[1], 10):
-        found.add(theta[:, k], mean_return[:, k, None], spent0 + steps[k])
+        found.add(*_every_tenth(idata.warmup_posterior, ws))
+    found.add(*_every_tenth(post, spent0 + steps))
     chain, draw = retained_index(idata.sample_stats["is_accepted"].values, 0.5, 400)
     final = final_sample(model, theta[chain, draw], jax.random.fold_in(key, 10**7))
     return {**found.summary(), **{f"final_{k}": v for k, v in final.items()}}, int(spent0 + steps[-1])
+
+
+def _every_tenth(posterior, spent: np.ndarray):
+    """Every chain's draw at every 10th step, step-major: (thetas, returns [n, 1], spent [n])."""
+    theta = np.asarray(posterior["theta"].values)[:, ::10]  # [C, K', D]
+    ret = np.asarray(posterior["mean_return"].values)[:, ::10]
+    c = theta.shape[0]
+    return (theta.transpose(1, 0, 2).reshape(-1, theta.shape[-1]), ret.T.reshape(-1, 1),
+            np.repeat(np.asarray(spent)[::10], c))
 
 
 def print_rows(name: str, rows: list[dict]) -> None:

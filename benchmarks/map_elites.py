@@ -44,19 +44,23 @@ BATCH = 256
 def descriptors(model, thetas: np.ndarray, traj) -> tuple[np.ndarray, tuple[int, ...]]:
     """``[B, 2]`` in [0, 1] and the archive's grid shape (module docstring)."""
     env = model.env
-    if isinstance(env, GridWorld):
-        mask = np.asarray(traj.mask)  # [B, E, H]
-        cells = env.index_from_obs(np.asarray(traj.obs))
-        rows, cols = np.divmod(cells, env.ncols)
-        n = np.maximum(mask.sum((1, 2)), 1)
-        d = np.stack([(rows * mask).sum((1, 2)) / n / max(env.nrows - 1, 1),
-                      (cols * mask).sum((1, 2)) / n / max(env.ncols - 1, 1)], axis=1)
-        return np.clip(d, 0.0, 1.0), (10, 10)
+    if isinstance(env, GridWorld):  # on the device: only [B, 2] comes back, not the [B, E, H, obs] episodes
+        return np.asarray(_grid_descriptor(env, traj.obs, traj.mask)), (10, 10)
     labels = [s or "stuck" for s in behaviour(model, thetas)]
     first = {"L": 1 / 6, "R": 5 / 6}
     d = np.asarray([[first.get(s[0], 0.5), (min(int(s[1:]), 7) + 0.5) / 8 if s != "stuck" else 1 / 16]
                     for s in labels], np.float32)
     return d, (3, 8)
+
+
+@partial(jax.jit, static_argnums=0)
+def _grid_descriptor(env: GridWorld, obs, mask):
+    """The mean row and column of the visited cells, each in [0, 1]: ``[B, 2]``."""
+    rows, cols = jnp.divmod(env.index_from_obs(obs), env.ncols)
+    n = jnp.maximum(mask.sum((1, 2)), 1)
+    d = jnp.stack([(rows * mask).sum((1, 2)) / n / max(env.nrows - 1, 1),
+                   (cols * mask).sum((1, 2)) / n / max(env.ncols - 1, 1)], axis=1)
+    return jnp.clip(d, 0.0, 1.0)
 
 
 def run_map_elites(model, seed: int, budget: int, episodes: int, check_every: int, init_std: float) -> dict:

@@ -97,9 +97,8 @@ _GRID_DEFAULT = dict(
 _GRID_PRIOR = {"cliff": "normal:10", "gridworld": "normal:10"}
 
 # The cliff's main job runs K = 16000 a chain, the first quarter exploring (4000 steps, then 12000
-# exact): at the grids' 8000 R-hat <= 1.1 with every chain at the goal in 5 of 8 tuning seeds
-# (1-8), at 16000 and 24000 (the same quarter) in 8 of 8; 16000 keeps `cameo-mcmc run cliff` with
-# its comparison near a minute (24000: 89 s). Reported on seeds 31-38 and 41-48: docs/runs/status.md.
+# exact): the shortest run whose chains all reach the goal and agree (R-hat), kept near a minute
+# with its comparison; the measurements behind it: docs/runs/status.md, "The cliff's main job".
 _GRID_STEPS = {"cliff": 16000}
 
 # preset="default" on cartpole: the flat prior and the correlated exact pseudo-marginal chain

@@ -89,7 +89,7 @@ def test_the_readme_runs_in_order_as_written(tmp_path, monkeypatch):
 
 
 def test_the_readme_stays_short():
-    """At most 200 lines and no prose line over 120 characters (code and table rows aside): fails
+    """At most 200 lines and no line over 120 characters outside code (table rows included): fails
     when a results row or a paragraph grows into the wall of text a newcomer skips."""
     text = README.read_text().splitlines()
     assert len(text) <= 200, len(text)
@@ -97,6 +97,6 @@ def test_the_readme_stays_short():
     for i, line in enumerate(text, 1):
         if line.startswith("```"):
             code = not code
-        elif not code and not line.startswith("|") and len(line) > 120:
+        elif not code and len(line) > 120:
             long.append(i)
     assert not long, long

@@ -48,9 +48,9 @@ class Environment:
     # as a function of them: what common random numbers need (``rollout(reset_uniforms=)``).
     reset_uniforms: ClassVar[int] = 0
 
-    # What ``engine="auto"`` reads (``episodes.engines.pool_pays``): whether episodes can end
-    # before ``max_steps`` (so a lock-step batch pads), and whether a step is a table lookup
-    # (so the slot pool's bookkeeping costs more than the padding it saves).
+    # What ``engine="auto"`` reads (``episodes.engines.pool_pays``): whether episodes end early
+    # often enough that a lock-step batch pads more than the slot pool's bookkeeping costs (set
+    # where measured, docs/benchmarks.md), and whether a step is a table lookup (so it does not).
     ends_early: ClassVar[bool] = False
     tabular: ClassVar[bool] = False
 

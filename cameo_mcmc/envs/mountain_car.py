@@ -56,7 +56,9 @@ class ContinuousMountainCar(Environment):
         return state.physics
 
     reset_uniforms: ClassVar[int] = 1
-    ends_early: ClassVar[bool] = True  # the flag: 70 to 999 steps
+    # its episodes end at the flag, but the pool measured 0.93x lock-step at 64 exact-PM chains and
+    # moves the Gaussian mean's last bit (docs/benchmarks.md): engine="auto" keeps lock-step here
+    ends_early: ClassVar[bool] = False
 
     def reset_from_uniforms(self, u: Array) -> tuple[Array, MountainCarState]:
         """x ~ U(-0.6, -0.4) from ``u [1]`` in [0, 1), v = 0."""

@@ -16,9 +16,9 @@ changes the cost, never the episodes, the estimator or the target (tests/episode
 tests/episodes/test_engines.py). ``"auto"`` (every kernel's default) is ``resolve``'s rule, measured
 in docs/benchmarks.md ("The episode engine's rule"): the pool where the episodes end at different
 times and a step costs more than the pool's bookkeeping (``env.ends_early`` and not
-``env.tabular``: cartpole, acrobot, MountainCar), lock-step elsewhere (the grids, whose step is a
-table lookup; Pendulum and Brax, whose episodes all last the horizon) and wherever the caller needs
-trajectories.
+``env.tabular``: cartpole, acrobot), lock-step elsewhere (the grids, whose step is a table lookup;
+MountainCarContinuous, where the pool measured 0.93x; Pendulum and Brax, whose episodes all last
+the horizon) and wherever the caller needs trajectories.
 """
 
 from __future__ import annotations

@@ -13,7 +13,8 @@ from cameo_mcmc.episodes.rollout import rollout
 
 
 @pytest.mark.parametrize("name, engine", [("cartpole", "pool"), ("acrobot", "pool"), ("cliff", "lockstep"),
-                                          ("gridworld", "lockstep"), ("pendulum", "lockstep")])
+                                          ("gridworld", "lockstep"), ("pendulum", "lockstep"),
+                                          ("mountaincar-continuous", "lockstep")])
 def test_auto_takes_the_pool_only_where_it_pays(name, engine):
     """Bugs: ``auto`` taking the pool on the grids (a table-lookup step: 0.50x lock-step,
     docs/benchmarks.md) or where every episode lasts the horizon, or lock-step on cartpole and
