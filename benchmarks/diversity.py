@@ -4,7 +4,8 @@
     python benchmarks/peers.py cliff --peers MAP-Elites CMA-ES --seeds 31 ... 38 --budget B   # the peers' rows
 
 A policy's behaviour (``behaviour``): on the grids its greedy path from the start (when it ends on
-the goal), on the continuous tasks the label of its mean action's episode from the task's standard
+the goal), on DeepSea the columns of its greedy episode (when it takes the treasure: one path
+does), on the continuous tasks the label of its mean action's episode from the task's standard
 start (``diagnostics.behaviour.continuous_behaviour``: the first move's direction and the number
 of swings before the flag; "stuck" is none). ``Discoveries`` walks a run's candidates in the order
 the run evaluated them: a candidate whose own episodes solve the task in mean (the model's
@@ -21,6 +22,7 @@ the only candidates counted, at the run's env steps) and exact PM at the same en
 from __future__ import annotations
 
 import argparse
+from functools import lru_cache
 
 import jax
 import jax.numpy as jnp
@@ -32,6 +34,24 @@ from cameo_mcmc.envs.grids import GridWorld
 from cameo_mcmc.episodes.rollout import batched_rollout
 
 K_TH = 2  # the second distinct optimal behaviour: the first that a single optimum does not give
+TASKS = (*models.ALL_NAMES, "deepsea")  # deepsea: bsuite's DeepSea-20 as examples/sparse_gymnax.py builds it
+
+
+def task(name: str):
+    """The model of a task name (``TASKS``)."""
+    if name != "deepsea":
+        return models.get(name)
+    import pathlib
+    import sys
+
+    sys.path.insert(0, str(pathlib.Path(__file__).parents[1] / "examples"))
+    from sparse_gymnax import problem
+
+    return problem("deepsea", 20, None)[0]
+
+
+def is_deep_sea(env) -> bool:
+    return type(getattr(env, "env", None)).__name__ == "DeepSea"
 
 
 def behaviour(model, thetas: np.ndarray) -> list[str | None]:
@@ -44,10 +64,33 @@ def behaviour(model, thetas: np.ndarray) -> list[str | None]:
     if isinstance(model.env, GridWorld):
         paths = bh.greedy_paths(model.env, model.policy, thetas)
         return [" ".join(map(str, p)) if p[-1] == model.env.goal else None for p in paths]
+    if is_deep_sea(model.env):
+        columns, returns = (np.asarray(x) for x in _deep_sea_greedy(model.env, model.policy)(jnp.asarray(thetas)))
+        solved = np.asarray(model.solved(returns[:, None]), bool)
+        return [" ".join(map(str, c)) if ok else None for c, ok in zip(columns, solved)]
     labels = bh.continuous_behaviour(model, thetas)
     if not labels:
         raise ValueError(f"{model.name}: no behaviour label (grids and the continuous tasks have one)")
     return [None if s == "stuck" else s for s in labels]
+
+
+@lru_cache(maxsize=4)
+def _deep_sea_greedy(env, policy):
+    """Each theta's greedy episode from the start: its columns row by row ``[B, size]`` and its
+    return ``[B]`` (DeepSea's start and moves are deterministic)."""
+    size = env.env.size
+
+    def one(theta):
+        def body(carry, _):
+            obs, state, total = carry
+            _, state, reward, _, _ = env.step(jax.random.key(0), state, policy.greedy(theta, obs))
+            return (env.observe(state), state, total + reward), state.column
+
+        obs, state = env.reset(jax.random.key(0))
+        (_, _, total), columns = jax.lax.scan(body, (obs, state, jnp.float32(0.0)), None, length=size)
+        return columns, total
+
+    return jax.jit(jax.vmap(one))
 
 
 class Discoveries:
@@ -86,13 +129,22 @@ def final_sample(model, thetas: np.ndarray, key, mean_action: bool = False) -> d
     return dict(size=len(thetas), share=float(solved.mean()) if len(thetas) else float("nan"), distinct=len(keys))
 
 
-def ours(model, kernel: str | None, seed: int, budget: int | None, chains: int = 4) -> tuple[dict, int]:
-    """One run of ``kernel`` (None: the model's default, its steps) or, with ``budget``, exact
-    PM at that budget; its discoveries along the draws and its final sample."""
+def default_algorithm(model, kernel: str | None, hyper: dict):
+    """What a user runs on the task: ``kernel`` with ``hyper`` where given, else the model's
+    default; DeepSea's: examples/sparse_gymnax.py's CAMEO (counts, a quarter of K exploring)."""
+    if kernel is None and is_deep_sea(model.env):
+        from sparse_gymnax import algorithm
+
+        return algorithm(model, "cameo", dict(curiosity_options=dict(bits=12), curiosity_weight=1.0), 0.25)
+    return model.algorithm(kernel, **hyper)
+
+
+def ours(model, algo, seed: int, budget: int | None, chains: int = 4) -> tuple[dict, int]:
+    """One run of ``algo`` (at the model's steps) or, with ``budget``, at that env-step budget;
+    its discoveries along the draws and its final sample."""
     from cameo_mcmc.diagnostics import to_inference_data
     from cameo_mcmc.diagnostics.behaviour import retained_index
 
-    algo = model.algorithm(kernel)
     key = jax.random.key(seed)
     if algo.kernel_name == "smc":  # populations: the final particles are the sample (discoveries along
         r = cm.sample_smc(algo, key, num_populations=chains, progress=False)  # the levels are not tracked)
@@ -148,23 +200,28 @@ def print_rows(name: str, rows: list[dict]) -> None:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("model", choices=models.ALL_NAMES)
+    ap.add_argument("model", choices=TASKS)
     ap.add_argument("--seeds", type=int, nargs="+", default=list(range(31, 39)))
     ap.add_argument("--chains", type=int, default=4)
     ap.add_argument("--no-pm", action="store_true", help="the default kernel's row only")
+    ap.add_argument("--kernel", default=None, help="the first row's kernel (default: the model's, as the CLI runs it)")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="its hyperparameters")
     args = ap.parse_args(argv)
-    model = models.get(args.model)
+    model = task(args.model)
+    from smc_study import parse_set
+
+    algo = default_algorithm(model, args.kernel, parse_set(args.set))
     rows = {"default": [], "pm": []}
     for seed in args.seeds:
-        r, budget = ours(model, None, seed, None, args.chains)
+        r, budget = ours(model, algo, seed, None, args.chains)
         rows["default"].append(r)
         if not args.no_pm:
-            rows["pm"].append(ours(model, "pm", seed, budget, args.chains)[0])
+            rows["pm"].append(ours(model, model.algorithm("pm"), seed, budget, args.chains)[0])
         for name, x in [("default", r)] + ([] if args.no_pm else [("pm", rows["pm"][-1])]):
             print(f"{args.model} seed {seed} {name:>8}: budget {budget:,}; found {x['found']} (first {x['first_found']}, "
                   f"{K_TH}nd {x['kth_found']}); final {x['final_size']} policies, {x['final_share']:.2f} optimal, "
                   f"{x['final_distinct']} distinct", flush=True)
-    print(f"\n{args.model}: over {len(args.seeds)} seeds ({model.defaults.get('kernel', 'default')} as the default)")
+    print(f"\n{args.model}: over {len(args.seeds)} seeds ({algo.kernel_name} {dict(algo.hyperparameters)} as the default)")
     for name, rs in rows.items():
         if rs:
             print_rows(name, rs)

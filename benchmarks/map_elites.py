@@ -9,6 +9,8 @@ on a continuous task, as the ES play), its descriptor one a user would pick:
 
 - the grids: the mean row and the mean column of the cells its episodes visit, each scaled to
   [0, 1] (an archive of 10 x 10 cells): the edge and the safe paths of the cliff sit rows apart;
+- DeepSea: the column its episodes reach at the bottom row, scaled to [0, 1] (20 cells): the
+  treasure is at the last;
 - the continuous tasks: its mean action's episode from the standard start labelled as our
   behaviour labels (``diagnostics.behaviour.continuous_behaviour``): the first move (L, R, or
   stuck) and the number of swings before the flag (0-7), an archive of 3 x 8 cells.
@@ -36,7 +38,7 @@ from qdax.core.map_elites import MAPElites
 
 from cameo_mcmc.envs.grids import GridWorld
 from cameo_mcmc.episodes.rollout import batched_rollout
-from diversity import Discoveries, behaviour, final_sample
+from diversity import Discoveries, behaviour, final_sample, is_deep_sea
 
 BATCH = 256
 
@@ -46,6 +48,8 @@ def descriptors(model, thetas: np.ndarray, traj) -> tuple[np.ndarray, tuple[int,
     env = model.env
     if isinstance(env, GridWorld):  # on the device: only [B, 2] comes back, not the [B, E, H, obs] episodes
         return np.asarray(_grid_descriptor(env, traj.obs, traj.mask)), (10, 10)
+    if is_deep_sea(env):
+        return np.asarray(_deep_sea_descriptor(env.env.size, traj.obs, traj.mask)), (env.env.size,)
     labels = [s or "stuck" for s in behaviour(model, thetas)]
     first = {"L": 1 / 6, "R": 5 / 6}
     d = np.asarray([[first.get(s[0], 0.5), (min(int(s[1:]), 7) + 0.5) / 8 if s != "stuck" else 1 / 16]
@@ -61,6 +65,15 @@ def _grid_descriptor(env: GridWorld, obs, mask):
     d = jnp.stack([(rows * mask).sum((1, 2)) / n / max(env.nrows - 1, 1),
                    (cols * mask).sum((1, 2)) / n / max(env.ncols - 1, 1)], axis=1)
     return jnp.clip(d, 0.0, 1.0)
+
+
+@partial(jax.jit, static_argnums=0)
+def _deep_sea_descriptor(size: int, obs, mask):
+    """The mean over a candidate's episodes of the column at the bottom row, in [0, 1]: ``[B, 1]``."""
+    cell = jnp.argmax(obs, axis=-1)  # the one-hot (row, column) the policy saw, [B, E, H]
+    bottom = (cell // size == size - 1) & (obs.max(-1) > 0) & (mask > 0)
+    column = jnp.max(jnp.where(bottom, cell % size, 0), axis=-1)
+    return (jnp.mean(column, axis=1) / (size - 1))[:, None].astype(jnp.float32)
 
 
 def run_map_elites(model, seed: int, budget: int, episodes: int, check_every: int, init_std: float) -> dict:

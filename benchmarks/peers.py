@@ -32,10 +32,9 @@ import numpy as np
 import optax
 from evosax.algorithms import ARS, CMA_ES, Open_ES, SimpleGA
 
-from cameo_mcmc import models
 from cameo_mcmc.episodes.rollout import batched_rollout
 from cameo_mcmc.study.statistics import wilson
-from diversity import Discoveries, final_sample, print_rows
+from diversity import TASKS, Discoveries, final_sample, print_rows, task
 
 PEERS = {"CMA-ES": CMA_ES, "OpenES": Open_ES, "SimpleGA": SimpleGA, "ARS": ARS, "MAP-Elites": None}
 
@@ -115,7 +114,7 @@ def run(model, name: str, seed: int, budget: int, episodes: int, check_every: in
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("model", choices=models.ALL_NAMES)
+    ap.add_argument("model", choices=TASKS)
     ap.add_argument("--seeds", type=int, nargs="+", default=list(range(11, 19)))
     ap.add_argument("--budget", type=int, default=1_400_000)
     ap.add_argument("--episodes", type=int, default=5)
@@ -126,7 +125,7 @@ def main(argv=None):
                     help="also track the distinct optimal behaviours found (benchmarks/diversity.py); always on for "
                          "MAP-Elites")
     args = ap.parse_args(argv)
-    model = models.get(args.model)
+    model = task(args.model)
     print(f"{args.model}: {args.budget:,} env steps a run, {args.episodes} episodes per candidate, seeds {args.seeds}")
     print(f"{'peer':>9} {'seed':>5} {'gens':>6} {'final return':>12} {'solved':>6} {'first solve (env steps)':>24} {'s':>5}")
     rows = {}

@@ -33,7 +33,7 @@ import numpy as np
 from best_policy import interval  # the mean with its t interval, as the other studies print it
 
 import cameo_mcmc as cm
-from cameo_mcmc import diagnostics, models
+from cameo_mcmc import diagnostics
 
 EVALUATION = 8101  # fold_in tag of the evaluation episodes' stream
 
@@ -106,16 +106,9 @@ def main(argv=None) -> None:
                     help="also exact PM chains (the model's pm) on SMC's own target (T, N, utility, prior) at the "
                          "seed's env steps, one chain a population: their final policies' median")
     args = ap.parse_args(argv)
-    if args.model == "deepsea":  # bsuite's DeepSea-20 as examples/sparse_gymnax.py builds it
-        import pathlib
-        import sys
+    from diversity import task
 
-        sys.path.insert(0, str(pathlib.Path(__file__).parents[1] / "examples"))
-        from sparse_gymnax import problem
-
-        model = problem("deepsea", 20, None)[0]
-    else:
-        model = models.get(args.model)
+    model = task(args.model)  # deepsea: bsuite's DeepSea-20 as examples/sparse_gymnax.py builds it
     algo = cm.smc(model, **parse_set(args.set))
     target = model.solved_threshold if args.median_target is None else args.median_target
     score = scorer(model)

@@ -14,11 +14,11 @@ import warnings
 warnings.filterwarnings("ignore", message=r"\s*ArviZ is undergoing a major refactor", category=FutureWarning)
 
 from cameo_mcmc.envs.grids import PIT_MODES
-from cameo_mcmc.episodes.curiosity import AGGREGATIONS
 from cameo_mcmc.episodes.estimators import UTILITIES
-from cameo_mcmc.episodes.novelty import KINDS as NOVELTY_KINDS
-from cameo_mcmc.kernels.registry import EVALUATIONS, KERNELS, SPECS
-from cameo_mcmc.models import PRESETS
+from cameo_mcmc.kernels import options
+from cameo_mcmc.kernels.options import OPTIONS
+from cameo_mcmc.kernels.registry import KERNELS, SPECS
+from cameo_mcmc.models import ALL_NAMES, PRESETS
 from cameo_mcmc.portfolios import DISTINCT
 from cameo_mcmc.study.reproduce import GROUPS
 
@@ -29,58 +29,11 @@ from .tools import bench_command, demo_command, reproduce_command
 from .tune import tune_command
 
 
-def hyper_flags(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--sigma", type=float, default=None, help="proposal scale sigma_p")
-    p.add_argument("--temperature", type=float, default=None, help="T in exp(R / T)")
-    p.add_argument("--num-episodes", dest="num_episodes", type=int, default=None, help="N")
-    p.add_argument("--gamma", type=float, default=None, help="discount factor")
-    p.add_argument("--mu", type=float, default=None, help="CAMEO: weight of the extrinsic return")
-    p.add_argument("--evaluation", choices=EVALUATIONS, default=None,
-                   help="CAMEO: how the proposal is scored")
-    p.add_argument("--freeze-after", dest="freeze_after", type=int, default=None,
-                   help="CAMEO: stop training the curiosity network after this step")
-    p.add_argument("--curiosity-weight", dest="curiosity_weight", type=float, default=None,
-                   help="CAMEO: lambda in R = mu G + lambda L (default: the preset's; paper: 1 - mu)")
-    p.add_argument("--aggregation", choices=AGGREGATIONS, default=None,
-                   help="CAMEO with the paper's per-chain Phi (selects it): how Phi's per-step errors make L")
-    p.add_argument("--curiosity", choices=NOVELTY_KINDS, default=None,
-                   help="CAMEO: the novelty estimator shared by the chains (counts of visited cells or "
-                        "SimHash keys, random network distillation, the paper's forward Phi; default: the "
-                        "model's)")
-    p.add_argument("--curiosity-bins", dest="curiosity_bins", type=int, default=None,
-                   help="CAMEO with counts: key the states by a grid of this many cells per dimension over "
-                        "the observation box (low-dimensional bounded observations, e.g. MountainCar)")
-    p.add_argument("--curiosity-bits", dest="curiosity_bits", type=int, default=None,
-                   help="CAMEO with counts: key the states by SimHash with this many bits (default 12)")
-    p.add_argument("--explore-steps", dest="explore_steps", type=int, default=None,
-                   help="CAMEO with --curiosity: the exploration phase; the curiosity weight is 0 from this "
-                        "step on and the draws after it are the retained ones (default: the model's fraction "
-                        "of --steps)")
-    p.add_argument("--anneal-steps", dest="anneal_steps", type=int, default=None,
-                   help="CAMEO with --curiosity: the weight falls linearly to 0 over the exploration phase's "
-                        "last this many steps (default: the model's; 0 is a step down)")
-    p.add_argument("--per-chain-curiosity", dest="shared", action="store_const", const=False, default=None,
-                   help="CAMEO with --curiosity: one estimator per chain (default: one shared by the chains)")
-    p.add_argument("--engine", default=None, metavar="{auto,lockstep,pool,pool:SLOTS}",
-                   help="what runs the episodes (the same episodes from each): auto (the default: the slot pool "
-                        "where episodes end at different times and a step is not a table lookup), lockstep, pool")
-    p.add_argument("--correlation", type=float, default=None,
-                   help="pm, langevin: rho in [0, 1) of the correlated pseudo-marginal kernel (episodes' action "
-                        "uniforms moved by Crank-Nicolson; default: uncorrelated)")
-    p.add_argument("--common-resets", dest="common_resets", action="store_const", const=True, default=None,
-                   help="pm, langevin with --correlation: the episodes' resets come from the correlated noise "
-                        "too (default: the model's; fresh resets)")
-    p.add_argument("--max-drift", dest="max_drift", type=float, default=None,
-                   help="langevin: the largest norm of the whitened drift (default 1)")
-    p.add_argument("--particles", dest="num_particles", type=int, default=None,
-                   help="smc: particles per population (default 128; --chains is the number of populations)")
-    p.add_argument("--target-ess", dest="target_ess", type=float, default=None,
-                   help="smc: the share in (0, 1) of the ESS each level keeps (default 0.9)")
-    p.add_argument("--moves", dest="num_moves", type=int, default=None,
-                   help="smc: pseudo-marginal moves per level (default 5)")
-    p.add_argument("--utility", choices=UTILITIES, default=None,
-                   help="pm, mcwm, de, langevin: U_N = mean of exp(G_i / T) (mean-exp, the paper's) or exp of the mean "
-                        "return over T (exp-mean, another target; default: the model's)")
+def hyper_flags(p: argparse.ArgumentParser, ladder: bool = False) -> None:
+    """The kernels' flags (``kernels.options``; with ``ladder`` the ladder's too), then the model's."""
+    for option in OPTIONS:
+        if ladder or option.name not in options.names(ladder=True):
+            p.add_argument(options.flag_of(option.name), **options.argparse_kwargs(option))
     p.add_argument("--preset", choices=PRESETS, default="default",
                    help="the model's preset: default (the study's best) or paper (the paper as we read it)")
     p.add_argument("--prior", default=None, help="box, box:WIDTH, normal:SCALE or flat (default: the preset's)")
@@ -102,8 +55,8 @@ def _run_parser(sub) -> None:
                                 "written (samples.nc, run.json) but the summary, comparison or report failed "
                                 "(one warning line each; `cameo-mcmc report OUT` rebuilds the report).")
     run.add_argument("model", nargs="?", default=None,
-                     help="cartpole, acrobot, cliff, gridworld, or gymnax:NAME (a gymnax environment: the "
-                          "[gymnax] extra)")
+                     help=", ".join(ALL_NAMES) + ", gymnax:NAME (a gymnax environment: the [gymnax] extra) "
+                          "or brax:NAME (the [brax] extra)")
     run.add_argument("--solved-threshold", dest="solved_threshold", type=float, default=None,
                      help="gymnax:NAME: the mean return that solves it (default: gymnasium's, where it has one)")
     run.add_argument("--env-param", dest="env_params", action="append", default=None, metavar="KEY=VALUE",
@@ -112,16 +65,6 @@ def _run_parser(sub) -> None:
     run.add_argument("--kernel", choices=KERNELS, default=None,
                      help="; ".join(f"{n}: {SPECS[n].summary}" for n in KERNELS)
                      + ". Default: the model's (models.get(MODEL).defaults['kernel'], chosen by the reproduction study)")
-    run.add_argument("--levels", dest="num_levels", type=int, default=None,
-                     help="pt-*: number of temperature levels (default: the model's)")
-    run.add_argument("--reference", default=None,
-                     help="pt-*: proper reference q at the hot end, e.g. normal:1, or none "
-                          "(default: the model's)")
-    run.add_argument("--adapt-rounds", dest="rounds", type=int, default=None,
-                     help="pt-*: preliminary rounds that adapt the ladder (default: the model's)")
-    run.add_argument("--level-acceptance", dest="level_acceptance", type=float, default=None,
-                     help="pt-*: also adapt each level's proposal scale in those rounds toward this "
-                          "local-move acceptance, e.g. 0.25; frozen for the retained draws (default: off)")
     run.add_argument("--chains", type=int, default=4, help="number of chains (default 4)")
     run.add_argument("--steps", type=int, default=None,
                      help="MH steps per chain (default: the model's, e.g. 200 for cartpole)")
@@ -134,7 +77,7 @@ def _run_parser(sub) -> None:
                           "(atomic); resume an interrupted run with --resume OUT")
     run.add_argument("--resume", default=None, metavar="DIR",
                      help="continue the checkpointed run in DIR with its own arguments")
-    hyper_flags(run)
+    hyper_flags(run, ladder=True)
     run.add_argument("--no-compare", action="store_true",
                      help="skip the MCwM run with the same env-step budget for the report's table")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")

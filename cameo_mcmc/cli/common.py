@@ -13,16 +13,11 @@ from cameo_mcmc.diagnostics.retained import chain_finals, default_burn_in, goal_
 from cameo_mcmc.diagnostics.summary import acceptance, round_trips, tempering_table
 from cameo_mcmc.kernels.tempered_model import tempered
 from cameo_mcmc.sampling.ladder_adaptation import check_level_acceptance, sample_tempered
-from cameo_mcmc.kernels import specs
+from cameo_mcmc.kernels import options, specs
 from cameo_mcmc.sampling import phases
 
-TEMPERING_FLAGS = ("num_levels", "reference", "rounds", "level_acceptance")
-
-
-HYPER_FLAGS = ("sigma", "temperature", "num_episodes", "gamma", "mu", "evaluation", "freeze_after",
-               "curiosity_weight", "correlation", "utility", "common_resets", "max_drift", "curiosity",
-               "explore_steps", "anneal_steps", "shared", "curiosity_bins", "curiosity_bits", "num_particles",
-               "target_ess", "num_moves", "engine")
+TEMPERING_FLAGS = options.names(ladder=True)  # the ladder's (kernels.options)
+HYPER_FLAGS = options.names(ladder=False)  # every other kernel flag
 
 
 COUNT_FLAGS = {"curiosity_bins": "bins", "curiosity_bits": "bits"}  # -> curiosity_options of counts
@@ -82,15 +77,13 @@ def get_model(name: str, preset: str = "default", prior: str | None = None, pit:
         raise CLIError(str(e)) from None
 
 
-def flag_of(name: str) -> str:
-    return "--" + {"num_levels": "levels", "rounds": "adapt-rounds", "num_particles": "particles",
-                   "num_moves": "moves"}.get(name, name).replace("_", "-")
+flag_of = options.flag_of
 
 
-# flags that set another hyperparameter than their name: the counts' grid and SimHash bits are
-# curiosity_options of "counts", --aggregation is the paper's Phi's (a Curiosity's option)
-FLAG_HYPER = {"curiosity_bins": "curiosity_options", "curiosity_bits": "curiosity_options", "aggregation": "curiosity"}
-LADDER_ROUNDS = ("rounds", "level_acceptance")  # the CLI's ladder adaptation, for the kernels with a ladder
+# flags that set another hyperparameter than their name (kernels.options): the counts' grid and
+# SimHash bits are curiosity_options of "counts", --aggregation is the paper's Phi's (a Curiosity's)
+FLAG_HYPER = {o.name: o.sets for o in options.OPTIONS if o.sets not in (None, options.LADDER)}
+LADDER_ROUNDS = tuple(o.name for o in options.OPTIONS if o.sets == options.LADDER)  # the ladder adaptation's
 
 
 def kernel_hyper(model, kernel: str, hyper: dict) -> dict:

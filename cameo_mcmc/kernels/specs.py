@@ -32,7 +32,7 @@ from .tempered_model import LADDER_HYPERPARAMETERS, tempered
 from .smc_model import MODEL_DEFAULTS as SMC_MODEL_DEFAULTS
 from .smc_model import SMC_HYPERPARAMETERS, smc
 
-__all__ = ["SPECS", "KernelSpec", "build", "cameo", "cameo_variant", "check_registry", "get", "owners", "spec_of"]
+__all__ = ["SPECS", "KernelSpec", "build", "cameo", "cameo_variant", "check_registry", "get", "owners", "spec_of", "with_engine"]
 
 # what every model kernel reads from ``model.defaults`` (``hyperparameters.resolve``)
 SHARED_DEFAULTS = ("sigma", "temperature", "num_episodes", "gamma", "prior")
@@ -273,6 +273,41 @@ def owners(hyperparameter: str, but: str | None = None) -> list[str]:
         Spec names (``cameo``, the dispatcher, never listed).
     """
     return [s.name for s in SPECS.values() if hyperparameter in s.hyperparameters and s.name not in (but, "cameo")]
+
+
+def with_engine(algorithm: Any, engine: str | None) -> Any:
+    """The same kernel on another episode engine (``sample(..., engine=...)``).
+
+    Rebuilt by its spec from the hyperparameters it recorded, ``engine`` replaced (the CAMEO
+    with a shared novelty keeps a fitted exploration fitted). None, or the engine it already
+    runs, returns it as it is.
+
+    Parameters
+    ----------
+    algorithm : ModelAlgorithm
+        Built on a model by a spec (``model.algorithm(NAME)``, ``cm.pm``, ...).
+    engine : str or None
+        ``"auto"``, ``"lockstep"``, ``"pool"`` or ``"pool:S"`` (``episodes.engines``).
+
+    Returns
+    -------
+    ModelAlgorithm
+        A kernel built without a model, or one without the option, is a one-line error.
+    """
+    if engine is None:
+        return algorithm
+    spec, model = spec_of(algorithm), getattr(algorithm, "model", None)
+    if spec is None or model is None:
+        raise ValueError("engine= is an option of a kernel built on a model (model.algorithm(NAME, engine=...)); "
+                         "this one was built without one: build its estimator with the engine instead")
+    if "engine" not in spec.hyperparameters:
+        raise ValueError(f"engine= is not an option of {spec.name} (it is one of {', '.join(owners('engine'))})")
+    given = {k: v for k, v in algorithm.hyperparameters.items() if k in spec.hyperparameters}
+    if not algorithm.hyperparameters.get("explore_steps_given", True):
+        given.pop("explore_steps", None)  # the model's fraction of the run's steps, fitted again by sample
+    rebuilt = spec.build(model, **{**given, "engine": engine})
+    same = rebuilt.hyperparameters.get("engine") == algorithm.hyperparameters.get("engine")
+    return algorithm if same else rebuilt
 
 
 def spec_of(algorithm: Any) -> KernelSpec | None:

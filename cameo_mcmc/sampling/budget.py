@@ -9,6 +9,7 @@ import numpy as np
 from blackjax.base import SamplingAlgorithm
 
 from ..envs.base import Array
+from ..kernels import specs
 from ..kernels.base import core
 from ..kernels.hyperparameters import count
 from ..keys import as_key
@@ -27,18 +28,17 @@ def sample_budget(
     max_steps: int | None = None,
     progress: bool = False,
     initial_state=None,
+    engine: str | None = None,
 ) -> SampleResult:
     """Run ``num_chains`` chains until they have simulated ``budget`` env steps in all.
 
-    Kernels differ in env steps per MH step (MCwM 2N episodes, exact PM N, the bootstrap
-    N, and episode lengths change along the chain), so comparisons are made at one env-step
-    budget. The chains run in compiled segments of ``segment`` steps (one ``sample`` call
+    Kernels differ in env steps per MH step (MCwM 2N episodes, exact PM N; lengths change),
+    so comparisons are made at one env-step budget. The chains run in compiled segments of ``segment`` steps (one ``sample`` call
     each, the compiled program reused), continued from the previous segment's state; the
     budget is checked between segments, so it is overshot by less than one segment.
     ``max_steps`` caps the MH steps (a kernel stuck on one-step episodes would otherwise
     take a hundred thousand steps): then the budget may be left unspent, and
-    ``metadata["env_steps"]`` says how much was spent. Segment i uses ``fold_in(rng_key, i)``.
-    ``initial_state`` continues chains (e.g. a warmup's) instead of initialising new ones.
+    ``metadata["env_steps"]`` says how much was spent.
     A fresh run of a kernel with an exploration phase gives it the model's share of the
     budget and the exact chain the rest (``sampling.phases.explore_in_budget``;
     ``metadata["phases"]``).
@@ -54,10 +54,10 @@ def sample_budget(
     segment : int
         MH steps per compiled segment (the budget is checked between segments).
     max_steps : int, optional
-        A cap on the MH steps. (``initial_state``: chains to continue.)
+        A cap on the MH steps. (``initial_state``: chains to continue, e.g. a warmup's, instead
+        of new ones; ``engine``: as ``sample``'s.)
     progress : bool
-        The env steps spent, on stderr: one line kept up to date on a terminal, else a line
-        each tenth of the budget.
+        The env steps spent, on stderr (a line kept up to date, or one a tenth of the budget).
 
     Returns
     -------
@@ -65,6 +65,7 @@ def sample_budget(
         As ``sample``'s, with ``metadata["env_steps"]`` and ``["env_step_budget"]``.
     """
     rng_key = as_key(rng_key)
+    algorithm = specs.with_engine(algorithm, engine)
     count("budget", budget)
     segment = count("segment", segment)
     cap = None if max_steps is None else count("max_steps", max_steps)

@@ -55,6 +55,7 @@ from blackjax.base import SamplingAlgorithm
 from ..envs.base import Array, is_concrete
 from ..episodes.rollout import rollout
 from ..kernels.base import chain_multiple, check_algorithm, is_population, min_chains, step_all
+from ..kernels import specs
 from ..kernels.hyperparameters import count
 from ..keys import as_key, stream
 from . import checkpoint as ckpt
@@ -324,16 +325,15 @@ def sample(
     checkpoint_every: int | None = None,
     devices: Any = None,
     draws_to: Any = None,
+    engine: str | None = None,
 ) -> SampleResult:
     """Run ``num_chains`` chains of ``num_steps`` steps each, one compiled program.
 
     ``initial_positions`` (``[chain, *shape]``) defaults to draws from the model's policy
     (``policy.init``, theta_0 ~ N(0, sigma_p^2 I)) for ``mcwm``/``cameo``; it is required for
     a generic ``pseudo_marginal`` kernel. Keys: ``rng_key`` splits into (positions, init,
-    steps); step k uses ``split(fold_in(steps, k), num_chains)``. The output holds the
-    positions after every step and the kernel's info, nothing per step bigger than that. The
-    options (evaluation, continued chains, checkpoints, devices, phases, draws on disk): the
-    module docstring.
+    steps); step k uses ``split(fold_in(steps, k), num_chains)``. The options (evaluation,
+    continued chains, checkpoints, devices, phases, draws on disk): the module docstring.
 
     Parameters
     ----------
@@ -347,19 +347,20 @@ def sample(
         ``[chain, *shape]``; default: the model's policy draws.
     progress : bool
         A live progress bar.
-    evaluation_episodes, initial_state, checkpoint, checkpoint_every, devices, draws_to
+    evaluation_episodes, initial_state, checkpoint, checkpoint_every, devices, draws_to, engine
         Fresh episodes of every draw (``result.evaluations``); chains to continue (a previous
         ``final_state``); a folder of atomic checkpoints and the steps between them (a second
-        call resumes); the chain axis's devices (default: all); a sink for each segment's draws.
+        call resumes); the chain axis's devices (default: all); a sink for each segment's draws;
+        the episode engine to rebuild the kernel on (``kernels.specs.with_engine``).
 
     Returns
     -------
     SampleResult
-        ``positions [chain, draw, ...]``, ``infos`` (``KernelInfo`` fields first),
-        ``final_state``, ``initial_positions``, ``evaluations`` and ``metadata`` (kernel,
-        hyperparameters, sizes, phases, wall time).
+        ``positions [chain, draw, ...]`` (after every step), ``infos`` (``KernelInfo`` fields
+        first), ``final_state``, ``initial_positions``, ``evaluations`` and ``metadata``.
     """
     t_start = time.perf_counter()
+    algorithm = specs.with_engine(algorithm, engine)
     num_chains, num_steps, evaluation_episodes, checkpoint_every = _check_arguments(
         algorithm, num_chains, num_steps, evaluation_episodes, checkpoint, checkpoint_every, draws_to)
     fitted = {}

@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 from tqdm.auto import tqdm
 
+from ..kernels import specs
 from ..kernels.base import is_smc, plain
 from ..kernels.hyperparameters import count
 from ..kernels.smc_model import SMCAlgorithm, next_num_episodes
@@ -201,7 +202,8 @@ def _load(folder, algo: SMCAlgorithm, identity: dict) -> tuple[list, _Progress |
 
 
 def sample_smc(algorithm, rng_key, *, num_populations: int = 4, progress: bool = True,
-               checkpoint: str | None = None, callback: Callable | None = None) -> SMCResult:
+               checkpoint: str | None = None, callback: Callable | None = None,
+               engine: str | None = None) -> SMCResult:
     """Run ``num_populations`` independent populations of a tempered SMC kernel (``cm.smc``).
 
     Parameters
@@ -223,6 +225,8 @@ def sample_smc(algorithm, rng_key, *, num_populations: int = 4, progress: bool =
         the episodes, a round of final moves): the population's index, its ``SMCState``, the
         step's ``LEVEL_FIELDS`` row and the population's env steps so far (e.g. to score the
         particles along the way: ``benchmarks/smc_study.py --first``). It does not change the run.
+    engine : str, optional
+        What runs the episodes, as in ``sample`` (default: the kernel's).
 
     Returns
     -------
@@ -232,6 +236,7 @@ def sample_smc(algorithm, rng_key, *, num_populations: int = 4, progress: bool =
         raise ValueError(f"sample_smc runs a tempered SMC kernel (cm.smc), got "
                          f"{getattr(algorithm, 'kernel_name', type(algorithm).__name__)}")
     num_populations = count("num_populations", num_populations)
+    algorithm = specs.with_engine(algorithm, engine)
     algo = plain(algorithm)
     key = as_key(rng_key)
     identity = _identity(algorithm, key, num_populations)

@@ -74,3 +74,32 @@ def test_a_batch_too_small_for_the_pool_runs_in_lock_step():
     np.testing.assert_array_equal(np.asarray(out.lengths), np.asarray(ref.lengths))
     assert int(stats.valid_steps) == int(np.sum(np.asarray(ref.lengths)))
     assert int(stats.iterations) == int(np.max(np.asarray(ref.lengths)))
+
+
+def test_sample_s_engine_option_reruns_the_kernel_on_that_engine():
+    """``sample(..., engine=)``, ``sample_budget`` and ``sample_smc`` take the engine too: the
+    kernel rebuilt by its spec with every other hyperparameter kept, so the chains are those of the
+    kernel built with that engine, and the run records it. Bugs: the option ignored (the run's
+    metadata still says lockstep), or the rebuild dropping a given hyperparameter (N = 5 back to the
+    model's default); on a kernel built without a model, or one without the option, one line."""
+    model = models.get("cartpole")
+    algo = cm.mcwm(model, refresh_current=False, num_episodes=5, engine="lockstep")
+    run = lambda a, **kw: cm.sample(a, jax.random.key(4), num_chains=16, num_steps=4, progress=False, **kw)  # noqa: E731
+    built = run(cm.mcwm(model, refresh_current=False, num_episodes=5, engine="pool:8"))
+    given = run(algo, engine="pool:8")
+    assert given.metadata["hyperparameters"]["engine"] == "pool:8"
+    assert given.metadata["hyperparameters"]["num_episodes"] == 5
+    np.testing.assert_array_equal(np.asarray(given.positions), np.asarray(built.positions))
+    assert run(algo, engine="lockstep").metadata["hyperparameters"]["engine"] == "lockstep"
+    budget = cm.sample_budget(algo, jax.random.key(4), num_chains=16, budget=20_000, engine="pool:8")
+    assert budget.metadata["hyperparameters"]["engine"] == "pool:8"
+    smc = cm.sample_smc(cm.smc(model, num_particles=8, num_episodes=2, max_levels=2, final_moves=0),
+                        jax.random.key(0), num_populations=1, progress=False, engine="lockstep")
+    assert smc.metadata["hyperparameters"]["engine"] == "lockstep"
+    with pytest.raises(ValueError, match="keeps no trajectories"):
+        run(models.get("cliff").algorithm("cameo-novelty"), engine="pool")
+    plain = cm.pseudo_marginal(lambda k, th: -0.5 * (th ** 2).sum(), sigma=0.5)
+    with pytest.raises(ValueError, match="built on a model") as err:
+        cm.sample(plain, jax.random.key(0), num_chains=2, num_steps=2, initial_positions=np.zeros((2, 1)),
+                  progress=False, engine="pool")
+    assert "\n" not in str(err.value)
