@@ -18,7 +18,8 @@ import argparse
 import jax
 
 from cameo_mcmc import models
-from cameo_mcmc.kernels.base import KERNELS, is_population, min_chains
+from cameo_mcmc.kernels.base import is_population, min_chains
+from cameo_mcmc.kernels.specs import KERNELS
 
 
 def main(argv=None):

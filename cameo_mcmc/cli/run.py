@@ -16,6 +16,7 @@ from cameo_mcmc.diagnostics import report, save
 from cameo_mcmc.diagnostics.comparison import comparison_row, comparison_table
 from cameo_mcmc.diagnostics.retained import behaviour_summary
 from cameo_mcmc.episodes.tuning import EFFICIENT_SD, log_estimate_sd_model
+from cameo_mcmc.kernels.hyperparameters import PROPOSAL, TARGET
 from cameo_mcmc.files import atomic_write
 from cameo_mcmc.kernels import specs
 
@@ -127,7 +128,7 @@ def compare(idata, model, kernel: str, hyper: dict, args: argparse.Namespace, su
     budget: the rows of the report's comparison table, printed."""
     budget = total_env_steps(idata) + int(idata.posterior.attrs.get("adaptation_env_steps", 0))
     used = json.loads(idata.posterior.attrs.get("hyperparameters", "{}"))  # the run's, defaults included
-    shared = {k: used.get(k, hyper[k]) for k in ("sigma", "temperature", "num_episodes", "gamma")}
+    shared = {k: used.get(k, hyper[k]) for k in PROPOSAL + TARGET}
     comparison = [comparison_row(idata, model, seed=args.seed, summary=summary)]
     baselines = ["mcwm"]
     if kernel.startswith("pt-") and kernel != "pt-mcwm":  # the same kernel at one temperature

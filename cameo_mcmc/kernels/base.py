@@ -22,18 +22,15 @@ from blackjax.base import SamplingAlgorithm
 
 from .info import CORE_FIELDS, EpisodeMeans, KernelInfo, core, kept
 
-__all__ = ["CORE_FIELDS", "EpisodeMeans", "KERNELS", "KernelInfo", "MIN_POPULATION", "ModelAlgorithm",
-           "PopulationAlgorithm", "TEMPERABLE", "chain_multiple", "check_algorithm", "check_population_batch", "core",
+__all__ = ["CORE_FIELDS", "EpisodeMeans", "KernelInfo", "MIN_POPULATION", "ModelAlgorithm",
+           "PopulationAlgorithm", "RANDOM_WALK", "TEMPERABLE", "chain_multiple", "check_algorithm", "check_population_batch", "core",
            "is_population", "is_smc", "kept", "min_chains", "plain", "prior_name", "shared_state_algorithm",
            "step_all"]
 
-# The model kernels by name (``Model.algorithm``, ``cameo-mcmc run --kernel``; each has a spec in
-# ``kernels.specs``): the model's CAMEO and the two by their own names, MCwM and exact PM,
-# parallel tempering over three of them, differential evolution, pseudo-marginal Langevin and
-# tempered SMC (a population annealed to the target, run by ``sample_smc``).
-TEMPERABLE = ("pm", "mcwm", "cameo")
-KERNELS = ("cameo", "cameo-paper", "cameo-novelty", "mcwm", "pm") + tuple(f"pt-{k}" for k in TEMPERABLE) + (
-    "de", "langevin", "smc")
+# The kernels parallel tempering runs at every level (``pt-NAME``; the model kernels by name are
+# ``kernels.specs.SPECS``'s keys, ``KERNELS`` there).
+RANDOM_WALK = ("pm", "mcwm")  # the chains whose random-walk scale warmup adapts
+TEMPERABLE = RANDOM_WALK + ("cameo",)
 MIN_POPULATION = 4  # differential evolution: two halves of at least two chains
 
 

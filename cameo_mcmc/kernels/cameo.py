@@ -57,17 +57,15 @@ from ..episodes.rollout import Trajectories, rollout
 from ..keys import as_key, stream
 from .acceptance import metropolis_hastings
 from .base import EpisodeMeans
+from .hyperparameters import CURIOSITY, ENGINE, REFRESH, SHARED
 from .cameo_step import EVALUATION_STRATEGIES, StepEvaluation, accepted_trajectories, train_curiosity
 
 __all__ = ["CAMEOConfig", "CAMEOInfo", "CAMEOState", "CAMEO_HYPERPARAMETERS", "EVALUATIONS", "as_top_level_api",
            "build_kernel", "init"]
 
 EVALUATIONS = ("rollout", "bootstrap", "td")
-CAMEO_HYPERPARAMETERS = (
-    "sigma", "temperature", "num_episodes", "gamma", "mu", "refresh_current", "prior",
-    "evaluation", "curiosity", "freeze_after", "ess_threshold", "self_normalised",
-    "curiosity_weight", "engine",
-)
+PAPER_OWN = ("mu", "evaluation", "freeze_after", "ess_threshold", "self_normalised")  # the paper's Phi's alone
+CAMEO_HYPERPARAMETERS = SHARED + PAPER_OWN[:1] + REFRESH + PAPER_OWN[1:] + CURIOSITY + ENGINE
 
 
 class CAMEOState(NamedTuple):

@@ -39,7 +39,8 @@ from ..episodes import engines
 from ..episodes.estimators import UTILITIES, UtilityEstimator
 from ..keys import stream
 from .base import ModelAlgorithm, PopulationAlgorithm, check_population_batch, prior_name
-from .hyperparameters import check_known, choice, number, resolve, unit_interval
+from .hyperparameters import (ENGINE, PRIOR, SHARED, TARGET, UTILITY, check_known, choice, number, resolve,
+                              unit_interval)
 from .priors import as_log_prior
 from .pseudo_marginal import PseudoMarginalState, accept, call_estimator
 from .pseudo_marginal import init as pm_init
@@ -47,8 +48,8 @@ from .pseudo_marginal import init as pm_init
 __all__ = ["DE_HYPERPARAMETERS", "as_top_level_api", "build_kernel", "default_scale", "differential_evolution",
            "differential_proposal", "init", "settings"]
 
-DE_HYPERPARAMETERS = ("temperature", "num_episodes", "gamma", "prior", "utility", "engine", "de_scale", "jitter",
-                      "jump_probability")
+DE_OWN = ("de_scale", "jitter", "jump_probability")  # the moves' own (settings)
+DE_HYPERPARAMETERS = TARGET + PRIOR + UTILITY + ENGINE + DE_OWN
 
 
 def default_scale(num_params: int) -> float:
@@ -273,11 +274,10 @@ def differential_evolution(model, **hyper: Any) -> ModelAlgorithm:
         A population kernel: ``step(keys[chain], states[chain], axis_name=None)``.
     """
     check_known(hyper, DE_HYPERPARAMETERS, "de")
-    own = {k: hyper.pop(k) for k in ("de_scale", "jitter", "jump_probability") if k in hyper}
-    defaults = {k: model.defaults[k] for k in ("de_scale", "jitter", "jump_probability") if k in model.defaults}
+    own = {k: hyper.pop(k) for k in DE_OWN if k in hyper}
+    defaults = {k: model.defaults[k] for k in DE_OWN if k in model.defaults}
     own = {**defaults, **{k: v for k, v in own.items() if v is not None}}
-    h = resolve(model.defaults, {**hyper, "sigma": None},
-                ("sigma", "temperature", "num_episodes", "gamma", "prior", "utility", "engine"), "de")
+    h = resolve(model.defaults, {**hyper, "sigma": None}, SHARED + UTILITY + ENGINE, "de")
     h.pop("sigma", None)
     h["utility"] = choice("utility", h.get("utility", "mean-exp"), UTILITIES)
     prior = h.pop("prior", None) or model.prior

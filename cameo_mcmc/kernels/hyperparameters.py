@@ -10,9 +10,24 @@ import numpy as np
 
 from ..envs.base import Array, is_concrete
 
-__all__ = ["OWNERS", "check_correlation", "check_known", "check_sigma", "choice", "common_resets",
-           "count", "discount", "flag", "merge", "number", "positive", "resolve", "scale",
+__all__ = ["COMMON_RESETS", "CORRELATION", "CURIOSITY", "CURIOSITY_OPTIONS", "ENGINE", "OWNERS", "PRIOR",
+           "PROPOSAL", "REFRESH", "SHARED", "TARGET", "UTILITY", "check_correlation", "check_known", "check_sigma",
+           "choice", "common_resets", "count", "discount", "flag", "merge", "number", "positive", "resolve", "scale",
            "unit_interval"]
+
+# The hyperparameters' names, each written once: a kernel's list is a sum of these groups and its
+# own names (tests/kernels/test_options.py walks the package for a name in two lists).
+PROPOSAL = ("sigma",)  # the random walk's scale
+TARGET = ("temperature", "num_episodes", "gamma")  # exp(G / T) over N episodes, G discounted by gamma
+PRIOR = ("prior",)
+UTILITY = ("utility",)  # mean-exp (the paper's) or exp-mean
+CORRELATION = ("correlation",)  # rho of the episodes' Crank-Nicolson noise
+COMMON_RESETS = ("common_resets",)  # the resets from that noise too
+ENGINE = ("engine",)  # what runs the episodes (episodes.engines)
+REFRESH = ("refresh_current",)  # MCwM's re-estimated current point
+CURIOSITY = ("curiosity", "curiosity_weight")  # a novelty or the paper's Phi, and its weight
+CURIOSITY_OPTIONS = ("curiosity_options",)  # a novelty estimator's options
+SHARED = PROPOSAL + TARGET + PRIOR  # what every random-walk kernel reads from model.defaults (resolve)
 
 
 def number(name: str, value: Any, what: str = "a number") -> float:

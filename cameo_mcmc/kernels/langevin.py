@@ -41,15 +41,15 @@ from ..episodes import engines
 from ..episodes.estimators import UTILITIES, UtilityEstimator
 from ..keys import as_key, stream
 from .base import ModelAlgorithm, prior_name
-from .hyperparameters import choice, common_resets, number, resolve
+from .hyperparameters import (COMMON_RESETS, CORRELATION, ENGINE, SHARED, UTILITY, choice, common_resets, number,
+                              resolve)
 from .priors import as_log_prior
 from .pseudo_marginal import PseudoMarginalInfo, accept, check_correlation, check_initial_estimate, check_sigma
 
 __all__ = ["LANGEVIN_HYPERPARAMETERS", "LangevinState", "as_top_level_api", "build_kernel", "check_max_drift",
            "init", "langevin", "whitened_drift"]
 
-LANGEVIN_HYPERPARAMETERS = ("sigma", "temperature", "num_episodes", "gamma", "prior", "correlation", "utility",
-                            "max_drift", "common_resets", "engine")
+LANGEVIN_HYPERPARAMETERS = SHARED + CORRELATION + UTILITY + ("max_drift",) + COMMON_RESETS + ENGINE
 
 
 class LangevinState(NamedTuple):

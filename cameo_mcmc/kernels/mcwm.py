@@ -15,14 +15,13 @@ from typing import Any
 from ..episodes.estimators import UTILITIES, UtilityEstimator
 from ..episodes import engines
 from .base import ModelAlgorithm, prior_name
-from .hyperparameters import choice, common_resets, resolve
+from .hyperparameters import COMMON_RESETS, CORRELATION, ENGINE, REFRESH, SHARED, UTILITY, choice, common_resets, resolve
 from .priors import as_log_prior
 from .pseudo_marginal import as_top_level_api as pseudo_marginal
 
 __all__ = ["MCWM_HYPERPARAMETERS", "mcwm"]
 
-MCWM_HYPERPARAMETERS = ("sigma", "temperature", "num_episodes", "gamma", "refresh_current", "prior",
-                        "correlation", "utility", "common_resets", "engine")
+MCWM_HYPERPARAMETERS = SHARED + REFRESH + CORRELATION + UTILITY + COMMON_RESETS + ENGINE
 
 
 def mcwm(model, **hyper: Any) -> ModelAlgorithm:

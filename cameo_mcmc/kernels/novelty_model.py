@@ -10,7 +10,9 @@ from ..episodes import engines
 from ..episodes import novelty as nv
 from ..episodes.estimators import UTILITIES
 from .base import ModelAlgorithm, prior_name
-from .hyperparameters import check_known, choice, flag, resolve
+from .cameo import PAPER_OWN
+from .hyperparameters import (CURIOSITY, CURIOSITY_OPTIONS, ENGINE, REFRESH, SHARED, UTILITY, check_known, choice,
+                              flag, resolve)
 from .novelty_cameo import NoveltyCAMEOConfig, as_top_level_api, end_exploration
 from .priors import as_log_prior
 from .pseudo_marginal import check_sigma
@@ -19,13 +21,12 @@ from .schedule import CuriositySchedule
 __all__ = ["NOVELTY_HYPERPARAMETERS", "PAPER_ONLY", "configure", "end_exploration", "novelty_cameo", "uses_novelty"]
 
 
-NOVELTY_HYPERPARAMETERS = ("sigma", "temperature", "num_episodes", "gamma", "prior", "utility", "curiosity",
-                           "curiosity_options", "curiosity_weight", "explore_steps", "anneal_steps", "shared",
-                           "refresh_current", "novelty_seed", "engine")
+NOVELTY_OWN = ("explore_steps", "anneal_steps", "shared", "novelty_seed")  # the exploration phase's
+NOVELTY_HYPERPARAMETERS = SHARED + UTILITY + CURIOSITY + CURIOSITY_OPTIONS + NOVELTY_OWN + REFRESH + ENGINE
 
 
 # Hyperparameters only the paper's per-chain Phi kernel (``kernels.cameo``) has.
-PAPER_ONLY = ("mu", "evaluation", "freeze_after", "ess_threshold", "self_normalised")
+PAPER_ONLY = PAPER_OWN
 
 
 def is_estimator(value: Any) -> bool:
@@ -78,8 +79,7 @@ def configure(model, **hyper: Any) -> tuple[NoveltyCAMEOConfig, Any, dict]:
                          f"episodes.novelty), got {hyper['curiosity']!r}: a Curiosity or its options are the paper's "
                          f"per-chain Phi (cameo-paper)")
     own = model.defaults.get("novelty", {})  # the novelty kernel's defaults (the grids' default preset)
-    h = resolve(model.defaults, {k: hyper.get(k) for k in ("sigma", "temperature", "num_episodes", "gamma", "prior")},
-                ("sigma", "temperature", "num_episodes", "gamma", "prior"), "cameo-novelty")
+    h = resolve(model.defaults, {k: hyper.get(k) for k in SHARED}, SHARED, "cameo-novelty")
     get = lambda k, default: hyper[k] if hyper.get(k) is not None else own.get(k, default)  # noqa: E731
     h["utility"] = choice("utility", hyper.get("utility") or model.defaults.get("utility", "mean-exp"), UTILITIES)
     h["curiosity"] = hyper["curiosity"] if is_estimator(hyper.get("curiosity")) else own.get("curiosity", "counts")

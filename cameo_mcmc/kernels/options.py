@@ -19,6 +19,7 @@ from ..episodes.estimators import UTILITIES
 from ..episodes.novelty import KINDS as NOVELTY_KINDS
 from . import specs
 from .cameo import EVALUATIONS
+from .tempered_model import LADDER_HYPERPARAMETERS
 
 __all__ = ["LADDER", "OPTIONS", "Option", "argparse_kwargs", "check_options", "flag_of", "for_kernels", "names"]
 
@@ -129,7 +130,7 @@ def names(ladder: bool | None = None) -> tuple[str, ...]:
     tuple of str
     """
     def of_ladder(o: Option) -> bool:
-        return o.sets == LADDER or o.name in ("num_levels", "reference")
+        return o.sets == LADDER or o.name in LADDER_HYPERPARAMETERS
 
     return tuple(o.name for o in OPTIONS if ladder is None or of_ladder(o) == ladder)
 

@@ -3,8 +3,8 @@ each built from its spec (``kernels.specs``; ``build`` is ``specs.build``)."""
 
 from __future__ import annotations
 
-from .base import KERNELS, TEMPERABLE
+from .base import TEMPERABLE
 from .cameo import EVALUATIONS
-from .specs import SPECS, build
+from .specs import KERNELS, SPECS, build
 
 __all__ = ["EVALUATIONS", "KERNELS", "SPECS", "TEMPERABLE", "build"]

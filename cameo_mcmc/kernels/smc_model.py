@@ -56,7 +56,8 @@ from ..episodes import engines, novelty
 from ..episodes.estimators import UTILITIES
 from . import smc as core
 from .base import ModelAlgorithm, prior_name
-from .hyperparameters import choice, count, merge, number, positive, unit_interval
+from .hyperparameters import (CORRELATION, CURIOSITY, CURIOSITY_OPTIONS, ENGINE, PRIOR, TARGET, UTILITY, choice,
+                              count, merge, number, positive, unit_interval)
 from .priors import _parameter as prior_parameter
 from .priors import as_log_prior
 from .smc_estimator import COUNTS_SEED, latin_uniforms, model_estimator
@@ -64,14 +65,13 @@ from .smc_estimator import COUNTS_SEED, latin_uniforms, model_estimator
 __all__ = ["SMC_HYPERPARAMETERS", "SMCAlgorithm", "counts_exploration", "initial_scale_of", "latin_uniforms", "next_num_episodes",
            "smc"]
 
-SMC_HYPERPARAMETERS = ("temperature", "num_episodes", "gamma", "prior", "utility", "num_particles",
-                       "initial_episodes", "target_ess", "num_moves", "final_moves", "correlation", "resets",
-                       "noise_sd", "initial_scale", "max_levels", "max_env_steps", "waste_free", "moves",
-                       "curiosity", "curiosity_weight", "curiosity_options", "explore_until", "explore_levels",
-                       "engine")
+SMC_OWN = ("num_particles", "initial_episodes", "target_ess", "num_moves", "final_moves", "resets", "noise_sd",
+           "initial_scale", "max_levels", "max_env_steps", "waste_free", "moves", "explore_until", "explore_levels")
+SMC_HYPERPARAMETERS = TARGET + PRIOR + UTILITY + SMC_OWN[:5] + CORRELATION + SMC_OWN[5:12] + CURIOSITY + \
+    CURIOSITY_OPTIONS + SMC_OWN[12:] + ENGINE
 RESETS = ("stratified", "fresh", "common", "common-stratified")
 MOVES = ("joint", "split")  # (theta, u) together; theta with u fixed, then u (kernels.smc.mutate)
-MODEL_DEFAULTS = ("temperature", "num_episodes", "gamma", "utility")  # read from model.defaults
+MODEL_DEFAULTS = TARGET + UTILITY  # read from model.defaults
 SMC_DEFAULTS = dict(num_particles=128, initial_episodes=None, target_ess=0.9, num_moves=5, final_moves=40,
                     correlation=0.99, resets="stratified", noise_sd=1.2, initial_scale=None, max_levels=200,
                     max_env_steps=None, waste_free=None, moves="joint",

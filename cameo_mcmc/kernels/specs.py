@@ -24,7 +24,8 @@ from . import cameo as paper
 from .cameo_model import paper_cameo
 from . import novelty_model as novelty
 from . import hyperparameters
-from .base import KERNELS, ModelAlgorithm
+from . import hyperparameters as hp
+from .base import ModelAlgorithm
 from .differential_evolution import DE_HYPERPARAMETERS, differential_evolution
 from .langevin import LANGEVIN_HYPERPARAMETERS, langevin
 from .mcwm import MCWM_HYPERPARAMETERS, mcwm
@@ -32,10 +33,11 @@ from .tempered_model import LADDER_HYPERPARAMETERS, tempered
 from .smc_model import MODEL_DEFAULTS as SMC_MODEL_DEFAULTS
 from .smc_model import SMC_HYPERPARAMETERS, smc
 
-__all__ = ["SPECS", "KernelSpec", "build", "cameo", "cameo_variant", "check_registry", "get", "owners", "spec_of", "with_engine"]
+__all__ = ["KERNELS", "SPECS", "KernelSpec", "build", "cameo", "cameo_variant", "check_registry", "get", "owners",
+           "spec_of", "with_engine"]
 
 # what every model kernel reads from ``model.defaults`` (``hyperparameters.resolve``)
-SHARED_DEFAULTS = ("sigma", "temperature", "num_episodes", "gamma", "prior")
+SHARED_DEFAULTS = hyperparameters.SHARED
 
 
 @dataclass(frozen=True)
@@ -98,7 +100,8 @@ def _pt(base: str):
 
 
 _PM = tuple(k for k in MCWM_HYPERPARAMETERS if k != "refresh_current")
-_TEMPERED_PM = tuple(k for k in _PM if k not in ("correlation", "utility", "common_resets"))
+_TEMPERED_PM = tuple(k for k in _PM if k not in hp.CORRELATION + hp.UTILITY + hp.COMMON_RESETS)
+_CORRELATED = hp.UTILITY + hp.CORRELATION + hp.COMMON_RESETS  # the correlated kernels' model defaults
 _PAPER = paper.CAMEO_HYPERPARAMETERS
 _NOVELTY = novelty.NOVELTY_HYPERPARAMETERS
 
@@ -153,55 +156,58 @@ def cameo(model, **hyper: Any) -> ModelAlgorithm:
 SPECS: dict[str, KernelSpec] = {s.name: s for s in (
     KernelSpec("cameo", "the model's CAMEO: cameo-novelty on the grids' default preset, else cameo-paper",
                cameo, tuple(dict.fromkeys(_PAPER + _NOVELTY)),
-               SHARED_DEFAULTS + ("novelty", "curiosity", "refresh_current", "utility"),
+               SHARED_DEFAULTS + ("novelty",) + hp.CURIOSITY[:1] + hp.REFRESH + hp.UTILITY,
                phases=("exploration", "exact"),
                budget="as the CAMEO it resolves to"),
     KernelSpec("cameo-paper", "the paper's Algorithm 2: R = mu G + lambda L with one curiosity network Phi "
                "per chain; the target moves while Phi learns (freeze_after fixes it)",
-               paper_cameo, _PAPER, SHARED_DEFAULTS + ("curiosity", "refresh_current"),
+               paper_cameo, _PAPER, SHARED_DEFAULTS + hp.CURIOSITY[:1] + hp.REFRESH,
                phases=("moving",)),
     KernelSpec("cameo-novelty", "CAMEO with a novelty bonus shared by the chains, annealed to 0 by explore_steps; "
                "from then on the exact pseudo-marginal chain of p(theta) E[exp(G / T)]",
-               novelty.novelty_cameo, _NOVELTY, SHARED_DEFAULTS + ("novelty", "utility"), population=True,
+               novelty.novelty_cameo, _NOVELTY, SHARED_DEFAULTS + ("novelty",) + hp.UTILITY, population=True,
                phases=("exploration", "exact"),
                budget="the exploration takes the model's share of the budget "
                       "(defaults explore_steps / num_steps), then the exact chain the rest",
                end_exploration=novelty.end_exploration),
     KernelSpec("mcwm", "Monte-Carlo-within-Metropolis, the paper's Algorithm 1 (2N episodes a step; "
-               "not exact for p(theta) E[exp(G / T)])", _mcwm, _PM, SHARED_DEFAULTS + ("utility",)),
+               "not exact for p(theta) E[exp(G / T)])", _mcwm, _PM, SHARED_DEFAULTS + hp.UTILITY),
     KernelSpec("pm", "exact pseudo-marginal MH on p(theta) E[exp(G / T)] (N episodes a step); "
                "correlation= gives the correlated kernel", _pm, _PM,
-               SHARED_DEFAULTS + ("utility", "correlation", "common_resets")),
+               SHARED_DEFAULTS + _CORRELATED),
     KernelSpec("pt-pm", "non-reversible parallel tempering over exact pseudo-marginal levels",
                _pt("pm"), _TEMPERED_PM + LADDER_HYPERPARAMETERS, tempers="pm"),
     KernelSpec("pt-mcwm", "non-reversible parallel tempering over MCwM levels",
                _pt("mcwm"), _TEMPERED_PM + LADDER_HYPERPARAMETERS, tempers="mcwm"),
     KernelSpec("pt-cameo", "non-reversible parallel tempering over the paper's CAMEO levels",
-               _pt("cameo"), _PAPER + LADDER_HYPERPARAMETERS, SHARED_DEFAULTS + ("curiosity", "refresh_current"),
+               _pt("cameo"), _PAPER + LADDER_HYPERPARAMETERS, SHARED_DEFAULTS + hp.CURIOSITY[:1] + hp.REFRESH,
                phases=("moving",), tempers="cameo"),
     KernelSpec("de", "exact pseudo-marginal chains with differential-evolution population moves",
-               differential_evolution, DE_HYPERPARAMETERS, SHARED_DEFAULTS + ("utility",), population=True),
+               differential_evolution, DE_HYPERPARAMETERS, SHARED_DEFAULTS + hp.UTILITY, population=True),
     KernelSpec("langevin", "exact pseudo-marginal chains proposing along the episodes' likelihood-ratio gradient",
-               langevin, LANGEVIN_HYPERPARAMETERS, SHARED_DEFAULTS + ("utility", "correlation", "common_resets")),
+               langevin, LANGEVIN_HYPERPARAMETERS, SHARED_DEFAULTS + _CORRELATED),
     KernelSpec("smc", "adaptive tempered SMC: populations of particles (theta, the episodes' noise) annealed "
                "from q0 to p(theta) E[U_hat] at the target's T and N (run by sample_smc; the populations are "
                "the chains, their final particles the draws)", smc, SMC_HYPERPARAMETERS,
-               SMC_MODEL_DEFAULTS + ("prior", "smc"),
+               SMC_MODEL_DEFAULTS + hp.PRIOR + ("smc",),
                budget="levels until lambda = 1, then final_moves: the budget is what the run used",
                driver="sample_smc"),
 )}
 
 
+KERNELS = tuple(SPECS)  # the model kernels by name (Model.algorithm, cameo-mcmc run --kernel)
+
+
 def check_registry(names=KERNELS) -> None:
     """Every registered kernel name has a spec.
 
-    A kernel added to ``KERNELS`` without one would build nothing the CLI, ``sample`` and the
+    A kernel name given without one would build nothing the CLI, ``sample`` and the
     docs could describe; the module runs this at import.
 
     Parameters
     ----------
     names : iterable of str
-        The registered names (``base.KERNELS``).
+        The registered names (``KERNELS``, the table's own).
 
     Returns
     -------

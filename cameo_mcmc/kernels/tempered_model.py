@@ -16,7 +16,7 @@ from ..episodes.estimators import UtilityEstimator
 from ..keys import as_key, stream
 from .base import TEMPERABLE, ModelAlgorithm, prior_name
 from .cameo_model import configure as _cameo_configure
-from .hyperparameters import resolve
+from .hyperparameters import COMMON_RESETS, CORRELATION, UTILITY, resolve
 from .ladder import check_betas, ladder
 from .mcwm import MCWM_HYPERPARAMETERS
 from .parallel_tempering import TemperingState, build_kernel, init
@@ -41,7 +41,7 @@ def _level(model, kernel: str, hyper: dict, reference_fn, reference_power: float
         return cameo_replica(config, as_log_prior(prior), reference_fn, reference_power), prior, record
     # not for tempered levels: the correlated kernel, and utilities other than the paper's
     # (a level's estimate is the log-mean-exp of beta times the stored per-episode terms)
-    allowed = tuple(k for k in MCWM_HYPERPARAMETERS if k not in ("correlation", "utility", "common_resets"))
+    allowed = tuple(k for k in MCWM_HYPERPARAMETERS if k not in CORRELATION + UTILITY + COMMON_RESETS)
     h = resolve(model.defaults, {**hyper, "refresh_current": kernel == "mcwm"}, allowed, f"pt-{kernel}")
     prior = h.pop("prior", None) or model.prior
     h["engine"] = engines.resolve(h.get("engine", "auto"), model.env)

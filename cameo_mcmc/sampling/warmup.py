@@ -33,7 +33,7 @@ import numpy as np
 from blackjax.base import SamplingAlgorithm
 
 from ..envs.base import Array
-from ..kernels.base import check_algorithm, core
+from ..kernels.base import RANDOM_WALK, check_algorithm, core
 from ..kernels.hyperparameters import count, number, positive
 from ..keys import as_key, stream
 from .budget import sample_budget
@@ -170,7 +170,7 @@ def sample_adapted(model, rng_key: Array, *, kernel: str = "pm", num_chains: int
     (warmup's included) are spent. ``metadata["warmup"]`` records the frozen scale, the
     chains' final scales and acceptances; ``metadata["adaptation_env_steps"]`` warmup's cost.
     ``return_warmup``: also return the ``Warmup`` (its segments' positions, for instance)."""
-    if kernel not in ("pm", "mcwm"):
+    if kernel not in RANDOM_WALK:
         raise ValueError(f"warmup adapts the random walk's scale: kernel must be 'pm' or 'mcwm', got {kernel!r}")
     if (num_steps is None) == (budget is None):
         raise ValueError("give num_steps (MH steps after warmup) or budget (env steps in all), not both")

@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from cameo_mcmc import models
+from cameo_mcmc.kernels.hyperparameters import TARGET
 
 GROUPS = ("paper", "default", "ablation", "tempering")
 
@@ -74,7 +75,7 @@ def variants(grids: tuple[str, ...] = ("cliff", "gridworld"),
         default, paper = models.get(c), models.get(c, preset="paper")
         if default.options != paper.options or default.prior != paper.prior:
             # the paper's MCwM (N, T, utility) on the default preset's prior
-            same = {k: paper.defaults[k] for k in ("num_episodes", "temperature")}
+            same = {k: paper.defaults[k] for k in TARGET[:2]}  # T and N
             out.append(Variant(MCWM_DEFAULT, f"{c}: MCwM (default preset)", c, "mcwm", group="default",
                                hyper={**same, "utility": "mean-exp"}))
         if "kernel" in default.defaults:  # the model's default chain kernel at the paper's env-step budget

@@ -7,7 +7,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cameo_mcmc.cli import main
-from cameo_mcmc.kernels.base import KERNELS
+from cameo_mcmc.kernels.specs import KERNELS
 
 NUMBERS = st.one_of(
     st.integers(-3, 4).map(str),

@@ -10,9 +10,10 @@ import cameo_mcmc as cm
 from cameo_mcmc import models
 from blackjax.base import SamplingAlgorithm
 
-from cameo_mcmc.kernels.base import CORE_FIELDS, KERNELS, ModelAlgorithm, PopulationAlgorithm, core, is_smc
+from cameo_mcmc.kernels.base import CORE_FIELDS, ModelAlgorithm, PopulationAlgorithm, core, is_smc
 from cameo_mcmc.kernels.smc_model import SMCAlgorithm
 from cameo_mcmc.kernels import specs
+from cameo_mcmc.kernels.specs import KERNELS
 from cameo_mcmc.kernels.cameo import CAMEOInfo
 from cameo_mcmc.kernels.numpyro_kernel import NumpyroKernel
 from cameo_mcmc.kernels.pseudo_marginal import PseudoMarginalInfo

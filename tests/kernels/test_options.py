@@ -66,3 +66,41 @@ def test_a_builder_reads_only_hyperparameters_its_spec_takes(module):
     takes = set().union(*[specs.SPECS[n].hyperparameters for n in BUILDERS[module]])
     assert read, module
     assert read - takes - SET_BY_WRAPPER.get(module, set()) == set()
+
+
+def _name_lists(root: pathlib.Path):
+    """Every tuple, list or set literal of two or more strings in the package's source (``__all__``
+    aside): ``(file:line, [strings])``."""
+    import ast
+
+    for path in sorted(root.rglob("*.py")):
+        tree = ast.parse(path.read_text())
+        exports = {id(n.value) for n in ast.walk(tree) if isinstance(n, ast.Assign)
+                   and any(isinstance(t, ast.Name) and t.id == "__all__" for t in n.targets)}
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.Tuple, ast.List, ast.Set)) and id(node) not in exports:
+                strings = [e.value for e in node.elts if isinstance(e, ast.Constant) and isinstance(e.value, str)]
+                if len(strings) >= 2 and len(strings) == len(node.elts):
+                    yield f"{path.relative_to(root.parent)}:{node.lineno}", strings
+
+
+def test_no_hyperparameter_or_kernel_name_is_listed_twice():
+    """Walks the package's source: a hyperparameter's name is in at most one literal list of
+    hyperparameter names (each kernel's list is a sum of ``hyperparameters``' groups and its own
+    names), and no literal lists three or more kernel names (``KERNELS`` is ``tuple(SPECS)``).
+    Fails when a second list is typed (a CLI list of flags, a kernel's copy of
+    the shared names) and can drift from the first."""
+    import cameo_mcmc
+
+    hypers = {k for s in specs.SPECS.values() for k in s.hyperparameters}
+    where: dict[str, list[str]] = {}
+    registries = []
+    for loc, strings in _name_lists(pathlib.Path(cameo_mcmc.__file__).parent):
+        if all(s in hypers for s in strings):
+            for s in strings:
+                where.setdefault(s, []).append(loc)
+        if len(strings) >= 3 and all(s in specs.SPECS for s in strings):
+            registries.append(loc)
+    assert {k: v for k, v in where.items() if len(v) > 1} == {}
+    assert registries == []
+    assert specs.KERNELS == tuple(specs.SPECS)

@@ -6,7 +6,7 @@ import inspect
 import pytest
 
 from cameo_mcmc.kernels import specs
-from cameo_mcmc.kernels.base import KERNELS
+from cameo_mcmc.kernels.specs import KERNELS
 
 
 def _builder(spec):
