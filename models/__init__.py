@@ -90,7 +90,7 @@ _GRID_DEFAULT = dict(
 # transient (their norm grows without bound, each policy freezes on its path) and R-hat <= 1.1
 # in 3 of 8 seeds; under N(0, 10^2) the norm settles near 75 and R-hat <= 1.1 in 7 of 8, with as
 # many chains solved (chosen on seeds 1-4 among 5, 10, 20; reported on 31-38:
-# benchmarks/prior_mixing.py, docs/runs/status.md). The gridworld's, the same N(0, 10^2): its
+# benchmarks/studies/prior_mixing.py, docs/runs/status.md). The gridworld's, the same N(0, 10^2): its
 # flat target is improper too (norm 300-340 by the end, growing), and with 8 chains the proper
 # one covers >= 6 of the 8 shortest paths in 7 of 8 seeds against 6 of 8, R-hat <= 1.1 in 8
 # against 6 (chosen on seeds 1-4 among flat, 5, 10; reported on 31-38: docs/tuning.md).

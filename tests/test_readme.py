@@ -6,6 +6,7 @@ paired with the wrong model fails here. The default suite runs them at the small
 
 from __future__ import annotations
 
+import pathlib
 import re
 
 import numpy as np
@@ -100,3 +101,15 @@ def test_the_readme_stays_short():
         elif not code and len(line) > 120:
             long.append(i)
     assert not long, long
+
+
+def test_benchmarks_readme_indexes_every_script():
+    """Every script under benchmarks/ (studies/ included) has its row in benchmarks/README.md,
+    and every row names a script that exists: fails when a script is added or moved without its
+    index (the docs cite them by path)."""
+    root = pathlib.Path(__file__).parents[1] / "benchmarks"
+    text = (root / "README.md").read_text()
+    scripts = {str(p.relative_to(root)) for p in root.rglob("*.py")}
+    rows = set(re.findall(r"^\| `([\w/]+\.py)`", text, flags=re.M))
+    assert scripts - rows == set()
+    assert rows - scripts == set()

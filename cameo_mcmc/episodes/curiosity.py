@@ -190,7 +190,7 @@ def errors(config: Curiosity, state: CuriosityState, traj: Trajectories, num_act
 
     # Chunks of at most 320 transitions over the whole batch (chains x episodes x steps) keep
     # the hidden activations (320 x 150 floats) in cache; the chunk size is the fastest one
-    # ``benchmarks/curiosity_errors.py`` measures (docs/benchmarks.md). Chunking also skips
+    # ``benchmarks/studies/curiosity_errors.py`` measures (docs/benchmarks.md). Chunking also skips
     # the padding after short episodes.
     per_step = masked_time_mean(fn, state, (traj.obs, traj.actions, traj.next_obs()), traj.mask,
                                 chunk=traj.mask.shape[-1], max_rows=320)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import pathlib
 import sys
 import time
 
@@ -28,6 +29,8 @@ import numpy as np
 import cameo_mcmc as cm
 from cameo_mcmc import models
 from cameo_mcmc.diagnostics.behaviour import continuous_behaviour, final_policies
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))  # benchmarks/: peers
 
 
 def _scores(model, thetas, seed):

@@ -14,6 +14,9 @@ balancing controller (500-step episodes), the pieces of one vmapped step of
 
 from __future__ import annotations
 
+import pathlib
+import sys
+
 import dataclasses
 
 import jax
@@ -25,7 +28,8 @@ from cameo_mcmc.episodes import curiosity as cn
 from cameo_mcmc import models
 from cameo_mcmc.episodes.controllers import cartpole_balancer
 from cameo_mcmc.kernels.priors import as_log_prior
-from timing import interleaved
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))  # benchmarks/: timing
+from timing import interleaved  # noqa: E402
 
 from cameo_mcmc.kernels import cameo as kernel_module  # the module, not the function
 from cameo_mcmc.kernels import cameo_model

@@ -11,13 +11,17 @@ interleaved repetitions.
 
 from __future__ import annotations
 
+import pathlib
+import sys
+
 
 import jax
 import jax.numpy as jnp
 
 from cameo_mcmc.episodes import curiosity as cn
 from cameo_mcmc.episodes.chunked import masked_time_mean
-from timing import interleaved
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))  # benchmarks/: timing
+from timing import interleaved  # noqa: E402
 
 B, H, D_OBS = 8, 500, 4
 
