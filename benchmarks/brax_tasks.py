@@ -45,7 +45,7 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, nargs="+", default=[31, 32, 33, 34])
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="another hyperparameter")
     ap.add_argument("--baseline", action="store_true",
-                    help="also the model's default kernel at the run's env steps (sample_budget), --chains chains")
+                    help="also the model's default kernel at the run's env steps (sample_budget), 4 chains")
     args = ap.parse_args(argv)
     from smc_study import parse_set
 
@@ -68,7 +68,7 @@ def main(argv=None):
                 f"{mean[-1]:>12.1f} {int(final['mean_action_solved'].sum())}/{len(final)}")
         if args.baseline:
             default = model.algorithm(None)
-            r = cm.sample_budget(default, jax.random.key(seed), num_chains=max(args.chains, 2), budget=env)
+            r = cm.sample_budget(default, jax.random.key(seed), num_chains=4, budget=env)  # as the CLI runs it
             other = final_policies(model, np.asarray(r.final_state.position), jax.random.key(10**6 + seed), args.eval)
             base.append(other["mean_action_return"].mean())
             line += (f" | {default.kernel_name} at {int(r.metadata['env_steps']):,}: mean-action return {base[-1]:.1f}, "
