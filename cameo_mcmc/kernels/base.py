@@ -23,9 +23,9 @@ from blackjax.base import SamplingAlgorithm
 from .info import CORE_FIELDS, EpisodeMeans, KernelInfo, core, kept
 
 __all__ = ["CORE_FIELDS", "EpisodeMeans", "KernelInfo", "MIN_POPULATION", "ModelAlgorithm",
-           "PopulationAlgorithm", "RANDOM_WALK", "TEMPERABLE", "chain_multiple", "check_algorithm", "check_population_batch", "core",
-           "is_population", "is_smc", "kept", "min_chains", "plain", "prior_name", "shared_state_algorithm",
-           "step_all"]
+           "PopulationAlgorithm", "RANDOM_WALK", "TEMPERABLE", "chain_multiple", "check_algorithm",
+           "check_population_batch", "core", "is_population", "is_smc", "kept", "min_chains", "plain", "prior_name",
+           "shared_state_algorithm", "step_all"]
 
 # The kernels parallel tempering runs at every level (``pt-NAME``; the model kernels by name are
 # ``kernels.specs.SPECS``'s keys, ``KERNELS`` there).

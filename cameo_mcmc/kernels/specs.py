@@ -25,7 +25,8 @@ from .cameo_model import paper_cameo
 from . import novelty_model as novelty
 from . import hyperparameters
 from . import hyperparameters as hp
-from .base import ModelAlgorithm
+from .base import ModelAlgorithm, prior_name
+from .priors import as_log_prior
 from .differential_evolution import DE_HYPERPARAMETERS, differential_evolution
 from .langevin import LANGEVIN_HYPERPARAMETERS, langevin
 from .mcwm import MCWM_HYPERPARAMETERS, mcwm
@@ -34,7 +35,7 @@ from .smc_model import MODEL_DEFAULTS as SMC_MODEL_DEFAULTS
 from .smc_model import SMC_HYPERPARAMETERS, smc
 
 __all__ = ["KERNELS", "SPECS", "KernelSpec", "build", "cameo", "cameo_variant", "check_registry", "get", "owners",
-           "spec_of", "with_engine"]
+           "rebuilt", "spec_of", "with_engine"]
 
 # what every model kernel reads from ``model.defaults`` (``hyperparameters.resolve``)
 SHARED_DEFAULTS = hyperparameters.SHARED
@@ -302,18 +303,53 @@ def with_engine(algorithm: Any, engine: str | None) -> Any:
     """
     if engine is None:
         return algorithm
-    spec, model = spec_of(algorithm), getattr(algorithm, "model", None)
-    if spec is None or model is None:
+    spec = spec_of(algorithm)
+    if spec is None or getattr(algorithm, "model", None) is None:
         raise ValueError("engine= is an option of a kernel built on a model (model.algorithm(NAME, engine=...)); "
                          "this one was built without one: build its estimator with the engine instead")
     if "engine" not in spec.hyperparameters:
         raise ValueError(f"engine= is not an option of {spec.name} (it is one of {', '.join(owners('engine'))})")
-    given = {k: v for k, v in algorithm.hyperparameters.items() if k in spec.hyperparameters}
-    if not algorithm.hyperparameters.get("explore_steps_given", True):
-        given.pop("explore_steps", None)  # the model's fraction of the run's steps, fitted again by sample
-    rebuilt = spec.build(model, **{**given, "engine": engine})
-    same = rebuilt.hyperparameters.get("engine") == algorithm.hyperparameters.get("engine")
-    return algorithm if same else rebuilt
+    again = rebuilt(algorithm, engine=engine)
+    return algorithm if again.hyperparameters.get("engine") == algorithm.hyperparameters.get("engine") else again
+
+
+def rebuilt(algorithm: Any, **changes: Any) -> ModelAlgorithm:
+    """A kernel built again by its spec, ``changes`` in place of its own hyperparameters and the
+    others as it recorded them (what ``with_engine`` and ``sampling.phases`` rebuild with).
+
+    Parameters
+    ----------
+    algorithm : ModelAlgorithm
+        Built on a model by a spec.
+    **changes
+        Hyperparameters of its spec.
+
+    Returns
+    -------
+    ModelAlgorithm
+        A prior given as an object (not a spec string such as ``"normal:1"``) cannot be rebuilt
+        from the record: a one-line error saying to build the kernel with ``changes`` given.
+    """
+    spec, model = spec_of(algorithm), algorithm.model
+    h = dict(algorithm.hyperparameters)
+    prior = h.pop("prior", None)
+    if prior is not None and not _is_spec(prior):  # a function or distribution is recorded by its repr
+        raise ValueError(f"{spec.name} cannot be rebuilt with {sorted(changes)} from its record: its prior is not a "
+                         f"spec string; build it with them given ({spec.name}(model, ..., prior=...))")
+    keep = {k: v for k, v in h.items() if k in spec.hyperparameters and k not in changes}
+    if not h.get("explore_steps_given", True) and "explore_steps" not in changes:
+        keep.pop("explore_steps", None)  # the model's fraction of the run's steps, fitted again by sample
+    if prior is not None and prior != prior_name(model.prior):
+        keep["prior"] = prior
+    return spec.build(model, **keep, **changes)
+
+
+def _is_spec(prior: Any) -> bool:
+    try:
+        as_log_prior(prior)
+    except ValueError:
+        return False
+    return isinstance(prior, str)
 
 
 def spec_of(algorithm: Any) -> KernelSpec | None:

@@ -18,7 +18,6 @@ from typing import Any
 import jax
 
 from ..kernels import specs
-from ..kernels.base import prior_name
 
 __all__ = ["explore_in_budget", "fit_exploration", "phases_of", "rebuild"]
 
@@ -42,21 +41,8 @@ def rebuild(algorithm, **schedule: Any):
     if key not in _REBUILT:
         if len(_REBUILT) > 32:
             _REBUILT.clear()
-        _REBUILT[key] = _build_again(algorithm, schedule)
+        _REBUILT[key] = specs.rebuilt(algorithm, **schedule)
     return _REBUILT[key]
-
-
-def _build_again(algorithm, schedule: dict):
-    spec, h = specs.spec_of(algorithm), dict(algorithm.hyperparameters)
-    prior = h.pop("prior", None)
-    if prior is not None and not isinstance(prior, str):
-        raise ValueError("the exploration cannot be fitted to this run: the kernel's prior is not a spec string; "
-                         "pass explore_steps= (and anneal_steps=) for this run's length")
-    keep = {k: v for k, v in h.items() if k in spec.hyperparameters and k not in schedule}
-    model = algorithm.model
-    if prior is not None and prior != prior_name(model.prior):
-        keep["prior"] = prior
-    return spec.build(model, **keep, **schedule)
 
 
 def phases_of(algorithm, num_steps: int) -> dict:

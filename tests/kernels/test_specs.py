@@ -120,3 +120,20 @@ def test_the_cli_common_module_names_no_kernel():
     consts = {n.value for n in ast.walk(ast.parse(inspect.getsource(common)))
               if isinstance(n, ast.Constant) and isinstance(n.value, str)}
     assert not consts & set(KERNELS) and not any(c.startswith("pt-") for c in consts), consts & set(KERNELS)
+
+
+def test_a_kernel_rebuilt_keeps_its_other_hyperparameters():
+    """``specs.rebuilt`` (what ``sample(engine=)`` and the fitted exploration use) changes what it
+    is given and keeps the rest as recorded; a prior given as a function cannot be rebuilt from the
+    record and says so in one line. Bugs: a rebuild falling back to the model's defaults (N = 3
+    back to 5), or a raw error deep in the builder for the function prior."""
+    from cameo_mcmc import models
+
+    model = models.get("cartpole")
+    again = specs.rebuilt(model.algorithm("pm", num_episodes=3, prior="normal:2"), temperature=7.0)
+    assert (again.hyperparameters["num_episodes"], again.hyperparameters["temperature"]) == (3, 7.0)
+    assert again.hyperparameters["prior"] == "normal:2"
+    own = model.algorithm("pm", prior=lambda theta: -0.5 * (theta ** 2).sum())
+    with pytest.raises(ValueError, match="not a spec string") as err:
+        specs.rebuilt(own, temperature=7.0)
+    assert "\n" not in str(err.value)
