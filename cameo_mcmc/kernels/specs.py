@@ -327,9 +327,22 @@ def rebuilt(algorithm: Any, **changes: Any) -> ModelAlgorithm:
     Returns
     -------
     ModelAlgorithm
-        A prior given as an object (not a spec string such as ``"normal:1"``) cannot be rebuilt
-        from the record: a one-line error saying to build the kernel with ``changes`` given.
+        The same request gives the same object (its compiled programs are reused). A prior
+        given as an object (not a spec string such as ``"normal:1"``) cannot be rebuilt from the
+        record: a one-line error saying to build the kernel with ``changes`` given.
     """
+    key = (algorithm.init, algorithm.step, tuple(sorted(changes.items())))
+    if key not in _REBUILT:
+        if len(_REBUILT) > 32:
+            _REBUILT.clear()
+        _REBUILT[key] = _build_again(algorithm, changes)
+    return _REBUILT[key]
+
+
+_REBUILT: dict = {}
+
+
+def _build_again(algorithm: Any, changes: dict) -> ModelAlgorithm:
     spec, model = spec_of(algorithm), algorithm.model
     h = dict(algorithm.hyperparameters)
     prior = h.pop("prior", None)
@@ -345,6 +358,7 @@ def rebuilt(algorithm: Any, **changes: Any) -> ModelAlgorithm:
 
 
 def _is_spec(prior: Any) -> bool:
+    """A prior recorded as a spec string (``"normal:1"``), not a function's or distribution's repr."""
     try:
         as_log_prior(prior)
     except ValueError:

@@ -13,7 +13,6 @@ the exact chain the rest (``explore_in_budget``). The CLI and the API run the sa
 
 from __future__ import annotations
 
-from typing import Any
 
 import jax
 
@@ -30,19 +29,7 @@ def _exploring(algorithm) -> tuple[specs.KernelSpec | None, dict]:
     return spec, h
 
 
-_REBUILT: dict = {}
-
-
-def rebuild(algorithm, **schedule: Any):
-    """``algorithm`` built again from its spec with ``schedule`` (``explore_steps``,
-    ``anneal_steps``) in place of its own: the same kernel, the same other hyperparameters.
-    The same request gives the same object (its compiled programs are reused)."""
-    key = (algorithm.init, algorithm.step, tuple(sorted(schedule.items())))
-    if key not in _REBUILT:
-        if len(_REBUILT) > 32:
-            _REBUILT.clear()
-        _REBUILT[key] = specs.rebuilt(algorithm, **schedule)
-    return _REBUILT[key]
+rebuild = specs.rebuilt  # the kernel with another schedule (explore_steps, anneal_steps), the rest kept
 
 
 def phases_of(algorithm, num_steps: int) -> dict:

@@ -133,6 +133,8 @@ def test_a_kernel_rebuilt_keeps_its_other_hyperparameters():
     again = specs.rebuilt(model.algorithm("pm", num_episodes=3, prior="normal:2"), temperature=7.0)
     assert (again.hyperparameters["num_episodes"], again.hyperparameters["temperature"]) == (3, 7.0)
     assert again.hyperparameters["prior"] == "normal:2"
+    pm = model.algorithm("pm")
+    assert specs.rebuilt(pm, temperature=7.0) is specs.rebuilt(pm, temperature=7.0)  # compiled once, reused
     own = model.algorithm("pm", prior=lambda theta: -0.5 * (theta ** 2).sum())
     with pytest.raises(ValueError, match="not a spec string") as err:
         specs.rebuilt(own, temperature=7.0)
