@@ -23,7 +23,6 @@ from typing import Any, Callable
 from . import cameo as paper
 from .cameo_model import paper_cameo
 from . import novelty_model as novelty
-from . import hyperparameters
 from . import hyperparameters as hp
 from .base import ModelAlgorithm, prior_name
 from .priors import as_log_prior
@@ -38,7 +37,7 @@ __all__ = ["KERNELS", "SPECS", "KernelSpec", "build", "cameo", "cameo_variant", 
            "rebuilt", "spec_of", "with_engine"]
 
 # what every model kernel reads from ``model.defaults`` (``hyperparameters.resolve``)
-SHARED_DEFAULTS = hyperparameters.SHARED
+SHARED_DEFAULTS = hp.SHARED
 
 
 @dataclass(frozen=True)
@@ -100,7 +99,7 @@ def _pt(base: str):
     return lambda model, **hyper: tempered(model, base, **hyper)
 
 
-_PM = tuple(k for k in MCWM_HYPERPARAMETERS if k != "refresh_current")
+_PM = tuple(k for k in MCWM_HYPERPARAMETERS if k not in hp.REFRESH)
 _TEMPERED_PM = tuple(k for k in _PM if k not in hp.CORRELATION + hp.UTILITY + hp.COMMON_RESETS)
 _CORRELATED = hp.UTILITY + hp.CORRELATION + hp.COMMON_RESETS  # the correlated kernels' model defaults
 _PAPER = paper.CAMEO_HYPERPARAMETERS
@@ -385,4 +384,4 @@ def spec_of(algorithm: Any) -> KernelSpec | None:
 
 check_registry()
 for _name in {k for s in SPECS.values() for k in s.hyperparameters}:
-    hyperparameters.OWNERS[_name] = tuple(owners(_name))
+    hp.OWNERS[_name] = tuple(owners(_name))
